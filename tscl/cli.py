@@ -1,0 +1,245 @@
+"""The `tscl` command line: thin Typer commands over the library. Data goes to stdout, logs and
+progress to stderr; bad input exits with code 2 (full traceback with --debug)."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from tscl import __version__
+from tscl.errors import UsageError
+
+app = typer.Typer(
+    help="Teacher-student curriculum learning: declare experiments as TOML grids, run them as "
+    "deterministic resumable jobs, query the Parquet results with SQL.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+stdout = Console(soft_wrap=True)
+stderr = Console(stderr=True, soft_wrap=True)
+_state = {"debug": False}
+
+FileArg = Annotated[Path, typer.Argument(help="The experiments file, e.g. experiments.toml.")]
+ScaleOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--scale",
+        "-s",
+        help="Budget preset from [scale.NAME] (smoke, mini, thesis). Default: thesis.",
+    ),
+]
+OnlyOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--only",
+        help="Keep jobs with KEY=VALUE (experiment, job, or any parameter such as task, seed, "
+        "student.learning_rate). Repeat a key for any of several values; different keys must all match.",
+    ),
+]
+ResultsOpt = Annotated[Path, typer.Option("--results", "-r", help="The results folder.")]
+
+
+class TableFormat(StrEnum):
+    table = "table"
+    csv = "csv"
+    json = "json"
+
+
+class PlanFormat(StrEnum):
+    table = "table"
+    json = "json"
+
+
+def _fail(error: Exception) -> typer.Exit:
+    if _state["debug"]:
+        raise error
+    stderr.print(f"[bold red]error:[/bold red] {error}", highlight=False)
+    return typer.Exit(2)
+
+
+def _version(value: bool) -> None:
+    if value:
+        stdout.print(f"tscl {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    debug: Annotated[bool, typer.Option("--debug", help="Show full tracebacks.")] = False,
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")
+    ] = False,
+) -> None:
+    _state["debug"] = debug
+
+
+def _load(file: Path, scale: str | None, only: list[str] | None):
+    from tscl.dsl import load_jobs
+    from tscl.plan import select
+
+    return select(load_jobs(file, scale), only or [])
+
+
+@app.command()
+def run(
+    file: FileArg,
+    scale: ScaleOpt = None,
+    only: OnlyOpt = None,
+    jobs: Annotated[
+        int,
+        typer.Option("--jobs", "-j", min=1, help="Worker processes. Default: the number of cores."),
+    ] = os.cpu_count() or 1,
+    results: ResultsOpt = Path("results"),
+) -> None:
+    """Run the pending, partial and failed jobs of the grid; resume each from its last checkpoint.
+
+    Exit code 0 when every selected job is done, 1 when any failed, 2 on bad input.
+    """
+    from tscl.executors.local import run_local
+    from tscl.plan import job_status
+    from tscl.progress import make_reporter
+
+    try:
+        selected = _load(file, scale, only)
+    except UsageError as error:
+        raise _fail(error) from None
+    statuses = {j.job_id: job_status(results, j) for j in selected}
+    todo = [j for j in selected if statuses[j.job_id].status != "done"]
+    if not todo:
+        stderr.print(f"all {len(selected)} selected jobs are done; nothing to run")
+        return
+    resumed = sum(statuses[j.job_id].status in ("partial", "failed") for j in todo)
+    stderr.print(
+        f"running {len(todo)} of {len(selected)} jobs ({resumed} resumed, "
+        f"{len(selected) - len(todo)} already done) with {min(jobs, len(todo))} workers; results in {results}/"
+    )
+    reporter = make_reporter(todo, {j.job_id: statuses[j.job_id].steps_done for j in todo})
+    try:
+        outcomes = run_local(todo, results, jobs, reporter)
+    finally:
+        reporter.close()
+    failed = [job_id for job_id, status in outcomes.items() if status != "done"]
+    stderr.print(f"{len(outcomes) - len(failed)} done, {len(failed)} failed")
+    for job_id in failed:
+        stderr.print(f"  failed: {job_id}  (log: {results}/jobs/{job_id}/log.txt)")
+    if failed:
+        raise typer.Exit(1)
+
+
+@app.command()
+def plan(
+    file: FileArg,
+    scale: ScaleOpt = None,
+    only: OnlyOpt = None,
+    results: ResultsOpt = Path("results"),
+    format: Annotated[
+        PlanFormat, typer.Option("--format", "-f", help="table or json.")
+    ] = PlanFormat.table,
+) -> None:
+    """List the jobs of the grid with their status (done, running, partial with progress, failed,
+    pending) and the counts."""
+    from tscl.plan import STATUSES, job_status
+    from tscl.spec import AXIS_KEYS
+
+    try:
+        selected = _load(file, scale, only)
+    except UsageError as error:
+        raise _fail(error) from None
+    rows = []
+    for job in selected:
+        status = job_status(results, job)
+        rows.append(
+            {
+                "job_id": job.job_id, "experiments": list(job.experiments), "scale": job.spec.scale,
+                **job.spec.axis_values(), "network": job.spec.student.network,
+                "status": status.status, "steps_done": status.steps_done,
+                "teacher_steps": job.spec.teacher_steps, "error": status.error,
+            }
+        )  # fmt: skip
+    counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
+    if format == PlanFormat.json:
+        stdout.print_json(json.dumps({"jobs": rows, "counts": counts, "total": len(rows)}))
+        return
+    varying = [k for k in (*AXIS_KEYS, "network") if len({str(r[k]) for r in rows}) > 1]
+    table = Table("job", "experiment", *varying, "status", box=None, header_style="bold")
+    for r in rows:
+        progress = (
+            f"{r['status']} {r['steps_done']}/{r['teacher_steps']}"
+            if r["status"] in ("partial", "running", "failed")
+            else r["status"]
+        )
+        table.add_row(
+            r["job_id"], ",".join(r["experiments"]), *(str(r[k]) for k in varying), progress
+        )
+    stdout.print(table)
+    stdout.print(f"{len(rows)} jobs: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
+
+
+@app.command()
+def query(
+    sql: Annotated[
+        str, typer.Argument(help="DuckDB SQL over the tables jobs, steps, evals, train, final.")
+    ],
+    results: ResultsOpt = Path("results"),
+    format: Annotated[
+        TableFormat, typer.Option("--format", "-f", help="table, csv or json.")
+    ] = TableFormat.table,
+) -> None:
+    """Run SQL over the result store, e.g.
+
+    tscl query "SELECT task, max(mean_return) FROM evals GROUP BY task"
+    """
+    import duckdb
+
+    from tscl.store import connect
+
+    try:
+        frame = connect(results).sql(sql)
+        if frame is None:
+            return
+        data = frame.pl()
+    except duckdb.Error as error:
+        raise _fail(UsageError(f"query failed: {error}")) from None
+    if format == TableFormat.csv:
+        sys.stdout.write(data.write_csv())
+    elif format == TableFormat.json:
+        sys.stdout.write(data.write_json() + "\n")
+    else:
+        table = Table(*data.columns, box=None, header_style="bold")
+        for row in data.iter_rows():
+            table.add_row(*(_cell(v) for v in row))
+        stdout.print(table)
+
+
+def _cell(value: object) -> str:
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return "NULL" if value is None else str(value)
+
+
+@app.command()
+def tasks(suite: Annotated[str, typer.Argument(help="The suite.")] = "minigrid") -> None:
+    """List the tasks of a suite with their episode limits."""
+    from tscl.envs import get_suite
+
+    try:
+        found = get_suite(suite)
+    except ValueError as error:
+        raise _fail(UsageError(str(error))) from None
+    table = Table("task", "max_steps", box=None, header_style="bold")
+    for task in found.tasks:
+        table.add_row(task, str(found.max_steps(task)))
+    stdout.print(table)
+
+
+if __name__ == "__main__":
+    app()

@@ -1,0 +1,194 @@
+"""The CMDP as a fold (thesis "Teacher Curriculum Markov Decision Process"): one job, step by step.
+
+One CMDP step: the teacher picks a task from the evaluation history; the student trains
+`student_steps` steps on it (transfer method "policy": all weights carry over, thesis "Transfer
+Method"); the student is evaluated on every task of the suite for `eval_episodes` episodes; the
+teacher receives its reward ("Reward Signal") and learns. `step(state, spec)` advances the state
+by one CMDP step and returns what happened; the state after a step is the checkpoint.
+
+Every generator of a step is derived from (spec.seed, purpose, step) (tscl/seeding.py) and the
+environments are re-created and re-seeded at every step, so the state holds no random-number
+state at all: a job resumed from a checkpoint repeats an uninterrupted run bit for bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tscl.envs.suite import Suite, get_suite
+from tscl.rl.evaluate import TaskEval, evaluate
+from tscl.rl.student import Student, TrainStats, make_student, train
+from tscl.seeding import int_seeds, numpy_generator, torch_generator
+from tscl.spec import JobSpec
+from tscl.teachers import Teacher, make_teacher
+from tscl.teachers.base import History
+
+
+@dataclass
+class JobState:
+    """The fold's state. `step`: the next CMDP step to run (= steps done)."""
+
+    step: int
+    student: Student
+    teacher: Teacher
+    chosen: list[int] = field(default_factory=list)
+    returns: list[np.ndarray] = field(
+        default_factory=list
+    )  # per step: (num_tasks,), NaN if not evaluated
+    student_steps: int = 0
+
+    def history(self) -> History:
+        width = len(self.returns[0]) if self.returns else 0
+        returns = np.array(self.returns) if self.returns else np.zeros((0, width))
+        return History(tuple(self.chosen), returns)
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    step: int
+    task: str
+    task_index: int
+    teacher_reward: float  # NaN when the step was not evaluated
+    teacher_observation: np.ndarray
+    action_probabilities: np.ndarray
+    student_steps: int  # cumulative, after this step
+    train: TrainStats
+    evals: list[TaskEval] | None  # None when the step was not evaluated
+
+
+def _check_supported(spec: JobSpec) -> None:
+    if spec.transfer != "policy":
+        raise NotImplementedError(
+            f"transfer {spec.transfer!r} is not implemented yet; only 'policy' runs in this version"
+        )
+
+
+def initial_state(spec: JobSpec) -> JobState:
+    _check_supported(spec)
+    suite = get_suite(spec.suite)
+    student = make_student(suite, spec.student, torch_generator(spec.seed, "student-init"))
+    return JobState(0, student, make_teacher(spec, suite.tasks))
+
+
+def teacher_reward(spec: JobSpec, suite: Suite, evals: list[TaskEval]) -> float:
+    """Thesis "Reward Signal": `source` = sum over all tasks of the mean evaluation return;
+    `target` = the mean evaluation return on `spec.target`."""
+    if spec.reward == "source":
+        return float(sum(e.mean_return for e in evals))
+    return float(next(e.mean_return for e in evals if e.task == spec.target))
+
+
+def is_evaluated(spec: JobSpec, step: int) -> bool:
+    return (step + 1) % spec.eval_every == 0 or step + 1 == spec.teacher_steps
+
+
+def step(state: JobState, spec: JobSpec) -> StepRecord:
+    """Run CMDP step `state.step` and advance `state` in place."""
+    suite = get_suite(spec.suite)
+    t = state.step
+    choice = state.teacher.choose(state.history(), numpy_generator(spec.seed, "teacher", t))
+    task = suite.tasks[choice.task_index]
+    actors = spec.student.number_of_actors
+    env = suite.make_vec([task] * actors, int_seeds(spec.seed, "train-env", t, count=actors))
+    stats = train(state.student, env, spec.student_steps, torch_generator(spec.seed, "train", t))
+    state.student_steps += stats.env_steps
+
+    evals = None
+    returns = np.full(len(suite.tasks), np.nan)
+    reward = float("nan")
+    if is_evaluated(spec, t):
+        evals = evaluate(
+            state.student.model, suite, suite.tasks, spec.eval_episodes, eval_seed(spec, t)
+        )
+        returns = np.array([e.mean_return for e in evals])
+        reward = teacher_reward(spec, suite, evals)
+    state.chosen.append(choice.task_index)
+    state.returns.append(returns)
+    state.teacher.update(state.history(), reward)
+    state.step = t + 1
+    return StepRecord(
+        t, task, choice.task_index, reward, choice.observation, choice.probabilities,
+        state.student_steps, stats, evals,
+    )  # fmt: skip
+
+
+def eval_seed(spec: JobSpec, step: int) -> int:
+    return int_seeds(spec.seed, "eval", step, count=1)[0]
+
+
+def final_evaluation(state: JobState, spec: JobSpec) -> list[tuple[int, TaskEval]]:
+    """Thesis "Generality of Agents": the final student on every task, `final_eval_seeds`
+    evaluation seeds (0, 1, ...) x `eval_episodes` episodes each."""
+    suite = get_suite(spec.suite)
+    results = []
+    for k in range(spec.final_eval_seeds):
+        seed = int_seeds(spec.seed, "final-eval", k, count=1)[0]
+        for result in evaluate(state.student.model, suite, suite.tasks, spec.eval_episodes, seed):
+            results.append((k, result))
+    return results
+
+
+def state_dict(state: JobState) -> dict:
+    return {
+        "step": state.step,
+        "student": state.student.state_dict(),
+        "teacher": state.teacher.state_dict(),
+        "chosen": list(state.chosen),
+        "returns": [r.tolist() for r in state.returns],
+        "student_steps": state.student_steps,
+    }
+
+
+def load_state(spec: JobSpec, saved: dict) -> JobState:
+    state = initial_state(spec)
+    state.step = saved["step"]
+    state.student.load_state_dict(saved["student"])
+    state.teacher.load_state_dict(saved["teacher"])
+    state.chosen = list(saved["chosen"])
+    state.returns = [np.array(r, dtype=np.float64) for r in saved["returns"]]
+    state.student_steps = saved["student_steps"]
+    return state
+
+
+def run(spec: JobSpec, state: JobState | None = None) -> Iterator[tuple[JobState, StepRecord]]:
+    """The fold as a generator: yields (state, record) after every CMDP step."""
+    state = state or initial_state(spec)
+    while state.step < spec.teacher_steps:
+        record = step(state, spec)
+        yield state, record
+
+
+@dataclass(frozen=True)
+class CurvePoint:
+    student_steps: int
+    evals: list[TaskEval]
+
+
+def learning_curve(
+    task: str,
+    steps: int,
+    eval_interval: int,
+    *,
+    suite: str = "minigrid",
+    eval_episodes: int = 100,
+    seed: int = 0,
+    student: JobSpec | None = None,
+) -> Iterator[CurvePoint]:
+    """Single-task training (the thesis's "None" column) as a library call: train on `task` for
+    `steps` environment steps, evaluating on every task of the suite every `eval_interval` steps.
+
+    The same fold as a `teacher = "none"` job with teacher_steps = steps / eval_interval.
+    `student`: a JobSpec whose `student` config is used (default: tab:studentGWPPO).
+    """
+    base = student or JobSpec()
+    spec = JobSpec(
+        suite=suite, teacher="none", task=task, seed=seed, eval_episodes=eval_episodes,
+        teacher_steps=max(1, steps // eval_interval), student_steps=eval_interval,
+        student=base.student, final_eval_seeds=0,
+    )  # fmt: skip
+    for _, record in run(spec):
+        assert record.evals is not None
+        yield CurvePoint(record.student_steps, record.evals)

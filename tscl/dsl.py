@@ -1,0 +1,408 @@
+"""experiments.toml -> frozen JobSpecs: parsing, validation, grid expansion (docs/experiments.md).
+
+`expand(document, scale)` is a pure function: the same text and scale give the same jobs in the
+same order with the same ids. Layers, later wins: built-in thesis defaults < `[defaults]` <
+the experiment's scalars < the grid combination (axes, then matching `include` entries) <
+`[scale.NAME]`. In an experiment a list is an axis; to give a list-valued parameter (such as
+`student.hidden_sizes`) as a scalar, wrap it in a one-element list: `hidden_sizes = [[64, 64]]`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import re
+import tomllib
+import typing
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tscl.envs.suite import get_suite, suite_names
+from tscl.errors import DSLError
+from tscl.rl.config import StudentConfig, TeacherPPOConfig
+from tscl.spec import JobSpec
+from tscl.teachers import OBSERVATIONS, REWARDS, TEACHERS, TRANSFERS
+
+SUBTABLES: dict[str, type] = {"student": StudentConfig, "teacher_ppo": TeacherPPOConfig}
+_RESERVED = {"scale", "algorithm_version", *SUBTABLES}
+_SPEC_TYPES = {k: v for k, v in typing.get_type_hints(JobSpec).items() if k not in _RESERVED}
+_SUB_TYPES = {name: typing.get_type_hints(cls) for name, cls in SUBTABLES.items()}
+_EXPERIMENT_ONLY = ("description", "include", "exclude")
+_TOP_LEVEL = ("defaults", "scale", "experiment")
+_NAME = re.compile(r"^[A-Za-z0-9_-]+$")
+DEFAULT_SCALE = "thesis"
+
+
+@dataclass(frozen=True)
+class Document:
+    """A parsed experiments file. `path` is used only to locate errors."""
+
+    path: Path
+    text: str
+    data: dict[str, Any]
+
+    @classmethod
+    def parse(cls, text: str, path: Path | str = "experiments.toml") -> Document:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as error:
+            line, column = _decode_error_position(error)
+            raise DSLError(path, line, None, f"invalid TOML at column {column}: {error}") from None
+        return cls(Path(path), text, data)
+
+    @classmethod
+    def load(cls, path: Path | str) -> Document:
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as error:
+            raise DSLError(path, None, None, f"cannot read: {error.strerror}") from None
+        return cls.parse(text, path)
+
+    def error(self, key: tuple[str, ...], message: str) -> DSLError:
+        return DSLError(self.path, locate(self.text, key), ".".join(key), message)
+
+
+@dataclass(frozen=True)
+class PlannedJob:
+    """A job of the grid. `experiments`: every experiment that declares this exact spec."""
+
+    experiments: tuple[str, ...]
+    spec: JobSpec
+
+    @property
+    def experiment(self) -> str:
+        return self.experiments[0]
+
+    @property
+    def job_id(self) -> str:
+        return self.spec.job_id
+
+
+def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
+    """All jobs of all experiments, in document order, deduplicated by job id."""
+    data = document.data
+    for key in data:
+        if key not in _TOP_LEVEL:
+            raise document.error((key,), f"unknown top-level key; allowed: {', '.join(_TOP_LEVEL)}")
+    defaults = _flat_values(document, ("defaults",), _table(document, ("defaults",)))
+    scale = scale or DEFAULT_SCALE
+    scales = _table(document, ("scale",))
+    if scale not in scales and scale != DEFAULT_SCALE:
+        known = sorted({*scales, DEFAULT_SCALE})
+        raise DSLError(
+            document.path, None, None, f"unknown scale {scale!r}; defined: {', '.join(known)}"
+        )
+    overrides = _flat_values(document, ("scale", scale), _table(document, ("scale", scale)))
+    for name in scales:
+        _flat_values(document, ("scale", name), _table(document, ("scale", name)))
+    experiments = _table(document, ("experiment",))
+    if not experiments:
+        raise document.error(("experiment",), "no experiments: add an [experiment.NAME] table")
+    jobs: dict[str, PlannedJob] = {}
+    for name in experiments:
+        if not _NAME.match(name):
+            raise document.error(
+                ("experiment", name), "experiment names use letters, digits, _ and -"
+            )
+        for combination in _grid(document, name):
+            values = {**defaults, **combination, **overrides}
+            spec = _build_spec(document, ("experiment", name), values, scale)
+            previous = jobs.get(spec.job_id)
+            declared = (previous.experiments if previous else ()) + (name,)
+            jobs[spec.job_id] = PlannedJob(tuple(dict.fromkeys(declared)), spec)
+    return list(jobs.values())
+
+
+def load_jobs(path: Path | str, scale: str | None = None) -> list[PlannedJob]:
+    return expand(Document.load(path), scale)
+
+
+# ---------------------------------------------------------------- the grid of one experiment
+
+
+def _grid(document: Document, name: str) -> list[dict[str, Any]]:
+    """The experiment's combinations as flat {dotted key: value} dicts (scalars included)."""
+    where = ("experiment", name)
+    table = _table(document, where)
+    scalars: dict[str, Any] = {}
+    axes: dict[str, list[Any]] = {}
+    for key, value in _flatten(
+        document, where, {k: v for k, v in table.items() if k not in _EXPERIMENT_ONLY}
+    ):
+        if isinstance(value, list):
+            if not value:
+                raise document.error((*where, *key.split(".")), "an axis needs at least one value")
+            axes[key] = [_check(document, (*where, *key.split(".")), key, v) for v in value]
+        else:
+            scalars[key] = _check(document, (*where, *key.split(".")), key, value)
+    description = table.get("description", "")
+    if not isinstance(description, str):
+        raise document.error(
+            (*where, "description"), f"expected a string, found {_describe(description)}"
+        )
+
+    combinations = [
+        dict(zip(axes, values, strict=True)) for values in itertools.product(*axes.values())
+    ]
+    for index, entry in enumerate(_entries(document, where, "exclude")):
+        for key in entry:
+            if key not in axes:
+                raise document.error(
+                    (*where, "exclude"),
+                    f"entry {index + 1}: {key!r} is not an axis of this experiment; axes: {', '.join(axes) or 'none'}",
+                )
+        combinations = [c for c in combinations if not _matches(entry, c)]
+    for entry in _entries(document, where, "include"):
+        matched = False
+        for combination in combinations:
+            if all(combination[k] == v for k, v in entry.items() if k in axes):
+                combination.update(entry)  # adds keys, never changes an original axis value
+                matched = True
+        if not matched:
+            combinations.append(dict(entry))
+    if not combinations:
+        raise document.error(where, "the grid is empty after the exclusions")
+    return [{**scalars, **c} for c in combinations]
+
+
+def _entries(document: Document, where: tuple[str, ...], kind: str) -> list[dict[str, Any]]:
+    raw = _table(document, where).get(kind, [])
+    if not isinstance(raw, list) or not all(isinstance(e, dict) for e in raw):
+        raise document.error((*where, kind), f"expected a list of tables, found {_describe(raw)}")
+    result = []
+    for entry in raw:
+        flat = dict(_flatten(document, (*where, kind), entry))
+        for key, value in flat.items():
+            flat[key] = _check(document, (*where, kind), key, value)
+        result.append(flat)
+    return result
+
+
+def _matches(entry: Mapping[str, Any], combination: Mapping[str, Any]) -> bool:
+    return all(combination.get(k) == v for k, v in entry.items())
+
+
+# ---------------------------------------------------------------- keys, types, values
+
+
+def _table(document: Document, where: tuple[str, ...]) -> dict[str, Any]:
+    node: Any = document.data
+    for part in where:
+        node = node.get(part, {}) if isinstance(node, dict) else None
+        if not isinstance(node, dict):
+            raise document.error(where, f"expected a table, found {_describe(node)}")
+    return node
+
+
+def _flatten(
+    document: Document, where: tuple[str, ...], table: Mapping[str, Any]
+) -> Iterable[tuple[str, Any]]:
+    """(dotted key, value) for every parameter; rejects unknown keys and sub-tables."""
+    allowed_top = [*_SPEC_TYPES, *SUBTABLES]
+    for key, value in table.items():
+        if key in SUBTABLES:
+            if not isinstance(value, dict):
+                raise document.error((*where, key), f"expected a table, found {_describe(value)}")
+            for sub_key, sub_value in value.items():
+                if sub_key not in _SUB_TYPES[key]:
+                    raise document.error(
+                        (*where, key, sub_key),
+                        f"unknown key; allowed: {', '.join(_SUB_TYPES[key])}",
+                    )
+                yield f"{key}.{sub_key}", sub_value
+        elif key in _SPEC_TYPES:
+            yield key, value
+        else:
+            extra = list(_EXPERIMENT_ONLY) if where[0] == "experiment" and len(where) == 2 else []
+            raise document.error(
+                (*where, key), f"unknown key; allowed: {', '.join(allowed_top + extra)}"
+            )
+
+
+def _flat_values(
+    document: Document, where: tuple[str, ...], table: Mapping[str, Any]
+) -> dict[str, Any]:
+    """A table of plain values ([defaults], [scale.NAME]): no axes, every value checked."""
+    return {
+        key: _check(document, (*where, *key.split(".")), key, value)
+        for key, value in _flatten(document, where, table)
+    }
+
+
+def _expected_type(key: str) -> Any:
+    if "." in key:
+        table, sub = key.split(".", 1)
+        return _SUB_TYPES[table][sub]
+    return _SPEC_TYPES[key]
+
+
+def _check(document: Document, where: tuple[str, ...], key: str, value: Any) -> Any:
+    """The value converted to the parameter's type, or a DSLError saying expected vs found."""
+    expected = _expected_type(key)
+    if expected is bool:
+        ok = isinstance(value, bool)
+        name = "true or false"
+    elif expected is int:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+        name = "an integer"
+    elif expected is float:
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        value = float(value) if ok else value
+        name = "a number"
+    elif expected is str:
+        ok = isinstance(value, str)
+        name = "a string"
+    else:  # tuple[int, ...]
+        ok = isinstance(value, list) and all(
+            isinstance(v, int) and not isinstance(v, bool) for v in value
+        )
+        value = tuple(value) if ok else value
+        name = "a list of integers"
+    if not ok:
+        where = where if where[-1] == key.split(".")[-1] else (*where, *key.split("."))
+        raise document.error(where, f"expected {name}, found {_describe(value)}")
+    return value
+
+
+_CHOICES: dict[str, Any] = {
+    "teacher": lambda: sorted(TEACHERS),
+    "observation": lambda: OBSERVATIONS,
+    "reward": lambda: REWARDS,
+    "transfer": lambda: TRANSFERS,
+    "suite": suite_names,
+    "student.network": lambda: ("cnn", "mlp"),
+    "teacher_ppo.network": lambda: ("mlp", "lstm"),
+    "student.optimizer": lambda: ("adam",),
+    "teacher_ppo.optimizer": lambda: ("adam",),
+}
+_POSITIVE = (
+    "teacher_steps",
+    "student_steps",
+    "eval_episodes",
+    "eval_every",
+    *(
+        f"{t}.{k}"
+        for t in SUBTABLES
+        for k in ("minibatches", "epochs", "unroll_length", "number_of_actors")
+    ),
+)
+_UNIT_INTERVAL = ("alpha", *(f"{t}.{k}" for t in SUBTABLES for k in ("discount", "gae_lambda")))
+
+
+def _build_spec(
+    document: Document, where: tuple[str, ...], values: dict[str, Any], scale: str
+) -> JobSpec:
+    def fail(key: str, message: str) -> DSLError:
+        return document.error((*where, *key.split(".")), message)
+
+    for key, value in values.items():
+        if key in _CHOICES and value not in (choices := tuple(_CHOICES[key]())):
+            raise fail(key, f"unknown value {value!r}; allowed: {', '.join(choices)}")
+        if key in _POSITIVE and value < 1:
+            raise fail(key, f"expected a positive integer, found {value}")
+        if key in _UNIT_INTERVAL and not 0 <= value <= 1:
+            raise fail(key, f"expected a number in [0, 1], found {value}")
+        if key.endswith("learning_rate") and value <= 0:
+            raise fail(key, f"expected a positive number, found {value}")
+        if key == "final_eval_seeds" and value < 0:
+            raise fail(key, f"expected an integer >= 0, found {value}")
+    top = {k: v for k, v in values.items() if "." not in k}
+    subs = {
+        t: {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith(t + ".")}
+        for t in SUBTABLES
+    }
+    spec = JobSpec(
+        student=StudentConfig(**subs["student"]),
+        teacher_ppo=TeacherPPOConfig(**subs["teacher_ppo"]),
+        scale=scale,
+        **top,
+    )
+    tasks = get_suite(spec.suite).tasks
+    for key in ("task", "target"):
+        if getattr(spec, key) not in tasks:
+            raise fail(
+                key,
+                f"unknown task {getattr(spec, key)!r} in suite {spec.suite!r}; valid tasks: {', '.join(tasks)}",
+            )
+    for key in SUBTABLES:
+        config = getattr(spec, key)
+        if config.minibatches > config.batch_size:
+            raise fail(
+                f"{key}.minibatches",
+                f"{config.minibatches} minibatches exceed the batch of {config.batch_size} samples",
+            )
+    return spec
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, bool):
+        return f"boolean {str(value).lower()}"
+    if isinstance(value, int):
+        return f"integer {value}"
+    if isinstance(value, float):
+        return f"number {value}"
+    if isinstance(value, str):
+        return f"string {value!r}"
+    if isinstance(value, list | tuple):
+        return f"list {list(value)!r}"
+    if isinstance(value, dict):
+        return "a table"
+    return type(value).__name__
+
+
+# ---------------------------------------------------------------- locating keys in the text
+
+
+def _decode_error_position(error: tomllib.TOMLDecodeError) -> tuple[int | None, int | None]:
+    line = getattr(error, "lineno", None)
+    column = getattr(error, "colno", None)
+    if line is None:
+        match = re.search(r"line (\d+), column (\d+)", str(error))
+        if match:
+            line, column = int(match.group(1)), int(match.group(2))
+    return line, column
+
+
+_HEADER = re.compile(r"^\[\[?\s*([^\]]+?)\s*\]\]?\s*(#.*)?$")
+_ASSIGNMENT = re.compile(r"^([A-Za-z0-9_\-.\"' ]+?)\s*=")
+
+
+def _split_dotted(text: str) -> tuple[str, ...]:
+    return tuple(part.strip().strip("\"'") for part in text.split("."))
+
+
+def locate(text: str, path: tuple[str, ...]) -> int | None:
+    """The line that defines `path` (a table header or a key), else of its nearest enclosing table.
+
+    A light scan of the TOML text (tomllib keeps no positions): good for the files people write.
+    """
+    table: tuple[str, ...] = ()
+    best: int | None = None
+    best_depth = -1
+    for number, line in enumerate(text.splitlines(), 1):
+        stripped = line.strip()
+        if header := _HEADER.match(stripped):
+            table = _split_dotted(header.group(1))
+            if path[: len(table)] == table and len(table) > best_depth:
+                best, best_depth = number, len(table)
+            continue
+        if assignment := _ASSIGNMENT.match(stripped):
+            key = table + _split_dotted(assignment.group(1))
+            depth = min(len(key), len(path))
+            if key[:depth] == path[:depth] and len(key) > len(table) and depth > best_depth:
+                best, best_depth = number, depth
+    return best
+
+
+# ---------------------------------------------------------------- introspection for docs and errors
+
+
+def parameter_names() -> list[str]:
+    """Every key an experiment may set, dotted for the sub-tables."""
+    return [
+        *_SPEC_TYPES,
+        *(f"{t}.{f.name}" for t, c in SUBTABLES.items() for f in dataclasses.fields(c)),
+    ]

@@ -1,0 +1,175 @@
+"""The thesis's 18 MiniGrid tasks, with an incremental fully observable observation path.
+
+Thesis "State & Observations": the student sees minigrid's fully observable grid encoding
+(object, color, state) per cell, i.e. exactly what `minigrid.wrappers.FullyObsWrapper` returns,
+padded to 25x25x3 so one network fits every task. Thesis "Actions": the 6 actions left, right,
+forward, pickup, drop, toggle (minigrid's 7th, "done", is not offered). Thesis "Rewards":
+minigrid's own 1 - 0.9 * step_count / max_steps on success, unchanged.
+
+Why not FullyObsWrapper itself: minigrid builds the agent's egocentric partial view on every
+step even when nobody reads it, and FullyObsWrapper then encodes the whole grid cell by cell in
+Python; together that is over 95% of a step (../shared/DESIGN.md, "Measured facts"). Here the
+partial view is skipped and the padded encoding lives in the batch buffer: it is built once per
+episode and afterwards only the cells a step can change are rewritten (the agent's old and new
+cell, and the cell in front of the agent after pickup, drop or toggle, the only actions that
+modify the grid in these 18 tasks). tests/test_minigrid_suite.py proves the result equals
+FullyObsWrapper plus padding element for element on every task.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import gymnasium as gym
+import minigrid  # noqa: F401  (registers the MiniGrid-* environments)
+import numpy as np
+from minigrid.core.constants import COLOR_TO_IDX, OBJECT_TO_IDX
+
+# Thesis name -> minigrid environment id (tab:miniGridEnvironments).
+# MultiRoom-N4-S5 maps to "-v1": in minigrid >= 2 the "-v0" id is kept for backward compatibility
+# but builds 6 rooms; "-v1" builds the 4 rooms of size <= 5 that the name (and the thesis's
+# gym-minigrid) means. MultiRoom-N6-S10 is minigrid's "MultiRoom-N6-v0" (6 rooms, size <= 10).
+# The Empty-NxN tasks are minigrid's fixed-start "Empty-NxN-v0" ids, the ones the thesis names.
+MINIGRID_TASKS: dict[str, str] = {
+    "Empty-5x5": "MiniGrid-Empty-5x5-v0",
+    "Empty-6x6": "MiniGrid-Empty-6x6-v0",
+    "Empty-8x8": "MiniGrid-Empty-8x8-v0",
+    "Empty-16x16": "MiniGrid-Empty-16x16-v0",
+    "FourRooms": "MiniGrid-FourRooms-v0",
+    "DoorKey-5x5": "MiniGrid-DoorKey-5x5-v0",
+    "DoorKey-6x6": "MiniGrid-DoorKey-6x6-v0",
+    "DoorKey-8x8": "MiniGrid-DoorKey-8x8-v0",
+    "DoorKey-16x16": "MiniGrid-DoorKey-16x16-v0",
+    "MultiRoom-N2-S4": "MiniGrid-MultiRoom-N2-S4-v0",
+    "MultiRoom-N4-S5": "MiniGrid-MultiRoom-N4-S5-v1",
+    "MultiRoom-N6-S10": "MiniGrid-MultiRoom-N6-v0",
+    "KeyCorridor-S3R1": "MiniGrid-KeyCorridorS3R1-v0",
+    "KeyCorridor-S3R2": "MiniGrid-KeyCorridorS3R2-v0",
+    "KeyCorridor-S3R3": "MiniGrid-KeyCorridorS3R3-v0",
+    "KeyCorridor-S4R3": "MiniGrid-KeyCorridorS4R3-v0",
+    "KeyCorridor-S5R3": "MiniGrid-KeyCorridorS5R3-v0",
+    "KeyCorridor-S6R3": "MiniGrid-KeyCorridorS6R3-v0",
+}
+
+GRID_SIZE = 25  # the thesis pads every task to 25x25 (MultiRoom-N6-S10 is 25x25 itself)
+# Thesis "State & Observations": padding (1, 0, 0), "equivalent to a wall". Note that in
+# minigrid's OBJECT_TO_IDX, 1 is "empty" and a wall encodes as (2, 5, 0); we keep the thesis's
+# literal value (it is what its students saw) and make it a parameter of the suite.
+THESIS_PAD_VALUE = (1, 0, 0)
+NUM_ACTIONS = 6  # left, right, forward, pickup, drop, toggle; minigrid's "done" (6) is dropped
+
+_EMPTY = (OBJECT_TO_IDX["empty"], 0, 0)
+_AGENT_OBJ, _AGENT_COLOR = OBJECT_TO_IDX["agent"], COLOR_TO_IDX["red"]
+_GRID_CHANGING_ACTIONS = 3  # actions >= 3 (pickup, drop, toggle) may change the cell in front
+
+
+def _skip_partial_view() -> None:
+    return None
+
+
+def make_minigrid_env(env_id: str) -> gym.Env:
+    """The bare minigrid environment (no gymnasium checker wrappers), partial view disabled.
+
+    MiniGridEnv.step/reset call `self.gen_obs()` to build the egocentric view; shadowing it on the
+    instance skips that work without touching the dynamics or the random number stream.
+    """
+    env = gym.make(env_id).unwrapped
+    env.gen_obs = _skip_partial_view
+    return env
+
+
+class MiniGridVecEnv:
+    """A batch of minigrid environments writing observations straight into one buffer.
+
+    `_background[i]` is env i's padded grid encoding without the agent; `_obs[i]` is the same
+    with the agent drawn in, i.e. FullyObsWrapper's observation plus padding.
+    """
+
+    def __init__(self, env_ids: Sequence[str], seeds: Sequence[int], pad_value=THESIS_PAD_VALUE):
+        if len(env_ids) != len(seeds):
+            raise ValueError("one seed per environment is required")
+        self.num_envs = len(env_ids)
+        self.envs = [make_minigrid_env(env_id) for env_id in env_ids]
+        self._seeds = [int(s) for s in seeds]
+        self._pad = np.array(pad_value, dtype=np.uint8)
+        self._obs = np.empty((self.num_envs, GRID_SIZE, GRID_SIZE, 3), dtype=np.uint8)
+        self._background = np.empty_like(self._obs)
+        self._rewards = np.zeros(self.num_envs, dtype=np.float32)
+        self._terminated = np.zeros(self.num_envs, dtype=bool)
+        self._truncated = np.zeros(self.num_envs, dtype=bool)
+
+    def reset(self) -> np.ndarray:
+        for i, env in enumerate(self.envs):
+            env.reset(seed=self._seeds[i])
+            self._draw_episode(i)
+        return self._obs
+
+    def _draw_episode(self, i: int) -> None:
+        env, background = self.envs[i], self._background[i]
+        grid = env.grid
+        background[:, :] = self._pad
+        background[: grid.width, : grid.height] = _EMPTY
+        width = grid.width
+        for k, obj in enumerate(grid.grid):
+            if obj is not None:
+                background[k % width, k // width] = obj.encode()
+        self._obs[i] = background
+        x, y = env.agent_pos
+        self._obs[i, x, y] = (_AGENT_OBJ, _AGENT_COLOR, env.agent_dir)
+
+    def step(
+        self, actions: np.ndarray, env_ids: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Step every environment, or only `env_ids` (then the returned arrays follow their order)."""
+        ids = range(self.num_envs) if env_ids is None else env_ids.tolist()
+        rewards, terminated, truncated = self._rewards, self._terminated, self._truncated
+        obs, background = self._obs, self._background
+        for slot, (i, action) in enumerate(zip(ids, actions.tolist(), strict=True)):
+            env = self.envs[i]
+            old_x, old_y = env.agent_pos
+            if action >= _GRID_CHANGING_ACTIONS:
+                front_x, front_y = env.front_pos
+            _, reward, term, trunc, _ = env.step(action)
+            rewards[slot], terminated[slot], truncated[slot] = reward, term, trunc
+            if term or trunc:
+                env.reset()  # continues the env's own generator: deterministic per env
+                self._draw_episode(i)
+                continue
+            if action >= _GRID_CHANGING_ACTIONS:
+                cell = env.grid.get(front_x, front_y)
+                background[i, front_x, front_y] = _EMPTY if cell is None else cell.encode()
+                obs[i, front_x, front_y] = background[i, front_x, front_y]
+            obs[i, old_x, old_y] = background[i, old_x, old_y]
+            x, y = env.agent_pos
+            obs[i, x, y] = (_AGENT_OBJ, _AGENT_COLOR, env.agent_dir)
+        if env_ids is None:
+            return obs, rewards, terminated, truncated
+        n = len(env_ids)
+        return obs[env_ids], rewards[:n].copy(), terminated[:n].copy(), truncated[:n].copy()
+
+
+class MiniGridSuite:
+    """The `minigrid` suite: the thesis's 18 tasks, 25x25x3 observations, 6 actions."""
+
+    name = "minigrid"
+    tasks: tuple[str, ...] = tuple(MINIGRID_TASKS)
+    obs_shape = (GRID_SIZE, GRID_SIZE, 3)
+    num_actions = NUM_ACTIONS
+
+    def __init__(self, pad_value: tuple[int, int, int] = THESIS_PAD_VALUE):
+        self.pad_value = pad_value
+        self._max_steps: dict[str, int] = {}
+
+    def env_id(self, task: str) -> str:
+        from tscl.envs.suite import check_task
+
+        check_task(self, task)
+        return MINIGRID_TASKS[task]
+
+    def make_vec(self, tasks: Sequence[str], seeds: Sequence[int]) -> MiniGridVecEnv:
+        return MiniGridVecEnv([self.env_id(t) for t in tasks], seeds, self.pad_value)
+
+    def max_steps(self, task: str) -> int:
+        if task not in self._max_steps:
+            self._max_steps[task] = int(make_minigrid_env(self.env_id(task)).max_steps)
+        return self._max_steps[task]

@@ -1,0 +1,166 @@
+"""The local executor: N worker processes on this machine, one torch thread each.
+
+Workers are long-lived (torch is imported once per worker, not once per job) and take jobs from
+a queue. A job's failure is recorded by the job itself (tscl/runner.py); a worker that dies
+outright (a segfault, the OOM killer) is noticed here, its job recorded as failed, and a new
+worker takes its place, so one crash never stops the other jobs. A worker exits when the `tscl
+run` process that started it dies (even by SIGKILL), leaving its job to be resumed from the last
+checkpoint by the next `tscl run`.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import os
+import queue
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from tscl.dsl import PlannedJob
+from tscl.progress import Reporter
+from tscl.runner import BUSY, FAILED, JobRow, run_job
+from tscl.spec import JobSpec
+from tscl.store import JobStore
+
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent_pid:
+                os._exit(3)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _worker(
+    worker_id: int, jobs: mp.Queue, events: mp.Queue, results: str, parent_pid: int
+) -> None:
+    _exit_with_parent(parent_pid)
+    import torch
+
+    torch.set_num_threads(1)
+
+    def report(job_id: str, done: int, total: int) -> None:
+        events.put(("progress", worker_id, job_id, done, total))
+
+    while (item := jobs.get()) is not None:
+        spec_json, experiments = item
+        spec = JobSpec.from_dict(json.loads(spec_json))
+        events.put(("take", worker_id, spec.job_id))
+        status = run_job(spec, results, tuple(experiments), report)
+        events.put(("end", worker_id, spec.job_id, status))
+
+
+def _record_crash(results: Path, job: PlannedJob, message: str) -> None:
+    store = JobStore(results, job.job_id)
+    previous = store.job_row()
+    steps = previous["steps_done"] if previous else 0
+    store.write_job_row(JobRow(job.spec, job.experiments, previous).make(FAILED, steps, message))
+
+
+def _run_batch(
+    jobs: Sequence[PlannedJob], results: Path, workers: int, reporter: Reporter
+) -> dict[str, str]:
+    for variable in _THREAD_VARIABLES:  # inherited by the spawned workers
+        os.environ.setdefault(variable, "1")
+    context = mp.get_context("spawn")
+    job_queue: mp.Queue = context.Queue()
+    events: mp.Queue = context.Queue()
+    by_id = {j.job_id: j for j in jobs}
+    for job in jobs:
+        job_queue.put((job.spec.canonical_json(), list(job.experiments)))
+
+    def start(worker_id: int) -> mp.Process:
+        job_queue.put(None)  # one stop signal per worker
+        process = context.Process(
+            target=_worker,
+            args=(worker_id, job_queue, events, str(results), os.getpid()),
+            daemon=True,
+        )
+        process.start()
+        return process
+
+    processes = {i: start(i) for i in range(min(workers, len(jobs)))}
+    current: dict[int, str] = {}
+    outcomes: dict[str, str] = {}
+
+    def handle(event: tuple) -> None:
+        kind, worker_id, job_id = event[:3]
+        if kind == "take":
+            current[worker_id] = job_id
+        elif kind == "progress":
+            reporter.progress(job_id, event[3], event[4])
+        elif kind == "end":
+            current.pop(worker_id, None)
+            outcomes[job_id] = event[3]
+            if event[3] != BUSY:
+                reporter.finished(job_id, event[3])
+
+    try:
+        while len(outcomes) < len(jobs):
+            try:
+                handle(events.get(timeout=0.2))
+                continue
+            except queue.Empty:
+                pass
+            for worker_id, process in list(processes.items()):
+                if process.is_alive():
+                    continue
+                time.sleep(0.1)  # let the dead worker's last events arrive
+                while True:
+                    try:
+                        handle(events.get_nowait())
+                    except queue.Empty:
+                        break
+                del processes[worker_id]
+                job_id = current.pop(worker_id, None)
+                if job_id is not None and job_id not in outcomes:
+                    message = f"worker process died with exit code {process.exitcode}"
+                    _record_crash(results, by_id[job_id], message)
+                    outcomes[job_id] = FAILED
+                    reporter.finished(job_id, FAILED)
+                if process.exitcode != 0 and len(outcomes) < len(jobs):
+                    processes[worker_id] = start(worker_id)
+            if not processes and len(outcomes) < len(jobs):
+                for job_id in by_id.keys() - outcomes.keys():  # taken by a worker that died at once
+                    outcomes[job_id] = FAILED
+                    _record_crash(
+                        results, by_id[job_id], "lost: its worker died before starting it"
+                    )
+                    reporter.finished(job_id, FAILED)
+    finally:
+        for process in processes.values():
+            if process.is_alive():
+                process.terminate()
+            process.join(timeout=5)
+    return outcomes
+
+
+def run_local(
+    jobs: Sequence[PlannedJob],
+    results: Path | str,
+    workers: int,
+    reporter: Reporter,
+    poll: float = 2.0,
+) -> dict[str, str]:
+    """Run `jobs` with `workers` processes; returns {job_id: "done" | "failed"}.
+
+    Jobs that another `tscl run` process holds ("busy") are waited for and then taken again:
+    they are done by then, or resumed here if that process died.
+    """
+    results = Path(results)
+    outcomes: dict[str, str] = {}
+    todo = list(jobs)
+    while todo:
+        batch = _run_batch(todo, results, workers, reporter)
+        outcomes.update(batch)
+        todo = [j for j in todo if batch.get(j.job_id) == BUSY]
+        while todo and all(JobStore(results, j.job_id).is_locked() for j in todo):
+            time.sleep(poll)
+    return outcomes

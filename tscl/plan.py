@@ -1,0 +1,85 @@
+"""What a grid holds and where each job stands: `--only` selection and job status."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from tscl.dsl import PlannedJob, parameter_names
+from tscl.errors import UsageError
+from tscl.store import JobStore
+
+STATUSES = ("done", "running", "partial", "failed", "pending")
+
+
+def parse_only(only: Sequence[str]) -> dict[str, set[str]]:
+    """`KEY=VALUE` filters: the same key repeated means any of the values, different keys all."""
+    allowed = {"experiment", "job", *parameter_names()}
+    filters: dict[str, set[str]] = {}
+    for item in only:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise UsageError(f"--only {item!r}: expected KEY=VALUE, e.g. --only task=Empty-5x5")
+        if key not in allowed:
+            raise UsageError(
+                f"--only {item!r}: unknown key {key!r}; allowed: {', '.join(sorted(allowed))}"
+            )
+        filters.setdefault(key, set()).add(value.strip())
+    return filters
+
+
+def _value(job: PlannedJob, key: str) -> set[str]:
+    if key == "experiment":
+        return set(job.experiments)
+    if key == "job":
+        return {job.job_id}
+    node = job.spec.to_dict()
+    for part in key.split("."):
+        node = node[part]
+    return {str(node), str(node).lower()} if isinstance(node, bool) else {str(node)}
+
+
+def _matches(value: set[str], wanted: set[str]) -> bool:
+    # Job ids match by prefix; numbers by value (seed=1 matches 1, alpha=0.5 matches 0.50).
+    for w in wanted:
+        for v in value:
+            if v == w or (len(w) >= 4 and v.startswith(w)):
+                return True
+            try:
+                if float(v) == float(w):
+                    return True
+            except ValueError:
+                pass
+    return False
+
+
+def select(jobs: Sequence[PlannedJob], only: Sequence[str]) -> list[PlannedJob]:
+    filters = parse_only(only)
+    chosen = [j for j in jobs if all(_matches(_value(j, k), w) for k, w in filters.items())]
+    if filters and not chosen:
+        raise UsageError(f"no job matches --only {' '.join(only)}")
+    return chosen
+
+
+@dataclass(frozen=True)
+class JobStatus:
+    status: str  # one of STATUSES
+    steps_done: int
+    error: str | None = None
+
+
+def job_status(results: Path | str, job: PlannedJob) -> JobStatus:
+    store = JobStore(results, job.job_id)
+    row = store.job_row()
+    if row and row["status"] == "done":
+        return JobStatus("done", row["steps_done"])
+    steps = row["steps_done"] if row else 0
+    if store.is_locked():
+        return JobStatus("running", steps)
+    if row and row["status"] == "failed":
+        return JobStatus("failed", steps, row["error"])
+    if row or store.checkpoint_path.exists():
+        return JobStatus("partial", steps)
+    return JobStatus("pending", 0)

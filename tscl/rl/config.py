@@ -1,0 +1,66 @@
+"""PPO hyperparameters as frozen dataclasses.
+
+Field names are the row names of the thesis's hyperparameter tables in snake_case, so that the
+`student` and `teacher_ppo` tables of experiments.toml read like tab:studentGWPPO and
+tab:teacherPPO. The tables' "Training steps" rows are the job-level budgets `student_steps` and
+`teacher_steps` instead (tscl/spec.py), since a scale preset changes them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """Defaults: tab:studentGWPPO (the grid-world student)."""
+
+    learning_rate: float = 3e-4
+    linear_learning_rate_schedule: bool = False
+    discount: float = 0.999
+    entropy_loss_coefficient: float = 0.01
+    value_loss_coefficient: float = 0.5
+    gradient_norm_clip: float = 0.5
+    gae_lambda: float = 0.95
+    clipping_range: float = 0.2
+    normalize_advantage: bool = True
+    minibatches: int = 1
+    epochs: int = 2
+    optimizer: str = "adam"
+    unroll_length: int = 256
+    number_of_actors: int = 40
+
+    @property
+    def batch_size(self) -> int:
+        return self.unroll_length * self.number_of_actors
+
+    @property
+    def minibatch_size(self) -> int:
+        return self.batch_size // self.minibatches
+
+
+@dataclass(frozen=True)
+class StudentConfig(PPOConfig):
+    """The grid-world student: PPO of tab:studentGWPPO plus its network.
+
+    network: "mlp" (thesis "Experimental Setup", fig:studentNetwork) or "cnn" (appendix
+    "Grid World CNN Architecture"). hidden_sizes: the MLP torso; the thesis gives only the total
+    ("roughly 400'000 weights"), (192, 192) gives 398,599 on the 25x25x3 input.
+    """
+
+    network: str = "mlp"
+    hidden_sizes: tuple[int, ...] = (192, 192)
+
+
+@dataclass(frozen=True)
+class TeacherPPOConfig(PPOConfig):
+    """Defaults: tab:teacherPPO. One actor: the CMDP is a single environment."""
+
+    learning_rate: float = 0.03
+    linear_learning_rate_schedule: bool = True
+    discount: float = 1.0
+    epochs: int = 4
+    unroll_length: int = 4
+    number_of_actors: int = 1
+    network: str = "mlp"
+    hidden_sizes: tuple[int, ...] = (64, 128, 64)

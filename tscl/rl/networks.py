@@ -1,0 +1,114 @@
+"""Actor-critic networks: a shared torso with a policy head (logits) and a value head.
+
+Every network maps a uint8 observation batch (N, *obs_shape) to (logits (N, A), value (N,)).
+Weights are initialised from an explicit torch.Generator (orthogonal, CleanRL's `layer_init`
+convention: gain sqrt(2) in the torso, 0.01 on the policy head, 1 on the value head), so
+construction touches no global random state.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+
+def _init_linear_and_conv(module: nn.Module, gain: float, generator: torch.Generator) -> None:
+    for layer in module.modules():
+        if isinstance(layer, nn.Linear | nn.Conv2d):
+            nn.init.orthogonal_(layer.weight, gain=gain, generator=generator)
+            nn.init.zeros_(layer.bias)
+
+
+class ActorCritic(nn.Module):
+    """Torso -> (policy head, value head). Subclasses build `torso` and set `feature_size`."""
+
+    torso: nn.Module
+    feature_size: int
+
+    def _build_heads(self, num_actions: int, generator: torch.Generator) -> None:
+        self.policy_head = nn.Linear(self.feature_size, num_actions)
+        self.value_head = nn.Linear(self.feature_size, 1)
+        _init_linear_and_conv(self.torso, math.sqrt(2), generator)
+        _init_linear_and_conv(self.policy_head, 0.01, generator)
+        _init_linear_and_conv(self.value_head, 1.0, generator)
+
+    def features(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.torso(obs.float())
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        hidden = self.features(obs)
+        return self.policy_head(hidden), self.value_head(hidden).squeeze(-1)
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.value_head(self.features(obs)).squeeze(-1)
+
+
+class MLPActorCritic(ActorCritic):
+    """Flatten -> Linear+ReLU per hidden size -> heads (thesis fig:studentNetwork)."""
+
+    def __init__(
+        self,
+        obs_shape: Sequence[int],
+        num_actions: int,
+        hidden_sizes: Sequence[int],
+        generator: torch.Generator,
+    ):
+        super().__init__()
+        layers: list[nn.Module] = [nn.Flatten()]
+        width = math.prod(obs_shape)
+        for size in hidden_sizes:
+            layers += [nn.Linear(width, size), nn.ReLU()]
+            width = size
+        self.torso = nn.Sequential(*layers)
+        self.feature_size = width
+        self._build_heads(num_actions, generator)
+
+
+class GridCNNActorCritic(ActorCritic):
+    """Appendix "Grid World CNN Architecture": 4 conv blocks (16, 16, 32, 64 channels; kernels
+    2, 3, 3, 3; strides 1, 1, 1, 3; ReLU after each), a 128-unit dense layer, then the heads.
+    Input (N, H, W, C) channels-last, as the suites produce it; no padding in the convolutions.
+    """
+
+    CHANNELS = (16, 16, 32, 64)
+    KERNELS = (2, 3, 3, 3)
+    STRIDES = (1, 1, 1, 3)
+    DENSE = 128
+
+    def __init__(self, obs_shape: Sequence[int], num_actions: int, generator: torch.Generator):
+        super().__init__()
+        height, width, in_channels = obs_shape
+        layers: list[nn.Module] = []
+        for channels, kernel, stride in zip(self.CHANNELS, self.KERNELS, self.STRIDES, strict=True):
+            layers += [nn.Conv2d(in_channels, channels, kernel, stride), nn.ReLU()]
+            in_channels = channels
+            height, width = (height - kernel) // stride + 1, (width - kernel) // stride + 1
+        layers += [nn.Flatten(), nn.Linear(in_channels * height * width, self.DENSE), nn.ReLU()]
+        self.convolutions = nn.Sequential(*layers)
+        self.torso = self.convolutions
+        self.feature_size = self.DENSE
+        self._build_heads(num_actions, generator)
+
+    def features(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.torso(obs.float().permute(0, 3, 1, 2))
+
+
+def make_network(
+    kind: str,
+    obs_shape: Sequence[int],
+    num_actions: int,
+    hidden_sizes: Sequence[int],
+    generator: torch.Generator,
+) -> ActorCritic:
+    if kind == "mlp":
+        return MLPActorCritic(obs_shape, num_actions, hidden_sizes, generator)
+    if kind == "cnn":
+        return GridCNNActorCritic(obs_shape, num_actions, generator)
+    raise ValueError(f"unknown network {kind!r}; valid networks: cnn, mlp")
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())

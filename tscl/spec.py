@@ -1,0 +1,80 @@
+"""The fully resolved, frozen specification of one job, and its identity.
+
+A job is a pure function of its JobSpec (../shared/DESIGN.md, "The pipeline"). The job id is a
+hash of the canonical spec: every field that can change results is in it, including
+`algorithm_version`, and nothing else is (the experiment's name is not: two experiments that
+declare the same job share it, and it runs once).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+from tscl import ALGORITHM_VERSION
+from tscl.rl.config import StudentConfig, TeacherPPOConfig
+
+# The names a job's axes may take (teachers, observations, rewards, transfers are checked
+# against tscl.teachers' registries by tscl.dsl).
+AXIS_KEYS = ("suite", "teacher", "observation", "reward", "transfer", "task", "target", "seed")
+
+
+@dataclass(frozen=True)
+class JobSpec:
+    """One job. Defaults are the thesis's ("Experimental Setup", tab:studentGWPPO, tab:teacherPPO).
+
+    teacher_steps: CMDP steps (thesis: 1,000). student_steps: student environment steps per
+    CMDP step (thesis: 10,000; rounded up to whole rollouts). eval_episodes: evaluation episodes
+    per task after a CMDP step (thesis: 100). eval_every: evaluate after every k-th CMDP step
+    (and always after the last). final_eval_seeds: evaluation seeds of the final evaluation
+    (thesis "Generality of Agents": 5), each with eval_episodes episodes per task.
+    task: the task of a single-task ("none") job; target: the target task of the target reward.
+    """
+
+    suite: str = "minigrid"
+    teacher: str = "none"
+    observation: str = "ptr"
+    reward: str = "source"
+    transfer: str = "policy"
+    task: str = "Empty-5x5"
+    target: str = "KeyCorridor-S3R3"
+    alpha: float = 0.5
+    seed: int = 0
+    teacher_steps: int = 1000
+    student_steps: int = 10000
+    eval_episodes: int = 100
+    eval_every: int = 1
+    final_eval_seeds: int = 5
+    student: StudentConfig = field(default_factory=StudentConfig)
+    teacher_ppo: TeacherPPOConfig = field(default_factory=TeacherPPOConfig)
+    scale: str = "thesis"
+    algorithm_version: int = ALGORITHM_VERSION
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-able form (tuples become lists)."""
+        return json.loads(json.dumps(dataclasses.asdict(self)))
+
+    def canonical_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+
+    @property
+    def job_id(self) -> str:
+        return hashlib.sha256(self.canonical_json().encode()).hexdigest()[:16]
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> JobSpec:
+        data = dict(data)
+        student = dict(data.pop("student", {}))
+        teacher = dict(data.pop("teacher_ppo", {}))
+        for sub in (student, teacher):
+            if "hidden_sizes" in sub:
+                sub["hidden_sizes"] = tuple(sub["hidden_sizes"])
+        return cls(
+            student=StudentConfig(**student), teacher_ppo=TeacherPPOConfig(**teacher), **data
+        )
+
+    def axis_values(self) -> dict[str, Any]:
+        return {key: getattr(self, key) for key in AXIS_KEYS}

@@ -1,0 +1,243 @@
+"""The Parquet result store (schema: docs/store.md) and DuckDB views over it.
+
+Layout under the results folder, one folder per job:
+
+    jobs/<job_id>/job.parquet            the job's row of the `jobs` table (rewritten atomically)
+    jobs/<job_id>/spec.json              the canonical spec
+    jobs/<job_id>/checkpoint.pt          the fold's state after the last finished CMDP step
+    jobs/<job_id>/log.txt                the job's log
+    jobs/<job_id>/parts/<table>/<step>.parquet   rows of an unfinished job, one file per CMDP step
+    jobs/<job_id>/<table>.parquet        rows of a finished job, compacted: one file per table
+
+Every file is written to a temporary name and renamed into place, so readers never see a partial
+file. A resumed job first deletes the parts of steps after its checkpoint and rewrites them, so no
+row appears twice. Views read a job's compacted file when it exists and its parts otherwise.
+A job is run only by the process that holds its `lock` (fcntl.flock, released by the kernel when
+the process dies, so a killed run never leaves a stale lock).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import duckdb
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+_F64, _I64, _STR = pa.float64(), pa.int64(), pa.string()
+
+SCHEMAS: dict[str, pa.Schema] = {
+    "jobs": pa.schema(
+        [
+            ("job_id", _STR), ("experiment", _STR), ("experiments", _STR), ("scale", _STR),
+            ("status", _STR), ("suite", _STR), ("teacher", _STR), ("observation", _STR),
+            ("reward", _STR), ("transfer", _STR), ("task", _STR), ("target", _STR),
+            ("alpha", _F64), ("seed", _I64), ("network", _STR), ("teacher_steps", _I64),
+            ("student_steps", _I64), ("eval_episodes", _I64), ("steps_done", _I64),
+            ("spec", _STR), ("started_at", pa.timestamp("s", tz="UTC")),
+            ("finished_at", pa.timestamp("s", tz="UTC")), ("wall_s", _F64), ("error", _STR),
+            ("tscl_version", _STR), ("algorithm_version", _I64), ("versions", _STR), ("host", _STR),
+        ]
+    ),
+    "steps": pa.schema(
+        [
+            ("job_id", _STR), ("step", _I64), ("task", _STR), ("task_index", _I64),
+            ("teacher_reward", _F64), ("teacher_observation", pa.list_(_F64)),
+            ("action_probabilities", pa.list_(_F64)), ("student_steps", _I64),
+        ]
+    ),
+    "evals": pa.schema(
+        [
+            ("job_id", _STR), ("step", _I64), ("student_steps", _I64), ("task", _STR),
+            ("mean_return", _F64), ("std_return", _F64), ("episodes", _I64), ("solved", pa.bool_()),
+        ]
+    ),
+    "train": pa.schema(
+        [
+            ("job_id", _STR), ("step", _I64), ("task", _STR), ("env_steps", _I64), ("updates", _I64),
+            ("episodes", _I64), ("mean_episode_return", _F64), ("policy_loss", _F64),
+            ("value_loss", _F64), ("entropy", _F64), ("approx_kl", _F64), ("clip_fraction", _F64),
+            ("grad_norm", _F64), ("explained_variance", _F64),
+        ]
+    ),
+    "final": pa.schema(
+        [
+            ("job_id", _STR), ("eval_seed", _I64), ("task", _STR), ("mean_return", _F64),
+            ("std_return", _F64), ("episodes", _I64), ("solved", pa.bool_()),
+        ]
+    ),
+}  # fmt: skip
+ROW_TABLES = ("steps", "evals", "train", "final")
+TABLES = ("jobs", *ROW_TABLES)
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as handle:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
+def atomic_write_table(path: Path, table: pa.Table) -> None:
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="zstd")
+    atomic_write_bytes(path, sink.getvalue().to_pybytes())
+
+
+class JobStore:
+    """One job's folder."""
+
+    def __init__(self, root: Path | str, job_id: str):
+        self.root = Path(root)
+        self.job_id = job_id
+        self.dir = self.root / "jobs" / job_id
+
+    # -- locking
+    @contextlib.contextmanager
+    def lock(self) -> Iterator[bool]:
+        """Yields True while this process holds the job's lock, False if another one does."""
+        self.dir.mkdir(parents=True, exist_ok=True)
+        with open(self.dir / "lock", "a+") as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                yield False
+                return
+            try:
+                yield True
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+    def is_locked(self) -> bool:
+        if not (self.dir / "lock").exists():
+            return False
+        with self.lock() as acquired:
+            return not acquired
+
+    # -- rows
+    def write_part(self, table: str, step: int, rows: list[dict[str, Any]]) -> None:
+        data = pa.Table.from_pylist(rows, schema=SCHEMAS[table])
+        atomic_write_table(self.dir / "parts" / table / f"{step:07d}.parquet", data)
+
+    def drop_parts_from(self, step: int) -> None:
+        """Delete the parts of steps >= `step` (written after the checkpoint a resume starts from)."""
+        for table in ROW_TABLES:
+            for part in (self.dir / "parts" / table).glob("*.parquet"):
+                if int(part.stem) >= step:
+                    part.unlink()
+
+    def compact(self) -> None:
+        """Merge each table's parts into one file, then delete the parts (idempotent)."""
+        for table in ROW_TABLES:
+            parts = sorted((self.dir / "parts" / table).glob("*.parquet"))
+            if not parts:
+                continue
+            merged = pa.concat_tables([pq.read_table(p, schema=SCHEMAS[table]) for p in parts])
+            atomic_write_table(self.dir / f"{table}.parquet", merged)
+            for part in parts:
+                part.unlink()
+            (self.dir / "parts" / table).rmdir()
+
+    def read(self, table: str) -> pa.Table:
+        if table == "jobs":
+            files = [self.dir / "job.parquet"] if (self.dir / "job.parquet").exists() else []
+        else:
+            files = _table_files(self.dir, table)
+        if not files:
+            return SCHEMAS[table].empty_table()
+        return pa.concat_tables([pq.read_table(f, schema=SCHEMAS[table]) for f in files])
+
+    # -- the job row, spec, checkpoint
+    def write_job_row(self, row: dict[str, Any]) -> None:
+        atomic_write_table(
+            self.dir / "job.parquet", pa.Table.from_pylist([row], schema=SCHEMAS["jobs"])
+        )
+
+    def job_row(self) -> dict[str, Any] | None:
+        path = self.dir / "job.parquet"
+        if not path.exists():
+            return None
+        return pq.read_table(path).to_pylist()[0]
+
+    def write_spec(self, canonical_json: str) -> None:
+        path = self.dir / "spec.json"
+        if not path.exists():
+            atomic_write_bytes(path, json.dumps(json.loads(canonical_json), indent=2).encode())
+
+    @property
+    def checkpoint_path(self) -> Path:
+        return self.dir / "checkpoint.pt"
+
+    def save_checkpoint(self, state: dict) -> None:
+        import io
+
+        import torch
+
+        buffer = io.BytesIO()
+        torch.save(state, buffer)
+        atomic_write_bytes(self.checkpoint_path, buffer.getvalue())
+
+    def load_checkpoint(self) -> dict | None:
+        if not self.checkpoint_path.exists():
+            return None
+        import torch
+
+        return torch.load(self.checkpoint_path, weights_only=False)
+
+
+def _table_files(job_dir: Path, table: str) -> list[Path]:
+    compacted = job_dir / f"{table}.parquet"
+    if compacted.exists():
+        return [compacted]
+    return sorted((job_dir / "parts" / table).glob("*.parquet"))
+
+
+def job_dirs(root: Path | str) -> list[Path]:
+    base = Path(root) / "jobs"
+    return sorted(p for p in base.iterdir() if p.is_dir()) if base.exists() else []
+
+
+def table_files(root: Path | str, table: str) -> list[Path]:
+    files: list[Path] = []
+    for job_dir in job_dirs(root):
+        if table == "jobs":
+            if (job_dir / "job.parquet").exists():
+                files.append(job_dir / "job.parquet")
+        else:
+            files += _table_files(job_dir, table)
+    return files
+
+
+def connect(root: Path | str = "results") -> duckdb.DuckDBPyConnection:
+    """An in-memory DuckDB connection with one view per store table (jobs, steps, evals, train,
+    final) over the Parquet files under `root`, as they are at the time of the call."""
+    connection = duckdb.connect()
+    for table in TABLES:
+        files = table_files(root, table)
+        if files:
+            paths = ", ".join("'" + str(f).replace("'", "''") + "'" for f in files)
+            connection.execute(
+                f"CREATE VIEW {table} AS SELECT * FROM read_parquet([{paths}], union_by_name = true)"
+            )
+        else:
+            connection.register(f"_empty_{table}", SCHEMAS[table].empty_table())
+            connection.execute(f"CREATE VIEW {table} AS SELECT * FROM _empty_{table}")
+    return connection
