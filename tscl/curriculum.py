@@ -13,7 +13,7 @@ state at all: a job resumed from a checkpoint repeats an uninterrupted run bit f
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,8 +85,11 @@ def is_evaluated(spec: JobSpec, step: int) -> bool:
     return (step + 1) % spec.eval_every == 0 or step + 1 == spec.teacher_steps
 
 
-def step(state: JobState, spec: JobSpec) -> StepRecord:
-    """Run CMDP step `state.step` and advance `state` in place."""
+def step(state: JobState, spec: JobSpec, eval_tasks: Sequence[str] | None = None) -> StepRecord:
+    """Run CMDP step `state.step` and advance `state` in place.
+
+    eval_tasks: the tasks to evaluate on; default (and in every job) all tasks of the suite.
+    """
     suite = get_suite(spec.suite)
     t = state.step
     choice = state.teacher.choose(state.history(), numpy_generator(spec.seed, "teacher", t))
@@ -153,11 +156,13 @@ def load_state(spec: JobSpec, saved: dict) -> JobState:
     return state
 
 
-def run(spec: JobSpec, state: JobState | None = None) -> Iterator[tuple[JobState, StepRecord]]:
+def run(
+    spec: JobSpec, state: JobState | None = None, eval_tasks: Sequence[str] | None = None
+) -> Iterator[tuple[JobState, StepRecord]]:
     """The fold as a generator: yields (state, record) after every CMDP step."""
     state = state or initial_state(spec)
     while state.step < spec.teacher_steps:
-        record = step(state, spec)
+        record = step(state, spec, eval_tasks)
         yield state, record
 
 
@@ -176,12 +181,14 @@ def learning_curve(
     eval_episodes: int = 100,
     seed: int = 0,
     student: JobSpec | None = None,
+    tasks: Sequence[str] | None = None,
 ) -> Iterator[CurvePoint]:
     """Single-task training (the thesis's "None" column) as a library call: train on `task` for
     `steps` environment steps, evaluating on every task of the suite every `eval_interval` steps.
 
     The same fold as a `teacher = "none"` job with teacher_steps = steps / eval_interval.
     `student`: a JobSpec whose `student` config is used (default: tab:studentGWPPO).
+    `tasks`: evaluate on these tasks only (default: every task of the suite).
     """
     base = student or JobSpec()
     spec = JobSpec(
@@ -189,6 +196,6 @@ def learning_curve(
         teacher_steps=max(1, steps // eval_interval), student_steps=eval_interval,
         student=base.student, final_eval_seeds=0,
     )  # fmt: skip
-    for _, record in run(spec):
+    for _, record in run(spec, eval_tasks=tasks):
         assert record.evals is not None
         yield CurvePoint(record.student_steps, record.evals)

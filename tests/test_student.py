@@ -1,0 +1,77 @@
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from tscl.curriculum import learning_curve
+from tscl.envs import get_suite
+from tscl.rl.config import StudentConfig
+from tscl.rl.evaluate import evaluate
+from tscl.rl.student import make_student, train
+from tscl.seeding import int_seeds, torch_generator
+from tscl.spec import JobSpec
+
+
+def train_once(seed: int, network: str = "mlp"):
+    suite = get_suite("minigrid")
+    config = StudentConfig(
+        number_of_actors=4, unroll_length=32, epochs=2, minibatches=2, network=network
+    )
+    student = make_student(suite, config, torch_generator(seed, "init"))
+    env = suite.make_vec(["DoorKey-5x5"] * 4, int_seeds(seed, "env", count=4))
+    stats = train(student, env, 256, torch_generator(seed, "train"))
+    result = evaluate(student.model, suite, ["DoorKey-5x5", "Empty-6x6"], 4, seed)
+    return student, stats, result
+
+
+@pytest.mark.parametrize("network", ["mlp", "cnn"])
+def test_same_seed_gives_bit_identical_weights_and_returns(network):
+    a, stats_a, eval_a = train_once(1, network)
+    b, stats_b, eval_b = train_once(1, network)
+    for pa, pb in zip(a.model.parameters(), b.model.parameters(), strict=True):
+        assert torch.equal(pa, pb)
+    np.testing.assert_equal(dataclasses.astuple(stats_a), dataclasses.astuple(stats_b))  # NaN-aware
+    assert eval_a == eval_b
+    c, _, _ = train_once(2, network)
+    assert not torch.equal(next(a.model.parameters()), next(c.model.parameters()))
+
+
+def test_train_rounds_up_to_whole_rollouts():
+    _, stats, _ = train_once(0)
+    assert stats.env_steps == 256 and stats.updates == 2
+
+
+# Scaled configuration for CI: the thesis settings (40 actors x 256 steps, 2 epochs of one
+# minibatch, gamma 0.999) make one gradient step pair per 10,240 samples and need millions of
+# steps; 16 actors x 128 steps, 4 epochs of 4 minibatches, lr 5e-4, gamma 0.99 learns these two
+# tasks in about 10 s and 60 s on one core. scripts/learn.py runs the thesis settings.
+FAST = StudentConfig(
+    number_of_actors=16,
+    unroll_length=128,
+    epochs=4,
+    minibatches=4,
+    learning_rate=5e-4,
+    discount=0.99,
+)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("task", "steps", "threshold"), [("Empty-5x5", 98_304, 0.9), ("DoorKey-5x5", 491_520, 0.8)]
+)
+def test_student_learns(task, steps, threshold):
+    curve = list(
+        learning_curve(
+            task,
+            steps,
+            steps // 4,
+            eval_episodes=50,
+            seed=1,
+            student=JobSpec(student=FAST),
+            tasks=[task],
+        )
+    )
+    final = curve[-1].evals[0]
+    assert curve[-1].student_steps == steps
+    assert final.mean_return >= threshold, [p.evals[0].mean_return for p in curve]
