@@ -386,8 +386,9 @@ def locate(text: str, path: tuple[str, ...]) -> int | None:
         stripped = line.strip()
         if header := _HEADER.match(stripped):
             table = _split_dotted(header.group(1))
-            if path[: len(table)] == table and len(table) > best_depth:
-                best, best_depth = number, len(table)
+            depth = min(len(table), len(path))
+            if table[:depth] == path[:depth] and depth > best_depth:
+                best, best_depth = number, depth
             continue
         if assignment := _ASSIGNMENT.match(stripped):
             key = table + _split_dotted(assignment.group(1))

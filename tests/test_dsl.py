@@ -1,0 +1,149 @@
+"""Grid expansion: axes, scalars, exclude/include rules, layering, scale presets, dedupe."""
+
+import pytest
+
+from tscl.dsl import Document, expand
+from tscl.spec import JobSpec
+
+
+def jobs_of(text: str, scale: str | None = None):
+    return expand(Document.parse(text), scale)
+
+
+def axes(jobs, *keys):
+    return [tuple(_get(j.spec, k) for k in keys) for j in jobs]
+
+
+def _get(spec, key):
+    node = spec
+    for part in key.split("."):
+        node = getattr(node, part)
+    return node
+
+
+def test_lists_are_axes_and_the_grid_is_their_product_in_document_order():
+    jobs = jobs_of(
+        """
+        [experiment.a]
+        task = ["Empty-5x5", "DoorKey-5x5"]
+        seed = [1, 2, 3]
+        alpha = 0.3
+        """
+    )
+    assert axes(jobs, "task", "seed") == [
+        ("Empty-5x5", 1), ("Empty-5x5", 2), ("Empty-5x5", 3),
+        ("DoorKey-5x5", 1), ("DoorKey-5x5", 2), ("DoorKey-5x5", 3),
+    ]  # fmt: skip
+    assert {j.spec.alpha for j in jobs} == {0.3}
+    assert all(j.experiments == ("a",) for j in jobs)
+
+
+def test_sub_table_parameters_can_be_axes_and_list_values_are_wrapped():
+    jobs = jobs_of(
+        """
+        [experiment.a]
+        student.learning_rate = [0.001, 0.0003]
+        student.hidden_sizes = [[64, 64]]
+        [experiment.a.teacher_ppo]
+        epochs = 8
+        """
+    )
+    assert axes(jobs, "student.learning_rate") == [(0.001,), (0.0003,)]
+    assert {j.spec.student.hidden_sizes for j in jobs} == {(64, 64)}
+    assert {j.spec.teacher_ppo.epochs for j in jobs} == {8}
+
+
+def test_exclude_drops_every_combination_it_matches_partially():
+    jobs = jobs_of(
+        """
+        [experiment.a]
+        task = ["Empty-5x5", "DoorKey-5x5"]
+        seed = [1, 2]
+        exclude = [{task = "DoorKey-5x5", seed = 2}, {seed = 3}]
+        """
+    )
+    assert axes(jobs, "task", "seed") == [("Empty-5x5", 1), ("Empty-5x5", 2), ("DoorKey-5x5", 1)]
+
+
+def test_include_extends_matching_combinations_or_adds_a_new_one():
+    jobs = jobs_of(
+        """
+        [experiment.a]
+        task = ["Empty-5x5", "DoorKey-5x5"]
+        seed = [1]
+        include = [
+          # matches the DoorKey job (task is an axis): adds a learning rate to it only
+          {task = "DoorKey-5x5", student = {learning_rate = 0.001}},
+          # matches no combination (seed 9 is not on the axis): a new job
+          {task = "FourRooms", seed = 9},
+          # names no axis: extends every combination
+          {eval_episodes = 7},
+        ]
+        """
+    )
+    assert axes(jobs, "task", "seed", "student.learning_rate", "eval_episodes") == [
+        ("Empty-5x5", 1, 3e-4, 7),
+        ("DoorKey-5x5", 1, 0.001, 7),
+        ("FourRooms", 9, 3e-4, 7),
+    ]
+
+
+def test_layers_defaults_experiment_then_scale_win_in_that_order():
+    text = """
+    [defaults]
+    eval_episodes = 50
+    alpha = 0.9
+    [scale.quick]
+    teacher_steps = 3
+    eval_episodes = 2
+    [experiment.a]
+    alpha = 0.1
+    """
+    (job,) = jobs_of(text, "quick")
+    assert (job.spec.alpha, job.spec.eval_episodes, job.spec.teacher_steps) == (0.1, 2, 3)
+    assert job.spec.scale == "quick"
+    (thesis,) = jobs_of(text)
+    assert thesis.spec.scale == "thesis" and thesis.spec.teacher_steps == 1000
+    assert thesis.spec.eval_episodes == 50
+    # Built-in defaults are the thesis's tables.
+    assert thesis.spec.student == JobSpec().student and thesis.spec.student.learning_rate == 3e-4
+
+
+def test_identical_jobs_of_two_experiments_are_one_job():
+    jobs = jobs_of(
+        """
+        [experiment.a]
+        task = ["Empty-5x5", "DoorKey-5x5"]
+        [experiment.b]
+        task = ["DoorKey-5x5", "FourRooms"]
+        """
+    )
+    assert axes(jobs, "task") == [("Empty-5x5",), ("DoorKey-5x5",), ("FourRooms",)]
+    assert jobs[1].experiments == ("a", "b")
+
+
+def test_the_repository_experiments_file_expands_at_every_scale():
+    from pathlib import Path
+
+    document = Document.load(Path(__file__).parent.parent / "experiments.toml")
+    for scale in ("smoke", "mini", "thesis"):
+        jobs = expand(document, scale)
+        assert jobs and {j.spec.scale for j in jobs} == {scale}
+    assert {j.spec.task for j in expand(document, "smoke")} >= {"Empty-5x5", "KeyCorridor-S6R3"}
+
+
+def test_expansion_is_pure():
+    text = '[experiment.a]\ntask = ["Empty-5x5", "DoorKey-5x5"]\nseed = [1, 2]\n'
+    assert [j.job_id for j in jobs_of(text)] == [j.job_id for j in jobs_of(text)]
+
+
+@pytest.mark.parametrize("scale", ["smoke", None])
+def test_unknown_scale_is_an_error_listing_the_defined_ones(scale):
+    from tscl.errors import DSLError
+
+    text = "[scale.smoke]\nteacher_steps = 1\n[experiment.a]\nseed = 1\n"
+    if scale is None:
+        with pytest.raises(DSLError, match="unknown scale 'huge'; defined: smoke, thesis"):
+            jobs_of(text, "huge")
+    else:
+        assert jobs_of(text, scale)[0].spec.teacher_steps == 1

@@ -1,0 +1,25 @@
+"""A corpus of malformed experiment files (tests/dsl_errors/*.toml): each states, in its first
+line, the message it must produce (`# expect: ...`, located by file, line and key)."""
+
+from pathlib import Path
+
+import pytest
+
+from tscl.dsl import Document, expand
+from tscl.errors import DSLError
+
+CORPUS = sorted((Path(__file__).parent / "dsl_errors").glob("*.toml"))
+
+
+def test_the_corpus_is_large_enough():
+    assert len(CORPUS) >= 15
+
+
+@pytest.mark.parametrize("path", CORPUS, ids=lambda p: p.stem)
+def test_malformed_file_gives_its_message(path):
+    expected = path.read_text().splitlines()[0].removeprefix("# expect: ")
+    with pytest.raises(DSLError) as caught:
+        expand(Document.load(path), "smoke" if "[scale.smoke]" in path.read_text() else None)
+    message = str(caught.value)
+    assert message.startswith(str(path)), message
+    assert expected in message, message

@@ -1,0 +1,127 @@
+"""The three laws of job identity (property tests).
+
+1. Reordering or reformatting the TOML changes no id.
+2. Adding a value to an axis leaves every existing id unchanged.
+3. Changing anything that changes results (a budget, a hyperparameter, the algorithm version)
+   changes every id.
+"""
+
+import dataclasses
+import json
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tscl.dsl import Document, expand
+from tscl.spec import JobSpec
+
+TASKS = ["Empty-5x5", "Empty-6x6", "DoorKey-5x5", "FourRooms", "KeyCorridor-S3R1"]
+
+experiments = st.fixed_dictionaries(
+    {
+        "task": st.lists(st.sampled_from(TASKS), min_size=1, max_size=3, unique=True),
+        "seed": st.lists(st.integers(0, 10**6), min_size=1, max_size=3, unique=True),
+        "alpha": st.sampled_from([0.1, 0.5, 0.9]),
+        "student": st.fixed_dictionaries(
+            {
+                "learning_rate": st.lists(
+                    st.sampled_from([1e-3, 3e-4, 1e-4]), min_size=1, max_size=2, unique=True
+                )
+            }
+        ),
+    },
+    optional={
+        "eval_episodes": st.integers(1, 100),
+        "teacher": st.sampled_from(["none", "uniform"]),
+    },
+)
+
+
+def value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(value(x) for x in v) + "]"
+    return repr(v)
+
+
+def to_toml(experiment: dict, order: list[str], style: int) -> str:
+    """Serialise one experiment with keys in `order`, in one of three equivalent layouts."""
+    lines = ["# generated", "[experiment.x]"]
+    sub = experiment["student"]
+    for key in order:
+        if key == "student":
+            if style == 0:
+                lines.append(
+                    "student = { " + ", ".join(f"{k} = {value(v)}" for k, v in sub.items()) + " }"
+                )
+            elif style == 1:
+                lines += [f"student.{k}    =   {value(v)}   # dotted" for k, v in sub.items()]
+        else:
+            lines.append(f"{key} = {value(experiment[key])}")
+    if style == 2:  # a separate sub-table after the experiment's own keys
+        lines += ["", "[experiment.x.student]", *(f"{k} = {value(v)}" for k, v in sub.items())]
+    return "\n".join(lines) + "\n"
+
+
+def ids(text: str) -> list[str]:
+    return [job.job_id for job in expand(Document.parse(text), "thesis")]
+
+
+@settings(max_examples=40, deadline=None)
+@given(experiments, st.randoms(use_true_random=False), st.integers(0, 2), st.integers(0, 2))
+def test_reordering_and_reformatting_changes_no_id(experiment, rng, style_a, style_b):
+    order = list(experiment)
+    shuffled = order[:]
+    rng.shuffle(shuffled)
+    assert sorted(ids(to_toml(experiment, order, style_a))) == sorted(
+        ids(to_toml(experiment, shuffled, style_b))
+    )
+
+
+@settings(max_examples=40, deadline=None)
+@given(experiments, st.sampled_from(["task", "seed", "student.learning_rate"]), st.data())
+def test_adding_a_value_to_an_axis_keeps_every_existing_id(experiment, axis, data):
+    before = set(ids(to_toml(experiment, list(experiment), 0)))
+    grown = json.loads(json.dumps(experiment))
+    if axis == "task":
+        grown["task"].append(
+            data.draw(
+                st.sampled_from([t for t in TASKS if t not in grown["task"]] or ["MultiRoom-N2-S4"])
+            )
+        )
+    elif axis == "seed":
+        grown["seed"].append(max(grown["seed"]) + 1)
+    else:
+        grown["student"]["learning_rate"].append(0.05)
+    after = set(ids(to_toml(grown, list(grown), 0)))
+    assert before < after
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    experiments,
+    st.sampled_from(
+        [("teacher_steps", 7), ("student_steps", 999), ("eval_episodes", 123), ("final_eval_seeds", 3),
+         ("student.gae_lambda", 0.9), ("student.epochs", 5), ("student.discount", 0.5),
+         ("teacher_ppo.clipping_range", 0.3), ("student.network", "cnn")]
+    ),
+)  # fmt: skip
+def test_changing_a_budget_or_hyperparameter_changes_every_id(experiment, change):
+    text = to_toml(experiment, list(experiment), 1)
+    key, new = change
+    before = set(ids(text))
+    after = set(ids(text + f"[scale.thesis]\n{key} = {value(new)}\n"))
+    assert before.isdisjoint(after) and len(before) == len(after)
+
+
+def test_the_algorithm_version_is_part_of_the_id():
+    spec = JobSpec()
+    bumped = dataclasses.replace(spec, algorithm_version=spec.algorithm_version + 1)
+    assert spec.job_id != bumped.job_id
+    assert (
+        JobSpec.from_dict(spec.to_dict()) == spec
+        and JobSpec.from_dict(spec.to_dict()).job_id == spec.job_id
+    )
