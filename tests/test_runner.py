@@ -1,0 +1,129 @@
+"""One job through the fold and the store: records, resume, failure."""
+
+import dataclasses
+import io
+
+import numpy as np
+import pytest
+import torch
+
+from tscl import curriculum
+from tscl.rl.config import StudentConfig
+from tscl.runner import DONE, FAILED, run_job
+from tscl.spec import JobSpec
+from tscl.store import JobStore, connect
+
+SMALL = StudentConfig(number_of_actors=2, unroll_length=32, hidden_sizes=(32,))
+
+
+def small_spec(**changes) -> JobSpec:
+    base = JobSpec(
+        task="Empty-5x5",
+        teacher_steps=3,
+        student_steps=64,
+        eval_episodes=1,
+        final_eval_seeds=1,
+        student=SMALL,
+        scale="test",
+    )
+    return dataclasses.replace(base, **changes)
+
+
+def test_a_job_records_every_step_and_the_final_evaluation(tmp_path):
+    spec = small_spec(eval_every=2)
+    assert run_job(spec, tmp_path, ("exp",)) == DONE
+    db = connect(tmp_path)
+    job = db.execute("SELECT status, experiment, steps_done, task, seed, spec FROM jobs").fetchone()
+    assert (
+        job[:5] == ("done", "exp", 3, "Empty-5x5", 0)
+        and JobSpec.from_dict(__import__("json").loads(job[5])) == spec
+    )
+    assert db.execute("SELECT step, task, student_steps FROM steps ORDER BY step").fetchall() == [
+        (0, "Empty-5x5", 64),
+        (1, "Empty-5x5", 128),
+        (2, "Empty-5x5", 192),
+    ]
+    # eval_every=2: evaluated after step 1 and after the last step (2), on all 18 tasks
+    assert db.execute(
+        "SELECT step, count(*) FROM evals GROUP BY step ORDER BY step"
+    ).fetchall() == [
+        (1, 18),
+        (2, 18),
+    ]
+    assert db.execute("SELECT count(*) FROM train").fetchone() == (3,)
+    assert db.execute("SELECT count(*), min(eval_seed) FROM final").fetchone() == (18, 0)
+    rewards = db.execute("SELECT step, teacher_reward FROM steps ORDER BY step").fetchall()
+    assert rewards[0][1] is None  # not evaluated: no reward
+    total = db.execute("SELECT sum(mean_return) FROM evals WHERE step = 2").fetchone()[0]
+    assert rewards[2][1] == pytest.approx(total)  # source reward = sum over tasks
+    probabilities = db.execute("SELECT action_probabilities FROM steps WHERE step = 0").fetchone()[
+        0
+    ]
+    assert probabilities[0] == 1.0 and sum(probabilities) == 1.0 and len(probabilities) == 18
+    # Running it again does nothing.
+    assert run_job(spec, tmp_path) == DONE
+    assert db.execute("SELECT count(*) FROM steps").fetchone() == (3,)
+
+
+def test_resuming_from_a_checkpoint_repeats_the_uninterrupted_fold_bit_for_bit():
+    spec = small_spec(teacher_steps=4)
+    straight = [r for _, r in curriculum.run(spec)]
+
+    state = curriculum.initial_state(spec)
+    first = [curriculum.step(state, spec) for _ in range(2)]
+    buffer = io.BytesIO()
+    torch.save(curriculum.state_dict(state), buffer)
+    buffer.seek(0)
+    resumed_state = curriculum.load_state(spec, torch.load(buffer, weights_only=False))
+    rest = [r for _, r in curriculum.run(spec, resumed_state)]
+
+    for a, b in zip(straight, first + rest, strict=True):
+        assert (a.step, a.task, a.student_steps, a.evals) == (
+            b.step,
+            b.task,
+            b.student_steps,
+            b.evals,
+        )
+        np.testing.assert_equal(dataclasses.astuple(a.train), dataclasses.astuple(b.train))
+    end_a = curriculum.state_dict(state) if False else None  # noqa: F841
+    final_straight = curriculum.initial_state(spec)
+    for _ in curriculum.run(spec, final_straight):
+        pass
+    for pa, pb in zip(
+        final_straight.student.model.parameters(),
+        resumed_state.student.model.parameters(),
+        strict=True,
+    ):
+        assert torch.equal(pa, pb)
+
+
+def test_a_failing_job_is_recorded_with_its_error_and_keeps_its_rows(tmp_path, monkeypatch):
+    spec = small_spec(teacher_steps=3)
+    real_step = curriculum.step
+
+    def failing_step(state, spec, eval_tasks=None):
+        if state.step == 2:
+            raise RuntimeError("simulated divergence")
+        return real_step(state, spec, eval_tasks)
+
+    monkeypatch.setattr(curriculum, "step", failing_step)
+    assert run_job(spec, tmp_path) == FAILED
+    row = JobStore(tmp_path, spec.job_id).job_row()
+    assert row["status"] == "failed" and row["error"] == "RuntimeError: simulated divergence"
+    assert row["steps_done"] == 2
+    assert connect(tmp_path).execute("SELECT count(*) FROM steps").fetchone() == (2,)
+    assert "simulated divergence" in (tmp_path / "jobs" / spec.job_id / "log.txt").read_text()
+
+    monkeypatch.setattr(curriculum, "step", real_step)  # the bug is fixed: the rerun resumes
+    assert run_job(spec, tmp_path) == DONE
+    assert connect(tmp_path).execute("SELECT count(*) FROM steps").fetchone() == (3,)
+    assert "resuming job" in (tmp_path / "jobs" / spec.job_id / "log.txt").read_text()
+
+
+def test_a_busy_job_is_not_run_twice(tmp_path):
+    spec = small_spec()
+    with JobStore(tmp_path, spec.job_id).lock() as acquired:
+        assert acquired
+        # flock is per open file description: a second open in this process conflicts too
+        assert run_job(spec, tmp_path) == "busy"
+    assert not (tmp_path / "jobs" / spec.job_id / "job.parquet").exists()

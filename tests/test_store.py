@@ -1,0 +1,96 @@
+"""The Parquet store. Rows here are synthetic (made up in the tests), not results."""
+
+import multiprocessing as mp
+
+import pyarrow.parquet as pq
+
+from tscl.store import JobStore, connect, table_files
+
+
+def eval_rows(job_id, step, n=2):
+    return [
+        {"job_id": job_id, "step": step, "student_steps": 10 * (step + 1), "task": f"t{i}",
+         "mean_return": 0.1 * i, "std_return": 0.0, "episodes": 3, "solved": i > 0}
+        for i in range(n)
+    ]  # fmt: skip
+
+
+def test_parts_are_visible_then_compacted_into_one_file(tmp_path):
+    store = JobStore(tmp_path, "job1")
+    for step in range(3):
+        store.write_part("evals", step, eval_rows("job1", step))
+    assert connect(tmp_path).execute("SELECT count(*) FROM evals").fetchone() == (6,)
+    store.compact()
+    assert table_files(tmp_path, "evals") == [tmp_path / "jobs" / "job1" / "evals.parquet"]
+    assert not (tmp_path / "jobs" / "job1" / "parts" / "evals").exists()
+    rows = connect(tmp_path).execute("SELECT step, task FROM evals ORDER BY step, task").fetchall()
+    assert rows == [(s, f"t{i}") for s in range(3) for i in range(2)]
+    store.compact()  # idempotent
+    assert connect(tmp_path).execute("SELECT count(*) FROM evals").fetchone() == (6,)
+
+
+def test_resume_drops_parts_after_the_checkpoint_so_no_row_appears_twice(tmp_path):
+    store = JobStore(tmp_path, "job1")
+    for step in range(4):
+        store.write_part("evals", step, eval_rows("job1", step))
+    store.drop_parts_from(2)
+    for step in range(2, 4):  # the resumed run writes steps 2 and 3 again
+        store.write_part("evals", step, eval_rows("job1", step))
+    counts = (
+        connect(tmp_path)
+        .execute("SELECT step, count(*) FROM evals GROUP BY step ORDER BY step")
+        .fetchall()
+    )
+    assert counts == [(0, 2), (1, 2), (2, 2), (3, 2)]
+
+
+def test_every_table_has_a_view_even_when_empty(tmp_path):
+    connection = connect(tmp_path)
+    for table in ("jobs", "steps", "evals", "train", "final"):
+        assert connection.execute(f"SELECT count(*) FROM {table}").fetchone() == (0,)
+    assert "mean_return" in [d[0] for d in connection.execute("SELECT * FROM evals").description]
+
+
+def test_no_temporary_files_are_left_and_files_are_valid_parquet(tmp_path):
+    store = JobStore(tmp_path, "j")
+    store.write_part("evals", 0, eval_rows("j", 0))
+    files = list((tmp_path / "jobs" / "j").rglob("*"))
+    assert not [f for f in files if f.name.endswith(".tmp")]
+    assert (
+        pq.read_table(tmp_path / "jobs" / "j" / "parts" / "evals" / "0000000.parquet").num_rows == 2
+    )
+
+
+def _hold_lock(root, ready, release):
+    with JobStore(root, "j").lock() as acquired:
+        assert acquired
+        ready.set()
+        release.wait(10)
+
+
+def test_a_job_lock_is_exclusive_across_processes_and_freed_when_released(tmp_path):
+    context = mp.get_context("spawn")
+    ready, release = context.Event(), context.Event()
+    holder = context.Process(target=_hold_lock, args=(tmp_path, ready, release))
+    holder.start()
+    assert ready.wait(30)
+    store = JobStore(tmp_path, "j")
+    assert store.is_locked()
+    with store.lock() as acquired:
+        assert not acquired
+    release.set()
+    holder.join(10)
+    assert not store.is_locked()
+    with store.lock() as acquired:
+        assert acquired
+
+
+def test_a_killed_holder_frees_the_lock(tmp_path):
+    context = mp.get_context("spawn")
+    ready, release = context.Event(), context.Event()
+    holder = context.Process(target=_hold_lock, args=(tmp_path, ready, release))
+    holder.start()
+    assert ready.wait(30)
+    holder.kill()
+    holder.join(10)
+    assert not JobStore(tmp_path, "j").is_locked()
