@@ -67,7 +67,8 @@ def test_a_job_records_every_step_and_the_final_evaluation(tmp_path):
 
 def test_resuming_from_a_checkpoint_repeats_the_uninterrupted_fold_bit_for_bit():
     spec = small_spec(teacher_steps=4)
-    straight = [r for _, r in curriculum.run(spec)]
+    straight_state = curriculum.initial_state(spec)
+    straight = [r for _, r in curriculum.run(spec, straight_state)]
 
     state = curriculum.initial_state(spec)
     first = [curriculum.step(state, spec) for _ in range(2)]
@@ -85,12 +86,8 @@ def test_resuming_from_a_checkpoint_repeats_the_uninterrupted_fold_bit_for_bit()
             b.evals,
         )
         np.testing.assert_equal(dataclasses.astuple(a.train), dataclasses.astuple(b.train))
-    end_a = curriculum.state_dict(state) if False else None  # noqa: F841
-    final_straight = curriculum.initial_state(spec)
-    for _ in curriculum.run(spec, final_straight):
-        pass
     for pa, pb in zip(
-        final_straight.student.model.parameters(),
+        straight_state.student.model.parameters(),
         resumed_state.student.model.parameters(),
         strict=True,
     ):
