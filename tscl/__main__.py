@@ -1,0 +1,3 @@
+from tscl.cli import app
+
+app(prog_name="tscl")
