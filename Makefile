@@ -1,0 +1,34 @@
+# The two commands of the README: `make demo` and `make test`. Both create .venv on first use.
+# torch is pinned to the CPU build that this project's machines carry (a bare `torch` would pull
+# a multi-GB CUDA build); override with `make TORCH=torch==X.Y.Z ...`.
+PYTHON ?= python3
+TORCH ?= torch==2.13.0
+VENV := .venv
+BIN := $(VENV)/bin
+EXTRAS ?= dev
+
+.PHONY: install demo test lint bench clean-results
+
+$(VENV)/.installed-$(EXTRAS): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet "$(TORCH)"
+	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
+	touch $@
+
+install: $(VENV)/.installed-$(EXTRAS)
+
+# A smoke-scale run of every experiment (real MiniGrid, real PPO, seconds per job), then a table.
+demo: install
+	$(BIN)/tscl run experiments.toml --scale smoke
+	$(BIN)/tscl query -- "$$(cat scripts/demo_report.sql)"
+
+test: install
+	$(BIN)/python -m pytest -n 2 --durations=15
+
+lint: install
+	$(BIN)/ruff check tscl tests scripts
+	$(BIN)/ruff format --check tscl tests scripts
+
+bench: install
+	$(BIN)/python scripts/bench.py
