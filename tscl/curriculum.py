@@ -1,9 +1,14 @@
 """The CMDP as a fold (thesis "Teacher Curriculum Markov Decision Process"): one job, step by step.
 
 One CMDP step: the teacher picks a task from the evaluation history; the student trains
-`student_steps` steps on it (transfer method "policy": all weights carry over, thesis "Transfer
-Method"); the student is evaluated on every task of the suite for `eval_episodes` episodes; the
-teacher receives its reward ("Reward Signal") and learns. `step(state, spec)` advances the state
+`student_steps` steps on it with the job's transfer method (thesis "Transfer Method", below);
+the student is evaluated on every task of the suite for `eval_episodes` episodes; the teacher
+receives its reward ("Reward Signal") and learns.
+
+Transfer methods: `policy` keeps all the student's weights from task to task. `reward` starts a
+fresh student (new weights, new optimizer) whenever the task changes, and adds the frozen value
+function of the student at the end of the previous CMDP step to the environment reward,
+r_i + v_prev(s_i) (none on the first step). `both` keeps the weights and adds the same reward. `step(state, spec)` advances the state
 by one CMDP step and returns what happened; the state after a step is the checkpoint.
 
 Every generator of a step is derived from (spec.seed, purpose, step) (tscl/seeding.py) and the
@@ -14,17 +19,21 @@ state at all: a job resumed from a checkpoint repeats an uninterrupted run bit f
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
+from copy import deepcopy
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from tscl.envs.suite import Suite, get_suite
 from tscl.rl.evaluate import TaskEval, evaluate
+from tscl.rl.networks import ActorCritic
 from tscl.rl.student import Student, TrainStats, make_student, train
 from tscl.seeding import int_seeds, numpy_generator, torch_generator
 from tscl.spec import JobSpec
 from tscl.teachers import Teacher, make_teacher
 from tscl.teachers.base import History
+from tscl.teachers.pca import flat_weights, load_or_fit
 
 
 @dataclass
@@ -35,15 +44,15 @@ class JobState:
     student: Student
     teacher: Teacher
     chosen: list[int] = field(default_factory=list)
-    returns: list[np.ndarray] = field(
-        default_factory=list
-    )  # per step: (num_tasks,), NaN if not evaluated
+    # per step: the (num_tasks,) mean evaluation returns, NaN where the step was not evaluated
+    returns: list[np.ndarray] = field(default_factory=list)
     student_steps: int = 0
+    previous_value: ActorCritic | None = None  # frozen, for the reward-shaping transfers
 
     def history(self) -> History:
         width = len(self.returns[0]) if self.returns else 0
         returns = np.array(self.returns) if self.returns else np.zeros((0, width))
-        return History(tuple(self.chosen), returns)
+        return History(tuple(self.chosen), returns, lambda: flat_weights(self.student.model))
 
 
 @dataclass(frozen=True)
@@ -59,18 +68,21 @@ class StepRecord:
     evals: list[TaskEval] | None  # None when the step was not evaluated
 
 
-def _check_supported(spec: JobSpec) -> None:
-    if spec.transfer != "policy":
-        raise NotImplementedError(
-            f"transfer {spec.transfer!r} is not implemented yet; only 'policy' runs in this version"
-        )
-
-
-def initial_state(spec: JobSpec) -> JobState:
-    _check_supported(spec)
+def initial_state(spec: JobSpec, folder: Path | None = None) -> JobState:
+    """The state before the first CMDP step. `folder`: where the job keeps files it derives
+    from its spec (the PCA basis, tscl/teachers/pca.py); None keeps them in memory only."""
     suite = get_suite(spec.suite)
     student = make_student(suite, spec.student, torch_generator(spec.seed, "student-init"))
-    return JobState(0, student, make_teacher(spec, suite.tasks))
+    teacher = make_teacher(spec, suite.tasks)
+    if spec.teacher == "ppo" and spec.observation == "pca":
+        teacher.pca = load_or_fit(spec, folder)
+    return JobState(0, student, teacher)
+
+
+def frozen_copy(model: ActorCritic) -> ActorCritic:
+    copy = deepcopy(model)
+    copy.requires_grad_(False)
+    return copy
 
 
 def teacher_reward(spec: JobSpec, suite: Suite, evals: list[TaskEval]) -> float:
@@ -94,10 +106,21 @@ def step(state: JobState, spec: JobSpec, eval_tasks: Sequence[str] | None = None
     t = state.step
     choice = state.teacher.choose(state.history(), numpy_generator(spec.seed, "teacher", t))
     task = suite.tasks[choice.task_index]
+    if spec.transfer == "reward" and state.chosen and choice.task_index != state.chosen[-1]:
+        state.student = make_student(
+            suite, spec.student, torch_generator(spec.seed, "student-init", t)
+        )
+    bonus = None
+    if state.previous_value is not None:
+        bonus = state.previous_value.value
     actors = spec.student.number_of_actors
     env = suite.make_vec([task] * actors, int_seeds(spec.seed, "train-env", t, count=actors))
-    stats = train(state.student, env, spec.student_steps, torch_generator(spec.seed, "train", t))
+    stats = train(
+        state.student, env, spec.student_steps, torch_generator(spec.seed, "train", t), bonus
+    )
     state.student_steps += stats.env_steps
+    if spec.transfer in ("reward", "both"):
+        state.previous_value = frozen_copy(state.student.model)
 
     evals = None
     returns = np.full(len(suite.tasks), np.nan)
@@ -142,17 +165,23 @@ def state_dict(state: JobState) -> dict:
         "chosen": list(state.chosen),
         "returns": [r.tolist() for r in state.returns],
         "student_steps": state.student_steps,
+        "previous_value": None
+        if state.previous_value is None
+        else state.previous_value.state_dict(),
     }
 
 
-def load_state(spec: JobSpec, saved: dict) -> JobState:
-    state = initial_state(spec)
+def load_state(spec: JobSpec, saved: dict, folder: Path | None = None) -> JobState:
+    state = initial_state(spec, folder)
     state.step = saved["step"]
     state.student.load_state_dict(saved["student"])
     state.teacher.load_state_dict(saved["teacher"])
     state.chosen = list(saved["chosen"])
     state.returns = [np.array(r, dtype=np.float64) for r in saved["returns"]]
     state.student_steps = saved["student_steps"]
+    if saved["previous_value"] is not None:
+        state.previous_value = frozen_copy(state.student.model)
+        state.previous_value.load_state_dict(saved["previous_value"])
     return state
 
 

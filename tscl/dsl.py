@@ -255,6 +255,10 @@ def _check(document: Document, where: tuple[str, ...], key: str, value: Any) -> 
     elif expected is str:
         ok = isinstance(value, str)
         name = "a string"
+    elif expected == tuple[str, ...]:
+        ok = isinstance(value, list) and all(isinstance(v, str) for v in value)
+        value = tuple(value) if ok else value
+        name = "a list of strings"
     else:  # tuple[int, ...]
         ok = isinstance(value, list) and all(
             isinstance(v, int) and not isinstance(v, bool) for v in value
@@ -275,6 +279,7 @@ _CHOICES: dict[str, Any] = {
     "suite": suite_names,
     "student.network": lambda: ("cnn", "mlp"),
     "teacher_ppo.network": lambda: ("mlp", "lstm"),
+    "switch_rule": lambda: ("every", "threshold"),
     "student.optimizer": lambda: ("adam",),
     "teacher_ppo.optimizer": lambda: ("adam",),
 }
@@ -283,13 +288,24 @@ _POSITIVE = (
     "student_steps",
     "eval_episodes",
     "eval_every",
+    "pca_components",
+    "pca_rounds",
+    "window",
+    "buffer_size",
+    "switch_every",
     *(
         f"{t}.{k}"
         for t in SUBTABLES
         for k in ("minibatches", "epochs", "unroll_length", "number_of_actors")
     ),
 )
-_UNIT_INTERVAL = ("alpha", *(f"{t}.{k}" for t in SUBTABLES for k in ("discount", "gae_lambda")))
+_UNIT_INTERVAL = (
+    "alpha",
+    "fast_alpha",
+    "slow_alpha",
+    "epsilon",
+    *(f"{t}.{k}" for t in SUBTABLES for k in ("discount", "gae_lambda")),
+)
 
 
 def _build_spec(
@@ -321,6 +337,14 @@ def _build_spec(
         **top,
     )
     tasks = get_suite(spec.suite).tasks
+    for name in spec.sequence:
+        if name not in tasks:
+            raise fail(
+                "sequence",
+                f"unknown task {name!r} in suite {spec.suite!r}; valid tasks: {', '.join(tasks)}",
+            )
+    if spec.teacher == "sequence" and not spec.sequence:
+        raise fail("sequence", "teacher 'sequence' needs a non-empty list of tasks")
     for key in ("task", "target"):
         if getattr(spec, key) not in tasks:
             raise fail(

@@ -148,7 +148,11 @@ def run_job(
         steps_done = 0
         try:
             saved = store.load_checkpoint()
-            state = curriculum.load_state(spec, saved) if saved else curriculum.initial_state(spec)
+            state = (
+                curriculum.load_state(spec, saved, store.dir)
+                if saved
+                else curriculum.initial_state(spec, store.dir)
+            )
             steps_done = state.step
             store.drop_parts_from(state.step)
             store.write_job_row(row.make("running", state.step))

@@ -32,6 +32,11 @@ class JobSpec:
     (and always after the last). final_eval_seeds: evaluation seeds of the final evaluation
     (thesis "Generality of Agents": 5), each with eval_episodes episodes per task.
     task: the task of a single-task ("none") job; target: the target task of the target reward.
+
+    Teacher parameters (docs/teachers.md): alpha (EMA observation), fast_alpha and slow_alpha
+    (FS-EMA), pca_components and pca_rounds (PCA observation and its weight dataset), window
+    (`window` teacher), buffer_size (`thompson`), epsilon (exploration of `lp` and `window`),
+    sequence, switch_rule ("every" or "threshold"), switch_every, switch_threshold (`sequence`).
     """
 
     suite: str = "minigrid"
@@ -42,6 +47,17 @@ class JobSpec:
     task: str = "Empty-5x5"
     target: str = "KeyCorridor-S3R3"
     alpha: float = 0.5
+    fast_alpha: float = 0.5
+    slow_alpha: float = 0.1
+    pca_components: int = 16
+    pca_rounds: int = 8
+    window: int = 10
+    buffer_size: int = 10
+    epsilon: float = 0.0
+    sequence: tuple[str, ...] = ()
+    switch_rule: str = "every"
+    switch_every: int = 100
+    switch_threshold: float = 0.5
     seed: int = 0
     teacher_steps: int = 1000
     student_steps: int = 10000
@@ -72,6 +88,8 @@ class JobSpec:
         for sub in (student, teacher):
             if "hidden_sizes" in sub:
                 sub["hidden_sizes"] = tuple(sub["hidden_sizes"])
+        if "sequence" in data:
+            data["sequence"] = tuple(data["sequence"])
         return cls(
             student=StudentConfig(**student), teacher_ppo=TeacherPPOConfig(**teacher), **data
         )

@@ -112,3 +112,53 @@ def make_network(
 
 def count_parameters(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())
+
+
+class LSTMActorCritic(ActorCritic):
+    """The thesis's LSTM teacher ("Network Architecture"): the MLP feature embedding, then an
+    LSTM with a hidden state of `lstm_size`, then the policy and value heads.
+
+    The recurrent state travels with the observation: the input is [obs, h, c] and the forward
+    pass returns the heads computed from the new h. PPO therefore treats each stored (obs, h, c)
+    as one input and back-propagates through a single LSTM step (the stored state is a constant),
+    which keeps the shared `ppo_update` (shuffled minibatches) valid for recurrent teachers.
+    """
+
+    def __init__(
+        self,
+        obs_size: int,
+        num_actions: int,
+        hidden_sizes: Sequence[int],
+        lstm_size: int,
+        generator: torch.Generator,
+    ):
+        super().__init__()
+        self.obs_size, self.lstm_size = obs_size, lstm_size
+        self.embedding = MLPActorCritic((obs_size,), num_actions, hidden_sizes, generator).torso
+        self.lstm = nn.LSTMCell(self.embedding[-2].out_features, lstm_size)
+        for name, weight in self.lstm.named_parameters():
+            if "weight" in name:
+                nn.init.orthogonal_(weight, generator=generator)
+            else:
+                nn.init.zeros_(weight)
+        self.torso = self.embedding
+        self.feature_size = lstm_size
+        self.policy_head = nn.Linear(lstm_size, num_actions)
+        self.value_head = nn.Linear(lstm_size, 1)
+        _init_linear_and_conv(self.policy_head, 0.01, generator)
+        _init_linear_and_conv(self.value_head, 1.0, generator)
+
+    @property
+    def input_size(self) -> int:
+        return self.obs_size + 2 * self.lstm_size
+
+    def recurrent_step(self, inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """[obs, h, c] (N, input_size) -> (features h' (N, lstm_size), new state [h', c'])."""
+        obs = inputs[:, : self.obs_size].float()
+        h = inputs[:, self.obs_size : self.obs_size + self.lstm_size]
+        c = inputs[:, self.obs_size + self.lstm_size :]
+        h, c = self.lstm(self.embedding(obs), (h, c))
+        return h, torch.cat([h, c], dim=1)
+
+    def features(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.recurrent_step(obs)[0]

@@ -1,11 +1,13 @@
 """Teachers: who picks the student's next task (thesis "Teacher Curriculum Markov Decision
 Process" and "Baselines")."""
 
-from tscl.teachers.base import TEACHERS, Teacher, make_teacher
+from tscl.teachers.base import TEACHER_NAMES, Teacher, make_teacher
 
 # Teacher observations (thesis "Teacher Observation") and rewards ("Reward Signal").
 OBSERVATIONS = ("rh", "ptr", "lp", "alp", "ema", "fs-ema", "pca")
 REWARDS = ("source", "target")
 TRANSFERS = ("policy", "reward", "both")
+
+TEACHERS = TEACHER_NAMES
 
 __all__ = ["OBSERVATIONS", "REWARDS", "TEACHERS", "TRANSFERS", "Teacher", "make_teacher"]

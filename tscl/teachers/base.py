@@ -24,11 +24,28 @@ class Choice:
 
 @dataclass(frozen=True)
 class History:
-    """Everything a teacher may look at: per CMDP step so far, the chosen task and the per-task
-    mean evaluation returns ((steps, num_tasks); NaN rows where a step was not evaluated)."""
+    """Everything a teacher may look at.
+
+    chosen: the task index chosen at each CMDP step so far. returns: (steps, num_tasks) mean
+    evaluation returns after each step, a row of NaN where a step was not evaluated
+    (eval_every > 1). student_weights: the student's flattened weights now (for the PCA
+    observation), computed only when called.
+    """
 
     chosen: tuple[int, ...]
     returns: np.ndarray
+    student_weights: Callable[[], np.ndarray] | None = None
+
+    def evaluated(self) -> np.ndarray:
+        """(E, num_tasks): the rows of the evaluated steps, oldest first."""
+        if len(self.returns) == 0:
+            return self.returns
+        return self.returns[~np.isnan(self.returns).all(axis=1)]
+
+    def last_evaluated_step(self) -> int:
+        """The index of the last evaluated step, -1 if none."""
+        evaluated = np.flatnonzero(~np.isnan(self.returns).all(axis=1)) if len(self.returns) else []
+        return int(evaluated[-1]) if len(evaluated) else -1
 
 
 class Teacher(Protocol):
@@ -71,11 +88,28 @@ class UniformTeacher(SingleTaskTeacher):
         return Choice(int(rng.integers(self.num_tasks)), probabilities, np.zeros(0))
 
 
-TEACHERS: dict[str, Callable[[JobSpec, tuple[str, ...]], Teacher]] = {
-    "none": SingleTaskTeacher,
-    "uniform": UniformTeacher,
-}
+def _registry() -> dict[str, Callable[[JobSpec, tuple[str, ...]], Teacher]]:
+    from tscl.teachers.heuristics import (
+        LearningProgressTeacher,
+        SequenceTeacher,
+        ThompsonTeacher,
+        WindowTeacher,
+    )
+    from tscl.teachers.ppo_teacher import PPOTeacher
+
+    return {
+        "none": SingleTaskTeacher,
+        "uniform": UniformTeacher,
+        "lp": LearningProgressTeacher,
+        "thompson": ThompsonTeacher,
+        "window": WindowTeacher,
+        "sequence": SequenceTeacher,
+        "ppo": PPOTeacher,
+    }
+
+
+TEACHER_NAMES = ("none", "uniform", "lp", "thompson", "window", "sequence", "ppo")
 
 
 def make_teacher(spec: JobSpec, tasks: tuple[str, ...]) -> Teacher:
-    return TEACHERS[spec.teacher](spec, tasks)
+    return _registry()[spec.teacher](spec, tasks)

@@ -1,0 +1,149 @@
+"""Heuristic teachers (thesis "Baselines", after Matiisen et al., "Teacher-Student Curriculum
+Learning", IEEE TNNLS 2019). Each sees the evaluation history: in the thesis's setting every
+task is evaluated after every CMDP step, so every task has a fresh score each step (Matiisen et
+al. observe only the task just trained). Where the thesis's wording and the paper differ, the
+choice made is stated in the class and in docs/teachers.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tscl.spec import JobSpec
+from tscl.teachers.base import Choice, History
+from tscl.teachers.observations import learning_progress
+
+_NOTHING = np.zeros(0)
+
+
+def _greedy(scores: np.ndarray, epsilon: float, rng: np.random.Generator) -> Choice:
+    """argmax of `scores` with ties broken uniformly, mixed with epsilon-uniform exploration."""
+    num_tasks = len(scores)
+    best = np.flatnonzero(scores == scores.max())
+    probabilities = np.full(num_tasks, epsilon / num_tasks)
+    probabilities[best] += (1 - epsilon) / len(best)
+    return Choice(int(rng.choice(num_tasks, p=probabilities)), probabilities, scores.astype(float))
+
+
+class _Stateless:
+    def __init__(self, spec: JobSpec, tasks: tuple[str, ...]):
+        self.spec = spec
+        self.num_tasks = len(tasks)
+
+    def update(self, history: History, reward: float) -> None:
+        pass
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        pass
+
+
+class LearningProgressTeacher(_Stateless):
+    """`lp`: greedy on learning progress r_t - r_{t-1} (eq:lp), ties broken uniformly (thesis).
+
+    The signed LP, as the thesis defines it; Matiisen et al. use |LP| (see `window`, `thompson`).
+    Before two evaluations every LP is 0, so the first choices are uniform.
+    """
+
+    def choose(self, history: History, rng: np.random.Generator) -> Choice:
+        scores = learning_progress(history.chosen, history.evaluated(), self.num_tasks)
+        return _greedy(scores, self.spec.epsilon, rng)
+
+
+class WindowTeacher(_Stateless):
+    """`window`: per task, the slope of a least-squares line through its last `window`
+    evaluation returns; the steepest wins (Matiisen et al.'s "Window" algorithm).
+
+    "Steepest" is |slope|, as in Matiisen et al. (a task being forgotten is as worth training
+    as one being learned); the thesis does not say. Ties (and fewer than two evaluations) are
+    broken uniformly; `epsilon` adds Matiisen et al.'s epsilon-greedy exploration (thesis: 0).
+    """
+
+    def choose(self, history: History, rng: np.random.Generator) -> Choice:
+        recent = history.evaluated()[-self.spec.window :]
+        if len(recent) < 2:
+            return _greedy(np.zeros(self.num_tasks), self.spec.epsilon, rng)
+        steps = np.arange(len(recent), dtype=float)
+        slopes = np.polyfit(steps, recent, 1)[0]
+        return _greedy(np.abs(slopes), self.spec.epsilon, rng)
+
+
+class ThompsonTeacher(_Stateless):
+    """`thompson`: Matiisen et al.'s "Sampling" algorithm (their Thompson-sampling analogue).
+
+    Per task, a buffer of its last `buffer_size` learning-progress values; each step draws one
+    value from every buffer and picks the task whose draw has the largest absolute value.
+    The thesis's sentence ("sample the task with the highest average reward after the last CMDP
+    step") would make it a greedy rule on returns; we follow the paper it cites. Before two
+    evaluations every buffer is empty and the choice is uniform. `action_probabilities` are
+    estimated from 1,000 draws of a generator derived from the step's own.
+    """
+
+    ESTIMATE_DRAWS = 1000
+
+    def choose(self, history: History, rng: np.random.Generator) -> Choice:
+        returns = history.evaluated()
+        progress = np.diff(returns, axis=0)[-self.spec.buffer_size :]  # (K, N)
+        if len(progress) == 0:
+            return _greedy(np.zeros(self.num_tasks), 0.0, rng)
+        estimator = np.random.default_rng(rng.integers(2**63))
+        draws = np.abs(
+            progress[rng.integers(len(progress), size=self.num_tasks), np.arange(self.num_tasks)]
+        )
+        choice = _greedy(draws, 0.0, rng)
+        samples = np.abs(
+            progress[
+                estimator.integers(len(progress), size=(self.ESTIMATE_DRAWS, self.num_tasks)),
+                np.arange(self.num_tasks),
+            ]
+        )
+        winners = samples == samples.max(axis=1, keepdims=True)
+        probabilities = (winners / winners.sum(axis=1, keepdims=True)).mean(axis=0)
+        return Choice(choice.task_index, probabilities, draws)
+
+
+class SequenceTeacher:
+    """`sequence`: a fixed list of tasks (the thesis's previous-work curricula, "Previous Work"),
+    moving to the next one every `switch_every` CMDP steps (`switch_rule = "every"`) or once the
+    latest evaluation return on the current task reaches `switch_threshold`
+    (`switch_rule = "threshold"`); it stays on the last task."""
+
+    def __init__(self, spec: JobSpec, tasks: tuple[str, ...]):
+        if not spec.sequence:
+            raise ValueError("teacher 'sequence' needs a non-empty `sequence` of tasks")
+        self.spec = spec
+        self.order = [tasks.index(t) for t in spec.sequence]
+        self.num_tasks = len(tasks)
+        self.position = 0
+        self.steps_on_task = 0
+
+    def choose(self, history: History, rng: np.random.Generator) -> Choice:
+        probabilities = np.zeros(self.num_tasks)
+        task = self.order[self.position]
+        probabilities[task] = 1.0
+        return Choice(task, probabilities, _NOTHING)
+
+    def update(self, history: History, reward: float) -> None:
+        self.steps_on_task += 1
+        if self.spec.switch_rule == "every":
+            switch = self.steps_on_task >= self.spec.switch_every
+        else:
+            returns = history.evaluated()
+            current = self.order[self.position]
+            switch = (
+                len(returns) > 0
+                and history.last_evaluated_step() == len(history.chosen) - 1
+                and returns[-1][current] >= self.spec.switch_threshold
+            )
+        if switch and self.position < len(self.order) - 1:
+            self.position += 1
+            self.steps_on_task = 0
+
+    def state_dict(self) -> dict:
+        return {"position": self.position, "steps_on_task": self.steps_on_task}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.position = state["position"]
+        self.steps_on_task = state["steps_on_task"]

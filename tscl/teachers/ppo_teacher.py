@@ -1,0 +1,154 @@
+"""The PPO teacher (thesis "Teacher Curriculum Markov Decision Process", "Network Architecture",
+tab:teacherPPO): a PPO agent whose action is the next task, whose observation is one of the
+history observations (or PCA of the student's weights) and whose reward is the CMDP reward.
+
+It reuses the student's rollout math and update: `gae` and `ppo_update` from tscl/rl. The CMDP
+is one environment (one actor) that never ends; every `unroll_length` CMDP steps (thesis: 4)
+the teacher bootstraps from the value of the next observation and runs `epochs` PPO epochs.
+The learning rate decays linearly to 0 over the job's teacher_steps / unroll_length updates
+(tab:teacherPPO "Linear learning rate schedule").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from tscl.rl.gae import gae
+from tscl.rl.networks import LSTMActorCritic, make_network
+from tscl.rl.ppo import Batch, make_optimizer, ppo_update
+from tscl.seeding import torch_generator
+from tscl.spec import JobSpec
+from tscl.teachers.base import Choice, History
+from tscl.teachers.observations import observation_size, observe
+
+LSTM_SIZE = 128  # the thesis's LSTM hidden state
+
+
+class PPOTeacher:
+    def __init__(self, spec: JobSpec, tasks: tuple[str, ...]):
+        self.spec = spec
+        self.config = spec.teacher_ppo
+        self.num_tasks = len(tasks)
+        self.obs_size = observation_size(spec.observation, self.num_tasks, spec.pca_components)
+        generator = torch_generator(spec.seed, "teacher-init")
+        if self.config.network == "lstm":
+            self.model = LSTMActorCritic(
+                self.obs_size, self.num_tasks, self.config.hidden_sizes, LSTM_SIZE, generator
+            )
+            self.recurrent_state = torch.zeros(2 * LSTM_SIZE)
+        else:
+            self.model = make_network(
+                "mlp", (self.obs_size,), self.num_tasks, self.config.hidden_sizes, generator
+            )
+            self.recurrent_state = torch.zeros(0)
+        self.optimizer = make_optimizer(self.model, self.config)
+        self.transitions: list[tuple[torch.Tensor, int, float, float, float]] = []
+        self.pending: tuple[torch.Tensor, int, float, float, torch.Tensor] | None = None
+        self.updates = 0
+        self.pca = None  # a tscl.teachers.pca.PCABasis, set by the fold for observation "pca"
+
+    # -- observation
+    def observation(self, history: History) -> np.ndarray:
+        if self.spec.observation == "pca":
+            if self.pca is None or history.student_weights is None:
+                raise RuntimeError(
+                    "the PCA observation needs the fitted basis and the student's weights"
+                )
+            return self.pca.project(history.student_weights())
+        spec = self.spec
+        return observe(
+            spec.observation,
+            history.chosen,
+            history.evaluated(),
+            self.num_tasks,
+            spec.alpha,
+            spec.fast_alpha,
+            spec.slow_alpha,
+        )
+
+    def _input(self, observation: np.ndarray) -> torch.Tensor:
+        return torch.cat([torch.as_tensor(observation, dtype=torch.float32), self.recurrent_state])
+
+    # -- the teacher protocol
+    @torch.no_grad()
+    def choose(self, history: History, rng: np.random.Generator) -> Choice:
+        observation = self.observation(history)
+        inputs = self._input(observation)
+        if isinstance(self.model, LSTMActorCritic):
+            features, new_state = self.model.recurrent_step(inputs[None])
+            logits, value = (
+                self.model.policy_head(features),
+                self.model.value_head(features).squeeze(-1),
+            )
+            new_state = new_state[0]
+        else:
+            logits, value = self.model(inputs[None])
+            new_state = self.recurrent_state
+        log_probs = torch.log_softmax(logits[0], -1)
+        probabilities = log_probs.double().exp().numpy()
+        probabilities /= probabilities.sum()
+        action = int(rng.choice(self.num_tasks, p=probabilities))
+        self.pending = (inputs, action, float(log_probs[action]), float(value[0]), new_state)
+        return Choice(action, probabilities, np.asarray(observation, dtype=float))
+
+    def update(self, history: History, reward: float) -> None:
+        if self.pending is None:
+            raise RuntimeError("update() without a preceding choose()")
+        inputs, action, log_prob, value, new_state = self.pending
+        self.pending = None
+        # A step that was not evaluated (eval_every > 1) has no reward; it counts as 0.
+        self.transitions.append(
+            (inputs, action, log_prob, value, 0.0 if math.isnan(reward) else reward)
+        )
+        self.recurrent_state = new_state
+        if len(self.transitions) == self.config.unroll_length:
+            self._learn(self._input(self.observation(history)))
+
+    def _learn(self, next_inputs: torch.Tensor) -> None:
+        inputs, actions, log_probs, values, rewards = zip(*self.transitions, strict=True)
+        with torch.no_grad():
+            last_value = self.model.value(next_inputs[None]).numpy()
+        values_array = np.array(values, dtype=np.float32)[:, None]
+        advantages, returns = gae(
+            np.array(rewards, dtype=np.float32)[:, None], values_array,
+            np.zeros_like(values_array, dtype=bool), last_value,
+            self.config.discount, self.config.gae_lambda,
+        )  # fmt: skip
+        batch = Batch(
+            obs=torch.stack(inputs),
+            actions=torch.tensor(actions, dtype=torch.int64),
+            log_probs=torch.tensor(log_probs, dtype=torch.float32),
+            values=torch.from_numpy(values_array[:, 0]),
+            advantages=torch.from_numpy(advantages[:, 0]),
+            returns=torch.from_numpy(returns[:, 0]),
+        )
+        total_updates = max(1, self.spec.teacher_steps // self.config.unroll_length)
+        learning_rate = self.config.learning_rate
+        if self.config.linear_learning_rate_schedule:
+            learning_rate *= max(0.0, 1.0 - self.updates / total_updates)
+        self.last_stats = ppo_update(
+            self.model, self.optimizer, batch, self.config,
+            torch_generator(self.spec.seed, "teacher-update", self.updates), learning_rate,
+        )  # fmt: skip
+        self.updates += 1
+        self.transitions.clear()
+
+    # -- checkpoint
+    def state_dict(self) -> dict:
+        return {
+            "model": self.model.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "transitions": list(self.transitions),
+            "updates": self.updates,
+            "recurrent_state": self.recurrent_state,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.model.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.transitions = list(state["transitions"])
+        self.updates = state["updates"]
+        self.recurrent_state = state["recurrent_state"]
