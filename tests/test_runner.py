@@ -124,3 +124,44 @@ def test_a_busy_job_is_not_run_twice(tmp_path):
         # flock is per open file description: a second open in this process conflicts too
         assert run_job(spec, tmp_path) == "busy"
     assert not (tmp_path / "jobs" / spec.job_id / "job.parquet").exists()
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"teacher": "ppo", "observation": "rh", "transfer": "both"},
+        {
+            "teacher": "ppo",
+            "observation": "ptr",
+            "teacher_ppo": dataclasses.replace(
+                JobSpec().teacher_ppo, network="lstm", unroll_length=2
+            ),
+        },
+        {"teacher": "thompson", "transfer": "reward"},
+        {
+            "teacher": "sequence",
+            "sequence": ("Empty-5x5", "DoorKey-5x5"),
+            "switch_rule": "threshold",
+            "switch_threshold": 0.0,
+        },
+    ],
+    ids=["ppo-rh-both", "ppo-lstm", "thompson-reward", "sequence-threshold"],
+)
+def test_every_teacher_and_transfer_resumes_bit_for_bit(changes):
+    spec = small_spec(teacher_steps=5, **changes)
+    straight = [r for _, r in curriculum.run(spec)]
+    state = curriculum.initial_state(spec)
+    first = [curriculum.step(state, spec) for _ in range(3)]
+    buffer = io.BytesIO()
+    torch.save(curriculum.state_dict(state), buffer)
+    buffer.seek(0)
+    rest = [
+        r
+        for _, r in curriculum.run(
+            spec, curriculum.load_state(spec, torch.load(buffer, weights_only=False))
+        )
+    ]
+    for a, b in zip(straight, first + rest, strict=True):
+        assert (a.task, a.evals) == (b.task, b.evals)
+        np.testing.assert_array_equal(a.action_probabilities, b.action_probabilities)
+        np.testing.assert_array_equal(a.teacher_observation, b.teacher_observation)

@@ -1,0 +1,102 @@
+"""Heuristic teachers on hand-made histories."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from tscl.spec import JobSpec
+from tscl.teachers import make_teacher
+from tscl.teachers.base import History
+
+TASKS = ("Empty-5x5", "Empty-6x6", "DoorKey-5x5", "FourRooms")
+
+
+def teacher(name, **changes):
+    return make_teacher(dataclasses.replace(JobSpec(teacher=name), **changes), TASKS)
+
+
+def history(rows, chosen=None):
+    rows = np.array(rows, dtype=float).reshape(-1, len(TASKS))
+    return History(tuple(chosen if chosen is not None else [0] * len(rows)), rows)
+
+
+def choices(t, h, n=400):
+    return np.bincount(
+        [t.choose(h, np.random.default_rng(i)).task_index for i in range(n)], minlength=len(TASKS)
+    )
+
+
+def test_uniform_draws_every_task_with_equal_probability():
+    choice = teacher("uniform").choose(history([]), np.random.default_rng(0))
+    np.testing.assert_allclose(choice.probabilities, 0.25)
+    assert (choices(teacher("uniform"), history([])) > 60).all()
+
+
+def test_lp_is_greedy_on_signed_progress_with_uniform_ties():
+    h = history([[0.0, 0.0, 0.0, 0.0], [0.2, 0.5, 0.5, -0.9]])
+    choice = teacher("lp").choose(h, np.random.default_rng(0))
+    np.testing.assert_allclose(choice.probabilities, [0, 0.5, 0.5, 0])
+    counts = choices(teacher("lp"), h)
+    assert counts[0] == counts[3] == 0 and counts[1] > 150 and counts[2] > 150
+    # before two evaluations every LP is 0: uniform
+    np.testing.assert_allclose(
+        teacher("lp").choose(history([[0.1, 0, 0, 0]]), np.random.default_rng(0)).probabilities,
+        0.25,
+    )
+    # epsilon mixes in uniform exploration
+    explored = teacher("lp", epsilon=0.4).choose(h, np.random.default_rng(0)).probabilities
+    np.testing.assert_allclose(explored, [0.1, 0.4, 0.4, 0.1])
+
+
+def test_window_picks_the_steepest_absolute_slope_over_the_window():
+    rows = [[0.0, 0.5, 0.1, 0.9], [0.1, 0.5, 0.4, 0.6], [0.2, 0.5, 0.1, 0.3], [0.3, 0.5, 0.4, 0.0]]
+    # slopes: 0.1, 0, 0.06, -0.3 -> task 3 (falling fastest) is the steepest
+    choice = teacher("window", window=4).choose(history(rows), np.random.default_rng(0))
+    assert choice.task_index == 3
+    np.testing.assert_allclose(choice.observation, [0.1, 0.0, 0.06, 0.3], atol=1e-12)
+    # a window of 2 only sees the last two rows: slopes 0.1, 0, 0.3, -0.3 -> tie between 2 and 3
+    np.testing.assert_allclose(
+        teacher("window", window=2).choose(history(rows), np.random.default_rng(0)).probabilities,
+        [0, 0, 0.5, 0.5],
+    )
+
+
+def test_thompson_draws_progress_from_each_buffer_and_takes_the_largest():
+    # LP buffers: task 0 always 0.5 or 0.5; task 1 always 0; task 2 0.0/0.9; task 3 0.1/0.1
+    rows = [[0.0, 0.2, 0.0, 0.0], [0.5, 0.2, 0.0, 0.1], [1.0, 0.2, 0.9, 0.2]]
+    t = teacher("thompson", buffer_size=10)
+    counts = choices(t, history(rows), n=1000)
+    # task 2 wins when it draws 0.9 (half the time), else task 0: about 50/50, tasks 1 and 3 never
+    assert counts[1] == counts[3] == 0
+    assert 400 < counts[0] < 600 and 400 < counts[2] < 600
+    probabilities = t.choose(history(rows), np.random.default_rng(0)).probabilities
+    np.testing.assert_allclose(probabilities, [0.5, 0, 0.5, 0], atol=0.05)
+    # a buffer of 1 keeps only the last progress: task 2 (0.9) always
+    assert choices(teacher("thompson", buffer_size=1), history(rows), n=50)[2] == 50
+
+
+@pytest.mark.parametrize("rule", ["every", "threshold"])
+def test_sequence_switches_by_steps_or_by_threshold_and_stays_on_the_last(rule):
+    t = teacher(
+        "sequence",
+        sequence=("DoorKey-5x5", "Empty-5x5"),
+        switch_rule=rule,
+        switch_every=2,
+        switch_threshold=0.5,
+    )
+    picked, chosen, rows = [], [], []
+    returns_on_current = [0.1, 0.6, 0.7, 0.8]  # the threshold is passed after the 2nd step
+    for step in range(4):
+        choice = t.choose(history(rows, chosen), np.random.default_rng(step))
+        picked.append(TASKS[choice.task_index])
+        chosen.append(choice.task_index)
+        row = [0.0] * 4
+        row[choice.task_index] = returns_on_current[step]
+        rows.append(row)
+        t.update(history(rows, chosen), 0.0)
+    assert picked == ["DoorKey-5x5", "DoorKey-5x5", "Empty-5x5", "Empty-5x5"]
+    state = t.state_dict()
+    fresh = teacher("sequence", sequence=("DoorKey-5x5", "Empty-5x5"), switch_rule=rule)
+    fresh.load_state_dict(state)
+    assert fresh.position == 1
