@@ -18,9 +18,10 @@ $(VENV)/.installed-$(EXTRAS): pyproject.toml
 
 install: $(VENV)/.installed-$(EXTRAS)
 
-# A smoke-scale run of every experiment (real MiniGrid, real PPO, seconds per job), then a table.
+# The thesis's best-results grid (tab:gridworldBestResults: every teacher, and each task alone)
+# at smoke scale (real MiniGrid, real PPO, seconds per job), then its table.
 demo: install
-	$(BIN)/tscl run experiments.toml --scale smoke
+	$(BIN)/tscl run experiments.toml --scale smoke --only experiment=gridworld-best --only experiment=gridworld-none
 	$(BIN)/tscl query -- "$$(cat scripts/demo_report.sql)"
 
 test: install

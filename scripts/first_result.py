@@ -1,0 +1,71 @@
+"""Uniform teacher vs PPO teacher (PTR observation, source reward, policy transfer), 3 seeds.
+
+Runs the `first-result` experiment of experiments.toml through the engine (resumable: run it
+again to continue) and prints, per teacher and seed, the total mean return and the fraction of
+tasks solved after the last CMDP step, then the mean and max over seeds.
+
+    .venv/bin/python scripts/first_result.py [--scale mini] [--results results] [--jobs 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from tscl.dsl import load_jobs
+from tscl.executors.local import run_local
+from tscl.plan import job_status, select
+from tscl.progress import make_reporter
+from tscl.store import connect
+
+QUERY = """
+WITH last AS (
+    SELECT j.teacher, j.seed, e.job_id, e.task, e.mean_return
+    FROM evals e JOIN jobs j USING (job_id)
+    WHERE e.step = j.teacher_steps - 1 AND j.job_id IN ({ids})
+)
+SELECT teacher, seed, round(sum(mean_return), 3) AS total_mean_return,
+       round(avg(CASE WHEN mean_return > 0 THEN 1 ELSE 0 END), 3) AS fraction_solved
+FROM last GROUP BY teacher, seed ORDER BY teacher, seed
+"""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--scale", default="mini")
+    parser.add_argument("--results", default="results")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    args = parser.parse_args()
+    jobs = select(load_jobs("experiments.toml", args.scale), ["experiment=first-result"])
+    todo = [j for j in jobs if job_status(args.results, j).status != "done"]
+    if todo:
+        reporter = make_reporter(
+            todo, {j.job_id: job_status(args.results, j).steps_done for j in todo}
+        )
+        outcomes = run_local(todo, args.results, args.jobs, reporter)
+        reporter.close()
+        if any(status != "done" for status in outcomes.values()):
+            sys.exit(f"some jobs failed: {outcomes}")
+    ids = ", ".join(f"'{j.job_id}'" for j in jobs)
+    frame = connect(args.results).execute(QUERY.format(ids=ids)).pl()
+    print(f"scale {args.scale}: total mean return and fraction solved after the last CMDP step")
+    print(frame)
+    print(_summary(frame))
+
+
+def _summary(frame):
+    import polars as pl
+
+    return frame.group_by("teacher", maintain_order=True).agg(
+        pl.col("total_mean_return").mean().round(3).alias("mean_total"),
+        pl.col("total_mean_return").max().alias("max_total"),
+        pl.col("total_mean_return").std().round(3).alias("std_total"),
+        pl.col("fraction_solved").mean().round(3).alias("mean_solved"),
+    )
+
+
+if __name__ == "__main__":
+    main()
