@@ -58,17 +58,13 @@ class Teacher(Protocol):
     def load_state_dict(self, state: dict) -> None: ...
 
 
-class SingleTaskTeacher:
-    """`none`: always the job's `task` (the thesis's "None" column: no curriculum)."""
+class StatelessTeacher:
+    """Base of the teachers whose choice is a function of the history alone: nothing to learn,
+    nothing to checkpoint."""
 
     def __init__(self, spec: JobSpec, tasks: tuple[str, ...]):
-        self.index = tasks.index(spec.task)
+        self.spec = spec
         self.num_tasks = len(tasks)
-
-    def choose(self, history: History, rng: np.random.Generator) -> Choice:
-        probabilities = np.zeros(self.num_tasks)
-        probabilities[self.index] = 1.0
-        return Choice(self.index, probabilities, np.zeros(0))
 
     def update(self, history: History, reward: float) -> None:
         pass
@@ -80,7 +76,20 @@ class SingleTaskTeacher:
         pass
 
 
-class UniformTeacher(SingleTaskTeacher):
+class SingleTaskTeacher(StatelessTeacher):
+    """`none`: always the job's `task` (the thesis's "None" column: no curriculum)."""
+
+    def __init__(self, spec: JobSpec, tasks: tuple[str, ...]):
+        super().__init__(spec, tasks)
+        self.index = tasks.index(spec.task)
+
+    def choose(self, history: History, rng: np.random.Generator) -> Choice:
+        probabilities = np.zeros(self.num_tasks)
+        probabilities[self.index] = 1.0
+        return Choice(self.index, probabilities, np.zeros(0))
+
+
+class UniformTeacher(StatelessTeacher):
     """`uniform`: every task with equal probability (thesis "Baselines")."""
 
     def choose(self, history: History, rng: np.random.Generator) -> Choice:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from tscl.spec import JobSpec
-from tscl.teachers.base import Choice, History
+from tscl.teachers.base import Choice, History, StatelessTeacher
 from tscl.teachers.observations import learning_progress
 
 _NOTHING = np.zeros(0)
@@ -25,22 +25,7 @@ def _greedy(scores: np.ndarray, epsilon: float, rng: np.random.Generator) -> Cho
     return Choice(int(rng.choice(num_tasks, p=probabilities)), probabilities, scores.astype(float))
 
 
-class _Stateless:
-    def __init__(self, spec: JobSpec, tasks: tuple[str, ...]):
-        self.spec = spec
-        self.num_tasks = len(tasks)
-
-    def update(self, history: History, reward: float) -> None:
-        pass
-
-    def state_dict(self) -> dict:
-        return {}
-
-    def load_state_dict(self, state: dict) -> None:
-        pass
-
-
-class LearningProgressTeacher(_Stateless):
+class LearningProgressTeacher(StatelessTeacher):
     """`lp`: greedy on learning progress r_t - r_{t-1} (eq:lp), ties broken uniformly (thesis).
 
     The signed LP, as the thesis defines it; Matiisen et al. use |LP| (see `window`, `thompson`).
@@ -52,7 +37,7 @@ class LearningProgressTeacher(_Stateless):
         return _greedy(scores, self.spec.epsilon, rng)
 
 
-class WindowTeacher(_Stateless):
+class WindowTeacher(StatelessTeacher):
     """`window`: per task, the slope of a least-squares line through its last `window`
     evaluation returns; the steepest wins (Matiisen et al.'s "Window" algorithm).
 
@@ -70,7 +55,7 @@ class WindowTeacher(_Stateless):
         return _greedy(np.abs(slopes), self.spec.epsilon, rng)
 
 
-class ThompsonTeacher(_Stateless):
+class ThompsonTeacher(StatelessTeacher):
     """`thompson`: Matiisen et al.'s "Sampling" algorithm (their Thompson-sampling analogue).
 
     Per task, a buffer of its last `buffer_size` learning-progress values; each step draws one
