@@ -78,6 +78,25 @@ def evaluation(episodes: int) -> tuple[float, int]:
     return wall, upper
 
 
+def thesis_cmdp_step() -> tuple[float, float]:
+    """Wall time of one thesis-scale CMDP step for an untrained MLP student: 10,000 student
+    steps (one 10,240-step rollout and update) on DoorKey-8x8, then 100 evaluation episodes on
+    each of the 18 tasks. Returns (training seconds, evaluation seconds)."""
+    suite = get_suite("minigrid")
+    config = StudentConfig()
+    student = make_student(suite, config, torch_generator(0, "init"))
+    env = suite.make_vec(
+        ["DoorKey-8x8"] * config.number_of_actors,
+        int_seeds(0, "env", count=config.number_of_actors),
+    )
+    start = time.perf_counter()
+    train(student, env, 10_000, torch_generator(0, "train"))
+    training = time.perf_counter() - start
+    start = time.perf_counter()
+    evaluate(student.model, suite, suite.tasks, 100, seed=0)
+    return training, time.perf_counter() - start
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -87,6 +106,9 @@ def main() -> None:
     )
     parser.add_argument("--tasks", nargs="+", default=DEFAULT_TASKS)
     parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument(
+        "--cmdp-step", action="store_true", help="also time one thesis-scale CMDP step"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     print(
@@ -105,6 +127,14 @@ def main() -> None:
         f"evaluation of an untrained MLP student: {args.eval_episodes} episodes x 18 tasks in {wall:.1f} s "
         f"(at most {upper:,} environment steps)"
     )
+    if args.cmdp_step:
+        training, evaluation_time = thesis_cmdp_step()
+        total = training + evaluation_time
+        print(
+            f"thesis-scale CMDP step, untrained student: train 10,000 steps {training:.1f} s + "
+            f"evaluate 100 episodes x 18 tasks {evaluation_time:.1f} s = {total:.1f} s; "
+            f"x 1,000 steps = {total * 1000 / 3600:.1f} h"
+        )
 
 
 if __name__ == "__main__":

@@ -54,6 +54,11 @@ class TableFormat(StrEnum):
     json = "json"
 
 
+class Executor(StrEnum):
+    local = "local"
+    ray = "ray"
+
+
 class PlanFormat(StrEnum):
     table = "table"
     json = "json"
@@ -99,17 +104,33 @@ def run(
         typer.Option("--jobs", "-j", min=1, help="Worker processes. Default: the number of cores."),
     ] = os.cpu_count() or 1,
     results: ResultsOpt = Path("results"),
+    executor: Annotated[
+        Executor,
+        typer.Option(
+            "--executor",
+            "-e",
+            help="local: worker processes here; ray: Ray tasks (pip install 'tscl[ray]').",
+        ),
+    ] = Executor.local,
+    address: Annotated[
+        str | None,
+        typer.Option(
+            "--address",
+            help="Ray: join this cluster (HOST:PORT or auto); default: start a local one with --jobs CPUs.",
+        ),
+    ] = None,
 ) -> None:
     """Run the pending, partial and failed jobs of the grid; resume each from its last checkpoint.
 
     Exit code 0 when every selected job is done, 1 when any failed, 2 on bad input.
     """
-    from tscl.executors.local import run_local
     from tscl.plan import job_status
     from tscl.progress import make_reporter
 
     try:
         selected = _load(file, scale, only)
+        if executor == Executor.ray:
+            _require_ray()
     except UsageError as error:
         raise _fail(error) from None
     statuses = {j.job_id: job_status(results, j) for j in selected}
@@ -118,13 +139,25 @@ def run(
         stderr.print(f"all {len(selected)} selected jobs are done; nothing to run")
         return
     resumed = sum(statuses[j.job_id].status in ("partial", "failed") for j in todo)
+    where = (
+        f"on Ray ({address or f'local cluster, {jobs} CPUs'})"
+        if executor == Executor.ray
+        else f"with {min(jobs, len(todo))} workers"
+    )
     stderr.print(
         f"running {len(todo)} of {len(selected)} jobs ({resumed} resumed, "
-        f"{len(selected) - len(todo)} already done) with {min(jobs, len(todo))} workers; results in {results}/"
+        f"{len(selected) - len(todo)} already done) {where}; results in {results}/"
     )
     reporter = make_reporter(todo, {j.job_id: statuses[j.job_id].steps_done for j in todo})
     try:
-        outcomes = run_local(todo, results, jobs, reporter)
+        if executor == Executor.ray:
+            from tscl.executors.ray_executor import run_ray
+
+            outcomes = run_ray(todo, results, reporter, address=address, num_cpus=jobs)
+        else:
+            from tscl.executors.local import run_local
+
+            outcomes = run_local(todo, results, jobs, reporter)
     finally:
         reporter.close()
     failed = [job_id for job_id, status in outcomes.items() if status != "done"]
@@ -133,6 +166,13 @@ def run(
         stderr.print(f"  failed: {job_id}  (log: {results}/jobs/{job_id}/log.txt)")
     if failed:
         raise typer.Exit(1)
+
+
+def _require_ray() -> None:
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        raise UsageError("the Ray executor needs Ray: pip install 'tscl[ray]'") from None
 
 
 @app.command()

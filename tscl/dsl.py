@@ -15,20 +15,23 @@ import re
 import tomllib
 import typing
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from tscl.envs.suite import get_suite, suite_names
 from tscl.errors import DSLError
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
-from tscl.spec import JobSpec
+from tscl.spec import JobSpec, Resources
 from tscl.teachers import OBSERVATIONS, REWARDS, TEACHERS, TRANSFERS
 
 SUBTABLES: dict[str, type] = {"student": StudentConfig, "teacher_ppo": TeacherPPOConfig}
 _RESERVED = {"scale", "algorithm_version", *SUBTABLES}
 _SPEC_TYPES = {k: v for k, v in typing.get_type_hints(JobSpec).items() if k not in _RESERVED}
-_SUB_TYPES = {name: typing.get_type_hints(cls) for name, cls in SUBTABLES.items()}
+# `resources` reads like a sub-table but is not part of the spec (tscl.spec.Resources).
+_SUB_TYPES = {
+    name: typing.get_type_hints(cls) for name, cls in {**SUBTABLES, "resources": Resources}.items()
+}
 _EXPERIMENT_ONLY = ("description", "include", "exclude")
 _TOP_LEVEL = ("defaults", "scale", "experiment")
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
@@ -71,6 +74,7 @@ class PlannedJob:
 
     experiments: tuple[str, ...]
     spec: JobSpec
+    resources: Resources = field(default_factory=Resources)
 
     @property
     def experiment(self) -> str:
@@ -109,10 +113,20 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
             )
         for combination in _grid(document, name):
             values = {**defaults, **combination, **overrides}
+            resources = Resources(
+                **{k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("resources.")}
+            )
+            if resources.cpus <= 0 or resources.gpus < 0:
+                raise document.error(
+                    ("experiment", name, "resources"),
+                    f"expected cpus > 0 and gpus >= 0, found cpus={resources.cpus}, gpus={resources.gpus}",
+                )
+            values = {k: v for k, v in values.items() if not k.startswith("resources.")}
             spec = _build_spec(document, ("experiment", name), values, scale)
             previous = jobs.get(spec.job_id)
             declared = (previous.experiments if previous else ()) + (name,)
-            jobs[spec.job_id] = PlannedJob(tuple(dict.fromkeys(declared)), spec)
+            kept = previous.resources if previous else resources
+            jobs[spec.job_id] = PlannedJob(tuple(dict.fromkeys(declared)), spec, kept)
     return list(jobs.values())
 
 
@@ -201,9 +215,9 @@ def _flatten(
     document: Document, where: tuple[str, ...], table: Mapping[str, Any]
 ) -> Iterable[tuple[str, Any]]:
     """(dotted key, value) for every parameter; rejects unknown keys and sub-tables."""
-    allowed_top = [*_SPEC_TYPES, *SUBTABLES]
+    allowed_top = [*_SPEC_TYPES, *_SUB_TYPES]
     for key, value in table.items():
-        if key in SUBTABLES:
+        if key in _SUB_TYPES:
             if not isinstance(value, dict):
                 raise document.error((*where, key), f"expected a table, found {_describe(value)}")
             for sub_key, sub_value in value.items():

@@ -10,6 +10,7 @@ import datetime as dt
 import json
 import logging
 import math
+import os
 import platform
 import socket
 import time
@@ -157,11 +158,13 @@ def run_job(
             store.drop_parts_from(state.step)
             store.write_job_row(row.make("running", state.step))
             log.info(
-                "%s job %s at CMDP step %d/%d",
+                "%s job %s at CMDP step %d/%d (pid %d on %s)",
                 "resuming" if saved else "starting",
                 spec.job_id,
                 state.step,
                 spec.teacher_steps,
+                os.getpid(),
+                socket.gethostname(),
             )
             if progress:
                 progress(spec.job_id, state.step, spec.teacher_steps)

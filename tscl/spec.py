@@ -23,6 +23,18 @@ AXIS_KEYS = ("suite", "teacher", "observation", "reward", "transfer", "task", "t
 
 
 @dataclass(frozen=True)
+class Resources:
+    """What one job asks of the executor (`resources = {cpus = 1, gpus = 0}` in experiments.toml).
+
+    Not part of the job's identity: it changes where a job runs, not its results. The Ray
+    executor reserves these per job; the local executor runs one job per worker process.
+    """
+
+    cpus: float = 1.0
+    gpus: float = 0.0
+
+
+@dataclass(frozen=True)
 class JobSpec:
     """One job. Defaults are the thesis's ("Experimental Setup", tab:studentGWPPO, tab:teacherPPO).
 

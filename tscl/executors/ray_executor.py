@@ -1,0 +1,136 @@
+"""The Ray executor: the same jobs, each a Ray task running `run_job`, on a local Ray cluster or
+an existing one (`--address ADDR` or `auto`).
+
+Guarantees, and what gives them:
+- A job never runs twice at the same time: `run_job` takes the job's flock in the results
+  folder, which every worker must see (a shared POSIX filesystem; see docs/cluster.md).
+- A killed worker's job is retried by Ray (`max_retries`) and resumes from its last checkpoint;
+  the kernel released the dead worker's lock.
+- Killing the driver ends its tasks (Ray kills the tasks of a dead driver); running the command
+  again resumes every unfinished job from its checkpoint.
+- Progress: the driver polls each unfinished job's row in the store (`job.parquet`, rewritten
+  after every CMDP step), so the same progress display works with no channel back from workers.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from tscl.dsl import PlannedJob
+from tscl.progress import Reporter
+from tscl.runner import BUSY, DONE, FAILED, JobRow, run_job
+from tscl.spec import JobSpec
+from tscl.store import JobStore
+
+# A worker that dies (killed, out of memory, node lost) is retried this many times.
+MAX_RETRIES = 3
+
+
+def _ray_job(spec_json: str, experiments: list[str], results: str) -> str:
+    import torch
+
+    torch.set_num_threads(1)
+    return run_job(JobSpec.from_dict(json.loads(spec_json)), results, tuple(experiments))
+
+
+class _ProgressPoller:
+    """Reads the steps_done of unfinished jobs from their rows, when their file changed."""
+
+    def __init__(self, results: Path, jobs: Sequence[PlannedJob], reporter: Reporter):
+        self.results, self.reporter = results, reporter
+        self.jobs = {j.job_id: j for j in jobs}
+        self.seen: dict[str, float] = {}
+
+    def poll(self, unfinished: set[str]) -> None:
+        for job_id in unfinished:
+            path = self.results / "jobs" / job_id / "job.parquet"
+            try:
+                mtime = path.stat().st_mtime
+            except FileNotFoundError:
+                continue
+            if self.seen.get(job_id) == mtime:
+                continue
+            self.seen[job_id] = mtime
+            row = JobStore(self.results, job_id).job_row()
+            if row:
+                self.reporter.progress(
+                    job_id, row["steps_done"], self.jobs[job_id].spec.teacher_steps
+                )
+
+
+def run_ray(
+    jobs: Sequence[PlannedJob],
+    results: Path | str,
+    reporter: Reporter,
+    address: str | None = None,
+    num_cpus: int | None = None,
+    poll: float = 1.0,
+) -> dict[str, str]:
+    """Run `jobs` as Ray tasks; returns {job_id: "done" | "failed"}.
+
+    address None starts a local cluster (with `num_cpus` CPUs, default all); "auto" or
+    "HOST:PORT" joins a running one. The results folder must be the same path on every node.
+    """
+    import ray
+
+    results = Path(results).resolve()
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(
+            address=address,
+            num_cpus=num_cpus if address is None else None,
+            include_dashboard=False,
+            log_to_driver=False,
+            configure_logging=False,
+        )
+    remote = ray.remote(_ray_job)
+    poller = _ProgressPoller(results, jobs, reporter)
+    outcomes: dict[str, str] = {}
+    todo = list(jobs)
+    try:
+        while todo:
+            references = {
+                remote.options(
+                    num_cpus=job.resources.cpus,
+                    num_gpus=job.resources.gpus,
+                    max_retries=MAX_RETRIES,
+                    retry_exceptions=False,
+                    name=f"tscl-job-{job.job_id}",
+                ).remote(job.spec.canonical_json(), list(job.experiments), str(results)): job
+                for job in todo
+            }
+            pending = list(references)
+            busy: list[PlannedJob] = []
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=len(pending), timeout=poll)
+                for reference in ready:
+                    job = references[reference]
+                    try:
+                        status = ray.get(reference)
+                    except Exception as error:  # retries exhausted, or the task could not run
+                        status = FAILED
+                        store = JobStore(results, job.job_id)
+                        previous = store.job_row()
+                        steps = previous["steps_done"] if previous else 0
+                        message = f"Ray task failed: {type(error).__name__}: {error}"
+                        store.write_job_row(
+                            JobRow(job.spec, job.experiments, previous).make(
+                                FAILED, steps, message[:2000]
+                            )
+                        )
+                    if status == BUSY:
+                        busy.append(job)
+                        continue
+                    outcomes[job.job_id] = status
+                    reporter.finished(job.job_id, status)
+                poller.poll({references[r].job_id for r in pending})
+            todo = busy
+            while todo and all(JobStore(results, j.job_id).is_locked() for j in todo):
+                time.sleep(poll)
+    finally:
+        if started_here:
+            ray.shutdown()
+    return {job_id: (DONE if s == DONE else FAILED) for job_id, s in outcomes.items()}
