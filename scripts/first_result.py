@@ -50,7 +50,7 @@ def main() -> None:
         if any(status != "done" for status in outcomes.values()):
             sys.exit(f"some jobs failed: {outcomes}")
     ids = ", ".join(f"'{j.job_id}'" for j in jobs)
-    frame = connect(args.results).execute(QUERY.format(ids=ids)).pl()
+    frame = connect(args.results).sql(QUERY.format(ids=ids)).pl()
     print(f"scale {args.scale}: total mean return and fraction solved after the last CMDP step")
     print(frame)
     print(_summary(frame))
