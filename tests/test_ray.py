@@ -9,7 +9,7 @@ import pytest
 from helpers import all_rows, tscl, tscl_background, write_grid
 from test_resume import steps_recorded, wait_dead, wait_for
 
-from tscl.store import job_dirs
+from tscl.store import JobStore, job_dirs
 
 pytest.importorskip("ray")
 pytestmark = pytest.mark.slow
@@ -47,11 +47,13 @@ def test_ray_gives_the_same_rows_as_the_local_executor(tmp_path, local_reference
     assert all_rows(tmp_path / "results") == expected
 
 
-def _worker_pid(results) -> int | None:
+def _running_worker_pid(results) -> int | None:
+    """The pid of a worker that is in the middle of a job (past its first CMDP step)."""
     for job_dir in job_dirs(results):
+        row = JobStore(results, job_dir.name).job_row()
         log = job_dir / "log.txt"
-        if log.exists() and "(pid " in log.read_text():
-            return int(log.read_text().split("(pid ")[1].split()[0])
+        if row and row["status"] == "running" and 1 <= row["steps_done"] < row["teacher_steps"]:
+            return int(log.read_text().split("(pid ")[-1].split()[0])
     return None
 
 
@@ -59,8 +61,8 @@ def test_a_killed_ray_worker_is_retried_and_its_job_resumes(tmp_path, local_refe
     grid, expected = local_reference
     results = tmp_path / "results"
     run = tscl_background(*ray_args(grid, results), log=tmp_path / "run.log")
-    wait_for(lambda: steps_recorded(results) >= 1 and _worker_pid(results) is not None, timeout=300)
-    os.kill(_worker_pid(results), signal.SIGKILL)
+    wait_for(lambda: _running_worker_pid(results) is not None, timeout=300)
+    os.kill(_running_worker_pid(results), signal.SIGKILL)
     assert run.wait(600) == 0, (tmp_path / "run.log").read_text()
     logs = "".join((d / "log.txt").read_text() for d in job_dirs(results))
     assert "resuming job" in logs
