@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -42,10 +44,21 @@ def tscl(*args: str, **kwargs) -> subprocess.CompletedProcess:
 
 
 def tscl_background(*args: str, log: Path) -> subprocess.Popen:
+    """`tscl ARGS` in the background, in a session of its own (see `kill_session`)."""
     handle = open(log, "w")  # noqa: SIM115  (closed by the process's end)
     return subprocess.Popen(
-        [sys.executable, "-m", "tscl", *args], stdout=handle, stderr=subprocess.STDOUT
+        [sys.executable, "-m", "tscl", *args],
+        stdout=handle,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
     )
+
+
+def kill_session(process: subprocess.Popen) -> None:
+    """Kill whatever the process left behind in its session (e.g. Ray's agents after its driver
+    was killed), so a test leaves no processes running."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, signal.SIGKILL)
 
 
 # Columns that legitimately differ between two runs of the same job: when and where it ran.

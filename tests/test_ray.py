@@ -6,7 +6,7 @@ import signal
 import time
 
 import pytest
-from helpers import all_rows, tscl, tscl_background, write_grid
+from helpers import all_rows, kill_session, tscl, tscl_background, write_grid
 from test_resume import steps_recorded, wait_dead, wait_for
 
 from tscl.store import JobStore, job_dirs
@@ -77,6 +77,9 @@ def test_killing_the_driver_and_running_again_resumes_the_grid(tmp_path, local_r
     run.send_signal(signal.SIGKILL)
     wait_dead(run)
     time.sleep(3)  # Ray ends the dead driver's tasks
-    again = tscl(*ray_args(grid, results))
+    try:
+        again = tscl(*ray_args(grid, results))
+    finally:
+        kill_session(run)
     assert again.returncode == 0, again.stderr
     assert all_rows(results) == expected
