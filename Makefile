@@ -31,5 +31,7 @@ lint: install
 	$(BIN)/ruff check tscl tests scripts
 	$(BIN)/ruff format --check tscl tests scripts
 
+# Observation paths on all 18 tasks, tscl vs Stable-Baselines3 PPO, one thesis-scale CMDP step.
 bench: install
-	$(BIN)/python scripts/bench.py
+	$(BIN)/python -m pip install --quiet -e ".[bench]"
+	$(BIN)/python scripts/bench.py --all-tasks --sb3 --cmdp-step

@@ -41,11 +41,11 @@ def _value(job: PlannedJob, key: str) -> set[str]:
     return {str(node), str(node).lower()} if isinstance(node, bool) else {str(node)}
 
 
-def _matches(value: set[str], wanted: set[str]) -> bool:
-    # Job ids match by prefix; numbers by value (seed=1 matches 1, alpha=0.5 matches 0.50).
+def _matches(key: str, value: set[str], wanted: set[str]) -> bool:
+    # Job ids match by prefix (at least 4 characters); numbers by value (alpha=0.5 matches 0.50).
     for w in wanted:
         for v in value:
-            if v == w or (len(w) >= 4 and v.startswith(w)):
+            if v == w or (key == "job" and len(w) >= 4 and v.startswith(w)):
                 return True
             try:
                 if float(v) == float(w):
@@ -57,7 +57,7 @@ def _matches(value: set[str], wanted: set[str]) -> bool:
 
 def select(jobs: Sequence[PlannedJob], only: Sequence[str]) -> list[PlannedJob]:
     filters = parse_only(only)
-    chosen = [j for j in jobs if all(_matches(_value(j, k), w) for k, w in filters.items())]
+    chosen = [j for j in jobs if all(_matches(k, _value(j, k), w) for k, w in filters.items())]
     if filters and not chosen:
         raise UsageError(f"no job matches --only {' '.join(only)}")
     return chosen
