@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import gymnasium as gym
 import minigrid  # noqa: F401  (registers the MiniGrid-* environments)
 import numpy as np
-from minigrid.core.constants import COLOR_TO_IDX, OBJECT_TO_IDX
+from minigrid.core.constants import COLOR_TO_IDX, DIR_TO_VEC, OBJECT_TO_IDX
 
 # Thesis name -> minigrid environment id (tab:miniGridEnvironments).
 # MultiRoom-N4-S5 maps to "-v1": in minigrid >= 2 the "-v0" id is kept for backward compatibility
@@ -61,6 +61,12 @@ NUM_ACTIONS = 6  # left, right, forward, pickup, drop, toggle; minigrid's "done"
 _EMPTY = (OBJECT_TO_IDX["empty"], 0, 0)
 _AGENT_OBJ, _AGENT_COLOR = OBJECT_TO_IDX["agent"], COLOR_TO_IDX["red"]
 _GRID_CHANGING_ACTIONS = 3  # actions >= 3 (pickup, drop, toggle) may change the cell in front
+# minigrid's DIR_TO_VEC as plain ints: direction 0 east, 1 south, 2 west, 3 north
+_OBS_SIZE = GRID_SIZE * GRID_SIZE * 3
+_EMPTY_BYTES = bytes(_EMPTY)
+_AGENT_BYTES = tuple(bytes((_AGENT_OBJ, _AGENT_COLOR, d)) for d in range(4))
+_DX = tuple(int(v[0]) for v in DIR_TO_VEC)
+_DY = tuple(int(v[1]) for v in DIR_TO_VEC)
 
 
 def _skip_partial_view() -> None:
@@ -92,8 +98,14 @@ class MiniGridVecEnv:
         self.envs = [make_minigrid_env(env_id) for env_id in env_ids]
         self._seeds = [int(s) for s in seeds]
         self._pad = np.array(pad_value, dtype=np.uint8)
-        self._obs = np.empty((self.num_envs, GRID_SIZE, GRID_SIZE, 3), dtype=np.uint8)
-        self._background = np.empty_like(self._obs)
+        # The batch buffer and each env's background are bytearrays with numpy views on them:
+        # the per-step writes of 3 bytes go through bytearray slices, several times cheaper
+        # than numpy item assignment in this loop; readers see the numpy views.
+        self._obs_bytes = bytearray(self.num_envs * _OBS_SIZE)
+        self._background_bytes = bytearray(self.num_envs * _OBS_SIZE)
+        shape = (self.num_envs, GRID_SIZE, GRID_SIZE, 3)
+        self._obs = np.frombuffer(self._obs_bytes, dtype=np.uint8).reshape(shape)
+        self._background = np.frombuffer(self._background_bytes, dtype=np.uint8).reshape(shape)
         self._rewards = np.zeros(self.num_envs, dtype=np.float32)
         self._terminated = np.zeros(self.num_envs, dtype=bool)
         self._truncated = np.zeros(self.num_envs, dtype=bool)
@@ -122,30 +134,44 @@ class MiniGridVecEnv:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Step every environment, or only `env_ids` (then the returned arrays follow their order)."""
         ids = range(self.num_envs) if env_ids is None else env_ids.tolist()
-        rewards, terminated, truncated = self._rewards, self._terminated, self._truncated
-        obs, background = self._obs, self._background
+        count = self.num_envs if env_ids is None else len(ids)
+        rewards, terminated, truncated = [0.0] * count, [False] * count, [False] * count
+        obs, background = self._obs_bytes, self._background_bytes
         for slot, (i, action) in enumerate(zip(ids, actions.tolist(), strict=True)):
             env = self.envs[i]
             old_x, old_y = env.agent_pos
-            if action >= _GRID_CHANGING_ACTIONS:
-                front_x, front_y = env.front_pos
+            direction = env.agent_dir
             _, reward, term, trunc, _ = env.step(action)
-            rewards[slot], terminated[slot], truncated[slot] = reward, term, trunc
             if term or trunc:
+                rewards[slot], terminated[slot], truncated[slot] = reward, term, trunc
                 env.reset()  # continues the env's own generator: deterministic per env
                 self._draw_episode(i)
                 continue
+            base = i * _OBS_SIZE
             if action >= _GRID_CHANGING_ACTIONS:
+                # the cell in front of the agent before the action (env.front_pos, without numpy)
+                front_x, front_y = old_x + _DX[direction], old_y + _DY[direction]
                 cell = env.grid.get(front_x, front_y)
-                background[i, front_x, front_y] = _EMPTY if cell is None else cell.encode()
-                obs[i, front_x, front_y] = background[i, front_x, front_y]
-            obs[i, old_x, old_y] = background[i, old_x, old_y]
+                at = base + (front_x * GRID_SIZE + front_y) * 3
+                obs[at : at + 3] = background[at : at + 3] = (
+                    _EMPTY_BYTES if cell is None else bytes(cell.encode())
+                )
+            at = base + (old_x * GRID_SIZE + old_y) * 3
+            obs[at : at + 3] = background[at : at + 3]
             x, y = env.agent_pos
-            obs[i, x, y] = (_AGENT_OBJ, _AGENT_COLOR, env.agent_dir)
+            at = base + (x * GRID_SIZE + y) * 3
+            obs[at : at + 3] = _AGENT_BYTES[env.agent_dir]
+        self._rewards[:count] = rewards
+        self._terminated[:count] = terminated
+        self._truncated[:count] = truncated
         if env_ids is None:
-            return obs, rewards, terminated, truncated
-        n = len(env_ids)
-        return obs[env_ids], rewards[:n].copy(), terminated[:n].copy(), truncated[:n].copy()
+            return self._obs, self._rewards, self._terminated, self._truncated
+        return (
+            self._obs[env_ids],
+            self._rewards[:count].copy(),
+            self._terminated[:count].copy(),
+            self._truncated[:count].copy(),
+        )
 
 
 class MiniGridSuite:
