@@ -266,6 +266,93 @@ def _cell(value: object) -> str:
     return "NULL" if value is None else str(value)
 
 
+class ReportFormat(StrEnum):
+    md = "md"
+    latex = "latex"
+    csv = "csv"
+
+
+class Statistic(StrEnum):
+    max = "max"
+    mean = "mean"
+    iqm = "iqm"
+
+
+@app.command()
+def report(
+    table: Annotated[
+        str | None, typer.Option("--table", "-t", help="The table to build (see --list).")
+    ] = None,
+    list_reports: Annotated[
+        bool, typer.Option("--list", help="List the reports with their thesis labels.")
+    ] = False,
+    scale: Annotated[
+        str, typer.Option("--scale", "-s", help="Which scale's results to show.")
+    ] = "thesis",
+    format: Annotated[
+        ReportFormat, typer.Option("--format", "-f", help="md, latex or csv.")
+    ] = ReportFormat.md,
+    stat: Annotated[
+        Statistic,
+        typer.Option(
+            "--stat",
+            help="Over seeds: max (± std, the thesis's), mean or iqm (with 95% bootstrap CIs).",
+        ),
+    ] = Statistic.max,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="Write the table here instead of stdout.")
+    ] = None,
+    strict: Annotated[
+        bool, typer.Option("--strict", help="Exit 1 when any cell is missing or partial.")
+    ] = False,
+    explain: Annotated[
+        bool, typer.Option("--explain", help="List the jobs, seeds and rows behind every cell.")
+    ] = False,
+    experiments: Annotated[
+        Path, typer.Option("--experiments", help="The experiments file that declares the jobs.")
+    ] = Path("experiments.toml"),
+    results: ResultsOpt = Path("results"),
+) -> None:
+    """Regenerate a thesis table from the store, saying exactly which cells are missing.
+
+    Cells are the thesis's (rows, columns, best value per row in bold); a missing or partial cell
+    says so, and the summary on stderr gives the `tscl run` that fills it.
+    """
+    from tscl.dsl import load_jobs
+    from tscl.plan import job_status
+    from tscl.reports import TABLES, build_table
+    from tscl.reports.render import RENDERERS, summary
+    from tscl.reports.render import explain as explain_table
+    from tscl.store import atomic_write_bytes
+
+    if list_reports or table is None:
+        listing = Table("report", "thesis label", "title", box=None, header_style="bold")
+        for spec in TABLES.values():
+            listing.add_row(spec.name, spec.label, spec.title)
+        stdout.print(listing)
+        return
+    try:
+        if table not in TABLES:
+            raise UsageError(f"unknown table {table!r}; tables: {', '.join(TABLES)}")
+        jobs = load_jobs(experiments, scale)
+    except UsageError as error:
+        raise _fail(error) from None
+    result = build_table(TABLES[table], jobs, results, scale, stat.value)
+    text = RENDERERS[format.value](result)
+    if out is not None:
+        atomic_write_bytes(out, text.encode())
+        stderr.print(f"wrote {out}")
+    else:
+        sys.stdout.write(text)
+    if explain:
+        sys.stdout.write(explain_table(result))
+    needed = {job_id for cell in result.cells for job_id in cell.needed}
+    statuses = {j.job_id: job_status(results, j).status for j in jobs if j.job_id in needed}
+    stderr.print(summary(result, statuses, str(experiments)), highlight=False, end="")
+    if strict and any(c.status in ("missing", "partial", "undeclared") for c in result.cells):
+        raise typer.Exit(1)
+
+
 @app.command()
 def tasks(suite: Annotated[str, typer.Argument(help="The suite.")] = "minigrid") -> None:
     """List the tasks of a suite with their episode limits."""

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from tscl.dsl import PlannedJob, parameter_names
 from tscl.errors import UsageError
+from tscl.spec import JobSpec
 from tscl.store import JobStore
 
 STATUSES = ("done", "running", "partial", "failed", "pending")
@@ -30,12 +32,17 @@ def parse_only(only: Sequence[str]) -> dict[str, set[str]]:
     return filters
 
 
+@functools.cache
+def _spec_dict(spec: JobSpec) -> dict:
+    return spec.to_dict()
+
+
 def _value(job: PlannedJob, key: str) -> set[str]:
     if key == "experiment":
         return set(job.experiments)
     if key == "job":
         return {job.job_id}
-    node = job.spec.to_dict()
+    node = _spec_dict(job.spec)
     for part in key.split("."):
         node = node[part]
     return {str(node), str(node).lower()} if isinstance(node, bool) else {str(node)}
@@ -83,3 +90,8 @@ def job_status(results: Path | str, job: PlannedJob) -> JobStatus:
     if row or store.checkpoint_path.exists():
         return JobStatus("partial", steps)
     return JobStatus("pending", 0)
+
+
+def matches(job: PlannedJob, filters: dict) -> bool:
+    """Whether `job` has every KEY=VALUE of `filters` (the `--only` comparison rules)."""
+    return all(_matches(key, _value(job, key), {str(value)}) for key, value in filters.items())

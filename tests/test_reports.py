@@ -1,0 +1,176 @@
+"""Reports on a small SYNTHETIC store: made-up evaluation rows written through the real store
+API into a temporary folder (never mixed with real results), checked against hand-computed
+values, the completeness summary against the jobs left out, and the provenance."""
+
+import numpy as np
+import pytest
+
+from tscl.dsl import Document, expand
+from tscl.reports import TABLES, build_table
+from tscl.reports.render import csv_text, explain, latex, markdown, summary
+from tscl.reports.tables import TASKS
+from tscl.runner import JobRow
+from tscl.store import JobStore
+
+GRID = """
+[scale.syn]
+teacher_steps = 2
+[experiment.baselines]
+teacher = ["uniform", "lp", "thompson", "window"]
+transfer = ["policy", "reward", "both"]
+seed = [1, 2, 3]
+[experiment.none]
+teacher = "none"
+task = ["Empty-5x5", "DoorKey-5x5"]
+seed = [1, 2, 3]
+"""
+
+
+def synthetic_return(job, task_index: int) -> float:
+    """A made-up mean return: 0.01 * seed on the first (task_index < seed) tasks, 0 elsewhere;
+    lp is twice uniform; thompson 0 everywhere."""
+    s = job.spec
+    base = 0.01 * s.seed if task_index < s.seed else 0.0
+    return {"uniform": base, "lp": 2 * base, "thompson": 0.0, "window": base}.get(s.teacher, base)
+
+
+def write_job(root, job, final=False):
+    store = JobStore(root, job.job_id)
+    last = job.spec.teacher_steps - 1
+    rows = [
+        {"job_id": job.job_id, "step": last, "student_steps": 100, "task": task,
+         "mean_return": synthetic_return(job, i), "std_return": 0.0, "episodes": 10,
+         "solved": synthetic_return(job, i) > 0}
+        for i, task in enumerate(TASKS)
+    ]  # fmt: skip
+    store.write_part("evals", last, rows)
+    if final:
+        final_rows = [
+            {"job_id": job.job_id, "eval_seed": k, "task": task, "mean_return": (k + 1) * 0.1 if i == 0 else 0.0,
+             "std_return": 0.0, "episodes": 10, "solved": i == 0}
+            for k in range(5) for i, task in enumerate(TASKS)
+        ]  # fmt: skip
+        store.write_part("final", 99, final_rows)
+    store.compact()
+    store.write_job_row(
+        JobRow(job.spec, job.experiments, None).make("done", job.spec.teacher_steps)
+    )
+
+
+@pytest.fixture
+def store(tmp_path):
+    jobs = expand(Document.parse(GRID), "syn")
+    left_out = next(
+        j for j in jobs if (j.spec.teacher, j.spec.transfer, j.spec.seed) == ("window", "reward", 2)
+    )
+    for job in jobs:
+        if job is not left_out:
+            write_job(tmp_path, job, final=job.spec.teacher == "none")
+    return tmp_path, jobs, left_out
+
+
+def test_cells_match_hand_computed_values(store):
+    root, jobs, _ = store
+    result = build_table(TABLES["gridworld-transfer-baselines"], jobs, root, "syn")
+    # uniform, policy: per seed s the total is s * 0.01 * s -> 0.01, 0.04, 0.09
+    cell = result.cell("Policy", "total", "Uniform")
+    assert cell.status == "complete" and cell.seeds == (1, 2, 3)
+    assert cell.aggregate.value == pytest.approx(0.09)
+    assert cell.aggregate.spread == pytest.approx(np.std([0.01, 0.04, 0.09], ddof=1))
+    assert result.cell("Policy", "total", "LP").aggregate.value == pytest.approx(0.18)
+    # solved: seed s solves s of 18 tasks -> max 3/18
+    assert result.cell("Policy", "solved", "Uniform").aggregate.value == pytest.approx(3 / 18)
+    assert result.cell("Both", "total", "Thompson").aggregate.value == 0.0
+    mean = build_table(TABLES["gridworld-transfer-baselines"], jobs, root, "syn", "mean").cell(
+        "Policy", "total", "Uniform"
+    )
+    assert mean.aggregate.value == pytest.approx(0.14 / 3)
+    assert mean.aggregate.low <= mean.aggregate.value <= mean.aggregate.high
+    iqm = build_table(TABLES["gridworld-transfer-baselines"], jobs, root, "syn", "iqm").cell(
+        "Policy", "total", "Uniform"
+    )
+    # rliable and scipy trim int(0.25 * n) runs from each end: none of 3, so the IQM is the mean
+    assert iqm.aggregate.value == pytest.approx(0.14 / 3)
+
+
+def test_missing_jobs_are_shown_as_such_and_named_in_the_summary(store):
+    root, jobs, left_out = store
+    result = build_table(TABLES["gridworld-transfer-baselines"], jobs, root, "syn")
+    cell = result.cell("Reward", "total", "Window")
+    assert cell.status == "partial" and cell.seeds == (1, 3) and left_out.job_id in cell.needed
+    assert result.missing_jobs() == [left_out.job_id]
+    text = markdown(result)
+    assert "(2/3 seeds)" in text and "| Total mean return |" in text
+    assert "**0.18 ± 0.08**" in text  # LP is the best of its row
+    report = summary(result, {left_out.job_id: "pending"}, "experiments.toml")
+    assert "1 jobs missing (1 pending)" in report
+    assert f"tscl run experiments.toml --scale syn --only job={left_out.job_id}" in report
+    # a table whose jobs are not declared at all says so instead of showing numbers
+    undeclared = build_table(TABLES["gridworld-transfer"], jobs, root, "syn")
+    assert {c.status for c in undeclared.cells} == {"undeclared"}
+    assert "not declared" in markdown(undeclared)
+
+
+def test_provenance_and_formats(store):
+    root, jobs, _ = store
+    result = build_table(TABLES["gridworld-transfer-baselines"], jobs, root, "syn")
+    text = explain(result)
+    assert "Policy / Total mean return / Uniform: complete; seeds [1, 2, 3]; 54 store rows" in text
+    assert r"\textbf{" in latex(result) and r"$\pm$" in latex(result)
+    lines = csv_text(result).splitlines()
+    assert lines[0].startswith("table,scale,stat,block,row,column,value,std")
+    assert len(lines) == 1 + 3 * 2 * 4
+
+
+def test_best_results_none_column_uses_each_tasks_own_job(store):
+    root, jobs, _ = store
+    result = build_table(TABLES["gridworld-best"], jobs, root, "syn")
+    assert result.cell("", "total", "None").status == "n/a"
+    # none jobs exist for Empty-5x5 (task index 0) and DoorKey-5x5 (index 5): Empty-5x5's own
+    # return is 0.01 * seed (index 0 < seed), DoorKey-5x5's is 0 (index 5 >= seed)
+    assert result.cell("", "Empty-5x5", "None").aggregate.value == pytest.approx(0.03)
+    assert result.cell("", "DoorKey-5x5", "None").aggregate.value == 0.0
+    assert result.cell("", "FourRooms", "None").status == "undeclared"
+    assert result.cell("", "solved", "None").aggregate.value == pytest.approx(0.5)
+
+
+def test_generality_uses_the_median_over_evaluation_seeds(store):
+    root, jobs, _ = store
+    result = build_table(TABLES["generality"], jobs, root, "syn")
+    cell = result.cell("", "trained on Empty-5x5", "Total mean return")
+    # final: eval seed k has return (k + 1) * 0.1 on the first task only -> median 0.3
+    assert cell.aggregate.value == pytest.approx(0.3)
+    assert result.cell(
+        "", "trained on Empty-5x5", "% environments solved"
+    ).aggregate.value == pytest.approx(1 / 18)
+
+
+def test_the_report_command(store, tmp_path_factory):
+    from helpers import tscl
+
+    root, _, left_out = store
+    grid = tmp_path_factory.mktemp("grid") / "experiments.toml"
+    grid.write_text(GRID)
+    listing = tscl("report", "--list")
+    assert listing.returncode == 0 and "tab:gridworldTransferBaseline" in listing.stdout
+    args = (
+        "report",
+        "--table",
+        "gridworld-transfer-baselines",
+        "--scale",
+        "syn",
+        "-r",
+        str(root),
+        "--experiments",
+        str(grid),
+    )
+    done = tscl(*args)
+    assert done.returncode == 0 and "| Policy | Total mean return |" in done.stdout
+    assert f"--only job={left_out.job_id}" in done.stderr
+    assert tscl(*args, "--strict").returncode == 1
+    out = tmp_path_factory.mktemp("out") / "table.tex"
+    assert (
+        tscl(*args, "--format", "latex", "--out", str(out)).returncode == 0
+        and r"\begin{tabular}" in out.read_text()
+    )
+    assert tscl("report", "--table", "nope", "--experiments", str(grid)).returncode == 2

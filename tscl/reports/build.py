@@ -1,0 +1,147 @@
+"""Compute a declared table from the store: every cell's value, the jobs behind it, what is missing."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tscl.dsl import PlannedJob
+from tscl.plan import matches
+from tscl.reports.stats import STATISTICS, Aggregate
+from tscl.reports.tables import TASKS, TableSpec, generality_filters
+from tscl.store import connect
+
+# The declared queries: per done job of the scale, the per-task mean returns behind its cells.
+LAST_STEP = """
+SELECT e.job_id, e.task, e.mean_return
+FROM evals e JOIN jobs j USING (job_id)
+WHERE j.status = 'done' AND j.scale = ? AND e.step = j.teacher_steps - 1
+"""
+FINAL = """
+SELECT f.job_id, f.eval_seed, f.task, f.mean_return
+FROM final f JOIN jobs j USING (job_id)
+WHERE j.status = 'done' AND j.scale = ?
+"""
+
+
+@dataclass(frozen=True)
+class Cell:
+    block: str
+    row: str
+    column: str
+    aggregate: Aggregate | None
+    needed: tuple[str, ...]  # job ids the cell needs
+    used: tuple[str, ...]  # of those, the done ones whose rows went in
+    seeds: tuple[int, ...]
+    store_rows: int
+    applicable: bool = True  # False: the thesis leaves this cell empty ("-")
+
+    @property
+    def status(self) -> str:
+        if not self.applicable:
+            return "n/a"
+        if not self.needed:
+            return "undeclared"
+        if not self.used:
+            return "missing"
+        return "partial" if len(self.used) < len(self.needed) else "complete"
+
+
+@dataclass(frozen=True)
+class TableResult:
+    spec: TableSpec
+    scale: str
+    stat: str
+    cells: tuple[Cell, ...]
+
+    def cell(self, block: str, row: str, column: str) -> Cell:
+        return next(c for c in self.cells if (c.block, c.row, c.column) == (block, row, column))
+
+    def missing_jobs(self) -> list[str]:
+        seen: dict[str, None] = {}
+        for cell in self.cells:
+            for job_id in cell.needed:
+                if job_id not in cell.used:
+                    seen[job_id] = None
+        return list(seen)
+
+
+def _per_job_returns(results: Path, scale: str, source: str) -> tuple[dict, dict[str, int]]:
+    connection = connect(results)
+    counts: dict[str, int] = defaultdict(int)
+    if source == "last":
+        data: dict = defaultdict(dict)
+        for job_id, task, value in connection.execute(LAST_STEP, [scale]).fetchall():
+            data[job_id][task] = value
+            counts[job_id] += 1
+        return data, counts
+    data = defaultdict(lambda: defaultdict(dict))
+    for job_id, eval_seed, task, value in connection.execute(FINAL, [scale]).fetchall():
+        data[job_id][eval_seed][task] = value
+        counts[job_id] += 1
+    return data, counts
+
+
+def _row_value(row: str, returns: dict[str, float]) -> float | None:
+    if row == "total":
+        return float(sum(returns.values())) if len(returns) == len(TASKS) else None
+    if row == "solved":
+        return float(np.mean([v > 0 for v in returns.values()])) if returns else None
+    return returns.get(row)
+
+
+def _generality_value(column: str, per_seed: dict[int, dict[str, float]]) -> float:
+    """Median over the evaluation seeds of the total mean return or the fraction solved."""
+    row = "total" if column.startswith("Total") else "solved"
+    values = [_row_value(row, returns) for returns in per_seed.values()]
+    return float(np.median([v for v in values if v is not None]))
+
+
+def build_table(
+    spec: TableSpec, jobs: Sequence[PlannedJob], results: Path | str, scale: str, stat: str = "max"
+) -> TableResult:
+    aggregate = STATISTICS[stat]
+    data, counts = _per_job_returns(Path(results), scale, spec.source)
+    cells = []
+    for block, block_filters in spec.blocks:
+        for row in spec.rows:
+            for column, column_filters in spec.columns:
+                filters = {**spec.base, **block_filters, **column_filters}
+                if spec.source == "final":
+                    filters = {**filters, **generality_filters(row)}
+                per_task = column in spec.per_task_columns
+                if per_task and row == "total":
+                    cells.append(Cell(block, row, column, None, (), (), (), 0, applicable=False))
+                    continue
+                if per_task and row != "solved":
+                    filters = {**filters, "task": row}
+                needed = [j for j in jobs if matches(j, filters)]
+                used = [j for j in needed if j.job_id in data]
+                values: dict[int, float] = {}
+                if spec.source == "final":
+                    values = {j.spec.seed: _generality_value(column, data[j.job_id]) for j in used}
+                elif (
+                    per_task and row == "solved"
+                ):  # None: fraction of tasks each seed's own job solves
+                    by_seed: dict[int, list[bool]] = defaultdict(list)
+                    for j in used:
+                        by_seed[j.spec.seed].append(data[j.job_id].get(j.spec.task, 0.0) > 0)
+                    values = {seed: float(np.mean(v)) for seed, v in by_seed.items()}
+                else:
+                    for j in used:
+                        value = _row_value(row if not per_task else j.spec.task, data[j.job_id])
+                        if value is not None:
+                            values[j.spec.seed] = value
+                result = aggregate(np.array(list(values.values()))) if values else None
+                cells.append(
+                    Cell(
+                        block, row, column, result,
+                        tuple(j.job_id for j in needed), tuple(j.job_id for j in used),
+                        tuple(sorted(values)), sum(counts[j.job_id] for j in used),
+                    )
+                )  # fmt: skip
+    return TableResult(spec, scale, stat, tuple(cells))

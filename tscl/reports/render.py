@@ -1,0 +1,189 @@
+"""Layouts of a computed table: Markdown, LaTeX (thesis style) and CSV, plus the completeness
+summary and the per-cell provenance (--explain)."""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Callable
+
+from tscl.reports.build import Cell, TableResult
+
+ROW_LABELS = {"total": "Total mean return", "solved": "% environments solved"}
+
+
+def _is_percent(cell: Cell) -> bool:
+    return cell.row == "solved" or cell.column.startswith("%")
+
+
+def cell_text(cell: Cell, stat: str) -> str:
+    """'4.44 ± 0.33', '55%', '4.4 [4.1, 4.7]'; 'missing (0/3)', '... (2/3 seeds)', 'not declared'."""
+    if cell.status == "n/a":
+        return "–"
+    if cell.status == "undeclared":
+        return "not declared"
+    if cell.aggregate is None:
+        return f"missing (0/{len(cell.needed)})"
+    a = cell.aggregate
+    scale, unit, digits = (100, "%", 0) if _is_percent(cell) else (1, "", 2)
+
+    def number(x: float) -> str:
+        return f"{x * scale:.{digits}f}{unit}"
+
+    if stat == "max":
+        text = (
+            number(a.value)
+            if _is_percent(cell)
+            else f"{number(a.value)} ± {number(a.spread or 0.0)}"
+        )
+    else:
+        text = f"{number(a.value)} [{number(a.low)}, {number(a.high)}]"
+    if cell.status == "partial":
+        text += f" ({len(cell.used)}/{len(cell.needed)} seeds)"
+    return text
+
+
+def _best(cells: list[Cell]) -> set[int]:
+    values = [c.aggregate.value if c.aggregate is not None else None for c in cells]
+    present = [v for v in values if v is not None]
+    if len(present) < 2 or min(present) == max(present):
+        return set()  # nothing to single out (the thesis does not bold rows of equal values)
+    top = max(present)
+    return {i for i, v in enumerate(values) if v is not None and v == top}
+
+
+def _grid(result: TableResult) -> list[tuple[str, str, list[Cell]]]:
+    columns = [c for c, _ in result.spec.columns]
+    rows = []
+    for block, _ in result.spec.blocks:
+        for row in result.spec.rows:
+            rows.append((block, row, [result.cell(block, row, column) for column in columns]))
+    return rows
+
+
+def _table(
+    result: TableResult, bold: Callable[[str], str], escape: Callable[[str], str]
+) -> tuple[list[str], list[list[str]]]:
+    header = (
+        ["Transfer" if result.spec.blocks[0][0] else ""] if result.spec.blocks[0][0] else []
+    ) + ["Environment / Metric", *(c for c, _ in result.spec.columns)]
+    lines = []
+    for block, row, cells in _grid(result):
+        best = _best(cells)
+        texts = [
+            bold(escape(cell_text(c, result.stat)))
+            if i in best
+            else escape(cell_text(c, result.stat))
+            for i, c in enumerate(cells)
+        ]
+        lines.append(
+            ([block] if result.spec.blocks[0][0] else []) + [ROW_LABELS.get(row, row), *texts]
+        )
+    return header, lines
+
+
+def markdown(result: TableResult) -> str:
+    header, lines = _table(result, lambda s: f"**{s}**", lambda s: s.replace("|", "\\|"))
+    out = [
+        f"### {result.spec.title} ({result.spec.label}, scale {result.scale}, stat {result.stat})", "",
+        "| " + " | ".join(header) + " |", "|" + "|".join(["---"] * len(header)) + "|",
+    ]  # fmt: skip
+    out += ["| " + " | ".join(line) + " |" for line in lines]
+    return "\n".join(out) + "\n"
+
+
+def latex(result: TableResult) -> str:
+    def escape(text: str) -> str:
+        return text.replace("%", r"\%").replace("±", r"$\pm$").replace("–", "-")
+
+    header, lines = _table(result, lambda s: rf"\textbf{{{s}}}", escape)
+    out = [
+        r"\begin{tabular}{" + "l" * (len(header) - len(result.spec.columns)) + "c" * len(result.spec.columns) + "}",
+        r"\hline", " & ".join(rf"\textbf{{{h}}}" for h in header) + r" \\", r"\hline\hline",
+    ]  # fmt: skip
+    out += [" & ".join(line) + r" \\" for line in lines]
+    out += [r"\end{tabular}", f"% {result.spec.label}: scale {result.scale}, stat {result.stat}"]
+    return "\n".join(out) + "\n"
+
+
+def csv_text(result: TableResult) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(
+        [
+            "table",
+            "scale",
+            "stat",
+            "block",
+            "row",
+            "column",
+            "value",
+            "std",
+            "ci_low",
+            "ci_high",
+            "seeds_done",
+            "seeds_needed",
+            "status",
+        ]
+    )
+    for cell in result.cells:
+        a = cell.aggregate
+        writer.writerow([
+            result.spec.name, result.scale, result.stat, cell.block, cell.row, cell.column,
+            "" if a is None else a.value, "" if a is None or a.spread is None else a.spread,
+            "" if a is None or a.low is None else a.low, "" if a is None or a.high is None else a.high,
+            len(cell.used), len(cell.needed), cell.status,
+        ])  # fmt: skip
+    return buffer.getvalue()
+
+
+RENDERERS = {"md": markdown, "latex": latex, "csv": csv_text}
+
+
+def summary(result: TableResult, statuses: dict[str, str], experiments_file: str) -> str:
+    """What is missing, and the `tscl run` that fills it."""
+    cells = [c for c in result.cells if c.status != "n/a"]
+    complete = sum(c.status == "complete" for c in cells)
+    lines = [f"{complete} of {len(cells)} cells complete (scale {result.scale})."]
+    undeclared = sum(c.status == "undeclared" for c in cells)
+    if undeclared:
+        lines.append(
+            f"{undeclared} cells have no job declared in {experiments_file} at this scale."
+        )
+    missing = result.missing_jobs()
+    if missing:
+        by_status: dict[str, int] = {}
+        for job_id in missing:
+            by_status[statuses.get(job_id, "pending")] = (
+                by_status.get(statuses.get(job_id, "pending"), 0) + 1
+            )
+        lines.append(
+            f"{len(missing)} jobs missing ("
+            + ", ".join(f"{n} {s}" for s, n in sorted(by_status.items()))
+            + "); to fill them:"
+        )
+        lines.append(
+            f"  tscl run {experiments_file} --scale {result.scale} "
+            + " ".join(f"--only job={j}" for j in missing)
+        )
+    return "\n".join(lines) + "\n"
+
+
+def explain(result: TableResult) -> str:
+    lines = [f"provenance of {result.spec.name} (scale {result.scale}):"]
+    for cell in result.cells:
+        if cell.status == "n/a":
+            continue
+        where = " / ".join(
+            x for x in (cell.block, ROW_LABELS.get(cell.row, cell.row), cell.column) if x
+        )
+        lines.append(
+            f"- {where}: {cell.status}; seeds {list(cell.seeds)}; {cell.store_rows} store rows; "
+            f"jobs {', '.join(cell.used) or '-'}"
+            + (
+                f"; missing {', '.join(j for j in cell.needed if j not in cell.used)}"
+                if cell.status in ("partial", "missing")
+                else ""
+            )
+        )
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,129 @@
+"""The thesis's grid-world tables as declarations: which jobs fill each cell, and how a cell's
+value is computed from the store.
+
+Every cell is (block, row, column). A column and a block each add spec filters (`--only`
+syntax: a key of the spec, dotted for sub-tables, and a value) to the table's `base` filters;
+the jobs of the expanded experiments.toml that match them are the jobs the cell needs, one per
+seed. A row is "total" (sum over all tasks of the mean evaluation return: the thesis's "total
+mean return"), "solved" (the fraction of tasks with mean return > 0) or a task name. Per seed the
+value comes from the job's evaluation after its last CMDP step (thesis: "at the end of 1'000
+teacher steps"), then the seeds are aggregated with the chosen statistic (tscl/reports/stats.py).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from tscl.envs.minigrid_suite import MINIGRID_TASKS
+
+TASKS = tuple(MINIGRID_TASKS)
+HARD_TASKS = ("Empty-16x16", "FourRooms", "DoorKey-16x16", "MultiRoom-N2-S4", "KeyCorridor-S3R3")
+OBSERVATION_COLUMNS = (
+    ("RH", "rh"),
+    ("PTR", "ptr"),
+    ("LP", "lp"),
+    ("ALP", "alp"),
+    ("EMA", "ema"),
+    ("FS-EMA", "fs-ema"),
+)
+BASELINES = (("Uniform", "uniform"), ("LP", "lp"), ("Thompson", "thompson"), ("Window", "window"))
+TRANSFERS = (
+    ("Policy", {"transfer": "policy"}),
+    ("Reward", {"transfer": "reward"}),
+    ("Both", {"transfer": "both"}),
+)
+# A PPO teacher as the thesis ran it, unless a table varies one of these.
+PPO = {
+    "teacher": "ppo",
+    "alpha": 0.5,
+    "teacher_ppo.network": "mlp",
+    "reward": "source",
+    "student.network": "mlp",
+}
+HEURISTIC = {"reward": "source", "student.network": "mlp"}
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    name: str
+    label: str  # the thesis's \label
+    title: str
+    columns: tuple[tuple[str, Mapping[str, Any]], ...]
+    rows: tuple[str, ...]
+    blocks: tuple[tuple[str, Mapping[str, Any]], ...] = (("", {}),)
+    base: Mapping[str, Any] = field(default_factory=dict)
+    per_task_columns: frozenset[str] = frozenset()  # columns whose job is the row's task (None)
+    source: str = (
+        "last"  # "last": evaluation after the last CMDP step; "final": median over final eval seeds
+    )
+
+
+def _ppo(observation: str, **more: Any) -> dict[str, Any]:
+    return {**PPO, "observation": observation, **more}
+
+
+TABLES: dict[str, TableSpec] = {
+    table.name: table
+    for table in (
+        TableSpec(
+            "gridworld-best", "tab:gridworldBestResults", "Best results per teacher (policy transfer)",
+            columns=(
+                ("None", {"teacher": "none", "student.network": "mlp"}),
+                *((header, {**HEURISTIC, "teacher": name, "transfer": "policy"}) for header, name in BASELINES),
+                ("CMDP", _ppo("ptr", transfer="policy")),
+            ),
+            rows=("total", "solved", *TASKS),
+            per_task_columns=frozenset({"None"}),
+        ),
+        TableSpec(
+            "gridworld-transfer", "tab:gridworldTransferMethod", "PPO teacher: transfer methods x observations",
+            columns=(*((h, _ppo(o)) for h, o in OBSERVATION_COLUMNS), ("PCA", _ppo("pca"))),
+            rows=("total", "solved", *HARD_TASKS),
+            blocks=TRANSFERS,
+        ),
+        TableSpec(
+            "gridworld-transfer-baselines", "tab:gridworldTransferBaseline", "Baselines: transfer methods",
+            columns=tuple((h, {**HEURISTIC, "teacher": name}) for h, name in BASELINES),
+            rows=("total", "solved"),
+            blocks=TRANSFERS,
+        ),
+        TableSpec(
+            "gridworld-teacher-reward", "tab:gridworldTeacherReward", "PPO teacher: source vs target reward",
+            columns=tuple((h, {k: v for k, v in _ppo(o, transfer="policy").items() if k != "reward"}) for h, o in OBSERVATION_COLUMNS),
+            rows=("total", "solved", *HARD_TASKS),
+            blocks=(("Source", {"reward": "source"}), ("Target", {"reward": "target", "target": "KeyCorridor-S3R3"})),
+        ),
+        TableSpec(
+            "gridworld-alpha", "tab:gridworldAlpha", "EMA observation: alpha",
+            columns=tuple((str(a), _ppo("ema", transfer="policy", alpha=a)) for a in (0.1, 0.3, 0.5, 0.7, 0.9)),
+            rows=("total", "solved", *HARD_TASKS),
+        ),
+        TableSpec(
+            "teacher-mlp-vs-lstm", "tab:teacherLSTMvsMLP", "PPO teacher: MLP vs LSTM (total mean return)",
+            columns=tuple((h, {k: v for k, v in _ppo(o, transfer="policy").items() if k != "teacher_ppo.network"}) for h, o in OBSERVATION_COLUMNS),
+            rows=("total",),
+            blocks=(("MLP", {"teacher_ppo.network": "mlp"}), ("LSTM", {"teacher_ppo.network": "lstm"})),
+        ),
+        TableSpec(
+            "generality", "tab:generality", "Generality: final students, median over 5 evaluation seeds",
+            columns=(("Total mean return", {}), ("% environments solved", {})),
+            rows=tuple([f"trained on {t}" for t in TASKS] + [f"Curriculum {h}" for h, _ in OBSERVATION_COLUMNS]),
+            source="final",
+        ),
+    )
+}  # fmt: skip
+
+
+def generality_filters(row: str) -> dict[str, Any]:
+    """The jobs behind a row of the generality table."""
+    if row.startswith("trained on "):
+        return {
+            "teacher": "none",
+            "task": row.removeprefix("trained on "),
+            "student.network": "mlp",
+        }
+    header = row.removeprefix("Curriculum ")
+    observation = dict(OBSERVATION_COLUMNS)[header]
+    return _ppo(observation, transfer="policy")
