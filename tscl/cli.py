@@ -283,6 +283,14 @@ def report(
     table: Annotated[
         str | None, typer.Option("--table", "-t", help="The table to build (see --list).")
     ] = None,
+    figure: Annotated[
+        str | None,
+        typer.Option("--figure", help="The figure to draw, as PNG and PDF (see --list)."),
+    ] = None,
+    all_reports: Annotated[
+        bool,
+        typer.Option("--all", help="Every table (md) and figure into --out DIR, with an index.md."),
+    ] = False,
     list_reports: Annotated[
         bool, typer.Option("--list", help="List the reports with their thesis labels.")
     ] = False,
@@ -300,7 +308,12 @@ def report(
         ),
     ] = Statistic.max,
     out: Annotated[
-        Path | None, typer.Option("--out", "-o", help="Write the table here instead of stdout.")
+        Path | None,
+        typer.Option(
+            "--out",
+            "-o",
+            help="Table: a file (default stdout). Figure: FILE (.png and .pdf). --all: a folder.",
+        ),
     ] = None,
     strict: Annotated[
         bool, typer.Option("--strict", help="Exit 1 when any cell is missing or partial.")
@@ -321,22 +334,45 @@ def report(
     from tscl.dsl import load_jobs
     from tscl.plan import job_status
     from tscl.reports import TABLES, build_table
+    from tscl.reports.figures import FIGURES, make_figure, save
     from tscl.reports.render import RENDERERS, summary
     from tscl.reports.render import explain as explain_table
     from tscl.store import atomic_write_bytes
 
-    if list_reports or table is None:
-        listing = Table("report", "thesis label", "title", box=None, header_style="bold")
+    if list_reports or (table is None and figure is None and not all_reports):
+        listing = Table("report", "kind", "thesis label", "title", box=None, header_style="bold")
         for spec in TABLES.values():
-            listing.add_row(spec.name, spec.label, spec.title)
+            listing.add_row(spec.name, "table", spec.label, spec.title)
+        for name, (label, title) in FIGURES.items():
+            listing.add_row(name, "figure", label, title)
         stdout.print(listing)
         return
     try:
-        if table not in TABLES:
+        if table is not None and table not in TABLES:
             raise UsageError(f"unknown table {table!r}; tables: {', '.join(TABLES)}")
+        if figure is not None and figure not in FIGURES:
+            raise UsageError(f"unknown figure {figure!r}; figures: {', '.join(FIGURES)}")
+        if (figure is not None or all_reports) and out is None:
+            raise UsageError(
+                "--figure and --all need --out (a file name for a figure, a folder for --all)"
+            )
         jobs = load_jobs(experiments, scale)
     except UsageError as error:
         raise _fail(error) from None
+    if all_reports:
+        from tscl.reports.index import write_all
+
+        stderr.print(f"wrote {write_all(jobs, results, scale, stat.value, out, str(experiments))}")
+        return
+    if figure is not None:
+        fig, drawn = make_figure(figure, jobs, results, scale)
+        for path in save(fig, out):
+            stderr.print(f"wrote {path}")
+        for item in drawn.missing:
+            stderr.print(f"missing: {item} (no done job at scale {scale})")
+        if strict and drawn.missing:
+            raise typer.Exit(1)
+        return
     result = build_table(TABLES[table], jobs, results, scale, stat.value)
     text = RENDERERS[format.value](result)
     if out is not None:

@@ -1,0 +1,105 @@
+"""Figures on a small SYNTHETIC store (made-up rows through the real store API, in a temporary
+folder): each figure is produced, with the series and labels it should have."""
+
+import numpy as np
+import pytest
+
+from tscl.dsl import Document, expand
+from tscl.reports.figures import FIGURES, make_figure, save
+from tscl.reports.tables import TASKS
+from tscl.runner import JobRow
+from tscl.store import JobStore
+
+GRID = """
+[scale.syn]
+teacher_steps = 3
+student_steps = 100
+[experiment.curricula]
+teacher = "ppo"
+observation = ["ptr", "ema"]
+transfer = ["policy", "reward"]
+seed = [1, 2]
+[experiment.alpha]
+teacher = "ppo"
+observation = "ema"
+alpha = [0.1, 0.5]
+seed = [1, 2]
+[experiment.none]
+teacher = "none"
+task = ["Empty-16x16", "FourRooms"]
+student.network = ["mlp", "cnn"]
+seed = [1]
+"""
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    root = tmp_path_factory.mktemp("synthetic-store")
+    jobs = expand(Document.parse(GRID), "syn")
+    for n, job in enumerate(jobs):
+        store = JobStore(root, job.job_id)
+        for step in range(3):
+            value = 0.01 * (n + 1) * (step + 1)
+            store.write_part("evals", step, [
+                {"job_id": job.job_id, "step": step, "student_steps": 100 * (step + 1), "task": task,
+                 "mean_return": value, "std_return": 0.0, "episodes": 5, "solved": True}
+                for task in TASKS
+            ])  # fmt: skip
+            probabilities = np.full(18, 1 / 18).tolist()
+            store.write_part("steps", step, [
+                {"job_id": job.job_id, "step": step, "task": TASKS[step], "task_index": step,
+                 "teacher_reward": 18 * value, "teacher_observation": [], "action_probabilities": probabilities,
+                 "student_steps": 100 * (step + 1)}
+            ])  # fmt: skip
+        store.compact()
+        store.write_job_row(JobRow(job.spec, job.experiments, None).make("done", 3))
+    return root, jobs
+
+
+def test_transfer_curves_have_a_series_per_observation_that_ran(store):
+    root, jobs = store
+    fig, drawn = make_figure("transfer-learning-curves", jobs, root, "syn")
+    assert drawn.series["Policy"] == ["PTR", "EMA"] and drawn.series["Reward"] == ["PTR", "EMA"]
+    assert drawn.series["Both"] == []
+    assert "Both: RH" in drawn.missing and "Policy: PCA" in drawn.missing
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "student steps" and ax.get_ylabel() == "total mean return"
+    assert [line.get_label() for line in ax.get_lines()] == ["PTR", "EMA"]
+    np.testing.assert_allclose(ax.get_lines()[0].get_xdata(), [100, 200, 300])
+
+
+def test_alpha_curves_average_the_seeds(store):
+    root, jobs = store
+    fig, drawn = make_figure("alpha-learning-curves", jobs, root, "syn")
+    assert drawn.series["EMA"] == ["0.1", "0.5"]
+    ys = fig.axes[0].get_lines()[0].get_ydata()
+    assert len(ys) == 3 and np.all(np.diff(ys) > 0)
+
+
+def test_every_figure_is_written_as_png_and_pdf(store, tmp_path):
+    root, jobs = store
+    for name in FIGURES:
+        fig, _ = make_figure(name, jobs, root, "syn")
+        paths = save(fig, tmp_path / name)
+        assert [p.suffix for p in paths] == [".png", ".pdf"] and all(
+            p.stat().st_size > 1000 for p in paths
+        )
+    fig, drawn = make_figure("cnn-vs-mlp", jobs, root, "syn")
+    assert drawn.series["final return"] == ["MLP", "CNN"] and "MLP: Empty-5x5" in drawn.missing
+    fig, drawn = make_figure("sample-efficiency", jobs, root, "syn")
+    assert drawn.series["Empty-16x16"] == ["curriculum (PPO, PTR)", "none (task alone)"]
+    assert drawn.series["DoorKey-16x16"] == ["curriculum (PPO, PTR)"]
+
+
+def test_all_writes_every_table_and_figure_and_an_index(store, tmp_path):
+    from tscl.reports.index import write_all
+    from tscl.reports.tables import TABLES
+
+    root, jobs = store
+    index = write_all(jobs, root, "syn", "max", tmp_path / "all", "experiments.toml")
+    text = index.read_text()
+    for name in FIGURES:
+        assert f"![{name}]({name}.png)" in text and (tmp_path / "all" / f"{name}.pdf").exists()
+    for name in TABLES:
+        assert (tmp_path / "all" / f"{name}.md").exists()
+    assert "cells complete (scale syn)" in text

@@ -1,0 +1,287 @@
+"""The thesis's figures from the store (matplotlib, PNG and PDF), as declared series.
+
+A learning-curve figure declares panels; a panel declares series; a series is a set of spec
+filters (the same rules as the tables) whose jobs' curves are drawn: x = student steps, y = the
+total mean return over the 18 tasks after each evaluated CMDP step (or the return on one task).
+Over seeds a series shows either the best seed (the one with the highest final value: the
+thesis's fig:transferMethodLC) or the mean with a min-max band (fig:alphaLC).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, no display
+import matplotlib.pyplot as plt
+import numpy as np
+
+from tscl.dsl import PlannedJob
+from tscl.plan import matches
+from tscl.reports.tables import OBSERVATION_COLUMNS, PPO, TASKS, TRANSFERS
+from tscl.store import connect
+
+CURVES = """
+SELECT e.job_id, e.step, any_value(e.student_steps) AS student_steps, e.task, e.mean_return
+FROM evals e JOIN jobs j USING (job_id)
+WHERE j.scale = ? AND j.job_id IN (SELECT unnest(?))
+GROUP BY ALL ORDER BY e.job_id, e.step
+"""
+
+
+@dataclass(frozen=True)
+class Series:
+    label: str
+    filters: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Panel:
+    title: str
+    series: tuple[Series, ...]
+    task: str | None = None  # None: total mean return over all tasks
+
+
+@dataclass(frozen=True)
+class CurveFigure:
+    name: str
+    label: str
+    title: str
+    panels: tuple[Panel, ...]
+    seeds: str = "best"  # "best" or "mean"
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _ppo(observation: str, **more: Any) -> dict[str, Any]:
+    return {**PPO, "observation": observation, **more}
+
+
+CURVE_FIGURES: dict[str, CurveFigure] = {
+    f.name: f
+    for f in (
+        CurveFigure(
+            "transfer-learning-curves", "fig:transferMethodLC", "Learning curves per transfer method (best seed)",
+            panels=tuple(
+                Panel(block, tuple(Series(h, _ppo(o, **flt)) for h, o in (*OBSERVATION_COLUMNS, ("PCA", "pca"))))
+                for block, flt in TRANSFERS
+            ),
+        ),
+        CurveFigure(
+            "alpha-learning-curves", "fig:alphaLC", "EMA observation: alpha (mean over seeds, min-max band)",
+            panels=(Panel("EMA", tuple(Series(str(a), _ppo("ema", transfer="policy", alpha=a)) for a in (0.1, 0.3, 0.5, 0.7, 0.9))),),
+            seeds="mean",
+        ),
+        CurveFigure(
+            "target-reward-signal", "fig:rewardSignal", "Source vs target task reward (best seed)",
+            panels=tuple(
+                Panel(title, tuple(Series(h, {**_ppo(o, transfer="policy"), **flt}) for h, o in OBSERVATION_COLUMNS))
+                for title, flt in (("Source reward", {"reward": "source"}), ("Target reward (KeyCorridor-S3R3)", {"reward": "target"}))
+            ),
+        ),
+        CurveFigure(
+            "sample-efficiency", "fig:sampleEfficiency", "Curriculum (PPO, PTR) vs the task alone",
+            panels=tuple(
+                Panel(task, (Series("curriculum (PPO, PTR)", _ppo("ptr", transfer="policy")),
+                             Series("none (task alone)", {"teacher": "none", "task": task, "student.network": "mlp"})), task=task)
+                for task in ("Empty-16x16", "DoorKey-16x16", "FourRooms")
+            ),
+        ),
+    )
+}  # fmt: skip
+
+OTHER_FIGURES = {
+    "cnn-vs-mlp": ("fig:cnnvsmlp", "Single-task students: MLP vs CNN (final return, best seed)"),
+    "teacher-sampling": (
+        "fig:sampleProbability",
+        "Task sampling probabilities of one PPO teacher (PTR)",
+    ),
+}
+FIGURES = {**{k: (f.label, f.title) for k, f in CURVE_FIGURES.items()}, **OTHER_FIGURES}
+
+
+def _curves(
+    results: Path, scale: str, job_ids: Sequence[str]
+) -> dict[str, dict[int, tuple[int, dict[str, float]]]]:
+    """job -> step -> (student_steps, {task: mean_return})."""
+    data: dict = defaultdict(dict)
+    if not job_ids:
+        return data
+    for job_id, step, steps, task, value in (
+        connect(results).execute(CURVES, [scale, list(job_ids)]).fetchall()
+    ):
+        data[job_id].setdefault(step, (steps, {}))[1][task] = value
+    return data
+
+
+def _curve(
+    points: dict[int, tuple[int, dict[str, float]]], task: str | None
+) -> tuple[np.ndarray, np.ndarray]:
+    xs, ys = [], []
+    for step in sorted(points):
+        steps, returns = points[step]
+        if task is None and len(returns) == len(TASKS):
+            xs.append(steps), ys.append(sum(returns.values()))
+        elif task is not None and task in returns:
+            xs.append(steps), ys.append(returns[task])
+    return np.array(xs), np.array(ys)
+
+
+@dataclass(frozen=True)
+class Drawn:
+    """What a figure drew (for tests and the index): panel -> series labels, and what was missing."""
+
+    series: dict[str, list[str]]
+    missing: list[str]
+
+
+def curve_figure(
+    figure: CurveFigure, jobs: Sequence[PlannedJob], results: Path, scale: str
+) -> tuple[plt.Figure, Drawn]:
+    selected = {
+        p.title: {s.label: [j for j in jobs if matches(j, s.filters)] for s in p.series}
+        for p in figure.panels
+    }
+    ids = sorted(
+        {j.job_id for panel in selected.values() for group in panel.values() for j in group}
+    )
+    data = _curves(results, scale, ids)
+    fig, axes = plt.subplots(
+        1,
+        len(figure.panels),
+        figsize=(5.5 * len(figure.panels), 4),
+        squeeze=False,
+        sharey=figure.panels[0].task is None,
+    )
+    drawn: dict[str, list[str]] = {}
+    missing: list[str] = []
+    for ax, panel in zip(axes[0], figure.panels, strict=True):
+        drawn[panel.title] = []
+        for series in panel.series:
+            curves = [
+                _curve(data[j.job_id], panel.task)
+                for j in selected[panel.title][series.label]
+                if j.job_id in data
+            ]
+            curves = [c for c in curves if len(c[0])]
+            if not curves:
+                missing.append(f"{panel.title}: {series.label}")
+                continue
+            if figure.seeds == "best":
+                xs, ys = max(curves, key=lambda c: c[1][-1])
+                ax.plot(xs, ys, label=series.label)
+            else:
+                length = min(len(c[0]) for c in curves)
+                stacked = np.stack([c[1][:length] for c in curves])
+                xs = curves[0][0][:length]
+                (line,) = ax.plot(xs, stacked.mean(axis=0), label=series.label)
+                ax.fill_between(
+                    xs, stacked.min(axis=0), stacked.max(axis=0), alpha=0.2, color=line.get_color()
+                )
+            drawn[panel.title].append(series.label)
+        ax.set_title(panel.title)
+        ax.set_xlabel("student steps")
+        ax.set_ylabel("total mean return" if panel.task is None else f"mean return on {panel.task}")
+        if drawn[panel.title]:
+            ax.legend(fontsize="small")
+    fig.suptitle(f"{figure.title} ({figure.label}, scale {scale})")
+    fig.tight_layout()
+    return fig, Drawn(drawn, missing)
+
+
+def cnn_vs_mlp(jobs: Sequence[PlannedJob], results: Path, scale: str) -> tuple[plt.Figure, Drawn]:
+    groups = {
+        net: [j for j in jobs if matches(j, {"teacher": "none", "student.network": net})]
+        for net in ("mlp", "cnn")
+    }
+    data = _curves(results, scale, sorted(j.job_id for g in groups.values() for j in g))
+    fig, ax = plt.subplots(figsize=(12, 4))
+    width, positions = 0.4, np.arange(len(TASKS))
+    drawn, missing = {"final return": []}, []
+    for k, (net, group) in enumerate(groups.items()):
+        best = []
+        for task in TASKS:
+            finals = [
+                _curve(data[j.job_id], task)[1]
+                for j in group
+                if j.spec.task == task and j.job_id in data
+            ]
+            finals = [f[-1] for f in finals if len(f)]
+            best.append(max(finals) if finals else np.nan)
+            if not finals:
+                missing.append(f"{net.upper()}: {task}")
+        ax.bar(positions + (k - 0.5) * width, np.nan_to_num(best), width, label=net.upper())
+        drawn["final return"].append(net.upper())
+    ax.set_xticks(positions, TASKS, rotation=60, ha="right", fontsize="small")
+    ax.set_ylabel("mean return at the end of training (best seed)")
+    ax.legend()
+    ax.set_title(f"MLP vs CNN students (fig:cnnvsmlp, scale {scale})")
+    fig.tight_layout()
+    return fig, Drawn(drawn, missing)
+
+
+def teacher_sampling(
+    jobs: Sequence[PlannedJob], results: Path, scale: str
+) -> tuple[plt.Figure, Drawn]:
+    """The task distribution of the best-seed PPO teacher (PTR, policy) over CMDP steps, and its
+    learning curve (fig:sampleProbability)."""
+    candidates = [j.job_id for j in jobs if matches(j, _ppo("ptr", transfer="policy"))]
+    connection = connect(results)
+    rows = []
+    if candidates:
+        rows = connection.execute(
+            "SELECT s.job_id, s.step, s.action_probabilities, s.teacher_reward FROM steps s JOIN jobs j USING (job_id) "
+            "WHERE j.scale = ? AND s.job_id IN (SELECT unnest(?)) ORDER BY s.job_id, s.step",
+            [scale, candidates],
+        ).fetchall()
+    by_job: dict[str, list] = defaultdict(list)
+    for job_id, step, probabilities, reward in rows:
+        by_job[job_id].append((step, probabilities, reward))
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4))
+    if not by_job:
+        return fig, Drawn({"probabilities": []}, ["PPO teacher (PTR, policy transfer)"])
+    best = max(
+        by_job, key=lambda j: next((r for _, _, r in reversed(by_job[j]) if r is not None), -np.inf)
+    )
+    steps = np.array([s for s, _, _ in by_job[best]])
+    probabilities = np.array([p for _, p, _ in by_job[best]]).T
+    left.stackplot(
+        steps, probabilities, labels=TASKS, colors=plt.cm.tab20(np.linspace(0, 1, len(TASKS)))
+    )
+    left.set_xlabel("CMDP step")
+    left.set_ylabel("sampling probability")
+    left.legend(fontsize="xx-small", ncol=2, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    rewards = [(s, r) for s, _, r in by_job[best] if r is not None]
+    right.plot([s for s, _ in rewards], [r for _, r in rewards])
+    right.set_xlabel("CMDP step")
+    right.set_ylabel("teacher reward (total mean return)")
+    fig.suptitle(f"PPO teacher {best} (fig:sampleProbability, scale {scale})")
+    fig.tight_layout()
+    return fig, Drawn({"probabilities": list(TASKS)}, [])
+
+
+def make_figure(
+    name: str, jobs: Sequence[PlannedJob], results: Path | str, scale: str
+) -> tuple[plt.Figure, Drawn]:
+    results = Path(results)
+    if name in CURVE_FIGURES:
+        return curve_figure(CURVE_FIGURES[name], jobs, results, scale)
+    if name == "cnn-vs-mlp":
+        return cnn_vs_mlp(jobs, results, scale)
+    if name == "teacher-sampling":
+        return teacher_sampling(jobs, results, scale)
+    raise ValueError(f"unknown figure {name!r}; figures: {', '.join(FIGURES)}")
+
+
+def save(fig: plt.Figure, out: Path) -> list[Path]:
+    """Write `out` as .png and .pdf (whatever suffix it has)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    paths = [out.with_suffix(".png"), out.with_suffix(".pdf")]
+    for path in paths:
+        fig.savefig(path, dpi=150)
+    plt.close(fig)
+    return paths
