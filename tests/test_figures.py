@@ -103,3 +103,17 @@ def test_all_writes_every_table_and_figure_and_an_index(store, tmp_path):
     for name in TABLES:
         assert (tmp_path / "all" / f"{name}.md").exists()
     assert "cells complete (scale syn)" in text
+
+
+def test_sample_efficiency_metrics_against_the_task_alone(store):
+    from tscl.reports.efficiency import markdown, sample_efficiency
+
+    root, jobs = store
+    rows, missing = sample_efficiency(jobs, root, "syn", threshold=0.05)
+    assert [(r.task, r.seed) for r in rows] == [("Empty-16x16", 1), ("FourRooms", 1)]
+    assert any(m.startswith("DoorKey-16x16 seed 1") for m in missing)
+    for r in rows:
+        # synthetic curves are c * (step + 1): the last point is 3x the first, the mean 2x
+        assert r.asymptotic == pytest.approx(3 * r.jumpstart)
+        assert r.area == pytest.approx(2 * r.jumpstart)
+    assert "| Empty-16x16 | 1 |" in markdown(rows, missing, "syn", 0.05)

@@ -324,6 +324,10 @@ def report(
     experiments: Annotated[
         Path, typer.Option("--experiments", help="The experiments file that declares the jobs.")
     ] = Path("experiments.toml"),
+    threshold: Annotated[
+        float,
+        typer.Option("--threshold", help="sample-efficiency: the return of 'time to threshold'."),
+    ] = 0.5,
     results: ResultsOpt = Path("results"),
 ) -> None:
     """Regenerate a thesis table from the store, saying exactly which cells are missing.
@@ -343,12 +347,18 @@ def report(
         listing = Table("report", "kind", "thesis label", "title", box=None, header_style="bold")
         for spec in TABLES.values():
             listing.add_row(spec.name, "table", spec.label, spec.title)
+        listing.add_row(
+            "sample-efficiency",
+            "table",
+            "fig:sampleEfficiency",
+            "Sample-efficiency metrics vs the task alone",
+        )
         for name, (label, title) in FIGURES.items():
             listing.add_row(name, "figure", label, title)
         stdout.print(listing)
         return
     try:
-        if table is not None and table not in TABLES:
+        if table is not None and table not in TABLES and table != "sample-efficiency":
             raise UsageError(f"unknown table {table!r}; tables: {', '.join(TABLES)}")
         if figure is not None and figure not in FIGURES:
             raise UsageError(f"unknown figure {figure!r}; figures: {', '.join(FIGURES)}")
@@ -371,6 +381,19 @@ def report(
         for item in drawn.missing:
             stderr.print(f"missing: {item} (no done job at scale {scale})")
         if strict and drawn.missing:
+            raise typer.Exit(1)
+        return
+    if table == "sample-efficiency":
+        from tscl.reports.efficiency import markdown as efficiency_markdown
+        from tscl.reports.efficiency import sample_efficiency
+
+        rows, missing = sample_efficiency(jobs, results, scale, threshold)
+        text = efficiency_markdown(rows, missing, scale, threshold)
+        if out is not None:
+            atomic_write_bytes(out, text.encode())
+        else:
+            sys.stdout.write(text)
+        if strict and missing:
             raise typer.Exit(1)
         return
     result = build_table(TABLES[table], jobs, results, scale, stat.value)

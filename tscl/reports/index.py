@@ -8,6 +8,8 @@ from pathlib import Path
 from tscl.dsl import PlannedJob
 from tscl.plan import job_status
 from tscl.reports.build import build_table
+from tscl.reports.efficiency import markdown as efficiency_markdown
+from tscl.reports.efficiency import sample_efficiency
 from tscl.reports.figures import FIGURES, make_figure, save
 from tscl.reports.render import markdown, summary
 from tscl.reports.tables import TABLES
@@ -30,6 +32,10 @@ def write_all(
         table = markdown(result)
         atomic_write_bytes(out / f"{name}.md", table.encode())
         parts += [table, "```", summary(result, statuses, experiments_file).rstrip(), "```", ""]
+    rows, missing = sample_efficiency(jobs, results, scale)
+    efficiency = efficiency_markdown(rows, missing, scale, 0.5)
+    atomic_write_bytes(out / "sample-efficiency-metrics.md", efficiency.encode())
+    parts += [efficiency, ""]
     for name, (label, title) in FIGURES.items():
         fig, drawn = make_figure(name, jobs, results, scale)
         save(fig, out / name)
