@@ -119,7 +119,7 @@ def test_provenance_and_formats(store):
     assert r"\textbf{" in latex(result) and r"$\pm$" in latex(result)
     lines = csv_text(result).splitlines()
     assert lines[0].startswith("table,scale,stat,block,row,column,value,std")
-    assert len(lines) == 1 + 3 * 2 * 4
+    assert len(lines) == 1 + 3 * 7 * 4  # 3 transfers x 7 rows x 4 baselines
 
 
 def test_best_results_none_column_uses_each_tasks_own_job(store):
@@ -174,3 +174,26 @@ def test_the_report_command(store, tmp_path_factory):
         and r"\begin{tabular}" in out.read_text()
     )
     assert tscl("report", "--table", "nope", "--experiments", str(grid)).returncode == 2
+
+
+def test_the_thesis_numbers_are_shipped_for_every_table_and_shown_side_by_side(store):
+    from tscl.reports.thesis import thesis_cells
+
+    assert thesis_cells("gridworld-transfer")[("Policy", "total", "PTR")] == (4.44, 0.33)
+    assert thesis_cells("gridworld-best")[("", "DoorKey-6x6", "Window")] == (0.81, None)
+    assert thesis_cells("gridworld-best")[("", "total", "None")] == (
+        None,
+        None,
+    )  # "-" in the thesis
+    assert thesis_cells("gridworld-teacher-reward")[("Target", "total", "PTR")] == (3.6, 0.36)
+    assert thesis_cells("gridworld-alpha")[("", "KeyCorridor-S3R3", "0.9")] == (0.004, 0.002)
+    assert thesis_cells("teacher-mlp-vs-lstm")[("LSTM", "total", "RH")] == (3.12, None)
+    assert thesis_cells("generality")[
+        ("", "Curriculum ALP", "% environments solved")
+    ] == pytest.approx((0.67, None))
+    for name, spec in TABLES.items():  # every thesis cell has a cell of ours
+        ours = {(b, r, c) for b, _ in spec.blocks for r in spec.rows for c, _ in spec.columns}
+        assert set(thesis_cells(name)) <= ours, name
+    root, jobs, _ = store
+    result = build_table(TABLES["gridworld-transfer-baselines"], jobs, root, "syn")
+    assert "0.09 ± 0.04 (thesis 1.75 ± 0.24, Δ -1.66)" in markdown(result, compare=True)

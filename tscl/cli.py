@@ -324,6 +324,12 @@ def report(
     experiments: Annotated[
         Path, typer.Option("--experiments", help="The experiments file that declares the jobs.")
     ] = Path("experiments.toml"),
+    compare: Annotated[
+        str | None,
+        typer.Option(
+            "--compare", help="thesis: show the thesis's number and the difference in every cell."
+        ),
+    ] = None,
     threshold: Annotated[
         float,
         typer.Option("--threshold", help="sample-efficiency: the return of 'time to threshold'."),
@@ -358,6 +364,8 @@ def report(
         stdout.print(listing)
         return
     try:
+        if compare not in (None, "thesis"):
+            raise UsageError(f"--compare {compare!r}: the only comparison is 'thesis'")
         if table is not None and table not in TABLES and table != "sample-efficiency":
             raise UsageError(f"unknown table {table!r}; tables: {', '.join(TABLES)}")
         if figure is not None and figure not in FIGURES:
@@ -397,7 +405,7 @@ def report(
             raise typer.Exit(1)
         return
     result = build_table(TABLES[table], jobs, results, scale, stat.value)
-    text = RENDERERS[format.value](result)
+    text = RENDERERS[format.value](result, compare == "thesis")
     if out is not None:
         atomic_write_bytes(out, text.encode())
         stderr.print(f"wrote {out}")

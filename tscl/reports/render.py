@@ -8,12 +8,27 @@ import io
 from collections.abc import Callable
 
 from tscl.reports.build import Cell, TableResult
+from tscl.reports.thesis import thesis_cells
 
 ROW_LABELS = {"total": "Total mean return", "solved": "% environments solved"}
 
 
 def _is_percent(cell: Cell) -> bool:
     return cell.row == "solved" or cell.column.startswith("%")
+
+
+def _with_thesis(text: str, cell: Cell, thesis: tuple[float | None, float | None]) -> str:
+    """`text (thesis 4.44 ± 0.33, Δ -0.12)`: the published number beside ours."""
+    value, spread = thesis
+    if value is None:
+        return f"{text} (thesis –)"
+    scale, unit, digits = (100, "%", 0) if _is_percent(cell) else (1, "", 2)
+    shown = f"{value * scale:.{digits}f}{unit}" + (
+        "" if spread is None else f" ± {spread * scale:.{digits}f}"
+    )
+    if cell.aggregate is None:
+        return f"{text} (thesis {shown})"
+    return f"{text} (thesis {shown}, Δ {(cell.aggregate.value - value) * scale:+.{digits}f})"
 
 
 def cell_text(cell: Cell, stat: str) -> str:
@@ -62,8 +77,12 @@ def _grid(result: TableResult) -> list[tuple[str, str, list[Cell]]]:
 
 
 def _table(
-    result: TableResult, bold: Callable[[str], str], escape: Callable[[str], str]
+    result: TableResult,
+    bold: Callable[[str], str],
+    escape: Callable[[str], str],
+    compare: bool = False,
 ) -> tuple[list[str], list[list[str]]]:
+    thesis = thesis_cells(result.spec.name)
     header = (
         ["Transfer" if result.spec.blocks[0][0] else ""] if result.spec.blocks[0][0] else []
     ) + ["Environment / Metric", *(c for c, _ in result.spec.columns)]
@@ -76,14 +95,19 @@ def _table(
             else escape(cell_text(c, result.stat))
             for i, c in enumerate(cells)
         ]
+        if compare:
+            texts = [
+                escape(_with_thesis(t, c, thesis.get((c.block, c.row, c.column), (None, None))))
+                for t, c in zip(texts, cells, strict=True)
+            ]
         lines.append(
             ([block] if result.spec.blocks[0][0] else []) + [ROW_LABELS.get(row, row), *texts]
         )
     return header, lines
 
 
-def markdown(result: TableResult) -> str:
-    header, lines = _table(result, lambda s: f"**{s}**", lambda s: s.replace("|", "\\|"))
+def markdown(result: TableResult, compare: bool = False) -> str:
+    header, lines = _table(result, lambda s: f"**{s}**", lambda s: s.replace("|", "\\|"), compare)
     out = [
         f"### {result.spec.title} ({result.spec.label}, scale {result.scale}, stat {result.stat})", "",
         "| " + " | ".join(header) + " |", "|" + "|".join(["---"] * len(header)) + "|",
@@ -92,11 +116,11 @@ def markdown(result: TableResult) -> str:
     return "\n".join(out) + "\n"
 
 
-def latex(result: TableResult) -> str:
+def latex(result: TableResult, compare: bool = False) -> str:
     def escape(text: str) -> str:
         return text.replace("%", r"\%").replace("±", r"$\pm$").replace("–", "-")
 
-    header, lines = _table(result, lambda s: rf"\textbf{{{s}}}", escape)
+    header, lines = _table(result, lambda s: rf"\textbf{{{s}}}", escape, compare)
     out = [
         r"\begin{tabular}{" + "l" * (len(header) - len(result.spec.columns)) + "c" * len(result.spec.columns) + "}",
         r"\hline", " & ".join(rf"\textbf{{{h}}}" for h in header) + r" \\", r"\hline\hline",
@@ -106,7 +130,8 @@ def latex(result: TableResult) -> str:
     return "\n".join(out) + "\n"
 
 
-def csv_text(result: TableResult) -> str:
+def csv_text(result: TableResult, compare: bool = False) -> str:
+    thesis = thesis_cells(result.spec.name)
     buffer = io.StringIO()
     writer = csv.writer(buffer)
     writer.writerow(
@@ -124,6 +149,8 @@ def csv_text(result: TableResult) -> str:
             "seeds_done",
             "seeds_needed",
             "status",
+            "thesis_value",
+            "thesis_std",
         ]
     )
     for cell in result.cells:
@@ -133,6 +160,7 @@ def csv_text(result: TableResult) -> str:
             "" if a is None else a.value, "" if a is None or a.spread is None else a.spread,
             "" if a is None or a.low is None else a.low, "" if a is None or a.high is None else a.high,
             len(cell.used), len(cell.needed), cell.status,
+            *("" if x is None else x for x in thesis.get((cell.block, cell.row, cell.column), (None, None))),
         ])  # fmt: skip
     return buffer.getvalue()
 

@@ -86,7 +86,7 @@ TABLES: dict[str, TableSpec] = {
         TableSpec(
             "gridworld-transfer-baselines", "tab:gridworldTransferBaseline", "Baselines: transfer methods",
             columns=tuple((h, {**HEURISTIC, "teacher": name}) for h, name in BASELINES),
-            rows=("total", "solved"),
+            rows=("total", "solved", *HARD_TASKS),
             blocks=TRANSFERS,
         ),
         TableSpec(

@@ -1,0 +1,97 @@
+"""Transcribe the thesis's published grid-world table numbers into tscl/reports/thesis_numbers.json.
+
+Run once from the repository (the thesis source lies beside it, in ../shared/thesis/thesis.tex):
+
+    .venv/bin/python scripts/transcribe_thesis.py [path/to/thesis.tex]
+
+It reads each labelled tabular, strips the markup (bold, math, %), maps the thesis's row, block
+and column names onto the report's cells, and writes value and standard deviation per cell.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+from pathlib import Path
+
+TABLES = {
+    "gridworld-best": "tab:gridworldBestResults",
+    "gridworld-transfer": "tab:gridworldTransferMethod",
+    "gridworld-transfer-baselines": "tab:gridworldTransferBaseline",
+    "gridworld-teacher-reward": "tab:gridworldTeacherReward",
+    "gridworld-alpha": "tab:gridworldAlpha",
+    "teacher-mlp-vs-lstm": "tab:teacherLSTMvsMLP",
+    "generality": "tab:generality",
+}
+BLOCKS = {"Total Eval. Reward": "Source", "Target Reward": "Target"}
+ROWS = {"Total mean return": "total", "% environments solved": "solved"}
+
+
+def _clean(cell: str) -> str:
+    cell = re.sub(r"\\(textbf|mathbf|textit)\{([^{}]*)\}", r"\2", cell)
+    return cell.replace("$", "").replace("\\%", "%").replace("\\hline", "").strip()
+
+
+def _number(text: str) -> tuple[float | None, float | None]:
+    text = text.replace("\\pm", "±")
+    if text in ("-", ""):
+        return None, None
+    percent = text.endswith("%")
+    scale = 0.01 if percent else 1.0
+    parts = [p.strip().rstrip("%") for p in text.split("±")]
+    value = float(parts[0]) * scale
+    spread = float(parts[1]) * scale if len(parts) > 1 else None
+    return value, spread
+
+
+def transcribe(tex: str, name: str, label: str) -> list[list]:
+    end = tex.index(f"\\label{{{label}}}")
+    start = tex.rindex("\\begin{tabular}", 0, end)
+    body = tex[start : tex.index("\\end{tabular}", start)]
+    body = body[body.index("}", body.index("{", len("\\begin{tabular}"))) + 1 :]
+    lines = [line for line in (r.strip() for r in body.split("\\\\")) if line and "&" in line]
+    header = [_clean(c) for c in lines[0].split("&")]
+    columns_at = [
+        i
+        for i, h in enumerate(header)
+        if h and h not in ("Environment / Metric", "Model", "Environment trained on")
+    ]
+    cells, block = [], ""
+    for line in lines[1:]:
+        raw = [c.strip() for c in line.split("&")]
+        if match := re.search(r"\\textbf\{([^{}]*)\}\\end\{sideways\}", raw[0]):
+            block = BLOCKS.get(match.group(1), match.group(1))
+        raw = [_clean(re.sub(r"\\multirow.*", "", c)) for c in raw]
+        label_index = 1 if len(raw) == len(header) and columns_at[0] == 2 else 0
+        row = raw[label_index] if label_index < len(raw) else raw[0]
+        row_key = ROWS.get(row, row)
+        row_block = block
+        if name == "teacher-mlp-vs-lstm":
+            row_block, row_key = row, "total"
+        if name == "generality":
+            row_key = row if row.startswith("Curriculum") else f"trained on {row}"
+        for i in columns_at:
+            value, spread = _number(raw[i])
+            cells.append([row_block, row_key, header[i], value, spread])
+    return cells
+
+
+def main() -> None:
+    source = Path(
+        sys.argv[1]
+        if len(sys.argv) > 1
+        else Path(__file__).parents[2] / "shared" / "thesis" / "thesis.tex"
+    )
+    tex = source.read_text()
+    data = {
+        name: {"label": label, "cells": transcribe(tex, name, label)}
+        for name, label in TABLES.items()
+    }
+    out = Path(__file__).parents[1] / "tscl" / "reports" / "thesis_numbers.json"
+    out.write_text(json.dumps(data, indent=1) + "\n")
+    print(f"wrote {out}: " + ", ".join(f"{n} {len(d['cells'])} cells" for n, d in data.items()))
+
+
+if __name__ == "__main__":
+    main()
