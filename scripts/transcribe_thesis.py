@@ -24,6 +24,11 @@ TABLES = {
     "teacher-mlp-vs-lstm": "tab:teacherLSTMvsMLP",
     "generality": "tab:generality",
 }
+# Reference tables: published numbers only (the previous work and the Google baseline).
+REFERENCE = {
+    "prevwork-results": "tab:prevwork_results",
+    "scenarios-vs-baseline": "tab:ScenariosVsBaselineScor",
+}
 BLOCKS = {"Total Eval. Reward": "Source", "Target Reward": "Target"}
 ROWS = {"Total mean return": "total", "% environments solved": "solved"}
 
@@ -77,6 +82,20 @@ def transcribe(tex: str, name: str, label: str) -> list[list]:
     return cells
 
 
+def reference(tex: str, label: str) -> dict:
+    end = tex.index(f"\\label{{{label}}}")
+    start = tex.rindex("\\begin{tabular}", 0, end)
+    body = tex[start : tex.index("\\end{tabular}", start)]
+    body = body[body.index("}", body.index("{", len("\\begin{tabular}"))) + 1 :]
+    lines = [line for line in (r.strip() for r in body.split("\\\\")) if line and "&" in line]
+    header = [_clean(c) for c in lines[0].split("&")]
+    rows = []
+    for line in lines[1:]:
+        raw = [_clean(re.sub(r"\\textit\{([^{}]*)\}", r"\1", c)) for c in line.split("&")]
+        rows.append([raw[0], *(_number(c)[0] for c in raw[1:])])
+    return {"label": label, "columns": header, "rows": rows}
+
+
 def main() -> None:
     source = Path(
         sys.argv[1]
@@ -88,9 +107,13 @@ def main() -> None:
         name: {"label": label, "cells": transcribe(tex, name, label)}
         for name, label in TABLES.items()
     }
+    data["reference"] = {name: reference(tex, label) for name, label in REFERENCE.items()}
     out = Path(__file__).parents[1] / "tscl" / "reports" / "thesis_numbers.json"
     out.write_text(json.dumps(data, indent=1) + "\n")
-    print(f"wrote {out}: " + ", ".join(f"{n} {len(d['cells'])} cells" for n, d in data.items()))
+    print(
+        f"wrote {out}: "
+        + ", ".join(f"{n} {len(d.get('cells', d))} entries" for n, d in data.items())
+    )
 
 
 if __name__ == "__main__":

@@ -197,3 +197,13 @@ def test_the_thesis_numbers_are_shipped_for_every_table_and_shown_side_by_side(s
     root, jobs, _ = store
     result = build_table(TABLES["gridworld-transfer-baselines"], jobs, root, "syn")
     assert "0.09 ± 0.04 (thesis 1.75 ± 0.24, Δ -1.66)" in markdown(result, compare=True)
+
+
+def test_the_reference_tables_are_reports_too():
+    from tscl.reports.reference import render_reference
+
+    text = render_reference("prevwork-results", "md")
+    assert "| Best smooth increasing curriculum | 1.0 |" in text and "tab:prevwork_results" in text
+    rows = render_reference("scenarios-vs-baseline", "csv").splitlines()
+    assert rows[0] == "Scenario,Ours@50M,Google Baseline@50M" and len(rows) == 12
+    assert '"Run, Pass and Shoot with Keeper",-0.05,0.18' in rows

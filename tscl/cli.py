@@ -345,6 +345,8 @@ def report(
     from tscl.plan import job_status
     from tscl.reports import TABLES, build_table
     from tscl.reports.figures import FIGURES, make_figure, save
+    from tscl.reports.reference import TITLES as REFERENCE_TITLES
+    from tscl.reports.reference import reference_table, render_reference
     from tscl.reports.render import RENDERERS, summary
     from tscl.reports.render import explain as explain_table
     from tscl.store import atomic_write_bytes
@@ -359,6 +361,8 @@ def report(
             "fig:sampleEfficiency",
             "Sample-efficiency metrics vs the task alone",
         )
+        for name, title in REFERENCE_TITLES.items():
+            listing.add_row(name, "table", reference_table(name)["label"], title)
         for name, (label, title) in FIGURES.items():
             listing.add_row(name, "figure", label, title)
         stdout.print(listing)
@@ -366,8 +370,9 @@ def report(
     try:
         if compare not in (None, "thesis"):
             raise UsageError(f"--compare {compare!r}: the only comparison is 'thesis'")
-        if table is not None and table not in TABLES and table != "sample-efficiency":
-            raise UsageError(f"unknown table {table!r}; tables: {', '.join(TABLES)}")
+        if table is not None and table not in (*TABLES, "sample-efficiency", *REFERENCE_TITLES):
+            names = ", ".join((*TABLES, "sample-efficiency", *REFERENCE_TITLES))
+            raise UsageError(f"unknown table {table!r}; tables: {names}")
         if figure is not None and figure not in FIGURES:
             raise UsageError(f"unknown figure {figure!r}; figures: {', '.join(FIGURES)}")
         if (figure is not None or all_reports) and out is None:
@@ -390,6 +395,13 @@ def report(
             stderr.print(f"missing: {item} (no done job at scale {scale})")
         if strict and drawn.missing:
             raise typer.Exit(1)
+        return
+    if table in REFERENCE_TITLES:
+        text = render_reference(table, format.value)
+        if out is not None:
+            atomic_write_bytes(out, text.encode())
+        else:
+            sys.stdout.write(text)
         return
     if table == "sample-efficiency":
         from tscl.reports.efficiency import markdown as efficiency_markdown

@@ -11,6 +11,8 @@ from tscl.reports.build import build_table
 from tscl.reports.efficiency import markdown as efficiency_markdown
 from tscl.reports.efficiency import sample_efficiency
 from tscl.reports.figures import FIGURES, make_figure, save
+from tscl.reports.reference import TITLES as REFERENCE_TITLES
+from tscl.reports.reference import render_reference
 from tscl.reports.render import markdown, summary
 from tscl.reports.tables import TABLES
 from tscl.store import atomic_write_bytes
@@ -36,6 +38,10 @@ def write_all(
     efficiency = efficiency_markdown(rows, missing, scale, 0.5)
     atomic_write_bytes(out / "sample-efficiency-metrics.md", efficiency.encode())
     parts += [efficiency, ""]
+    for name in REFERENCE_TITLES:
+        reference = render_reference(name, "md")
+        atomic_write_bytes(out / f"{name}.md", reference.encode())
+        parts += [reference, ""]
     for name, (label, title) in FIGURES.items():
         fig, drawn = make_figure(name, jobs, results, scale)
         save(fig, out / name)
