@@ -50,12 +50,17 @@ def _number(text: str) -> tuple[float | None, float | None]:
     return value, spread
 
 
-def transcribe(tex: str, name: str, label: str) -> list[list]:
+def _tabular_rows(tex: str, label: str) -> list[str]:
+    """The rows (with at least one &) of the tabular that precedes \\label{label}."""
     end = tex.index(f"\\label{{{label}}}")
     start = tex.rindex("\\begin{tabular}", 0, end)
     body = tex[start : tex.index("\\end{tabular}", start)]
     body = body[body.index("}", body.index("{", len("\\begin{tabular}"))) + 1 :]
-    lines = [line for line in (r.strip() for r in body.split("\\\\")) if line and "&" in line]
+    return [line for line in (r.strip() for r in body.split("\\\\")) if line and "&" in line]
+
+
+def transcribe(tex: str, name: str, label: str) -> list[list]:
+    lines = _tabular_rows(tex, label)
     header = [_clean(c) for c in lines[0].split("&")]
     columns_at = [
         i
@@ -83,11 +88,7 @@ def transcribe(tex: str, name: str, label: str) -> list[list]:
 
 
 def reference(tex: str, label: str) -> dict:
-    end = tex.index(f"\\label{{{label}}}")
-    start = tex.rindex("\\begin{tabular}", 0, end)
-    body = tex[start : tex.index("\\end{tabular}", start)]
-    body = body[body.index("}", body.index("{", len("\\begin{tabular}"))) + 1 :]
-    lines = [line for line in (r.strip() for r in body.split("\\\\")) if line and "&" in line]
+    lines = _tabular_rows(tex, label)
     header = [_clean(c) for c in lines[0].split("&")]
     rows = []
     for line in lines[1:]:

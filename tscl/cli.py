@@ -278,6 +278,17 @@ class Statistic(StrEnum):
     iqm = "iqm"
 
 
+def _emit(text: str, out: Path | None) -> None:
+    """A report's text to `out` (atomically) or to stdout."""
+    if out is None:
+        sys.stdout.write(text)
+        return
+    from tscl.store import atomic_write_bytes
+
+    atomic_write_bytes(out, text.encode())
+    stderr.print(f"wrote {out}")
+
+
 @app.command()
 def report(
     table: Annotated[
@@ -349,7 +360,6 @@ def report(
     from tscl.reports.reference import reference_table, render_reference
     from tscl.reports.render import RENDERERS, summary
     from tscl.reports.render import explain as explain_table
-    from tscl.store import atomic_write_bytes
 
     if list_reports or (table is None and figure is None and not all_reports):
         listing = Table("report", "kind", "thesis label", "title", box=None, header_style="bold")
@@ -397,32 +407,19 @@ def report(
             raise typer.Exit(1)
         return
     if table in REFERENCE_TITLES:
-        text = render_reference(table, format.value)
-        if out is not None:
-            atomic_write_bytes(out, text.encode())
-        else:
-            sys.stdout.write(text)
+        _emit(render_reference(table, format.value), out)
         return
     if table == "sample-efficiency":
         from tscl.reports.efficiency import markdown as efficiency_markdown
         from tscl.reports.efficiency import sample_efficiency
 
         rows, missing = sample_efficiency(jobs, results, scale, threshold)
-        text = efficiency_markdown(rows, missing, scale, threshold)
-        if out is not None:
-            atomic_write_bytes(out, text.encode())
-        else:
-            sys.stdout.write(text)
+        _emit(efficiency_markdown(rows, missing, scale, threshold), out)
         if strict and missing:
             raise typer.Exit(1)
         return
     result = build_table(TABLES[table], jobs, results, scale, stat.value)
-    text = RENDERERS[format.value](result, compare == "thesis")
-    if out is not None:
-        atomic_write_bytes(out, text.encode())
-        stderr.print(f"wrote {out}")
-    else:
-        sys.stdout.write(text)
+    _emit(RENDERERS[format.value](result, compare == "thesis"), out)
     if explain:
         sys.stdout.write(explain_table(result))
     needed = {job_id for cell in result.cells for job_id in cell.needed}
