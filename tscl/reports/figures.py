@@ -100,6 +100,10 @@ OTHER_FIGURES = {
         "fig:sampleProbability",
         "Task sampling probabilities of one PPO teacher (PTR)",
     ),
+    "value-shaping": (
+        "fig:valuaFunctionViz",
+        "Reward added by value-function shaping, per cell (reward vs both)",
+    ),
 }
 FIGURES = {**{k: (f.label, f.title) for k, f in CURVE_FIGURES.items()}, **OTHER_FIGURES}
 
@@ -274,6 +278,10 @@ def make_figure(
         return cnn_vs_mlp(jobs, results, scale)
     if name == "teacher-sampling":
         return teacher_sampling(jobs, results, scale)
+    if name == "value-shaping":
+        from tscl.reports.value_shaping import value_shaping
+
+        return value_shaping(jobs, results, scale)
     raise ValueError(f"unknown figure {name!r}; figures: {', '.join(FIGURES)}")
 
 
