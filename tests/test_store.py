@@ -94,3 +94,17 @@ def test_a_killed_holder_frees_the_lock(tmp_path):
     holder.kill()
     holder.join(10)
     assert not JobStore(tmp_path, "j").is_locked()
+
+
+def test_files_left_by_a_writer_killed_mid_write_do_not_break_compaction(tmp_path):
+    store = JobStore(tmp_path, "j")
+    store.write_part("evals", 0, eval_rows("j", 0))
+    stray = tmp_path / "jobs" / "j" / "parts" / "evals" / ".0000001.parquet.999.tmp"
+    stray.write_bytes(b"half a file")  # what SIGKILL during atomic_write_bytes leaves
+    (tmp_path / "jobs" / "j" / ".checkpoint.pt.999.tmp").write_bytes(b"half")
+    assert connect(tmp_path).execute("SELECT count(*) FROM evals").fetchone() == (2,)  # not read
+    store.compact()
+    assert connect(tmp_path).execute("SELECT count(*) FROM evals").fetchone() == (2,)
+    assert not (tmp_path / "jobs" / "j" / "parts" / "evals").exists()
+    store.remove_temporary_files()
+    assert not list((tmp_path / "jobs" / "j").rglob("*.tmp"))

@@ -143,6 +143,7 @@ def run_job(
         previous = store.job_row()
         if previous and previous["status"] == DONE:
             return DONE
+        store.remove_temporary_files()
         store.write_spec(spec.canonical_json())
         log = _job_logger(store)
         row = JobRow(spec, experiments, previous)

@@ -22,6 +22,7 @@ import contextlib
 import fcntl
 import json
 import os
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -137,6 +138,12 @@ class JobStore:
         data = pa.Table.from_pylist(rows, schema=SCHEMAS[table])
         atomic_write_table(self.dir / "parts" / table / f"{step:07d}.parquet", data)
 
+    def remove_temporary_files(self) -> None:
+        """Delete what writers killed mid-write left behind (`.NAME.PID.tmp`); only the lock
+        holder calls this, so no live writer's file is touched."""
+        for leftover in self.dir.rglob(".*.tmp"):
+            leftover.unlink(missing_ok=True)
+
     def drop_parts_from(self, step: int) -> None:
         """Delete the parts of steps >= `step` (written after the checkpoint a resume starts from)."""
         for table in ROW_TABLES:
@@ -152,9 +159,8 @@ class JobStore:
                 continue
             merged = pa.concat_tables([pq.read_table(p, schema=SCHEMAS[table]) for p in parts])
             atomic_write_table(self.dir / f"{table}.parquet", merged)
-            for part in parts:
-                part.unlink()
-            (self.dir / "parts" / table).rmdir()
+            # rmtree, not unlink + rmdir: a writer killed mid-write may have left a temporary file
+            shutil.rmtree(self.dir / "parts" / table)
 
     def read(self, table: str) -> pa.Table:
         if table == "jobs":
