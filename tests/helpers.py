@@ -76,3 +76,12 @@ def all_rows(results: Path) -> dict[str, list[tuple]]:
         keep = ", ".join(c for c in columns if c not in TIMING_COLUMNS)
         rows[table] = connection.execute(f"SELECT {keep} FROM {table} ORDER BY ALL").fetchall()
     return rows
+
+
+def straight_run(folder: Path, steps: int) -> tuple[Path, dict[str, list[tuple]]]:
+    """Write the small grid with `steps` CMDP steps, run it uninterrupted with the local
+    executor, and return (the grid file, all its rows): the reference a crash test compares to."""
+    grid = write_grid(folder, steps=steps)
+    done = tscl("run", str(grid), "--scale", "tiny", "-r", str(folder / "results"), "--jobs", "2")
+    assert done.returncode == 0, done.stderr
+    return grid, all_rows(folder / "results")

@@ -4,6 +4,14 @@ import json
 
 from helpers import all_rows, tscl, write_grid
 
+
+def plan_json(grid, results, *only: str) -> dict:
+    """`tscl plan GRID --scale tiny -f json`, parsed."""
+    return json.loads(
+        tscl("plan", str(grid), "--scale", "tiny", "-r", str(results), *only, "-f", "json").stdout
+    )
+
+
 BAD = '[experiment.a]\nteacher = "ppo2"\n'
 
 
@@ -35,18 +43,14 @@ def test_bad_input_exits_2_with_the_location_and_writes_nothing(tmp_path):
 def test_run_plan_query_and_rerun(tmp_path):
     grid = write_grid(tmp_path, steps=2)
     results = tmp_path / "results"
-    plan = json.loads(
-        tscl("plan", str(grid), "--scale", "tiny", "-r", str(results), "-f", "json").stdout
-    )
+    plan = plan_json(grid, results)
     assert plan["counts"]["pending"] == 2 and plan["total"] == 2
 
     done = tscl("run", str(grid), "--scale", "tiny", "-r", str(results), "--jobs", "2")
     assert done.returncode == 0, done.stderr
     assert "2 done, 0 failed" in done.stderr and done.stdout == ""
 
-    plan = json.loads(
-        tscl("plan", str(grid), "--scale", "tiny", "-r", str(results), "-f", "json").stdout
-    )
+    plan = plan_json(grid, results)
     assert plan["counts"]["done"] == 2
     assert {j["task"] for j in plan["jobs"]} == {"Empty-5x5", "DoorKey-5x5"}
     table = tscl("plan", str(grid), "--scale", "tiny", "-r", str(results)).stdout
@@ -73,19 +77,8 @@ def test_run_plan_query_and_rerun(tmp_path):
     bad = tscl("query", "SELECT nope FROM evals", "-r", str(results))
     assert bad.returncode == 2 and "query failed" in bad.stderr
 
-    only = tscl(
-        "plan",
-        str(grid),
-        "--scale",
-        "tiny",
-        "-r",
-        str(results),
-        "--only",
-        "task=DoorKey-5x5",
-        "-f",
-        "json",
-    )
-    assert [j["task"] for j in json.loads(only.stdout)["jobs"]] == ["DoorKey-5x5"]
+    only = plan_json(grid, results, "--only", "task=DoorKey-5x5")
+    assert [j["task"] for j in only["jobs"]] == ["DoorKey-5x5"]
     assert len(all_rows(results)["steps"]) == 4
 
 
@@ -99,20 +92,7 @@ def test_a_failing_job_does_not_stop_the_others_and_exits_1(tmp_path):
     done = tscl("run", str(grid), "--scale", "tiny", "-r", str(results), "--only", "task=Empty-5x5")
     assert done.returncode == 1
     assert "1 done, 1 failed" in done.stderr
-    plan = json.loads(
-        tscl(
-            "plan",
-            str(grid),
-            "--scale",
-            "tiny",
-            "-r",
-            str(results),
-            "--only",
-            "task=Empty-5x5",
-            "-f",
-            "json",
-        ).stdout
-    )
+    plan = plan_json(grid, results, "--only", "task=Empty-5x5")
     failed = [j for j in plan["jobs"] if j["status"] == "failed"]
     assert len(failed) == 1 and "NonFiniteLossError" in failed[0]["error"]
     assert plan["counts"]["done"] == 1

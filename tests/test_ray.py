@@ -6,7 +6,7 @@ import signal
 import time
 
 import pytest
-from helpers import all_rows, kill_session, tscl, tscl_background, write_grid
+from helpers import all_rows, kill_session, straight_run, tscl, tscl_background
 from test_resume import steps_recorded, wait_dead, wait_for
 
 from tscl.store import JobStore, job_dirs
@@ -17,11 +17,7 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def local_reference(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("local")
-    grid = write_grid(folder, steps=4)
-    done = tscl("run", str(grid), "--scale", "tiny", "-r", str(folder / "results"), "--jobs", "2")
-    assert done.returncode == 0, done.stderr
-    return grid, all_rows(folder / "results")
+    return straight_run(tmp_path_factory.mktemp("local"), steps=4)
 
 
 def ray_args(grid, results):

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import all_rows, tscl, tscl_background, write_grid
+from helpers import all_rows, straight_run, tscl, tscl_background, write_grid
 
 from tscl.store import JobStore, job_dirs
 
@@ -39,11 +39,7 @@ def wait_dead(process, timeout=30):
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The grid run straight through, once."""
-    folder = tmp_path_factory.mktemp("reference")
-    grid = write_grid(folder, steps=6)
-    done = tscl("run", str(grid), "--scale", "tiny", "-r", str(folder / "results"), "--jobs", "2")
-    assert done.returncode == 0, done.stderr
-    return grid, all_rows(folder / "results")
+    return straight_run(tmp_path_factory.mktemp("reference"), steps=6)
 
 
 def test_sigkill_at_two_moments_then_resume_gives_identical_rows(tmp_path, reference):

@@ -33,7 +33,7 @@ def record_training(monkeypatch):
     calls = []
     real_train = curriculum.train
 
-    def spy(student, env, steps, generator, reward_bonus=None, on_update=None):
+    def spy(student, env, steps, generator, reward_bonus=None):
         calls.append(
             {
                 "weights": [p.detach().clone() for p in student.model.parameters()],
@@ -41,7 +41,7 @@ def record_training(monkeypatch):
                 "student": student,
             }
         )
-        return real_train(student, env, steps, generator, reward_bonus, on_update)
+        return real_train(student, env, steps, generator, reward_bonus)
 
     monkeypatch.setattr(curriculum, "train", spy)
     return calls

@@ -162,15 +162,6 @@ class JobStore:
             # rmtree, not unlink + rmdir: a writer killed mid-write may have left a temporary file
             shutil.rmtree(self.dir / "parts" / table)
 
-    def read(self, table: str) -> pa.Table:
-        if table == "jobs":
-            files = [self.dir / "job.parquet"] if (self.dir / "job.parquet").exists() else []
-        else:
-            files = _table_files(self.dir, table)
-        if not files:
-            return SCHEMAS[table].empty_table()
-        return pa.concat_tables([pq.read_table(f, schema=SCHEMAS[table]) for f in files])
-
     # -- the job row, spec, checkpoint
     def write_job_row(self, row: dict[str, Any]) -> None:
         atomic_write_table(

@@ -26,8 +26,11 @@ class VecEnv(Protocol):
 
     def reset(self) -> np.ndarray: ...
 
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Returns (obs, rewards float32 (n,), terminated bool (n,), truncated bool (n,))."""
+    def step(
+        self, actions: np.ndarray, env_ids: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Returns (obs, rewards float32 (n,), terminated bool (n,), truncated bool (n,)); with
+        `env_ids`, only those environments step and the arrays follow their order."""
         ...
 
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from tscl.dsl import PlannedJob
 from tscl.plan import matches
-from tscl.reports.figures import _curve, _curves
+from tscl.reports.figures import curve_points, job_curves
 from tscl.reports.tables import PPO
 
 TASKS = ("Empty-16x16", "DoorKey-16x16", "FourRooms")  # the thesis's fig:sampleEfficiency
@@ -62,7 +62,7 @@ def sample_efficiency(
         for j in jobs
         if matches(j, {"teacher": "none", "student.network": "mlp"})
     }
-    data = _curves(
+    data = job_curves(
         Path(results), scale, sorted({j.job_id for j in (*curricula.values(), *alone.values())})
     )
     found, missing = [], []
@@ -75,8 +75,8 @@ def sample_efficiency(
                 ) or "no single-task job declared")  # fmt: skip
                 continue
             (cx, cy), (ax, ay) = (
-                _curve(data[curriculum.job_id], task),
-                _curve(data[single.job_id], task),
+                curve_points(data[curriculum.job_id], task),
+                curve_points(data[single.job_id], task),
             )
             found.append(
                 Efficiency(

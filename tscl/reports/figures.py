@@ -108,7 +108,7 @@ OTHER_FIGURES = {
 FIGURES = {**{k: (f.label, f.title) for k, f in CURVE_FIGURES.items()}, **OTHER_FIGURES}
 
 
-def _curves(
+def job_curves(
     results: Path, scale: str, job_ids: Sequence[str]
 ) -> dict[str, dict[int, tuple[int, dict[str, float]]]]:
     """job -> step -> (student_steps, {task: mean_return})."""
@@ -122,7 +122,7 @@ def _curves(
     return data
 
 
-def _curve(
+def curve_points(
     points: dict[int, tuple[int, dict[str, float]]], task: str | None
 ) -> tuple[np.ndarray, np.ndarray]:
     xs, ys = [], []
@@ -153,7 +153,7 @@ def curve_figure(
     ids = sorted(
         {j.job_id for panel in selected.values() for group in panel.values() for j in group}
     )
-    data = _curves(results, scale, ids)
+    data = job_curves(results, scale, ids)
     fig, axes = plt.subplots(
         1,
         len(figure.panels),
@@ -167,7 +167,7 @@ def curve_figure(
         drawn[panel.title] = []
         for series in panel.series:
             curves = [
-                _curve(data[j.job_id], panel.task)
+                curve_points(data[j.job_id], panel.task)
                 for j in selected[panel.title][series.label]
                 if j.job_id in data
             ]
@@ -202,7 +202,7 @@ def cnn_vs_mlp(jobs: Sequence[PlannedJob], results: Path, scale: str) -> tuple[p
         net: [j for j in jobs if matches(j, {"teacher": "none", "student.network": net})]
         for net in ("mlp", "cnn")
     }
-    data = _curves(results, scale, sorted(j.job_id for g in groups.values() for j in g))
+    data = job_curves(results, scale, sorted(j.job_id for g in groups.values() for j in g))
     fig, ax = plt.subplots(figsize=(12, 4))
     width, positions = 0.4, np.arange(len(TASKS))
     drawn, missing = {"final return": []}, []
@@ -210,7 +210,7 @@ def cnn_vs_mlp(jobs: Sequence[PlannedJob], results: Path, scale: str) -> tuple[p
         best = []
         for task in TASKS:
             finals = [
-                _curve(data[j.job_id], task)[1]
+                curve_points(data[j.job_id], task)[1]
                 for j in group
                 if j.spec.task == task and j.job_id in data
             ]

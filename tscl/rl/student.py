@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,7 +60,6 @@ def train(
     steps: int,
     generator: torch.Generator,
     reward_bonus: RewardBonus | None = None,
-    on_update: Callable[[int], None] | None = None,
 ) -> TrainStats:
     """Train for at least `steps` environment steps, in whole rollouts of
     unroll_length * number_of_actors steps (10,240 with the thesis settings, so the thesis's
@@ -72,7 +70,7 @@ def train(
     tracker = EpisodeTracker(env.num_envs)
     obs = env.reset()
     sums: dict[str, float] = {}
-    for update in range(updates):
+    for _ in range(updates):
         batch, obs = collect_rollout(
             student.model, env, obs, config, generator, tracker, reward_bonus
         )
@@ -82,8 +80,6 @@ def train(
         stats["explained_variance"] = explained_variance(batch.values, batch.returns)
         for key, value in stats.items():
             sums[key] = sums.get(key, 0.0) + value
-        if on_update is not None:
-            on_update(update + 1)
     means = {key: value / updates for key, value in sums.items()}
     return TrainStats(
         env_steps=updates * config.unroll_length * env.num_envs,
