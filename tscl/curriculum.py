@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tscl.envs.suite import Suite, get_suite
+from tscl.envs.suite import Suite, job_suite
 from tscl.rl.evaluate import TaskEval, evaluate
 from tscl.rl.networks import ActorCritic
 from tscl.rl.student import Student, TrainStats, make_student, train
@@ -71,7 +71,7 @@ class StepRecord:
 def initial_state(spec: JobSpec, folder: Path | None = None) -> JobState:
     """The state before the first CMDP step. `folder`: where the job keeps files it derives
     from its spec (the PCA basis, tscl/teachers/pca.py); None keeps them in memory only."""
-    suite = get_suite(spec.suite)
+    suite = job_suite(spec)
     student = make_student(suite, spec.student, torch_generator(spec.seed, "student-init"))
     teacher = make_teacher(spec, suite.tasks)
     if spec.teacher == "ppo" and spec.observation == "pca":
@@ -102,7 +102,7 @@ def step(state: JobState, spec: JobSpec, eval_tasks: Sequence[str] | None = None
 
     eval_tasks: the tasks to evaluate on; default (and in every job) all tasks of the suite.
     """
-    suite = get_suite(spec.suite)
+    suite = job_suite(spec)
     t = state.step
     choice = state.teacher.choose(state.history(), numpy_generator(spec.seed, "teacher", t))
     task = suite.tasks[choice.task_index]
@@ -148,7 +148,7 @@ def eval_seed(spec: JobSpec, step: int) -> int:
 def final_evaluation(state: JobState, spec: JobSpec) -> list[tuple[int, TaskEval]]:
     """Thesis "Generality of Agents": the final student on every task, `final_eval_seeds`
     evaluation seeds (0, 1, ...) x `eval_episodes` episodes each."""
-    suite = get_suite(spec.suite)
+    suite = job_suite(spec)
     results = []
     for k in range(spec.final_eval_seeds):
         seed = int_seeds(spec.seed, "final-eval", k, count=1)[0]

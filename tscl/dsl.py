@@ -19,9 +19,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tscl.envs.suite import get_suite, suite_names
+from tscl.envs.suite import get_suite, suite_backends, suite_names
 from tscl.errors import DSLError
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
+from tscl.rl.networks import NETWORKS
 from tscl.spec import JobSpec, Resources
 from tscl.teachers import OBSERVATIONS, REWARDS, TEACHERS, TRANSFERS
 
@@ -113,6 +114,7 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
             )
         for combination in _grid(document, name):
             values = {**defaults, **combination, **overrides}
+            values = {**_suite_defaults(document, name, values), **values}
             resources = Resources(
                 **{k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("resources.")}
             )
@@ -128,6 +130,16 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
             kept = previous.resources if previous else resources
             jobs[spec.job_id] = PlannedJob(tuple(dict.fromkeys(declared)), spec, kept)
     return list(jobs.values())
+
+
+def _suite_defaults(document: Document, name: str, values: dict[str, Any]) -> dict[str, Any]:
+    """The job's suite's own defaults (e.g. football's student of tab:FixedHyperparameters):
+    the lowest layer, under `[defaults]`."""
+    suite = values.get("suite", JobSpec.suite)
+    if suite not in suite_names():
+        where = ("experiment", name, "suite")
+        raise document.error(where, f"unknown value {suite!r}; allowed: {', '.join(suite_names())}")
+    return dict(getattr(get_suite(suite, values.get("backend", "")), "job_defaults", {}))
 
 
 def load_jobs(path: Path | str, scale: str | None = None) -> list[PlannedJob]:
@@ -291,7 +303,7 @@ _CHOICES: dict[str, Any] = {
     "reward": lambda: REWARDS,
     "transfer": lambda: TRANSFERS,
     "suite": suite_names,
-    "student.network": lambda: ("cnn", "mlp"),
+    "student.network": lambda: NETWORKS,
     "teacher_ppo.network": lambda: ("mlp", "lstm"),
     "switch_rule": lambda: ("every", "threshold"),
     "student.optimizer": lambda: ("adam",),
@@ -337,7 +349,7 @@ def _build_spec(
             raise fail(key, f"expected a number in [0, 1], found {value}")
         if key.endswith("learning_rate") and value <= 0:
             raise fail(key, f"expected a positive number, found {value}")
-        if key == "final_eval_seeds" and value < 0:
+        if key in ("final_eval_seeds", "episode_limit") and value < 0:
             raise fail(key, f"expected an integer >= 0, found {value}")
     top = {k: v for k, v in values.items() if "." not in k}
     subs = {
@@ -350,7 +362,12 @@ def _build_spec(
         scale=scale,
         **top,
     )
-    tasks = get_suite(spec.suite).tasks
+    if spec.backend and spec.backend not in (backends := suite_backends(spec.suite)):
+        raise fail(
+            "backend",
+            f"unknown backend {spec.backend!r} of suite {spec.suite!r}; allowed: {', '.join(backends)}",
+        )
+    tasks = get_suite(spec.suite, spec.backend).tasks
     for name in spec.sequence:
         if name not in tasks:
             raise fail(

@@ -44,6 +44,10 @@ class JobSpec:
     (and always after the last). final_eval_seeds: evaluation seeds of the final evaluation
     (thesis "Generality of Agents": 5), each with eval_episodes episodes per task.
     task: the task of a single-task ("none") job; target: the target task of the target reward.
+    backend: the suite's engine ("" = its default; football: "envpool" or "gfootball").
+    episode_limit: truncate every episode (training and evaluation) after this many steps;
+    0 (the thesis) keeps each task's own limit. The smoke scale sets it so that CPU tests need
+    not play football's 3,000-frame full games.
 
     Teacher parameters (docs/teachers.md): alpha (EMA observation), fast_alpha and slow_alpha
     (FS-EMA), pca_components and pca_rounds (PCA observation and its weight dataset), window
@@ -52,6 +56,7 @@ class JobSpec:
     """
 
     suite: str = "minigrid"
+    backend: str = ""
     teacher: str = "none"
     observation: str = "ptr"
     reward: str = "source"
@@ -76,6 +81,7 @@ class JobSpec:
     eval_episodes: int = 100
     eval_every: int = 1
     final_eval_seeds: int = 5
+    episode_limit: int = 0
     student: StudentConfig = field(default_factory=StudentConfig)
     teacher_ppo: TeacherPPOConfig = field(default_factory=TeacherPPOConfig)
     scale: str = "thesis"

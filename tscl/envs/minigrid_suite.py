@@ -91,10 +91,19 @@ class MiniGridVecEnv:
     with the agent drawn in, i.e. FullyObsWrapper's observation plus padding.
     """
 
-    def __init__(self, env_ids: Sequence[str], seeds: Sequence[int], pad_value=THESIS_PAD_VALUE):
+    def __init__(
+        self,
+        env_ids: Sequence[str],
+        seeds: Sequence[int],
+        pad_value=THESIS_PAD_VALUE,
+        episode_limit: int = 0,
+    ):
         if len(env_ids) != len(seeds):
             raise ValueError("one seed per environment is required")
         self.num_envs = len(env_ids)
+        # > 0: truncate an episode after that many steps (minigrid's reward, which counts
+        # steps against the task's own max_steps, is unchanged)
+        self.episode_limit = episode_limit
         self.envs = [make_minigrid_env(env_id) for env_id in env_ids]
         self._seeds = [int(s) for s in seeds]
         self._pad = np.array(pad_value, dtype=np.uint8)
@@ -142,6 +151,8 @@ class MiniGridVecEnv:
             old_x, old_y = env.agent_pos
             direction = env.agent_dir
             _, reward, term, trunc, _ = env.step(action)
+            if self.episode_limit and env.step_count >= self.episode_limit:
+                trunc = True
             if term or trunc:
                 rewards[slot], terminated[slot], truncated[slot] = reward, term, trunc
                 env.reset()  # continues the env's own generator: deterministic per env
@@ -182,8 +193,9 @@ class MiniGridSuite:
     obs_shape = (GRID_SIZE, GRID_SIZE, 3)
     num_actions = NUM_ACTIONS
 
-    def __init__(self, pad_value: tuple[int, int, int] = THESIS_PAD_VALUE):
+    def __init__(self, pad_value: tuple[int, int, int] = THESIS_PAD_VALUE, episode_limit: int = 0):
         self.pad_value = pad_value
+        self.episode_limit = episode_limit
         self._max_steps: dict[str, int] = {}
 
     def env_id(self, task: str) -> str:
@@ -193,9 +205,12 @@ class MiniGridSuite:
         return MINIGRID_TASKS[task]
 
     def make_vec(self, tasks: Sequence[str], seeds: Sequence[int]) -> MiniGridVecEnv:
-        return MiniGridVecEnv([self.env_id(t) for t in tasks], seeds, self.pad_value)
+        return MiniGridVecEnv(
+            [self.env_id(t) for t in tasks], seeds, self.pad_value, self.episode_limit
+        )
 
     def max_steps(self, task: str) -> int:
         if task not in self._max_steps:
             self._max_steps[task] = int(make_minigrid_env(self.env_id(task)).max_steps)
-        return self._max_steps[task]
+        limit = self._max_steps[task]
+        return min(limit, self.episode_limit) if self.episode_limit else limit

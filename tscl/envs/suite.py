@@ -8,7 +8,7 @@ sees `obs_shape`, `num_actions` and batched `VecEnv`s; nothing grid-specific lea
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -35,6 +35,11 @@ class VecEnv(Protocol):
 
 
 class Suite(Protocol):
+    """Optional attributes, read with getattr by the code that needs them: `job_defaults`
+    (dotted JobSpec keys applied below an experiment's own values, e.g. the suite's student
+    hyperparameters), `eval_batch` (the most environments an evaluation keeps alive at once),
+    `frame_shape` and `extra_inputs` (an observation that is an image plus a vector)."""
+
     name: str
     tasks: tuple[str, ...]
     obs_shape: tuple[int, ...]
@@ -49,12 +54,21 @@ class Suite(Protocol):
         ...
 
 
-_REGISTRY: dict[str, Callable[[], Suite]] = {}
-_CACHE: dict[str, Suite] = {}
+# name -> (factory(backend, episode_limit), the valid backends; the first is the default)
+_REGISTRY: dict[str, tuple[Callable[[str, int], Suite], tuple[str, ...]]] = {}
+_CACHE: dict[tuple[str, str, int], Suite] = {}
 
 
-def register_suite(name: str, factory: Callable[[], Suite]) -> None:
-    _REGISTRY[name] = factory
+def register_suite(
+    name: str, factory: Callable[[str, int], Suite], backends: Sequence[str]
+) -> None:
+    _REGISTRY[name] = (factory, tuple(backends))
+
+
+def suite_backends(name: str) -> tuple[str, ...]:
+    """The engine backends of suite `name`, the default first."""
+    _load_builtin()
+    return _REGISTRY[name][1]
 
 
 def suite_names() -> tuple[str, ...]:
@@ -62,14 +76,28 @@ def suite_names() -> tuple[str, ...]:
     return tuple(sorted(_REGISTRY))
 
 
-def get_suite(name: str) -> Suite:
-    """The suite called `name`; an unknown name raises ValueError listing the valid ones."""
+def get_suite(name: str, backend: str = "", episode_limit: int = 0) -> Suite:
+    """The suite called `name` on `backend` ("" = its default); with `episode_limit` > 0 its
+    episodes are truncated after that many steps. An unknown name or backend raises ValueError
+    listing the valid ones."""
     _load_builtin()
     if name not in _REGISTRY:
         raise ValueError(f"unknown suite {name!r}; valid suites: {', '.join(sorted(_REGISTRY))}")
-    if name not in _CACHE:
-        _CACHE[name] = _REGISTRY[name]()
-    return _CACHE[name]
+    factory, backends = _REGISTRY[name]
+    backend = backend or backends[0]
+    if backend not in backends:
+        raise ValueError(
+            f"unknown backend {backend!r} of suite {name!r}; valid backends: {', '.join(backends)}"
+        )
+    key = (name, backend, episode_limit)
+    if key not in _CACHE:
+        _CACHE[key] = factory(backend, episode_limit)
+    return _CACHE[key]
+
+
+def job_suite(spec: Any) -> Suite:
+    """The suite a job (a tscl.spec.JobSpec) runs on."""
+    return get_suite(spec.suite, spec.backend, spec.episode_limit)
 
 
 def check_task(suite: Suite, task: str) -> int:
@@ -83,7 +111,15 @@ def check_task(suite: Suite, task: str) -> int:
 
 
 def _load_builtin() -> None:
+    # Imported lazily: a suite's module imports its engine's Python package (a football
+    # backend's own package is imported only when environments are made).
     if "minigrid" not in _REGISTRY:
         from tscl.envs.minigrid_suite import MiniGridSuite
 
-        register_suite("minigrid", MiniGridSuite)
+        register_suite(
+            "minigrid", lambda backend, limit: MiniGridSuite(episode_limit=limit), ("minigrid",)
+        )
+    if "football" not in _REGISTRY:
+        from tscl.envs.football_suite import BACKENDS, FootballSuite
+
+        register_suite("football", FootballSuite, BACKENDS)

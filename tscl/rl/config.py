@@ -41,11 +41,14 @@ class PPOConfig:
 
 @dataclass(frozen=True)
 class StudentConfig(PPOConfig):
-    """The grid-world student: PPO of tab:studentGWPPO plus its network.
+    """The student: PPO plus its network. Defaults are the grid-world student's
+    (tab:studentGWPPO); the football suite's `job_defaults` (tscl/envs/football_suite.py) set
+    tab:FixedHyperparameters and its network for football jobs.
 
-    network: "mlp" (thesis "Experimental Setup", fig:studentNetwork) or "cnn" (appendix
-    "Grid World CNN Architecture"). hidden_sizes: the MLP torso; the thesis gives only the total
-    ("roughly 400'000 weights"), (192, 192) gives 398,599 on the 25x25x3 input.
+    network: "mlp" (thesis "Experimental Setup", fig:studentNetwork), "cnn" (appendix
+    "Grid World CNN Architecture") or "gfootball-cnn" (the football student,
+    fig:GfootballStudentArchitecture). hidden_sizes: the MLP torso; the thesis gives only the
+    total ("roughly 400'000 weights"), (192, 192) gives 398,599 on the 25x25x3 input.
     """
 
     network: str = "mlp"

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from tscl.envs.suite import Suite, check_task
+from tscl.envs.suite import Suite, VecEnv, check_task
 from tscl.rl.networks import ActorCritic
 from tscl.rl.rollout import sample_actions
 from tscl.seeding import int_seeds, torch_generator
@@ -64,10 +64,32 @@ def evaluate(
         index = check_task(suite, task)
         env_tasks += [task] * episodes
         env_seeds += int_seeds(seed, "episode", index, count=episodes)
-    env = suite.make_vec(env_tasks, env_seeds)
     generator = torch_generator(seed, "actions")
     returns = np.zeros(len(env_tasks), dtype=np.float64)
-    live = np.arange(len(env_tasks))
+    # A suite whose environments are heavy (football) caps how many run at once; the cap is a
+    # constant of the suite, so the batches, and with them the action stream, are the same on
+    # every machine.
+    chunk = getattr(suite, "eval_batch", None) or len(env_tasks)
+    for start in range(0, len(env_tasks), chunk):
+        stop = min(start + chunk, len(env_tasks))
+        env = suite.make_vec(env_tasks[start:stop], env_seeds[start:stop])
+        returns[start:stop] = _run_episodes(model, env, generator, greedy)
+        close = getattr(env, "close", None)
+        if close is not None:
+            close()
+    per_task = returns.reshape(len(tasks), episodes)
+    return [
+        TaskEval(task, float(r.mean()), float(r.std()), episodes)
+        for task, r in zip(tasks, per_task, strict=True)
+    ]
+
+
+def _run_episodes(
+    model: ActorCritic, env: VecEnv, generator: torch.Generator, greedy: bool
+) -> np.ndarray:
+    """One episode in each environment of `env`; their returns."""
+    returns = np.zeros(env.num_envs, dtype=np.float64)
+    live = np.arange(env.num_envs)
     obs = env.reset().copy()
     while live.size:
         logits = model(torch.from_numpy(obs))[0]
@@ -76,8 +98,4 @@ def evaluate(
         returns[live] += rewards
         running = ~(terminated | truncated)
         live, obs = live[running], obs[running]
-    per_task = returns.reshape(len(tasks), episodes)
-    return [
-        TaskEval(task, float(r.mean()), float(r.std()), episodes)
-        for task, r in zip(tasks, per_task, strict=True)
-    ]
+    return returns

@@ -96,18 +96,102 @@ class GridCNNActorCritic(ActorCritic):
         return self.torso(obs.float().permute(0, 3, 1, 2))
 
 
+def _same_max_pool(x: torch.Tensor) -> torch.Tensor:
+    """TensorFlow's max_pool(3x3, stride 2, padding="SAME"): output ceil(n / 2), the padding
+    split with the extra cell at the end (bottom/right), padded cells never the maximum."""
+    pads = []
+    for size in (x.shape[3], x.shape[2]):  # F.pad wants the last axis first
+        total = max((math.ceil(size / 2) - 1) * 2 + 3 - size, 0)
+        pads += [total // 2, total - total // 2]
+    return nn.functional.max_pool2d(nn.functional.pad(x, pads, value=-math.inf), 3, 2)
+
+
+class _ResidualBlock(nn.Module):
+    def __init__(self, channels: int):
+        super().__init__()
+        self.conv1 = nn.Conv2d(channels, channels, 3, padding=1)
+        self.conv2 = nn.Conv2d(channels, channels, 3, padding=1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + self.conv2(torch.relu(self.conv1(torch.relu(x))))
+
+
+class GFootballCNNActorCritic(ActorCritic):
+    """The football student (thesis fig:GfootballStudentArchitecture): Kurach et al.'s
+    `gfootball_impala_cnn`, the network of their PPO baselines, which the thesis says its
+    previous work follows. Four stages of (conv 3x3 SAME, max-pool 3x3 stride 2 SAME, two
+    residual blocks of ReLU-conv-ReLU-conv) with 16, 32, 32, 32 channels, ReLU, flatten, a
+    256-unit dense layer with ReLU; frames scaled by 1/255 as theirs.
+
+    The previous action's one-hot (the observation's last `extra_inputs` entries) joins the
+    flattened convolution output before the dense layer: the thesis says only that it is "an
+    additional input"; entering before the dense layer lets the torso mix it with the image.
+    """
+
+    STAGES = ((16, 2), (32, 2), (32, 2), (32, 2))
+    DENSE = 256
+
+    def __init__(
+        self,
+        frame_shape: Sequence[int],
+        extra_inputs: int,
+        num_actions: int,
+        generator: torch.Generator,
+    ):
+        super().__init__()
+        self.frame_shape = tuple(frame_shape)
+        self.frame_size = math.prod(frame_shape)
+        height, width, in_channels = frame_shape
+        stages: list[nn.Module] = []
+        for channels, blocks in self.STAGES:
+            stages.append(
+                nn.ModuleDict(
+                    {
+                        "conv": nn.Conv2d(in_channels, channels, 3, padding=1),
+                        "blocks": nn.Sequential(*(_ResidualBlock(channels) for _ in range(blocks))),
+                    }
+                )
+            )
+            in_channels = channels
+            height, width = math.ceil(height / 2), math.ceil(width / 2)
+        self.stages = nn.ModuleList(stages)
+        self.dense = nn.Linear(in_channels * height * width + extra_inputs, self.DENSE)
+        self.torso = nn.ModuleList([self.stages, self.dense])
+        self.feature_size = self.DENSE
+        self._build_heads(num_actions, generator)
+
+    def features(self, obs: torch.Tensor) -> torch.Tensor:
+        frames = obs[:, : self.frame_size].reshape(-1, *self.frame_shape)
+        x = frames.permute(0, 3, 1, 2).float() / 255.0
+        for stage in self.stages:
+            x = stage["blocks"](_same_max_pool(stage["conv"](x)))
+        x = torch.relu(x).flatten(1)
+        extra = obs[:, self.frame_size :].float()
+        return torch.relu(self.dense(torch.cat([x, extra], dim=1)))
+
+
+NETWORKS = ("cnn", "gfootball-cnn", "mlp")
+
+
 def make_network(
     kind: str,
     obs_shape: Sequence[int],
     num_actions: int,
     hidden_sizes: Sequence[int],
     generator: torch.Generator,
+    frame_shape: Sequence[int] | None = None,
 ) -> ActorCritic:
+    """`frame_shape`: for "gfootball-cnn", the image part of a flat (image, extra) observation."""
     if kind == "mlp":
         return MLPActorCritic(obs_shape, num_actions, hidden_sizes, generator)
     if kind == "cnn":
         return GridCNNActorCritic(obs_shape, num_actions, generator)
-    raise ValueError(f"unknown network {kind!r}; valid networks: cnn, mlp")
+    if kind == "gfootball-cnn":
+        if frame_shape is None:
+            raise ValueError("network 'gfootball-cnn' needs a suite with image frames (football)")
+        extra = math.prod(obs_shape) - math.prod(frame_shape)
+        return GFootballCNNActorCritic(frame_shape, extra, num_actions, generator)
+    raise ValueError(f"unknown network {kind!r}; valid networks: {', '.join(NETWORKS)}")
 
 
 def count_parameters(model: nn.Module) -> int:

@@ -32,8 +32,9 @@ class Student:
 def make_student(suite: Suite, config: StudentConfig, generator: torch.Generator) -> Student:
     """A freshly initialised student for `suite` (weights drawn from `generator`)."""
     model = make_network(
-        config.network, suite.obs_shape, suite.num_actions, config.hidden_sizes, generator
-    )
+        config.network, suite.obs_shape, suite.num_actions, config.hidden_sizes, generator,
+        frame_shape=getattr(suite, "frame_shape", None),
+    )  # fmt: skip
     return Student(model, make_optimizer(model, config), config)
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tscl.envs.suite import get_suite
+from tscl.envs.suite import job_suite
 from tscl.rl.student import make_student, train
 from tscl.seeding import int_seeds, numpy_generator, torch_generator
 from tscl.spec import JobSpec
@@ -55,7 +55,7 @@ def fit_pca(snapshots: np.ndarray, components: int) -> PCABasis:
 
 def weight_dataset(spec: JobSpec) -> np.ndarray:
     """(pca_rounds * num_tasks, D) student weights at different tasks and training stages."""
-    suite = get_suite(spec.suite)
+    suite = job_suite(spec)
     student = make_student(suite, spec.student, torch_generator(spec.seed, "pca-dataset", "init"))
     actors = spec.student.number_of_actors
     rollout = spec.student.unroll_length * actors

@@ -1,0 +1,120 @@
+"""Football benchmark: engine steps/s per backend and thread count, student training steps/s,
+and the estimated wall time of one thesis-scale football job on this machine.
+
+    python scripts/bench_football.py                      # envpool, 1 and 2 threads
+    python scripts/bench_football.py --backend gfootball  # needs scripts/install_gfootball.sh
+    python scripts/bench_football.py --train --estimate   # also the student and the job estimate
+
+Steps/s count environment steps (frames) of the tscl VecEnv (SMM frame stack and previous
+action included) under uniformly random actions. The estimate multiplies measured costs by the
+thesis's budget ("Google Football Experiments": 1,000 CMDP steps, one PPO update of 40 x 512
+student steps each, an evaluation of 100 episodes on each of the 11 scenarios after every step)
+and states the episode lengths it assumes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+import torch
+
+from tscl.envs.football_suite import FOOTBALL_SCENARIOS, FootballSuite
+from tscl.rl.config import StudentConfig
+from tscl.rl.student import make_student, train
+from tscl.seeding import int_seeds
+
+
+def env_steps_per_second(
+    backend: str, task: str, num_envs: int, threads: int, steps: int
+) -> tuple[float, float]:
+    """(steps/s of stepping, seconds to create the environments)."""
+    os.environ["TSCL_FOOTBALL_THREADS"] = str(threads)
+    suite = FootballSuite(backend)
+    start = time.perf_counter()
+    env = suite.make_vec([task] * num_envs, int_seeds(0, "bench", count=num_envs))
+    env.reset()
+    created = time.perf_counter() - start
+    rng = np.random.default_rng(0)
+    actions = rng.integers(0, suite.num_actions, (steps, num_envs))
+    start = time.perf_counter()
+    for t in range(steps):
+        env.step(actions[t])
+    rate = steps * num_envs / (time.perf_counter() - start)
+    getattr(env, "close", lambda: None)()
+    return rate, created
+
+
+def student_config(**overrides) -> StudentConfig:
+    suite = FootballSuite()
+    values = {k.split(".", 1)[1]: v for k, v in suite.job_defaults.items() if "." in k}
+    return StudentConfig(**{**values, **overrides})
+
+
+def training_steps_per_second(task: str, actors: int, unroll: int, updates: int) -> float:
+    suite = FootballSuite()
+    config = student_config(number_of_actors=actors, unroll_length=unroll)
+    student = make_student(suite, config, torch.Generator().manual_seed(0))
+    env = suite.make_vec([task] * actors, int_seeds(0, "bench-train", count=actors))
+    start = time.perf_counter()
+    stats = train(student, env, actors * unroll * updates, torch.Generator().manual_seed(1))
+    return stats.env_steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--backend", default="envpool", choices=("envpool", "gfootball"))
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--envs", type=int, default=8, help="environments per batch")
+    parser.add_argument("--steps", type=int, default=200, help="batch steps per measurement")
+    parser.add_argument("--tasks", nargs="+", default=["Empty Goal Close", "11 vs 11 easy"])
+    parser.add_argument("--train", action="store_true", help="also time student training")
+    parser.add_argument("--estimate", action="store_true", help="thesis-scale job estimate")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    rates: dict[str, float] = {}
+    for task in args.tasks:
+        for threads in args.threads if args.backend == "envpool" else [1]:
+            rate, created = env_steps_per_second(args.backend, task, args.envs, threads, args.steps)
+            rates.setdefault(task, rate)
+            print(
+                f"{args.backend:9s} {task:22s} ({FOOTBALL_SCENARIOS[task]}) envs={args.envs} "
+                f"threads={threads}: {rate:7.0f} steps/s, created in {created:.1f} s",
+                flush=True,
+            )
+    if args.train or args.estimate:
+        train_rate = training_steps_per_second("Empty Goal Close", actors=8, unroll=128, updates=2)
+        print(f"student training (gfootball-cnn, PPO of tab:FixedHyperparameters, 8 actors x 128, "
+              f"1 torch thread): {train_rate:.0f} steps/s", flush=True)  # fmt: skip
+    if args.estimate:
+        estimate(rates, train_rate)
+
+
+def estimate(rates: dict[str, float], train_rate: float) -> None:
+    """Thesis scale, one job: 1,000 x (training 20,480 steps + evaluation 100 x 11 episodes).
+
+    Evaluation cost per CMDP step assumes the full games and the lazy 11 vs 11 scenario run their
+    3,000 frames (they end only at the time limit, barring early goals in the lazy one) and the 7
+    academy scenarios run at most 400; it is an upper bound with those lengths.
+    """
+    academy_rate = rates.get("Empty Goal Close")
+    game_rate = rates.get("11 vs 11 easy")
+    if academy_rate is None or game_rate is None:
+        print("estimate needs --tasks 'Empty Goal Close' '11 vs 11 easy'")
+        return
+    train_s = 20_480 / train_rate
+    academy_s = 7 * 100 * 400 / academy_rate
+    game_s = 4 * 100 * 3000 / game_rate
+    step_s = train_s + academy_s + game_s
+    print(
+        f"thesis-scale CMDP step (upper bound): training {train_s:.0f} s + evaluation "
+        f"{academy_s + game_s:.0f} s (academy {academy_s:.0f} s, 11 vs 11 {game_s:.0f} s; "
+        f"environment stepping only) = {step_s:.0f} s; x 1,000 steps = {step_s * 1000 / 3600:.0f} h "
+        f"= {step_s * 1000 / 86400:.1f} days on one core"
+    )
+
+
+if __name__ == "__main__":
+    main()
