@@ -5,9 +5,9 @@ PYTHON ?= python3
 TORCH ?= torch==2.13.0
 VENV := .venv
 BIN := $(VENV)/bin
-EXTRAS ?= dev,ray
+EXTRAS ?= dev,ray,football
 
-.PHONY: install demo test lint bench clean-results
+.PHONY: install demo test lint bench bench-football gfootball clean-results
 
 $(VENV)/.installed-$(EXTRAS): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -35,3 +35,11 @@ lint: install
 bench: install
 	$(BIN)/python -m pip install --quiet -e ".[bench]"
 	$(BIN)/python scripts/bench.py --all-tasks --sb3 --cmdp-step
+
+# Google's original football engine (the `gfootball` backend), built from source for .venv.
+gfootball: install
+	scripts/install_gfootball.sh
+
+# Football: engine steps/s per backend and thread count, student training, thesis-scale estimate.
+bench-football: install
+	$(BIN)/python scripts/bench_football.py --train --estimate

@@ -147,3 +147,49 @@ def test_unknown_scale_is_an_error_listing_the_defined_ones(scale):
             jobs_of(text, "huge")
     else:
         assert jobs_of(text, scale)[0].spec.teacher_steps == 1
+
+
+def test_a_football_job_gets_the_football_student_of_tab_fixed_hyperparameters():
+    (job,) = jobs_of('[experiment.a]\nsuite = "football"\nteacher = "uniform"\n')
+    student = job.spec.student
+    assert (student.learning_rate, student.discount, student.entropy_loss_coefficient) == (
+        0.0011879, 0.997, 0.00155,
+    )  # fmt: skip
+    assert (student.gradient_norm_clip, student.value_loss_coefficient) == (0.76, 0.5)
+    assert (student.gae_lambda, student.clipping_range, student.normalize_advantage) == (
+        0.95, 0.115, True,
+    )  # fmt: skip
+    assert (student.minibatches, student.epochs) == (4, 2)
+    assert (student.unroll_length, student.number_of_actors) == (512, 40)
+    assert student.network == "gfootball-cnn"
+    assert job.spec.backend == "" and job.spec.target == "11 vs 11 hard"
+
+
+def test_experiment_values_override_the_suite_defaults_and_backend_changes_the_id():
+    text = '[experiment.a]\nsuite = "football"\nbackend = ["envpool", "gfootball"]\n'
+    text += "student.learning_rate = 0.01\n"
+    jobs = jobs_of(text)
+    assert {j.spec.student.learning_rate for j in jobs} == {0.01}
+    assert axes(jobs, "backend") == [("envpool",), ("gfootball",)]
+    assert len({j.job_id for j in jobs}) == 2
+    # a grid-world job keeps the grid-world student
+    (grid,) = jobs_of('[experiment.a]\ntask = "Empty-5x5"\n')
+    assert grid.spec.student.learning_rate == 3e-4 and grid.spec.student.network == "mlp"
+
+
+def test_the_football_grid_of_tab_gfootball_results():
+    from pathlib import Path
+
+    document = Document.load(Path(__file__).parent.parent / "experiments.toml")
+    jobs = [j for j in expand(document, "thesis") if j.spec.suite == "football"]
+    columns = sorted((j.spec.teacher, j.spec.observation) for j in jobs if j.spec.teacher == "ppo")
+    assert columns == sorted(("ppo", o) for o in ("rh", "ptr", "lp", "alp", "ema", "fs-ema"))
+    assert sorted(j.spec.teacher for j in jobs if j.spec.teacher != "ppo") == [
+        "lp", "thompson", "uniform", "window",
+    ]  # fmt: skip
+    assert {(j.spec.transfer, j.spec.reward, j.spec.seed) for j in jobs} == {
+        ("policy", "source", 1)
+    }
+    assert {(j.spec.teacher_steps, j.spec.eval_episodes, j.spec.episode_limit) for j in jobs} == {
+        (1000, 100, 0)
+    }

@@ -134,12 +134,20 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
 
 def _suite_defaults(document: Document, name: str, values: dict[str, Any]) -> dict[str, Any]:
     """The job's suite's own defaults (e.g. football's student of tab:FixedHyperparameters):
-    the lowest layer, under `[defaults]`."""
+    the lowest layer, under `[defaults]`. Checks the suite and backend names first."""
     suite = values.get("suite", JobSpec.suite)
+    backend = values.get("backend", "")
     if suite not in suite_names():
-        where = ("experiment", name, "suite")
-        raise document.error(where, f"unknown value {suite!r}; allowed: {', '.join(suite_names())}")
-    return dict(getattr(get_suite(suite, values.get("backend", "")), "job_defaults", {}))
+        raise document.error(
+            ("experiment", name, "suite"),
+            f"unknown value {suite!r}; allowed: {', '.join(suite_names())}",
+        )
+    if backend and backend not in (backends := suite_backends(suite)):
+        raise document.error(
+            ("experiment", name, "backend"),
+            f"unknown backend {backend!r} of suite {suite!r}; allowed: {', '.join(backends)}",
+        )
+    return dict(getattr(get_suite(suite, backend), "job_defaults", {}))
 
 
 def load_jobs(path: Path | str, scale: str | None = None) -> list[PlannedJob]:
@@ -362,11 +370,6 @@ def _build_spec(
         scale=scale,
         **top,
     )
-    if spec.backend and spec.backend not in (backends := suite_backends(spec.suite)):
-        raise fail(
-            "backend",
-            f"unknown backend {spec.backend!r} of suite {spec.suite!r}; allowed: {', '.join(backends)}",
-        )
     tasks = get_suite(spec.suite, spec.backend).tasks
     for name in spec.sequence:
         if name not in tasks:

@@ -1,0 +1,56 @@
+"""A football curriculum job end to end through `tscl run` (envpool backend, real engine, real
+PPO; a tiny budget and a 20-frame episode cap so it takes seconds)."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.helpers import all_rows, tscl
+
+pytest.importorskip("envpool", reason="the envpool backend needs: pip install 'tscl[football]'")
+
+GRID = """
+[scale.tiny]
+teacher_steps = 2
+student_steps = 64
+eval_episodes = 1
+final_eval_seeds = 1
+episode_limit = 20
+[scale.tiny.student]
+number_of_actors = 2
+unroll_length = 32
+
+[experiment.football]
+suite = "football"
+teacher = ["uniform", "ppo"]
+observation = "ptr"
+[experiment.football.teacher_ppo]
+unroll_length = 2
+"""
+
+
+def test_a_football_grid_runs_and_stores_an_evaluation_of_every_scenario(tmp_path):
+    from tscl.envs.football_suite import FOOTBALL_SCENARIOS
+    from tscl.store import connect
+
+    path = tmp_path / "experiments.toml"
+    path.write_text(GRID)
+    results = tmp_path / "results"
+    done = tscl("run", str(path), "--scale", "tiny", "--results", str(results), "--jobs", "2")
+    assert done.returncode == 0, done.stderr
+    db = connect(results)
+    jobs = db.execute(
+        "SELECT teacher, status, network, suite FROM jobs ORDER BY teacher"
+    ).fetchall()
+    assert jobs == [("ppo", "done", "gfootball-cnn", "football")] * 1 + [
+        ("uniform", "done", "gfootball-cnn", "football")
+    ]
+    evals = db.execute("SELECT task, mean_return FROM evals").fetchall()
+    assert len(evals) == 2 * 2 * 11  # jobs x CMDP steps x scenarios
+    assert {task for task, _ in evals} == set(FOOTBALL_SCENARIOS)
+    assert all(-20 <= value <= 1 for _, value in evals)
+    chosen = {task for (task,) in db.execute("SELECT task FROM steps").fetchall()}
+    assert chosen <= set(FOOTBALL_SCENARIOS)
+    rows = all_rows(results)
+    again = tscl("run", str(path), "--scale", "tiny", "--results", str(results))
+    assert again.returncode == 0 and all_rows(results) == rows  # resumable: nothing to redo
