@@ -23,6 +23,7 @@ TABLES = {
     "gridworld-alpha": "tab:gridworldAlpha",
     "teacher-mlp-vs-lstm": "tab:teacherLSTMvsMLP",
     "generality": "tab:generality",
+    "football": "tab:GfootballResults",
 }
 # Reference tables: published numbers only (the previous work and the Google baseline).
 REFERENCE = {
@@ -35,6 +36,7 @@ ROWS = {"Total mean return": "total", "% environments solved": "solved"}
 
 def _clean(cell: str) -> str:
     cell = re.sub(r"\\(textbf|mathbf|textit)\{([^{}]*)\}", r"\2", cell)
+    cell = re.sub(r"\\raggedright\{([^{}]*)\}", r"\1", cell)
     return cell.replace("$", "").replace("\\%", "%").replace("\\hline", "").strip()
 
 
@@ -50,12 +52,22 @@ def _number(text: str) -> tuple[float | None, float | None]:
     return value, spread
 
 
+def _closing_brace(text: str, opening: int) -> int:
+    """The index of the brace closing the one at `opening` (column specs nest: p{3cm})."""
+    depth = 0
+    for i in range(opening, len(text)):
+        depth += {"{": 1, "}": -1}.get(text[i], 0)
+        if depth == 0:
+            return i
+    raise ValueError("unbalanced braces")
+
+
 def _tabular_rows(tex: str, label: str) -> list[str]:
     """The rows (with at least one &) of the tabular that precedes \\label{label}."""
     end = tex.index(f"\\label{{{label}}}")
     start = tex.rindex("\\begin{tabular}", 0, end)
     body = tex[start : tex.index("\\end{tabular}", start)]
-    body = body[body.index("}", body.index("{", len("\\begin{tabular}"))) + 1 :]
+    body = body[_closing_brace(body, body.index("{", len("\\begin{tabular}"))) + 1 :]
     return [line for line in (r.strip() for r in body.split("\\\\")) if line and "&" in line]
 
 
@@ -81,9 +93,14 @@ def transcribe(tex: str, name: str, label: str) -> list[list]:
             row_block, row_key = row, "total"
         if name == "generality":
             row_key = row if row.startswith("Curriculum") else f"trained on {row}"
-        for i in columns_at:
+        if name == "football":  # the suite's task names: "11 vs 11 lazy", "Run Pass and ..."
+            row_key = row_key.replace("vs.", "vs").replace(",", "")
+        for n, i in enumerate(columns_at):
             value, spread = _number(raw[i])
-            cells.append([row_block, row_key, header[i], value, spread])
+            column = header[i]
+            if name == "football" and n >= 4:  # the PPO teacher's columns (LP appears twice)
+                column = f"CMDP {column}"
+            cells.append([row_block, row_key, column, value, spread])
     return cells
 
 

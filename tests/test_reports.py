@@ -207,3 +207,54 @@ def test_the_reference_tables_are_reports_too():
     rows = render_reference("scenarios-vs-baseline", "csv").splitlines()
     assert rows[0] == "Scenario,Ours@50M,Google Baseline@50M" and len(rows) == 12
     assert '"Run, Pass and Shoot with Keeper",-0.05,0.18' in rows
+
+
+FOOTBALL_GRID = """
+[scale.syn]
+teacher_steps = 2
+[experiment.football-baselines]
+suite = "football"
+teacher = ["uniform", "lp", "thompson", "window"]
+seed = 1
+[experiment.football-cmdp]
+suite = "football"
+teacher = "ppo"
+observation = ["rh", "ptr", "lp", "alp", "ema", "fs-ema"]
+seed = 1
+"""
+
+
+def test_the_football_table_of_tab_gfootball_results(tmp_path):
+    """SYNTHETIC football store: per job, scenario k returns (k - 5) / 10 for uniform, and
+    the PPO teacher with the ALP observation 1.0 everywhere; the lp job is left out."""
+    from tscl.reports.tables import FOOTBALL_TASKS
+    from tscl.reports.thesis import thesis_cells
+
+    jobs = expand(Document.parse(FOOTBALL_GRID), "syn")
+    for job in jobs:
+        if job.spec.teacher == "lp":
+            continue
+        store = JobStore(tmp_path, job.job_id)
+        value = (lambda k: 1.0) if job.spec.observation == "alp" and job.spec.teacher == "ppo" else (
+            lambda k: (k - 5) / 10
+        )  # fmt: skip
+        rows = [
+            {"job_id": job.job_id, "step": 1, "student_steps": 100, "task": task,
+             "mean_return": value(k), "std_return": 0.0, "episodes": 1, "solved": value(k) > 0}
+            for k, task in enumerate(FOOTBALL_TASKS)
+        ]  # fmt: skip
+        store.write_part("evals", 1, rows)
+        store.compact()
+        store.write_job_row(JobRow(job.spec, job.experiments, None).make("done", 2))
+    result = build_table(TABLES["football"], jobs, tmp_path, "syn")
+    uniform_total = sum((k - 5) / 10 for k in range(11))  # 0.0
+    assert result.cell("", "total", "Uniform").aggregate.value == pytest.approx(uniform_total)
+    assert result.cell("", "solved", "Uniform").aggregate.value == pytest.approx(5 / 11)
+    assert result.cell("", "11 vs 11 hard", "Window").aggregate.value == pytest.approx(0.5)
+    assert result.cell("", "total", "CMDP ALP").aggregate.value == pytest.approx(11.0)
+    assert result.cell("", "total", "LP").status == "missing"
+    assert result.cell("", "total", "CMDP LP").status == "complete"  # LP the observation
+    text = markdown(result, compare=True)
+    assert "(thesis 1.84, Δ +9.16)" in text  # CMDP ALP: 11.00 vs the thesis's 1.84
+    assert thesis_cells("football")[("", "Run Pass and Shoot with Keeper", "CMDP ALP")] == (0.05, None)
+    assert len(result.missing_jobs()) == 1

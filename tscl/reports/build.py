@@ -86,9 +86,11 @@ def _per_job_returns(results: Path, scale: str, source: str) -> tuple[dict, dict
     return data, counts
 
 
-def _row_value(row: str, returns: dict[str, float]) -> float | None:
+def _row_value(
+    row: str, returns: dict[str, float], tasks: Sequence[str] = TASKS
+) -> float | None:
     if row == "total":
-        return float(sum(returns.values())) if len(returns) == len(TASKS) else None
+        return float(sum(returns.values())) if set(returns) >= set(tasks) else None
     if row == "solved":
         return float(np.mean([v > 0 for v in returns.values()])) if returns else None
     return returns.get(row)
@@ -133,7 +135,7 @@ def build_table(
                     values = {seed: float(np.mean(v)) for seed, v in by_seed.items()}
                 else:
                     for j in used:
-                        value = _row_value(row if not per_task else j.spec.task, data[j.job_id])
+                        value = _row_value(row if not per_task else j.spec.task, data[j.job_id], spec.tasks)
                         if value is not None:
                             values[j.spec.seed] = value
                 result = aggregate(np.array(list(values.values()))) if values else None

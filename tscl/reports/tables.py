@@ -16,9 +16,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from tscl.envs.football_suite import FOOTBALL_SCENARIOS
 from tscl.envs.minigrid_suite import MINIGRID_TASKS
 
 TASKS = tuple(MINIGRID_TASKS)
+FOOTBALL_TASKS = tuple(FOOTBALL_SCENARIOS)
 HARD_TASKS = ("Empty-16x16", "FourRooms", "DoorKey-16x16", "MultiRoom-N2-S4", "KeyCorridor-S3R3")
 OBSERVATION_COLUMNS = (
     ("RH", "rh"),
@@ -41,8 +43,11 @@ PPO = {
     "teacher_ppo.network": "mlp",
     "reward": "source",
     "student.network": "mlp",
+    "suite": "minigrid",
 }
-HEURISTIC = {"reward": "source", "student.network": "mlp"}
+HEURISTIC = {"reward": "source", "student.network": "mlp", "suite": "minigrid"}
+# tab:GfootballResults: policy transfer, source reward, the suite's own student.
+FOOTBALL = {"suite": "football", "transfer": "policy", "reward": "source"}
 
 
 @dataclass(frozen=True)
@@ -58,6 +63,7 @@ class TableSpec:
     source: str = (
         "last"  # "last": evaluation after the last CMDP step; "final": median over final eval seeds
     )
+    tasks: tuple[str, ...] = TASKS  # the suite's tasks: "total" needs all of them
 
 
 def _ppo(observation: str, **more: Any) -> dict[str, Any]:
@@ -105,6 +111,16 @@ TABLES: dict[str, TableSpec] = {
             columns=tuple((h, {k: v for k, v in _ppo(o, transfer="policy").items() if k != "teacher_ppo.network"}) for h, o in OBSERVATION_COLUMNS),
             rows=("total",),
             blocks=(("MLP", {"teacher_ppo.network": "mlp"}), ("LSTM", {"teacher_ppo.network": "lstm"})),
+        ),
+        TableSpec(
+            "football", "tab:GfootballResults", "Google Research Football (policy transfer, source reward)",
+            columns=(
+                *((h, {**FOOTBALL, "teacher": name}) for h, name in BASELINES),
+                *((f"CMDP {h}", {**FOOTBALL, "teacher": "ppo", "observation": o, "teacher_ppo.network": "mlp"})
+                  for h, o in OBSERVATION_COLUMNS),
+            ),
+            rows=("total", "solved", *FOOTBALL_TASKS),
+            tasks=FOOTBALL_TASKS,
         ),
         TableSpec(
             "generality", "tab:generality", "Generality: final students, median over 5 evaluation seeds",
