@@ -5,6 +5,8 @@ curve (mean evaluation return on that task every --interval steps). The thesis t
 steps per task ("No Curriculum Experiments"); the default here is 2 million.
 
     .venv/bin/python scripts/learn.py --tasks DoorKey-8x8 Empty-16x16 FourRooms --steps 2000000
+    .venv/bin/python scripts/learn.py --suite football --tasks "Empty Goal Close" --steps 204800 \
+        --interval 20480 --episodes 50   # the football student (tab:FixedHyperparameters)
 """
 
 from __future__ import annotations
@@ -26,17 +28,21 @@ def main() -> None:
     parser.add_argument("--interval", type=int, default=204_800)
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--suite", default="minigrid")
     args = parser.parse_args()
     torch.set_num_threads(1)
     for task in args.tasks:
         start = time.perf_counter()
-        print(f"{task}: thesis student settings, seed {args.seed}", flush=True)
+        print(
+            f"{task}: thesis student settings of suite {args.suite}, seed {args.seed}", flush=True
+        )
         for point in learning_curve(
             task,
             args.steps,
             args.interval,
             eval_episodes=args.episodes,
             seed=args.seed,
+            suite=args.suite,
             tasks=[task],
         ):
             result = point.evals[0]

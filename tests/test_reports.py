@@ -256,5 +256,8 @@ def test_the_football_table_of_tab_gfootball_results(tmp_path):
     assert result.cell("", "total", "CMDP LP").status == "complete"  # LP the observation
     text = markdown(result, compare=True)
     assert "(thesis 1.84, Δ +9.16)" in text  # CMDP ALP: 11.00 vs the thesis's 1.84
-    assert thesis_cells("football")[("", "Run Pass and Shoot with Keeper", "CMDP ALP")] == (0.05, None)
+    assert thesis_cells("football")[("", "Run Pass and Shoot with Keeper", "CMDP ALP")] == (
+        0.05,
+        None,
+    )
     assert len(result.missing_jobs()) == 1

@@ -19,13 +19,15 @@ state at all: a job resumed from a checkpoint repeats an uninterrupted run bit f
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
+from contextlib import closing
 from copy import deepcopy
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from tscl.envs.suite import Suite, job_suite
+from tscl.envs.suite import Suite, get_suite, job_suite
+from tscl.rl.config import StudentConfig
 from tscl.rl.evaluate import TaskEval, evaluate
 from tscl.rl.networks import ActorCritic
 from tscl.rl.student import Student, TrainStats, make_student, train
@@ -114,10 +116,12 @@ def step(state: JobState, spec: JobSpec, eval_tasks: Sequence[str] | None = None
     if state.previous_value is not None:
         bonus = state.previous_value.value
     actors = spec.student.number_of_actors
-    env = suite.make_vec([task] * actors, int_seeds(spec.seed, "train-env", t, count=actors))
-    stats = train(
-        state.student, env, spec.student_steps, torch_generator(spec.seed, "train", t), bonus
-    )
+    with closing(
+        suite.make_vec([task] * actors, int_seeds(spec.seed, "train-env", t, count=actors))
+    ) as env:
+        stats = train(
+            state.student, env, spec.student_steps, torch_generator(spec.seed, "train", t), bonus
+        )
     state.student_steps += stats.env_steps
     if spec.transfer in ("reward", "both"):
         state.previous_value = frozen_copy(state.student.model)
@@ -216,14 +220,21 @@ def learning_curve(
     `steps` environment steps, evaluating on every task of the suite every `eval_interval` steps.
 
     The same fold as a `teacher = "none"` job with teacher_steps = steps / eval_interval.
-    `student`: a JobSpec whose `student` config is used (default: tab:studentGWPPO).
+    `student`: a JobSpec whose `student` config is used (default: the suite's student, e.g.
+    tab:studentGWPPO for minigrid, tab:FixedHyperparameters for football).
     `tasks`: evaluate on these tasks only (default: every task of the suite).
     """
-    base = student or JobSpec()
+    if student is not None:
+        config = student.student
+    else:
+        defaults = getattr(get_suite(suite), "job_defaults", {})
+        config = StudentConfig(
+            **{k.split(".", 1)[1]: v for k, v in defaults.items() if k.startswith("student.")}
+        )
     spec = JobSpec(
         suite=suite, teacher="none", task=task, seed=seed, eval_episodes=eval_episodes,
         teacher_steps=max(1, steps // eval_interval), student_steps=eval_interval,
-        student=base.student, final_eval_seeds=0,
+        student=config, final_eval_seeds=0,
     )  # fmt: skip
     for _, record in run(spec, eval_tasks=tasks):
         assert record.evals is not None

@@ -176,9 +176,18 @@ class FootballVecEnv:
         """End the running episodes of envs `ids` early; the first frames of their next ones."""
         raise NotImplementedError
 
+    def close(self) -> None:
+        """Release the engine (overridden by the backends that hold one)."""
+
 
 class EnvPoolVecEnv(FootballVecEnv):
-    """One EnvPool pool per distinct scenario of the batch, stepped synchronously."""
+    """EnvPool's engine, run in a server process of its own (tscl/envs/envpool_server.py).
+
+    Why a process: EnvPool's football engine never returns its memory (about 44 MB per
+    environment created, measured here, also after `close()`), and a job creates environments
+    at every CMDP step (the thesis's evaluation alone is 1,100 per step). The server holds this
+    batch's pools; closing the batch ends the process and the memory goes with it.
+    """
 
     def __init__(
         self,
@@ -189,72 +198,24 @@ class EnvPoolVecEnv(FootballVecEnv):
     ):
         super().__init__(scenarios, seeds, episode_limit)
         try:
-            import envpool
+            import envpool  # noqa: F401  (fail here, with the install command, not in the server)
         except ImportError as error:
             raise MissingBackendError("envpool", error) from None
-        self._pools: dict[str, Any] = {}
-        self._members: dict[str, np.ndarray] = {}  # scenario -> batch indices, pool order
-        self._local = np.zeros(self.num_envs, dtype=np.int32)  # batch index -> pool env id
-        for name in dict.fromkeys(self._scenarios):
-            members = np.array([i for i, s in enumerate(self._scenarios) if s == name])
-            self._members[name] = members
-            self._local[members] = np.arange(len(members))
-            self._pools[name] = envpool.make_gymnasium(
-                f"gfootball/{name}-v1",
-                num_envs=len(members),
-                num_threads=min(threads or _threads(), len(members)),
-                env_seed=[self._seeds[i] for i in members],
-            )
-        self._scenario_of = np.array(self._scenarios)
+        from tscl.envs.envpool_server import EngineClient
+
+        self._engine = EngineClient(self._scenarios, self._seeds, threads or _threads())
 
     def _first_frames(self) -> np.ndarray:
-        frames = np.empty((self.num_envs, *SMM_SHAPE), dtype=np.uint8)
-        for name, pool in self._pools.items():
-            obs, info = pool.reset()
-            frames[self._members[name][info["env_id"]]] = obs
-        return frames
+        return self._engine.call("first_frames")
 
     def _step_engine(self, ids, actions):
-        n = len(ids)
-        smm = np.empty((n, *SMM_SHAPE), dtype=np.uint8)
-        rewards = np.zeros(n, dtype=np.float32)
-        terminated, truncated = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-        first = np.empty((n, *SMM_SHAPE), dtype=np.uint8)
-        scenario_of = self._scenario_of[ids]
-        for name in dict.fromkeys(scenario_of.tolist()):
-            slots = np.flatnonzero(scenario_of == name)
-            local = self._local[ids[slots]]
-            pool = self._pools[name]
-            obs, reward, term, trunc, info = pool.step(actions[slots], local)
-            order = _positions(info["env_id"], local)
-            smm[slots], rewards[slots] = obs[order], reward[order]
-            terminated[slots], truncated[slots] = term[order], trunc[order]
-            ended = local[(term | trunc)[order]]
-            if ended.size:
-                # EnvPool resets an ended environment on its next step (the action is ignored,
-                # the reward is 0): take that step now, so the batch's next observation is the
-                # first one of the next episode, as the VecEnv protocol promises.
-                obs, _, _, _, info = pool.step(np.zeros(ended.size, dtype=np.int64), ended)
-                first_slots = slots[(term | trunc)[order]]
-                first[first_slots] = obs[_positions(info["env_id"], ended)]
-        done = terminated | truncated
-        return smm, rewards, terminated, truncated, first[done]
+        return self._engine.call("step", ids, actions)
 
     def _restart(self, ids):
-        first = np.empty((len(ids), *SMM_SHAPE), dtype=np.uint8)
-        scenario_of = self._scenario_of[ids]
-        for name in dict.fromkeys(scenario_of.tolist()):
-            slots = np.flatnonzero(scenario_of == name)
-            local = self._local[ids[slots]]
-            obs, info = self._pools[name].reset(local)
-            first[slots] = obs[_positions(info["env_id"], local)]
-        return first
+        return self._engine.call("restart", ids)
 
-
-def _positions(returned: np.ndarray, requested: np.ndarray) -> np.ndarray:
-    """Indices into `returned` that put its rows in the order of `requested`."""
-    where = {int(e): k for k, e in enumerate(returned)}
-    return np.array([where[int(e)] for e in requested], dtype=np.int64)
+    def close(self) -> None:
+        self._engine.close()
 
 
 class GFootballVecEnv(FootballVecEnv):

@@ -184,6 +184,9 @@ class MiniGridVecEnv:
             self._truncated[:count].copy(),
         )
 
+    def close(self) -> None:
+        """Nothing to release: minigrid environments are plain Python objects."""
+
 
 class MiniGridSuite:
     """The `minigrid` suite: the thesis's 18 tasks, 25x25x3 observations, 6 actions."""

@@ -33,6 +33,10 @@ class VecEnv(Protocol):
         `env_ids`, only those environments step and the arrays follow their order."""
         ...
 
+    def close(self) -> None:
+        """Release the environments (a football batch ends its engine process)."""
+        ...
+
 
 class Suite(Protocol):
     """Optional attributes, read with getattr by the code that needs them: `job_defaults`

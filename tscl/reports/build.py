@@ -86,9 +86,7 @@ def _per_job_returns(results: Path, scale: str, source: str) -> tuple[dict, dict
     return data, counts
 
 
-def _row_value(
-    row: str, returns: dict[str, float], tasks: Sequence[str] = TASKS
-) -> float | None:
+def _row_value(row: str, returns: dict[str, float], tasks: Sequence[str] = TASKS) -> float | None:
     if row == "total":
         return float(sum(returns.values())) if set(returns) >= set(tasks) else None
     if row == "solved":
@@ -135,7 +133,9 @@ def build_table(
                     values = {seed: float(np.mean(v)) for seed, v in by_seed.items()}
                 else:
                     for j in used:
-                        value = _row_value(row if not per_task else j.spec.task, data[j.job_id], spec.tasks)
+                        value = _row_value(
+                            row if not per_task else j.spec.task, data[j.job_id], spec.tasks
+                        )
                         if value is not None:
                             values[j.spec.seed] = value
                 result = aggregate(np.array(list(values.values()))) if values else None

@@ -9,6 +9,7 @@ episode; an episode that ends drops out of the batch.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from contextlib import closing
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,11 +73,8 @@ def evaluate(
     chunk = getattr(suite, "eval_batch", None) or len(env_tasks)
     for start in range(0, len(env_tasks), chunk):
         stop = min(start + chunk, len(env_tasks))
-        env = suite.make_vec(env_tasks[start:stop], env_seeds[start:stop])
-        returns[start:stop] = _run_episodes(model, env, generator, greedy)
-        close = getattr(env, "close", None)
-        if close is not None:
-            close()
+        with closing(suite.make_vec(env_tasks[start:stop], env_seeds[start:stop])) as env:
+            returns[start:stop] = _run_episodes(model, env, generator, greedy)
     per_task = returns.reshape(len(tasks), episodes)
     return [
         TaskEval(task, float(r.mean()), float(r.std()), episodes)

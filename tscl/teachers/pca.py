@@ -16,6 +16,7 @@ simply produced again.
 
 from __future__ import annotations
 
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -66,16 +67,14 @@ def weight_dataset(spec: JobSpec) -> np.ndarray:
         )
         for task_index in order.tolist():
             task = suite.tasks[task_index]
-            env = suite.make_vec(
-                [task] * actors,
-                int_seeds(spec.seed, "pca-dataset", round_index, task_index, count=actors),
-            )
-            train(
-                student,
-                env,
-                rollout,
-                torch_generator(spec.seed, "pca-dataset", round_index, task_index),
-            )
+            seeds = int_seeds(spec.seed, "pca-dataset", round_index, task_index, count=actors)
+            with closing(suite.make_vec([task] * actors, seeds)) as env:
+                train(
+                    student,
+                    env,
+                    rollout,
+                    torch_generator(spec.seed, "pca-dataset", round_index, task_index),
+                )
             snapshots.append(flat_weights(student.model))
     return np.stack(snapshots)
 
