@@ -1,5 +1,6 @@
-"""experiments.toml declares the thesis's grid-world experiments, and every kind of job in it
-runs at smoke scale (real MiniGrid, real PPO, tiny budgets)."""
+"""experiments.toml declares the thesis's grid-world experiments, and every kind of grid-world
+job in it runs at smoke scale (real MiniGrid, real PPO, tiny budgets). Football jobs:
+tests/test_football_job.py."""
 
 from pathlib import Path
 
@@ -43,7 +44,8 @@ def test_every_grid_world_experiment_of_the_thesis_is_declared():
 def test_one_job_of_every_kind_runs_at_smoke_scale(tmp_path):
     chosen = {}
     for job in load_jobs(EXPERIMENTS, "smoke"):
-        chosen.setdefault(kind(job), job)
+        if job.spec.suite == "minigrid":
+            chosen.setdefault(kind(job), job)
     assert len(chosen) >= 40
     for job in chosen.values():
         assert run_job(job.spec, tmp_path, job.experiments) == DONE, job
