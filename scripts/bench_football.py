@@ -22,8 +22,7 @@ import numpy as np
 import torch
 
 from tscl.envs.football_suite import FOOTBALL_SCENARIOS, FootballSuite
-from tscl.rl.config import StudentConfig
-from tscl.rl.student import make_student, train
+from tscl.rl.student import make_student, suite_student_config, train
 from tscl.seeding import int_seeds
 
 
@@ -47,15 +46,9 @@ def env_steps_per_second(
     return rate, created
 
 
-def student_config(**overrides) -> StudentConfig:
-    suite = FootballSuite()
-    values = {k.split(".", 1)[1]: v for k, v in suite.job_defaults.items() if "." in k}
-    return StudentConfig(**{**values, **overrides})
-
-
 def training_steps_per_second(task: str, actors: int, unroll: int, updates: int) -> float:
     suite = FootballSuite()
-    config = student_config(number_of_actors=actors, unroll_length=unroll)
+    config = suite_student_config(suite, number_of_actors=actors, unroll_length=unroll)
     student = make_student(suite, config, torch.Generator().manual_seed(0))
     env = suite.make_vec([task] * actors, int_seeds(0, "bench-train", count=actors))
     start = time.perf_counter()

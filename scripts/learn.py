@@ -17,6 +17,9 @@ import time
 import torch
 
 from tscl.curriculum import learning_curve
+from tscl.envs import get_suite
+from tscl.rl.student import suite_student_config
+from tscl.spec import JobSpec
 
 
 def main() -> None:
@@ -29,8 +32,18 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--suite", default="minigrid")
+    parser.add_argument("--actors", type=int, help="override the suite's number_of_actors")
+    parser.add_argument("--unroll", type=int, help="override the suite's unroll_length")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    student = None
+    if args.actors or args.unroll:
+        changes = {"number_of_actors": args.actors, "unroll_length": args.unroll}
+        config = suite_student_config(
+            get_suite(args.suite), **{k: v for k, v in changes.items() if v}
+        )
+        student = JobSpec(student=config)
+        print(f"student: {config}", flush=True)
     for task in args.tasks:
         start = time.perf_counter()
         print(
@@ -43,6 +56,7 @@ def main() -> None:
             eval_episodes=args.episodes,
             seed=args.seed,
             suite=args.suite,
+            student=student,
             tasks=[task],
         ):
             result = point.evals[0]

@@ -27,10 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from tscl.envs.suite import Suite, get_suite, job_suite
-from tscl.rl.config import StudentConfig
 from tscl.rl.evaluate import TaskEval, evaluate
 from tscl.rl.networks import ActorCritic
-from tscl.rl.student import Student, TrainStats, make_student, train
+from tscl.rl.student import Student, TrainStats, make_student, suite_student_config, train
 from tscl.seeding import int_seeds, numpy_generator, torch_generator
 from tscl.spec import JobSpec
 from tscl.teachers import Teacher, make_teacher
@@ -224,13 +223,7 @@ def learning_curve(
     tab:studentGWPPO for minigrid, tab:FixedHyperparameters for football).
     `tasks`: evaluate on these tasks only (default: every task of the suite).
     """
-    if student is not None:
-        config = student.student
-    else:
-        defaults = getattr(get_suite(suite), "job_defaults", {})
-        config = StudentConfig(
-            **{k.split(".", 1)[1]: v for k, v in defaults.items() if k.startswith("student.")}
-        )
+    config = student.student if student is not None else suite_student_config(get_suite(suite))
     spec = JobSpec(
         suite=suite, teacher="none", task=task, seed=seed, eval_episodes=eval_episodes,
         teacher_steps=max(1, steps // eval_interval), student_steps=eval_interval,
