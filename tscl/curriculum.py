@@ -129,10 +129,10 @@ def step(state: JobState, spec: JobSpec, eval_tasks: Sequence[str] | None = None
     returns = np.full(len(suite.tasks), np.nan)
     reward = float("nan")
     if is_evaluated(spec, t):
-        evals = evaluate(
-            state.student.model, suite, suite.tasks, spec.eval_episodes, eval_seed(spec, t)
-        )
-        returns = np.array([e.mean_return for e in evals])
+        tasks = tuple(eval_tasks) if eval_tasks else suite.tasks
+        evals = evaluate(state.student.model, suite, tasks, spec.eval_episodes, eval_seed(spec, t))
+        for result in evals:  # tasks left out of the evaluation stay NaN
+            returns[suite.tasks.index(result.task)] = result.mean_return
         reward = teacher_reward(spec, suite, evals)
     state.chosen.append(choice.task_index)
     state.returns.append(returns)
