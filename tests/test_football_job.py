@@ -42,8 +42,9 @@ def test_a_football_grid_runs_and_stores_an_evaluation_of_every_scenario(tmp_pat
     jobs = db.execute(
         "SELECT teacher, status, network, suite FROM jobs ORDER BY teacher"
     ).fetchall()
-    assert jobs == [("ppo", "done", "gfootball-cnn", "football")] * 1 + [
-        ("uniform", "done", "gfootball-cnn", "football")
+    assert jobs == [
+        ("ppo", "done", "gfootball-cnn", "football"),
+        ("uniform", "done", "gfootball-cnn", "football"),
     ]
     evals = db.execute("SELECT task, mean_return FROM evals").fetchall()
     assert len(evals) == 2 * 2 * 11  # jobs x CMDP steps x scenarios

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-SMM_SHAPE = (72, 96, 4)
+from tscl.envs.football_suite import SMM_SHAPE
 
 
 class EngineServerError(RuntimeError):

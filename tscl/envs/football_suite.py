@@ -69,10 +69,6 @@ INSTALL_HINT = {
 }
 
 
-def scenario(task: str) -> str:
-    return FOOTBALL_SCENARIOS[task]
-
-
 def max_frames(scenario_name: str) -> int:
     return 3000 if scenario_name in _LONG_SCENARIOS else 400
 
@@ -272,6 +268,7 @@ class GFootballVecEnv(FootballVecEnv):
             if done:
                 # gfootball reports one `done`; ending at the scenario's frame limit is the
                 # truncation, every other end (goal, lost ball, out of play) a termination
+                # (`_frames` counts this frame only after `_step_engine` returns: hence + 1)
                 limit = self._frames[i] + 1 >= max_frames(self._scenarios[i])
                 truncated[slot], terminated[slot] = limit, not limit
                 first.append(self.engine_reset(i))
@@ -329,7 +326,9 @@ class FootballSuite:
     def make_vec(self, tasks: Sequence[str], seeds: Sequence[int]) -> FootballVecEnv:
         from tscl.envs.suite import check_task
 
-        scenarios = [FOOTBALL_SCENARIOS[t] for t in tasks if check_task(self, t) >= 0]
+        for task in tasks:
+            check_task(self, task)
+        scenarios = [FOOTBALL_SCENARIOS[t] for t in tasks]
         if self.backend == "envpool":
             return EnvPoolVecEnv(scenarios, seeds, self.episode_limit)
         return GFootballVecEnv(scenarios, seeds, self.episode_limit)
@@ -340,11 +339,3 @@ class FootballSuite:
         check_task(self, task)
         frames = max_frames(FOOTBALL_SCENARIOS[task])
         return min(frames, self.episode_limit) if self.episode_limit else frames
-
-    def check_backend(self) -> None:
-        """Raise MissingBackendError naming the install command if the backend is absent."""
-        module = {"envpool": "envpool", "gfootball": "gfootball.env.football_env"}[self.backend]
-        try:
-            __import__(module)
-        except ImportError as error:
-            raise MissingBackendError(self.backend, error) from None

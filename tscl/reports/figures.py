@@ -23,7 +23,7 @@ import numpy as np
 
 from tscl.dsl import PlannedJob
 from tscl.plan import matches
-from tscl.reports.tables import OBSERVATION_COLUMNS, PPO, TASKS, TRANSFERS
+from tscl.reports.tables import OBSERVATION_COLUMNS, TASKS, TRANSFERS, ppo_filters
 from tscl.store import connect
 
 CURVES = """
@@ -57,36 +57,32 @@ class CurveFigure:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def _ppo(observation: str, **more: Any) -> dict[str, Any]:
-    return {**PPO, "observation": observation, **more}
-
-
 CURVE_FIGURES: dict[str, CurveFigure] = {
     f.name: f
     for f in (
         CurveFigure(
             "transfer-learning-curves", "fig:transferMethodLC", "Learning curves per transfer method (best seed)",
             panels=tuple(
-                Panel(block, tuple(Series(h, _ppo(o, **flt)) for h, o in (*OBSERVATION_COLUMNS, ("PCA", "pca"))))
+                Panel(block, tuple(Series(h, ppo_filters(o, **flt)) for h, o in (*OBSERVATION_COLUMNS, ("PCA", "pca"))))
                 for block, flt in TRANSFERS
             ),
         ),
         CurveFigure(
             "alpha-learning-curves", "fig:alphaLC", "EMA observation: alpha (mean over seeds, min-max band)",
-            panels=(Panel("EMA", tuple(Series(str(a), _ppo("ema", transfer="policy", alpha=a)) for a in (0.1, 0.3, 0.5, 0.7, 0.9))),),
+            panels=(Panel("EMA", tuple(Series(str(a), ppo_filters("ema", transfer="policy", alpha=a)) for a in (0.1, 0.3, 0.5, 0.7, 0.9))),),
             seeds="mean",
         ),
         CurveFigure(
             "target-reward-signal", "fig:rewardSignal", "Source vs target task reward (best seed)",
             panels=tuple(
-                Panel(title, tuple(Series(h, {**_ppo(o, transfer="policy"), **flt}) for h, o in OBSERVATION_COLUMNS))
+                Panel(title, tuple(Series(h, {**ppo_filters(o, transfer="policy"), **flt}) for h, o in OBSERVATION_COLUMNS))
                 for title, flt in (("Source reward", {"reward": "source"}), ("Target reward (KeyCorridor-S3R3)", {"reward": "target"}))
             ),
         ),
         CurveFigure(
             "sample-efficiency", "fig:sampleEfficiency", "Curriculum (PPO, PTR) vs the task alone",
             panels=tuple(
-                Panel(task, (Series("curriculum (PPO, PTR)", _ppo("ptr", transfer="policy")),
+                Panel(task, (Series("curriculum (PPO, PTR)", ppo_filters("ptr", transfer="policy")),
                              Series("none (task alone)", {"teacher": "none", "task": task, "student.network": "mlp"})), task=task)
                 for task in ("Empty-16x16", "DoorKey-16x16", "FourRooms")
             ),
@@ -233,7 +229,7 @@ def teacher_sampling(
 ) -> tuple[plt.Figure, Drawn]:
     """The task distribution of the best-seed PPO teacher (PTR, policy) over CMDP steps, and its
     learning curve (fig:sampleProbability)."""
-    candidates = [j.job_id for j in jobs if matches(j, _ppo("ptr", transfer="policy"))]
+    candidates = [j.job_id for j in jobs if matches(j, ppo_filters("ptr", transfer="policy"))]
     connection = connect(results)
     rows = []
     if candidates:

@@ -66,7 +66,8 @@ class TableSpec:
     tasks: tuple[str, ...] = TASKS  # the suite's tasks: "total" needs all of them
 
 
-def _ppo(observation: str, **more: Any) -> dict[str, Any]:
+def ppo_filters(observation: str, **more: Any) -> dict[str, Any]:
+    """The spec filters of a PPO teacher with `observation`, as the thesis ran it, plus `more`."""
     return {**PPO, "observation": observation, **more}
 
 
@@ -78,14 +79,14 @@ TABLES: dict[str, TableSpec] = {
             columns=(
                 ("None", {"teacher": "none", "student.network": "mlp"}),
                 *((header, {**HEURISTIC, "teacher": name, "transfer": "policy"}) for header, name in BASELINES),
-                ("CMDP", _ppo("ptr", transfer="policy")),
+                ("CMDP", ppo_filters("ptr", transfer="policy")),
             ),
             rows=("total", "solved", *TASKS),
             per_task_columns=frozenset({"None"}),
         ),
         TableSpec(
             "gridworld-transfer", "tab:gridworldTransferMethod", "PPO teacher: transfer methods x observations",
-            columns=(*((h, _ppo(o)) for h, o in OBSERVATION_COLUMNS), ("PCA", _ppo("pca"))),
+            columns=(*((h, ppo_filters(o)) for h, o in OBSERVATION_COLUMNS), ("PCA", ppo_filters("pca"))),
             rows=("total", "solved", *HARD_TASKS),
             blocks=TRANSFERS,
         ),
@@ -97,18 +98,18 @@ TABLES: dict[str, TableSpec] = {
         ),
         TableSpec(
             "gridworld-teacher-reward", "tab:gridworldTeacherReward", "PPO teacher: source vs target reward",
-            columns=tuple((h, {k: v for k, v in _ppo(o, transfer="policy").items() if k != "reward"}) for h, o in OBSERVATION_COLUMNS),
+            columns=tuple((h, {k: v for k, v in ppo_filters(o, transfer="policy").items() if k != "reward"}) for h, o in OBSERVATION_COLUMNS),
             rows=("total", "solved", *HARD_TASKS),
             blocks=(("Source", {"reward": "source"}), ("Target", {"reward": "target", "target": "KeyCorridor-S3R3"})),
         ),
         TableSpec(
             "gridworld-alpha", "tab:gridworldAlpha", "EMA observation: alpha",
-            columns=tuple((str(a), _ppo("ema", transfer="policy", alpha=a)) for a in (0.1, 0.3, 0.5, 0.7, 0.9)),
+            columns=tuple((str(a), ppo_filters("ema", transfer="policy", alpha=a)) for a in (0.1, 0.3, 0.5, 0.7, 0.9)),
             rows=("total", "solved", *HARD_TASKS),
         ),
         TableSpec(
             "teacher-mlp-vs-lstm", "tab:teacherLSTMvsMLP", "PPO teacher: MLP vs LSTM (total mean return)",
-            columns=tuple((h, {k: v for k, v in _ppo(o, transfer="policy").items() if k != "teacher_ppo.network"}) for h, o in OBSERVATION_COLUMNS),
+            columns=tuple((h, {k: v for k, v in ppo_filters(o, transfer="policy").items() if k != "teacher_ppo.network"}) for h, o in OBSERVATION_COLUMNS),
             rows=("total",),
             blocks=(("MLP", {"teacher_ppo.network": "mlp"}), ("LSTM", {"teacher_ppo.network": "lstm"})),
         ),
@@ -142,4 +143,4 @@ def generality_filters(row: str) -> dict[str, Any]:
         }
     header = row.removeprefix("Curriculum ")
     observation = dict(OBSERVATION_COLUMNS)[header]
-    return _ppo(observation, transfer="policy")
+    return ppo_filters(observation, transfer="policy")
