@@ -4,8 +4,17 @@ import torch
 
 from tscl.envs import get_suite
 from tscl.rl.config import StudentConfig
-from tscl.rl.evaluate import TaskEval, evaluate, fraction_solved, total_mean_return
+from tscl.rl.evaluate import (
+    TaskEval,
+    episode_plan,
+    episode_returns,
+    evaluate,
+    fraction_solved,
+    sample_from_uniforms,
+    total_mean_return,
+)
 from tscl.rl.student import make_student
+from tscl.seeding import int_seeds, numpy_generator
 
 
 @pytest.fixture(scope="module")
@@ -25,12 +34,50 @@ def test_evaluation_is_deterministic_per_seed_and_reports_every_task(model):
     assert first != evaluate(model, suite, tasks, 6, seed=4)
 
 
-def test_returns_match_a_one_by_one_replay(model):
-    """Batched evaluation = running each episode alone with the same actions."""
+def _replay_alone(model, suite, task, level_seed, action_seed):
+    """One episode by hand, from the definition: level `level_seed`; at step t the action is
+    the first a with u_t < cdf(a) of softmax(logits), u_t the t-th uniform of the episode's
+    own stream numpy_generator(action_seed)."""
+    env = suite.make_vec([task], [level_seed])
+    uniforms = numpy_generator(action_seed).random(suite.max_steps(task))
+    obs, total, t = env.reset(), 0.0, 0
+    while True:
+        logits = model(torch.from_numpy(obs))[0][0].double()
+        cdf = torch.cumsum(torch.softmax(logits, 0), 0).numpy()
+        action = min(int(np.searchsorted(cdf, uniforms[t], side="right")), len(cdf) - 1)
+        obs, reward, term, trunc = env.step(np.array([action]))
+        total += float(reward[0])
+        t += 1
+        if term[0] or trunc[0]:
+            return total, t
+
+
+def test_each_episode_replays_alone_from_its_own_level_and_action_stream(model):
+    """Batched evaluation = running each episode alone with its own seeds. The replay uses the
+    plain float32 forward pass, so it could differ in a near-tie of the cdf: it does not here."""
+    suite = get_suite("minigrid")
+    tasks = ["Empty-5x5", "MultiRoom-N2-S4"]
+    with torch.no_grad():
+        model.policy_head.weight.mul_(100)  # a decisive policy, so episodes reach the goal
+        try:
+            results = evaluate(model, suite, tasks, 4, seed=1)
+            for k, (task, result) in enumerate(zip(tasks, results, strict=True)):
+                index = suite.tasks.index(task)
+                levels = int_seeds(1, "episode", index, count=4)
+                streams = int_seeds(1, "actions", index, count=4)
+                returns = [
+                    _replay_alone(model, suite, task, lv, ac)[0]
+                    for lv, ac in zip(levels, streams, strict=True)
+                ]
+                assert result.mean_return == pytest.approx(np.mean(returns), abs=1e-12), k
+                assert result.std_return == pytest.approx(np.std(returns), abs=1e-12)
+        finally:
+            model.policy_head.weight.div_(100)
+
+
+def test_greedy_evaluation_takes_the_argmax(model):
     suite = get_suite("minigrid")
     result = evaluate(model, suite, ["Empty-5x5"], 3, seed=1, greedy=True)[0]
-    from tscl.seeding import int_seeds
-
     returns = []
     for seed in int_seeds(1, "episode", 0, count=3):
         env = suite.make_vec(["Empty-5x5"], [seed])
@@ -43,6 +90,37 @@ def test_returns_match_a_one_by_one_replay(model):
         returns.append(total)
     assert result.mean_return == pytest.approx(np.mean(returns))
     assert result.std_return == pytest.approx(np.std(returns))
+
+
+def test_rows_do_not_depend_on_the_batch_cap(model):
+    """Batch caps of 1, 7 and unlimited give the same return in every episode, bit for bit."""
+    suite = get_suite("minigrid")
+    with torch.no_grad():
+        model.policy_head.weight.mul_(30)  # some episodes end early, so batches shrink unevenly
+        try:
+            plan = episode_plan(suite, ["Empty-5x5", "DoorKey-5x5", "FourRooms"], 5, seed=7)
+            unlimited = episode_returns(model, suite, plan)
+            assert (unlimited > 0).any()
+            for cap in (1, 7):
+                assert np.array_equal(episode_returns(model, suite, plan, batch_cap=cap), unlimited)
+            # and on the order of the episodes: the plan reversed gives the returns reversed
+            reversed_returns = episode_returns(model, suite, plan[::-1], batch_cap=7)
+            assert np.array_equal(reversed_returns, unlimited[::-1])
+        finally:
+            model.policy_head.weight.div_(30)
+
+
+def test_inverse_cdf_sampling_follows_the_softmax():
+    logits = np.array([[0.0, np.log(3.0), 0.0], [5.0, -100.0, -100.0]], dtype=np.float32)
+    # row 0: probabilities 0.2, 0.6, 0.2 -> cdf 0.2, 0.8, 1.0
+    u = np.array([0.0, 0.1999, 0.2001, 0.7999, 0.8001, 0.999999])
+    actions = sample_from_uniforms(np.repeat(logits[:1], 6, 0), u)
+    assert actions.tolist() == [0, 0, 1, 1, 2, 2]
+    assert sample_from_uniforms(logits[1:], np.array([0.99])).tolist() == [0]
+    draws = sample_from_uniforms(
+        np.repeat(logits[:1], 20000, 0), np.random.default_rng(0).random(20000)
+    )
+    assert np.bincount(draws, minlength=3) / 20000 == pytest.approx([0.2, 0.6, 0.2], abs=0.01)
 
 
 def test_summary_metrics_follow_the_evaluation_protocol():

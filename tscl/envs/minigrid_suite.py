@@ -89,6 +89,11 @@ class MiniGridVecEnv:
 
     `_background[i]` is env i's padded grid encoding without the agent; `_obs[i]` is the same
     with the agent drawn in, i.e. FullyObsWrapper's observation plus padding.
+
+    After a step, `changed_cells` (one row per stepped environment, two flat cell indices
+    x * 25 + y) names every cell whose observation may differ from the previous one, for the
+    environments whose episode did not end (tscl/rl/eval_policy.py updates the MLP's first layer
+    from them).
     """
 
     def __init__(
@@ -145,6 +150,7 @@ class MiniGridVecEnv:
         ids = range(self.num_envs) if env_ids is None else env_ids.tolist()
         count = self.num_envs if env_ids is None else len(ids)
         rewards, terminated, truncated = [0.0] * count, [False] * count, [False] * count
+        changed = [0] * (2 * count)
         obs, background = self._obs_bytes, self._background_bytes
         for slot, (i, action) in enumerate(zip(ids, actions.tolist(), strict=True)):
             env = self.envs[i]
@@ -159,6 +165,9 @@ class MiniGridVecEnv:
                 self._draw_episode(i)
                 continue
             base = i * _OBS_SIZE
+            x, y = env.agent_pos
+            changed[2 * slot] = old_x * GRID_SIZE + old_y
+            changed[2 * slot + 1] = x * GRID_SIZE + y
             if action >= _GRID_CHANGING_ACTIONS:
                 # the cell in front of the agent before the action (env.front_pos, without numpy)
                 front_x, front_y = old_x + _DX[direction], old_y + _DY[direction]
@@ -167,14 +176,15 @@ class MiniGridVecEnv:
                 obs[at : at + 3] = background[at : at + 3] = (
                     _EMPTY_BYTES if cell is None else bytes(cell.encode())
                 )
+                changed[2 * slot + 1] = front_x * GRID_SIZE + front_y  # the agent did not move
             at = base + (old_x * GRID_SIZE + old_y) * 3
             obs[at : at + 3] = background[at : at + 3]
-            x, y = env.agent_pos
             at = base + (x * GRID_SIZE + y) * 3
             obs[at : at + 3] = _AGENT_BYTES[env.agent_dir]
         self._rewards[:count] = rewards
         self._terminated[:count] = terminated
         self._truncated[:count] = truncated
+        self.changed_cells = np.array(changed, dtype=np.int64).reshape(count, 2)
         if env_ids is None:
             return self._obs, self._rewards, self._terminated, self._truncated
         return (

@@ -2,8 +2,12 @@
 mean and standard deviation of the return and whether it is solved (mean return > 0); overall
 the total mean return (the sum over tasks) and the fraction of tasks solved.
 
-All episodes of all tasks run as one batch: one policy forward pass per step for every live
-episode; an episode that ends drops out of the batch.
+Every episode is independent of every other: episode e of task k starts from its own level seed
+and draws its actions from its own stream of uniforms, both derived from (evaluation seed, task,
+episode), and its logits come from a row-independent forward pass (tscl/rl/eval_policy.py). So
+an episode's trajectory depends only on the model and its own seeds: not on the batch it runs
+in, the batch size, or how many processes share the evaluation, and any split of the episodes
+gives the same rows.
 """
 
 from __future__ import annotations
@@ -15,10 +19,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from tscl.envs.suite import Suite, VecEnv, check_task
+from tscl.envs.suite import Suite, check_task
+from tscl.rl.eval_policy import row_policy
 from tscl.rl.networks import ActorCritic
-from tscl.rl.rollout import sample_actions
-from tscl.seeding import int_seeds, torch_generator
+from tscl.seeding import int_seeds, numpy_generator
 
 
 @dataclass(frozen=True)
@@ -41,7 +45,88 @@ def fraction_solved(results: Sequence[TaskEval]) -> float:
     return sum(r.solved for r in results) / len(results) if results else float("nan")
 
 
+@dataclass(frozen=True)
+class Episode:
+    """One evaluation episode: its task, the seed of its level, the seed of its action stream."""
+
+    task: str
+    level_seed: int
+    action_seed: int
+
+
+def episode_plan(suite: Suite, tasks: Sequence[str], episodes: int, seed: int) -> list[Episode]:
+    """The episodes of an evaluation, task by task. Episode e of task k (k its index in the
+    suite) plays level int_seeds(seed, "episode", k)[e] with actions from stream
+    int_seeds(seed, "actions", k)[e], so a task's episodes do not depend on which other tasks
+    are evaluated with it, nor on how many episodes follow."""
+    plan = []
+    for task in tasks:
+        index = check_task(suite, task)
+        levels = int_seeds(seed, "episode", index, count=episodes)
+        actions = int_seeds(seed, "actions", index, count=episodes)
+        plan += [Episode(task, lv, ac) for lv, ac in zip(levels, actions, strict=True)]
+    return plan
+
+
+def sample_from_uniforms(logits: np.ndarray, uniforms: np.ndarray) -> np.ndarray:
+    """Inverse-CDF sampling, row by row: the action a with cdf(a-1) <= u < cdf(a) of
+    softmax(logits), computed in float64 so each row is independent of the others."""
+    shifted = logits.astype(np.float64) - logits.max(axis=1, keepdims=True)
+    cumulative = np.cumsum(np.exp(shifted), axis=1)
+    below = (cumulative <= uniforms[:, None] * cumulative[:, -1:]).sum(axis=1)
+    return np.minimum(below, logits.shape[1] - 1)
+
+
 @torch.no_grad()
+def episode_returns(
+    model: ActorCritic,
+    suite: Suite,
+    plan: Sequence[Episode],
+    greedy: bool = False,
+    batch_cap: int | None = None,
+) -> np.ndarray:
+    """The return of every episode of `plan`, in order, running at most `batch_cap` at once
+    (default: the suite's `eval_batch`, else all). The cap changes the speed, never a return."""
+    cap = batch_cap or getattr(suite, "eval_batch", None) or len(plan)
+    returns = np.zeros(len(plan), dtype=np.float64)
+    for start in range(0, len(plan), cap):
+        returns[start : start + cap] = _play(model, suite, plan[start : start + cap], greedy)
+    return returns
+
+
+def _play(model: ActorCritic, suite: Suite, plan: Sequence[Episode], greedy: bool) -> np.ndarray:
+    """One episode per entry of `plan`, all stepped together until each has ended."""
+    count = len(plan)
+    limits = [suite.max_steps(e.task) for e in plan]
+    # The episode's own stream: one uniform per step it can take.
+    uniforms = np.zeros((count, max(limits)), dtype=np.float64)
+    if not greedy:
+        for i, episode in enumerate(plan):
+            uniforms[i, : limits[i]] = numpy_generator(episode.action_seed).random(limits[i])
+    policy = row_policy(model, count)
+    returns = np.zeros(count, dtype=np.float64)
+    live = np.arange(count)
+    with closing(suite.make_vec([e.task for e in plan], [e.level_seed for e in plan])) as env:
+        obs = env.reset()
+        policy.start(live, obs)
+        t, changed = 0, None
+        while live.size:
+            logits = policy.logits(live, obs, changed)
+            if greedy:
+                actions = logits.argmax(axis=1)
+            else:
+                actions = sample_from_uniforms(logits, uniforms[live, t])
+            obs, rewards, terminated, truncated = env.step(actions, live)
+            returns[live] += rewards
+            running = ~(terminated | truncated)
+            live, obs = live[running], obs[running]
+            changed = getattr(env, "changed_cells", None)
+            if changed is not None:
+                changed = changed[running]
+            t += 1
+    return returns
+
+
 def evaluate(
     model: ActorCritic,
     suite: Suite,
@@ -49,51 +134,23 @@ def evaluate(
     episodes: int,
     seed: int,
     greedy: bool = False,
+    batch_cap: int | None = None,
 ) -> list[TaskEval]:
-    """Evaluate `model` for `episodes` episodes on each of `tasks`.
+    """Evaluate `model` for `episodes` episodes on each of `tasks` (plan: `episode_plan`).
 
-    Episode e of task k starts from the seed int_seeds(seed, "episode", suite index of k)[e], so
-    a task's episodes do not depend on which other tasks are evaluated with it. Actions are
-    sampled from the policy (greedy=False, the default) or its argmax; sampling draws from one
-    generator derived from `seed`. Deterministic for a given (model, tasks, episodes, seed).
+    Actions are sampled from the policy (greedy=False, the default) or its argmax.
+    Deterministic for a given (model, tasks, episodes, seed), whatever `batch_cap`.
     """
     if episodes < 1:
         raise ValueError("episodes must be >= 1")
-    env_tasks: list[str] = []
-    env_seeds: list[int] = []
-    for task in tasks:
-        index = check_task(suite, task)
-        env_tasks += [task] * episodes
-        env_seeds += int_seeds(seed, "episode", index, count=episodes)
-    generator = torch_generator(seed, "actions")
-    returns = np.zeros(len(env_tasks), dtype=np.float64)
-    # A suite whose environments are heavy (football) caps how many run at once; the cap is a
-    # constant of the suite, so the batches, and with them the action stream, are the same on
-    # every machine.
-    chunk = getattr(suite, "eval_batch", None) or len(env_tasks)
-    for start in range(0, len(env_tasks), chunk):
-        stop = min(start + chunk, len(env_tasks))
-        with closing(suite.make_vec(env_tasks[start:stop], env_seeds[start:stop])) as env:
-            returns[start:stop] = _run_episodes(model, env, generator, greedy)
-    per_task = returns.reshape(len(tasks), episodes)
+    plan = episode_plan(suite, tasks, episodes, seed)
+    returns = episode_returns(model, suite, plan, greedy, batch_cap)
+    return summarize(tasks, returns.reshape(len(tasks), episodes))
+
+
+def summarize(tasks: Sequence[str], returns: np.ndarray) -> list[TaskEval]:
+    """Per task (rows of `returns`, one column per episode): mean and population std."""
     return [
-        TaskEval(task, float(r.mean()), float(r.std()), episodes)
-        for task, r in zip(tasks, per_task, strict=True)
+        TaskEval(task, float(r.mean()), float(r.std()), r.size)
+        for task, r in zip(tasks, returns, strict=True)
     ]
-
-
-def _run_episodes(
-    model: ActorCritic, env: VecEnv, generator: torch.Generator, greedy: bool
-) -> np.ndarray:
-    """One episode in each environment of `env`; their returns."""
-    returns = np.zeros(env.num_envs, dtype=np.float64)
-    live = np.arange(env.num_envs)
-    obs = env.reset().copy()
-    while live.size:
-        logits = model(torch.from_numpy(obs))[0]
-        actions = logits.argmax(-1) if greedy else sample_actions(logits, generator)
-        obs, rewards, terminated, truncated = env.step(actions.numpy(), live)
-        returns[live] += rewards
-        running = ~(terminated | truncated)
-        live, obs = live[running], obs[running]
-    return returns

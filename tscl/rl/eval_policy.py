@@ -1,0 +1,160 @@
+"""Row-independent policy forward passes for evaluation.
+
+An evaluation episode's trajectory must depend only on the model and the episode's own seeds,
+never on which other episodes share its batch, on the batch size or on the number of processes
+(tscl/rl/evaluate.py). A float32 matrix product does not give that for free: BLAS picks its
+kernels and blocking by the matrix shape, so the same row can round differently in a batch of 8
+than in a batch of 9 (measured here with torch 2.13 on x86-64: every 7th batch size differs).
+Two mechanisms make each row's logits a function of that row alone:
+
+- Fixed-size chunks: every network layer that runs in float32 is applied to chunks of exactly
+  `CHUNK_ROWS` rows (the last chunk padded with zeros), so the kernel and its summation order
+  never change, whatever the number of live episodes.
+- An exact, incremental first layer for the MLP (`IncrementalMLPPolicy`): the first layer has
+  1,875 inputs and dominated evaluation, yet a MiniGrid step changes at most three cells (nine
+  inputs). Its weights are rounded once to a fixed-point grid (integers times 2**-shift, held in
+  float64) so that every pre-activation is an exact integer sum below 2**53: exact sums do not
+  depend on their order, so updating the pre-activation from the changed inputs gives bit for
+  bit what a full product gives. The rounding error of the weights is below 2**-33 of the largest
+  weight, far below float32's own rounding; tests/test_eval_policy.py bounds the difference of
+  the logits from the plain float32 forward pass.
+
+Both are used by every backend of a suite, so the same job gives the same rows on each.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import numpy as np
+import torch
+from torch import nn
+
+from tscl.rl.networks import ActorCritic, MLPActorCritic
+
+# Rows per float32 forward chunk. Larger chunks are cheaper per row (0.64 us vs 1.08 us per row
+# of a 192x192 layer at 256 vs 64 rows, measured here), but the tail of an evaluation has few
+# live episodes and pays for the padding: 64 balances the two for the thesis's protocol.
+CHUNK_ROWS = 64
+# uint8 observations: an input changes by at most 255
+_MAX_INPUT = 255
+_FLOAT64_EXACT_BITS = 53
+
+
+def chunked(function, rows: torch.Tensor, chunk: int = CHUNK_ROWS) -> torch.Tensor:
+    """`function` applied to `rows` in chunks of exactly `chunk` rows (zero-padded), so that
+    each output row depends only on its input row."""
+    count = rows.shape[0]
+    padded = math.ceil(count / chunk) * chunk
+    if padded != count:
+        rows = torch.cat([rows, rows.new_zeros((padded - count, *rows.shape[1:]))])
+    outputs = [function(rows[start : start + chunk]) for start in range(0, padded, chunk)]
+    return torch.cat(outputs)[:count]
+
+
+class RowPolicy(Protocol):
+    """The logits of a batch of evaluation episodes, each row independent of the others.
+
+    Episodes occupy numbered slots; `start` announces new episodes (their first observations),
+    `logits` gives the logits for the current observations of some slots. `changed_cells`, where
+    the environment knows them (MiniGrid's `changed_cells`), name the only cells of each row
+    that can differ from that slot's previous observation; without them every input is compared.
+    """
+
+    def start(self, slots: np.ndarray, obs: np.ndarray) -> None: ...
+
+    def logits(
+        self, slots: np.ndarray, obs: np.ndarray, changed_cells: np.ndarray | None = None
+    ) -> np.ndarray: ...
+
+
+class ChunkedPolicy:
+    """Any network: the plain forward pass in fixed-size chunks (no per-slot state)."""
+
+    def __init__(self, model: ActorCritic):
+        self.model = model
+
+    def start(self, slots: np.ndarray, obs: np.ndarray) -> None:
+        return None
+
+    @torch.no_grad()
+    def logits(
+        self, slots: np.ndarray, obs: np.ndarray, changed_cells: np.ndarray | None = None
+    ) -> np.ndarray:
+        return chunked(lambda rows: self.model(rows)[0], torch.from_numpy(obs)).numpy()
+
+
+def fixed_point_shift(weight: torch.Tensor, inputs: int) -> int:
+    """The power of two that scales `weight` to integers whose products with uint8 inputs,
+    summed over `inputs` terms (plus one step's changes), stay exact in float64."""
+    largest = float(weight.abs().max())
+    if largest == 0.0:
+        return 0
+    # |w * 2**shift| <= 2**weight_bits, times 255, times (inputs + changes) must stay < 2**53
+    headroom = math.ceil(math.log2(_MAX_INPUT + 1)) + math.ceil(math.log2(2 * inputs + 1))
+    weight_bits = _FLOAT64_EXACT_BITS - headroom
+    return weight_bits - math.ceil(math.log2(largest))
+
+
+class IncrementalMLPPolicy:
+    """The MLP with an exact fixed-point first layer updated from the changed inputs only."""
+
+    def __init__(self, model: MLPActorCritic, slots: int):
+        first = model.torso[1]
+        assert isinstance(first, nn.Linear), "an MLP torso starts with Flatten, Linear"
+        weight = first.weight.detach()
+        self.inputs = weight.shape[1]
+        self.shift = fixed_point_shift(weight, self.inputs)
+        # (inputs, hidden): one row per input, so the changed inputs gather whole rows
+        self.weight = torch.round(torch.ldexp(weight.double(), torch.tensor(self.shift))).T
+        self.weight = self.weight.contiguous()
+        self.scale = 2.0**-self.shift
+        self.bias = first.bias.detach()
+        self.rest = nn.Sequential(*list(model.torso)[2:])
+        self.policy_head = model.policy_head
+        self.previous = np.zeros((slots, self.inputs), dtype=np.uint8)
+        self.pre_activation = torch.zeros((slots, weight.shape[0]), dtype=torch.float64)
+
+    def start(self, slots: np.ndarray, obs: np.ndarray) -> None:
+        flat = obs.reshape(len(slots), -1)
+        self.previous[slots] = flat
+        self.pre_activation[torch.from_numpy(slots)] = torch.from_numpy(flat).double() @ self.weight
+
+    @torch.no_grad()
+    def logits(
+        self, slots: np.ndarray, obs: np.ndarray, changed_cells: np.ndarray | None = None
+    ) -> np.ndarray:
+        flat = obs.reshape(len(slots), -1)
+        if changed_cells is None:
+            self._update(slots, flat, np.arange(self.inputs)[None, :].repeat(len(slots), 0))
+        else:
+            channels = obs.shape[-1]
+            # one cell at a time: a cell named twice in a row is counted once
+            for column in changed_cells.T:
+                inputs = column[:, None] * channels + np.arange(channels)
+                self._update(slots, flat, inputs)
+        hidden = (self.pre_activation[torch.from_numpy(slots)] * self.scale).float() + self.bias
+        return chunked(lambda h: self.policy_head(self.rest(h)), hidden).numpy()
+
+    def _update(self, slots: np.ndarray, flat: np.ndarray, inputs: np.ndarray) -> None:
+        """Add the change of `inputs` (one row of input indices per slot) since each slot's
+        previous observation to its pre-activation; remember the new values."""
+        rows = np.arange(len(slots))[:, None]
+        new = flat[rows, inputs]
+        old = self.previous[slots[:, None], inputs]
+        moved_rows, moved = np.nonzero(new != old)
+        if not moved_rows.size:
+            return
+        delta = new[moved_rows, moved].astype(np.float64) - old[moved_rows, moved]
+        changed_inputs = torch.from_numpy(inputs[moved_rows, moved])
+        contributions = self.weight[changed_inputs] * torch.from_numpy(delta)[:, None]
+        self.pre_activation.index_add_(0, torch.from_numpy(slots[moved_rows]), contributions)
+        self.previous[slots[moved_rows], inputs[moved_rows, moved]] = new[moved_rows, moved]
+
+
+def row_policy(model: ActorCritic, slots: int) -> RowPolicy:
+    """The evaluation forward pass for `model` with room for `slots` concurrent episodes."""
+    if isinstance(model, MLPActorCritic) and len(model.torso) > 1:
+        return IncrementalMLPPolicy(model, slots)
+    return ChunkedPolicy(model)
