@@ -125,3 +125,19 @@ def test_the_algorithm_version_is_part_of_the_id():
         JobSpec.from_dict(spec.to_dict()) == spec
         and JobSpec.from_dict(spec.to_dict()).job_id == spec.job_id
     )
+
+
+def test_minigrid_backends_share_ids_and_football_backends_do_not():
+    """minigrid's numpy and minigrid backends compute the same rows (tests/test_minigrid_arrays.py),
+    so they are one job; football's engines are different experiments."""
+    grid = JobSpec(suite="minigrid", teacher="uniform")
+    assert {
+        grid.job_id,
+        dataclasses.replace(grid, backend="numpy").job_id,
+        dataclasses.replace(grid, backend="minigrid").job_id,
+    } == {grid.job_id}
+    football = JobSpec(suite="football", task="Empty Goal Close")
+    assert football.job_id != dataclasses.replace(football, backend="gfootball").job_id
+    # the transported spec keeps the chosen backend
+    chosen = dataclasses.replace(grid, backend="minigrid")
+    assert JobSpec.from_dict(chosen.to_dict()).backend == "minigrid"

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from tscl import ALGORITHM_VERSION
+from tscl.envs.suite import backends_give_same_results
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
 
 # The names a job's axes may take (teachers, observations, rewards, transfers are checked
@@ -44,7 +45,8 @@ class JobSpec:
     (and always after the last). final_eval_seeds: evaluation seeds of the final evaluation
     (thesis "Generality of Agents": 5), each with eval_episodes episodes per task.
     task: the task of a single-task ("none") job; target: the target task of the target reward.
-    backend: the suite's engine ("" = its default; football: "envpool" or "gfootball").
+    backend: the suite's engine ("" = its default; minigrid: "numpy" or "minigrid", which give
+    identical rows and so are not part of the job id; football: "envpool" or "gfootball").
     episode_limit: truncate every episode (training and evaluation) after this many steps;
     0 (the thesis) keeps each task's own limit. The smoke scale sets it so that CPU tests need
     not play football's 3,000-frame full games.
@@ -94,9 +96,18 @@ class JobSpec:
     def canonical_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
 
+    def identity_json(self) -> str:
+        """What the job id hashes: the canonical spec, with `backend` read as the default ("")
+        where the suite's backends are ways of computing the same results (minigrid's numpy and
+        minigrid)."""
+        data = self.to_dict()
+        if backends_give_same_results(self.suite):
+            data["backend"] = ""
+        return json.dumps(data, sort_keys=True, separators=(",", ":"))
+
     @property
     def job_id(self) -> str:
-        return hashlib.sha256(self.canonical_json().encode()).hexdigest()[:16]
+        return hashlib.sha256(self.identity_json().encode()).hexdigest()[:16]
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> JobSpec:

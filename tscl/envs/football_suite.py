@@ -323,7 +323,11 @@ class FootballSuite:
         self.backend = backend
         self.episode_limit = episode_limit
 
-    def make_vec(self, tasks: Sequence[str], seeds: Sequence[int]) -> FootballVecEnv:
+    def make_vec(
+        self, tasks: Sequence[str], seeds: Sequence[int], autoreset: bool = True
+    ) -> FootballVecEnv:
+        """`autoreset` is accepted for the Suite protocol; the engines always reset (EnvPool
+        resets inside its step)."""
         from tscl.envs.suite import check_task
 
         for task in tasks:

@@ -56,6 +56,7 @@ GRID_SIZE = 25  # the thesis pads every task to 25x25 (MultiRoom-N6-S10 is 25x25
 # minigrid's OBJECT_TO_IDX, 1 is "empty" and a wall encodes as (2, 5, 0); we keep the thesis's
 # literal value (it is what its students saw) and make it a parameter of the suite.
 THESIS_PAD_VALUE = (1, 0, 0)
+BACKENDS = ("numpy", "minigrid")  # the default first
 NUM_ACTIONS = 6  # left, right, forward, pickup, drop, toggle; minigrid's "done" (6) is dropped
 
 _EMPTY = (OBJECT_TO_IDX["empty"], 0, 0)
@@ -102,10 +103,13 @@ class MiniGridVecEnv:
         seeds: Sequence[int],
         pad_value=THESIS_PAD_VALUE,
         episode_limit: int = 0,
+        autoreset: bool = True,
     ):
         if len(env_ids) != len(seeds):
             raise ValueError("one seed per environment is required")
         self.num_envs = len(env_ids)
+        # False (evaluation): an ended episode is not followed by a new level
+        self.autoreset = autoreset
         # > 0: truncate an episode after that many steps (minigrid's reward, which counts
         # steps against the task's own max_steps, is unchanged)
         self.episode_limit = episode_limit
@@ -161,8 +165,9 @@ class MiniGridVecEnv:
                 trunc = True
             if term or trunc:
                 rewards[slot], terminated[slot], truncated[slot] = reward, term, trunc
-                env.reset()  # continues the env's own generator: deterministic per env
-                self._draw_episode(i)
+                if self.autoreset:
+                    env.reset()  # continues the env's own generator: deterministic per env
+                    self._draw_episode(i)
                 continue
             base = i * _OBS_SIZE
             x, y = env.agent_pos
@@ -199,16 +204,30 @@ class MiniGridVecEnv:
 
 
 class MiniGridSuite:
-    """The `minigrid` suite: the thesis's 18 tasks, 25x25x3 observations, 6 actions."""
+    """The `minigrid` suite: the thesis's 18 tasks, 25x25x3 observations, 6 actions.
+
+    backend "numpy" (the default) steps minigrid's levels as arrays (tscl/envs/minigrid_arrays.py);
+    "minigrid" steps minigrid's own environments (MiniGridVecEnv above), the reference. Both give
+    the same observations, rewards and episode ends, so a job's rows do not depend on the
+    backend and the backend is not part of a minigrid job's id.
+    """
 
     name = "minigrid"
     tasks: tuple[str, ...] = tuple(MINIGRID_TASKS)
     obs_shape = (GRID_SIZE, GRID_SIZE, 3)
     num_actions = NUM_ACTIONS
 
-    def __init__(self, pad_value: tuple[int, int, int] = THESIS_PAD_VALUE, episode_limit: int = 0):
+    def __init__(
+        self,
+        pad_value: tuple[int, int, int] = THESIS_PAD_VALUE,
+        episode_limit: int = 0,
+        backend: str = "numpy",
+    ):
+        if backend not in BACKENDS:
+            raise ValueError(f"unknown minigrid backend {backend!r}; valid: {', '.join(BACKENDS)}")
         self.pad_value = pad_value
         self.episode_limit = episode_limit
+        self.backend = backend
         self._max_steps: dict[str, int] = {}
 
     def env_id(self, task: str) -> str:
@@ -217,10 +236,17 @@ class MiniGridSuite:
         check_task(self, task)
         return MINIGRID_TASKS[task]
 
-    def make_vec(self, tasks: Sequence[str], seeds: Sequence[int]) -> MiniGridVecEnv:
-        return MiniGridVecEnv(
-            [self.env_id(t) for t in tasks], seeds, self.pad_value, self.episode_limit
-        )
+    def make_vec(
+        self, tasks: Sequence[str], seeds: Sequence[int], autoreset: bool = True
+    ) -> MiniGridVecEnv:
+        env_ids = [self.env_id(t) for t in tasks]
+        if self.backend == "numpy":
+            from tscl.envs.minigrid_arrays import ArrayMiniGridVecEnv
+
+            return ArrayMiniGridVecEnv(
+                env_ids, seeds, self.pad_value, self.episode_limit, autoreset
+            )  # type: ignore[return-value]
+        return MiniGridVecEnv(env_ids, seeds, self.pad_value, self.episode_limit, autoreset)
 
     def max_steps(self, task: str) -> int:
         if task not in self._max_steps:

@@ -49,8 +49,12 @@ class Suite(Protocol):
     obs_shape: tuple[int, ...]
     num_actions: int
 
-    def make_vec(self, tasks: Sequence[str], seeds: Sequence[int]) -> VecEnv:
-        """One environment per entry of `tasks`, the i-th seeded with `seeds[i]` at its first reset."""
+    def make_vec(
+        self, tasks: Sequence[str], seeds: Sequence[int], autoreset: bool = True
+    ) -> VecEnv:
+        """One environment per entry of `tasks`, the i-th seeded with `seeds[i]` at its first
+        reset. autoreset=False (evaluation): an environment whose episode ended is not stepped
+        again, so the suite may skip building its next episode."""
         ...
 
     def max_steps(self, task: str) -> int:
@@ -61,12 +65,26 @@ class Suite(Protocol):
 # name -> (factory(backend, episode_limit), the valid backends; the first is the default)
 _REGISTRY: dict[str, tuple[Callable[[str, int], Suite], tuple[str, ...]]] = {}
 _CACHE: dict[tuple[str, str, int], Suite] = {}
+# suites whose backends all give identical results (tested), so a job's id leaves them out
+_SAME_RESULTS: set[str] = set()
 
 
 def register_suite(
-    name: str, factory: Callable[[str, int], Suite], backends: Sequence[str]
+    name: str,
+    factory: Callable[[str, int], Suite],
+    backends: Sequence[str],
+    same_results: bool = False,
 ) -> None:
+    """`same_results`: every backend gives the same observations, rewards and episode ends
+    (the backend is a way of computing, not part of the experiment)."""
     _REGISTRY[name] = (factory, tuple(backends))
+    if same_results:
+        _SAME_RESULTS.add(name)
+
+
+def backends_give_same_results(name: str) -> bool:
+    _load_builtin()
+    return name in _SAME_RESULTS
 
 
 def suite_backends(name: str) -> tuple[str, ...]:
@@ -118,10 +136,14 @@ def _load_builtin() -> None:
     # Imported lazily: a suite's module imports its engine's Python package (a football
     # backend's own package is imported only when environments are made).
     if "minigrid" not in _REGISTRY:
+        from tscl.envs.minigrid_suite import BACKENDS as MINIGRID_BACKENDS
         from tscl.envs.minigrid_suite import MiniGridSuite
 
         register_suite(
-            "minigrid", lambda backend, limit: MiniGridSuite(episode_limit=limit), ("minigrid",)
+            "minigrid",
+            lambda backend, limit: MiniGridSuite(episode_limit=limit, backend=backend),
+            MINIGRID_BACKENDS,
+            same_results=True,  # tests/test_minigrid_arrays.py
         )
     if "football" not in _REGISTRY:
         from tscl.envs.football_suite import BACKENDS, FootballSuite

@@ -30,7 +30,7 @@ _AGENT = (10, 0, 0)  # minigrid's agent (object 10, red), facing east
 
 def value_map(model: ActorCritic, task: str) -> np.ndarray:
     """(width, height) values with the agent on each free cell; NaN on walls and the goal."""
-    env = get_suite("minigrid").make_vec([task], [0])
+    env = get_suite("minigrid", "minigrid").make_vec([task], [0])  # the reference's layout
     env.reset()
     background = env._background[0]
     grid = env.envs[0].grid

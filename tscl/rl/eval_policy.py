@@ -30,6 +30,7 @@ from typing import Protocol
 import numpy as np
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from tscl.rl.networks import ActorCritic, MLPActorCritic
 
@@ -101,8 +102,8 @@ class IncrementalMLPPolicy:
     """The MLP with an exact fixed-point first layer updated from the changed inputs only."""
 
     def __init__(self, model: MLPActorCritic, slots: int):
-        first = model.torso[1]
-        assert isinstance(first, nn.Linear), "an MLP torso starts with Flatten, Linear"
+        layers = [m for m in model.torso if isinstance(m, nn.Linear)]
+        first = layers[0]
         weight = first.weight.detach()
         self.inputs = weight.shape[1]
         self.shift = fixed_point_shift(weight, self.inputs)
@@ -111,8 +112,10 @@ class IncrementalMLPPolicy:
         self.weight = self.weight.contiguous()
         self.scale = 2.0**-self.shift
         self.bias = first.bias.detach()
-        self.rest = nn.Sequential(*list(model.torso)[2:])
-        self.policy_head = model.policy_head
+        # The rest of the network as plain (weight, bias) pairs: the same kernels as the
+        # modules (nn.Linear is F.linear), without the module call overhead per chunk.
+        self.hidden = [(m.weight.detach(), m.bias.detach()) for m in layers[1:]]
+        self.head = (model.policy_head.weight.detach(), model.policy_head.bias.detach())
         self.previous = np.zeros((slots, self.inputs), dtype=np.uint8)
         self.pre_activation = torch.zeros((slots, weight.shape[0]), dtype=torch.float64)
 
@@ -127,23 +130,39 @@ class IncrementalMLPPolicy:
     ) -> np.ndarray:
         flat = obs.reshape(len(slots), -1)
         if changed_cells is None:
-            self._update(slots, flat, np.arange(self.inputs)[None, :].repeat(len(slots), 0))
+            inputs = np.broadcast_to(np.arange(self.inputs), flat.shape)
+            self._update(slots, flat, inputs, None)
         else:
             channels = obs.shape[-1]
-            # one cell at a time: a cell named twice in a row is counted once
-            for column in changed_cells.T:
-                inputs = column[:, None] * channels + np.arange(channels)
-                self._update(slots, flat, inputs)
+            inputs = (changed_cells[:, :, None] * channels + np.arange(channels)).reshape(
+                len(slots), -1
+            )
+            # a cell named twice in a row is counted once
+            valid = np.ones(inputs.shape, dtype=bool)
+            valid[:, channels:] = (changed_cells[:, 1] != changed_cells[:, 0])[:, None]
+            self._update(slots, flat, inputs, valid)
         hidden = (self.pre_activation[torch.from_numpy(slots)] * self.scale).float() + self.bias
-        return chunked(lambda h: self.policy_head(self.rest(h)), hidden).numpy()
+        return chunked(self._tail, hidden).numpy()
 
-    def _update(self, slots: np.ndarray, flat: np.ndarray, inputs: np.ndarray) -> None:
-        """Add the change of `inputs` (one row of input indices per slot) since each slot's
-        previous observation to its pre-activation; remember the new values."""
+    def _tail(self, h: torch.Tensor) -> torch.Tensor:
+        h = torch.relu(h)
+        for weight, bias in self.hidden:
+            h = torch.relu(F.linear(h, weight, bias))
+        return F.linear(h, *self.head)
+
+    def _update(
+        self, slots: np.ndarray, flat: np.ndarray, inputs: np.ndarray, valid: np.ndarray | None
+    ) -> None:
+        """Add the change of `inputs` (one row of distinct input indices per slot, where
+        `valid`) since each slot's previous observation to its pre-activation; remember the
+        new values."""
         rows = np.arange(len(slots))[:, None]
         new = flat[rows, inputs]
         old = self.previous[slots[:, None], inputs]
-        moved_rows, moved = np.nonzero(new != old)
+        differs = new != old
+        if valid is not None:
+            differs &= valid
+        moved_rows, moved = np.nonzero(differs)
         if not moved_rows.size:
             return
         delta = new[moved_rows, moved].astype(np.float64) - old[moved_rows, moved]

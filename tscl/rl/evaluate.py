@@ -106,7 +106,8 @@ def _play(model: ActorCritic, suite: Suite, plan: Sequence[Episode], greedy: boo
     policy = row_policy(model, count)
     returns = np.zeros(count, dtype=np.float64)
     live = np.arange(count)
-    with closing(suite.make_vec([e.task for e in plan], [e.level_seed for e in plan])) as env:
+    tasks, seeds = [e.task for e in plan], [e.level_seed for e in plan]
+    with closing(suite.make_vec(tasks, seeds, autoreset=False)) as env:
         obs = env.reset()
         policy.start(live, obs)
         t, changed = 0, None
