@@ -180,7 +180,7 @@ def test_time_out_truncates_at_the_episode_limit_and_at_max_steps():
     reference, arrays = pair(["Empty-5x5"], [0])
     reference.reset()
     arrays.reset()
-    for t in range(1, 101):
+    for _ in range(100):
         _, _, _, truncated = assert_same_step(reference, arrays, np.array([RIGHT]))
     assert truncated[0]  # Empty-5x5: max_steps 100
 
@@ -188,7 +188,7 @@ def test_time_out_truncates_at_the_episode_limit_and_at_max_steps():
 def test_unsupported_objects_are_refused():
     from minigrid.core.world_object import Lava
 
-    reference, arrays = scenario_env()
+    _, arrays = scenario_env()
     arrays.envs[0].grid.set(3, 3, Lava())
     with pytest.raises(ValueError, match="not supported"):
         arrays._load_level(0)

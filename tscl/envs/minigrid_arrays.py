@@ -33,7 +33,7 @@ from collections.abc import Sequence
 
 import gymnasium as gym
 import numpy as np
-from minigrid.core.constants import COLOR_TO_IDX, OBJECT_TO_IDX
+from minigrid.core.constants import OBJECT_TO_IDX
 
 from tscl.envs.minigrid_suite import (
     _AGENT_COLOR,
