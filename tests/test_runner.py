@@ -6,6 +6,7 @@ import io
 import numpy as np
 import pytest
 import torch
+from helpers import all_rows
 
 from tscl import curriculum
 from tscl.rl.config import StudentConfig
@@ -98,10 +99,10 @@ def test_a_failing_job_is_recorded_with_its_error_and_keeps_its_rows(tmp_path, m
     spec = small_spec(teacher_steps=3)
     real_step = curriculum.step
 
-    def failing_step(state, spec, eval_tasks=None):
+    def failing_step(state, spec, eval_tasks=None, pool=None):
         if state.step == 2:
             raise RuntimeError("simulated divergence")
-        return real_step(state, spec, eval_tasks)
+        return real_step(state, spec, eval_tasks, pool)
 
     monkeypatch.setattr(curriculum, "step", failing_step)
     assert run_job(spec, tmp_path) == FAILED
@@ -165,3 +166,13 @@ def test_every_teacher_and_transfer_resumes_bit_for_bit(changes):
         assert (a.task, a.evals) == (b.task, b.evals)
         np.testing.assert_array_equal(a.action_probabilities, b.action_probabilities)
         np.testing.assert_array_equal(a.teacher_observation, b.teacher_observation)
+
+
+def test_a_job_evaluated_on_two_processes_writes_the_same_rows(tmp_path):
+    """Sharded evaluation (tscl/rl/eval_shards.py) is a way of computing: same rows."""
+    spec = small_spec(teacher="uniform", eval_episodes=3)
+    assert run_job(spec, tmp_path / "one") == DONE
+    assert run_job(spec, tmp_path / "two", eval_processes=2) == DONE
+    assert all_rows(tmp_path / "one") == all_rows(tmp_path / "two")
+    log = (JobStore(tmp_path / "two", spec.job_id).dir / "log.txt").read_text()
+    assert "evaluating on 2 process(es)" in log

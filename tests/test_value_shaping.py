@@ -44,7 +44,7 @@ def test_value_shaping_draws_the_shaping_value_of_both_transfers(tmp_path):
     # the map is v_prev at the agent's cell: recompute one cell by hand
     env = (
         __import__("tscl.envs", fromlist=["get_suite"])
-        .get_suite("minigrid")
+        .get_suite("minigrid", "minigrid")  # the reference backend keeps the layout apart
         .make_vec(["Empty-8x8"], [0])
     )
     env.reset()

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from tscl.envs.suite import Suite, get_suite, job_suite
+from tscl.rl.eval_shards import EvalPool
 from tscl.rl.evaluate import TaskEval, evaluate
 from tscl.rl.networks import ActorCritic
 from tscl.rl.student import Student, TrainStats, make_student, suite_student_config, train
@@ -98,10 +99,17 @@ def is_evaluated(spec: JobSpec, step: int) -> bool:
     return (step + 1) % spec.eval_every == 0 or step + 1 == spec.teacher_steps
 
 
-def step(state: JobState, spec: JobSpec, eval_tasks: Sequence[str] | None = None) -> StepRecord:
+def step(
+    state: JobState,
+    spec: JobSpec,
+    eval_tasks: Sequence[str] | None = None,
+    pool: EvalPool | None = None,
+) -> StepRecord:
     """Run CMDP step `state.step` and advance `state` in place.
 
     eval_tasks: the tasks to evaluate on; default (and in every job) all tasks of the suite.
+    pool: processes to spread the evaluation over (tscl/rl/eval_shards.py); the rows are the
+    same with any pool.
     """
     suite = job_suite(spec)
     t = state.step
@@ -130,7 +138,9 @@ def step(state: JobState, spec: JobSpec, eval_tasks: Sequence[str] | None = None
     reward = float("nan")
     if is_evaluated(spec, t):
         tasks = tuple(eval_tasks) if eval_tasks else suite.tasks
-        evals = evaluate(state.student.model, suite, tasks, spec.eval_episodes, eval_seed(spec, t))
+        evals = evaluate(
+            state.student.model, suite, tasks, spec.eval_episodes, eval_seed(spec, t), pool=pool
+        )
         for result in evals:  # tasks left out of the evaluation stay NaN
             returns[suite.tasks.index(result.task)] = result.mean_return
         reward = teacher_reward(spec, suite, evals)
@@ -148,14 +158,17 @@ def eval_seed(spec: JobSpec, step: int) -> int:
     return int_seeds(spec.seed, "eval", step, count=1)[0]
 
 
-def final_evaluation(state: JobState, spec: JobSpec) -> list[tuple[int, TaskEval]]:
+def final_evaluation(
+    state: JobState, spec: JobSpec, pool: EvalPool | None = None
+) -> list[tuple[int, TaskEval]]:
     """Thesis "Generality of Agents": the final student on every task, `final_eval_seeds`
     evaluation seeds (0, 1, ...) x `eval_episodes` episodes each."""
     suite = job_suite(spec)
     results = []
     for k in range(spec.final_eval_seeds):
         seed = int_seeds(spec.seed, "final-eval", k, count=1)[0]
-        for result in evaluate(state.student.model, suite, suite.tasks, spec.eval_episodes, seed):
+        model = state.student.model
+        for result in evaluate(model, suite, suite.tasks, spec.eval_episodes, seed, pool=pool):
             results.append((k, result))
     return results
 
@@ -189,12 +202,15 @@ def load_state(spec: JobSpec, saved: dict, folder: Path | None = None) -> JobSta
 
 
 def run(
-    spec: JobSpec, state: JobState | None = None, eval_tasks: Sequence[str] | None = None
+    spec: JobSpec,
+    state: JobState | None = None,
+    eval_tasks: Sequence[str] | None = None,
+    pool: EvalPool | None = None,
 ) -> Iterator[tuple[JobState, StepRecord]]:
     """The fold as a generator: yields (state, record) after every CMDP step."""
     state = state or initial_state(spec)
     while state.step < spec.teacher_steps:
-        record = step(state, spec, eval_tasks)
+        record = step(state, spec, eval_tasks, pool)
         yield state, record
 
 

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from tscl import ALGORITHM_VERSION, __version__, curriculum
+from tscl.rl.eval_shards import EvalPool
 from tscl.spec import JobSpec
 from tscl.store import JobStore
 
@@ -133,9 +134,11 @@ def run_job(
     results: Path | str,
     experiments: tuple[str, ...] = ("",),
     progress: ProgressCallback | None = None,
+    eval_processes: int = 1,
 ) -> str:
     """Run (or resume) `spec` into the store at `results`. Returns "done", "failed" or "busy"
-    (another process holds the job's lock). A failure is recorded, never raised."""
+    (another process holds the job's lock). A failure is recorded, never raised.
+    `eval_processes`: cores to spread each evaluation over (the rows do not depend on it)."""
     store = JobStore(results, spec.job_id)
     with store.lock() as acquired:
         if not acquired:
@@ -148,7 +151,9 @@ def run_job(
         log = _job_logger(store)
         row = JobRow(spec, experiments, previous)
         steps_done = 0
+        pool: EvalPool | None = None
         try:
+            pool = EvalPool(eval_processes)
             saved = store.load_checkpoint()
             state = (
                 curriculum.load_state(spec, saved, store.dir)
@@ -169,7 +174,8 @@ def run_job(
             )
             if progress:
                 progress(spec.job_id, state.step, spec.teacher_steps)
-            for _, record in curriculum.run(spec, state):
+            log.info("evaluating on %d process(es)", eval_processes)
+            for _, record in curriculum.run(spec, state, pool=pool):
                 for table, rows in _step_rows(spec.job_id, record).items():
                     if rows:
                         store.write_part(table, record.step, rows)
@@ -185,7 +191,7 @@ def run_job(
             final_rows = [
                 {"job_id": spec.job_id, "eval_seed": k, "task": e.task, "mean_return": e.mean_return,
                  "std_return": e.std_return, "episodes": e.episodes, "solved": e.solved}
-                for k, e in curriculum.final_evaluation(state, spec)
+                for k, e in curriculum.final_evaluation(state, spec, pool)
             ]  # fmt: skip
             if final_rows:
                 store.write_part("final", spec.teacher_steps, final_rows)
@@ -198,3 +204,6 @@ def run_job(
             log.error("failed: %s\n%s", message, traceback.format_exc())
             store.write_job_row(row.make(FAILED, steps_done, message))
             return FAILED
+        finally:
+            if pool is not None:
+                pool.close()

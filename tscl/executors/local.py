@@ -50,11 +50,18 @@ def _worker(
         events.put(("progress", worker_id, job_id, done, total))
 
     while (item := jobs.get()) is not None:
-        spec_json, experiments = item
+        spec_json, experiments, eval_processes = item
         spec = JobSpec.from_dict(json.loads(spec_json))
         events.put(("take", worker_id, spec.job_id))
-        status = run_job(spec, results, tuple(experiments), report)
+        status = run_job(spec, results, tuple(experiments), report, eval_processes)
         events.put(("end", worker_id, spec.job_id, status))
+
+
+def eval_processes(job: PlannedJob, workers: int) -> int:
+    """The cores a job's evaluations use: its `resources.cpus`, or its share of this machine's
+    cores when that is more (`--jobs 1` on an idle machine evaluates on every core)."""
+    cores = os.cpu_count() or 1
+    return max(1, min(cores, max(int(job.resources.cpus), cores // max(workers, 1))))
 
 
 def _record_crash(results: Path, job: PlannedJob, message: str) -> None:
@@ -73,20 +80,24 @@ def _run_batch(
     job_queue: mp.Queue = context.Queue()
     events: mp.Queue = context.Queue()
     by_id = {j.job_id: j for j in jobs}
+    running = min(workers, len(jobs))
     for job in jobs:
-        job_queue.put((job.spec.canonical_json(), list(job.experiments)))
+        processes = eval_processes(job, running)
+        job_queue.put((job.spec.canonical_json(), list(job.experiments), processes))
 
     def start(worker_id: int) -> mp.Process:
         job_queue.put(None)  # one stop signal per worker
         process = context.Process(
             target=_worker,
             args=(worker_id, job_queue, events, str(results), os.getpid()),
-            daemon=True,
+            # not a daemon: a job may start its own evaluation processes (tscl/rl/eval_shards.py);
+            # _exit_with_parent still ends a worker whose parent died
+            daemon=False,
         )
         process.start()
         return process
 
-    processes = {i: start(i) for i in range(min(workers, len(jobs)))}
+    processes = {i: start(i) for i in range(running)}
     current: dict[int, str] = {}
     outcomes: dict[str, str] = {}
 

@@ -29,11 +29,13 @@ from tscl.store import JobStore
 MAX_RETRIES = 3
 
 
-def _ray_job(spec_json: str, experiments: list[str], results: str) -> str:
+def _ray_job(spec_json: str, experiments: list[str], results: str, eval_processes: int) -> str:
     import torch
 
     torch.set_num_threads(1)
-    return run_job(JobSpec.from_dict(json.loads(spec_json)), results, tuple(experiments))
+    spec = JobSpec.from_dict(json.loads(spec_json))
+    # the job's reserved CPUs evaluate in parallel (tscl/rl/eval_shards.py)
+    return run_job(spec, results, tuple(experiments), eval_processes=eval_processes)
 
 
 class _ProgressPoller:
@@ -99,7 +101,12 @@ def run_ray(
                     max_retries=MAX_RETRIES,
                     retry_exceptions=False,
                     name=f"tscl-job-{job.job_id}",
-                ).remote(job.spec.canonical_json(), list(job.experiments), str(results)): job
+                ).remote(
+                    job.spec.canonical_json(),
+                    list(job.experiments),
+                    str(results),
+                    max(1, int(job.resources.cpus)),
+                ): job
                 for job in todo
             }
             pending = list(references)

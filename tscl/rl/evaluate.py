@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from contextlib import closing
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -23,6 +24,9 @@ from tscl.envs.suite import Suite, check_task
 from tscl.rl.eval_policy import row_policy
 from tscl.rl.networks import ActorCritic
 from tscl.seeding import int_seeds, numpy_generator
+
+if TYPE_CHECKING:
+    from tscl.rl.eval_shards import EvalPool
 
 
 @dataclass(frozen=True)
@@ -136,16 +140,21 @@ def evaluate(
     seed: int,
     greedy: bool = False,
     batch_cap: int | None = None,
+    pool: EvalPool | None = None,
 ) -> list[TaskEval]:
     """Evaluate `model` for `episodes` episodes on each of `tasks` (plan: `episode_plan`).
 
     Actions are sampled from the policy (greedy=False, the default) or its argmax.
-    Deterministic for a given (model, tasks, episodes, seed), whatever `batch_cap`.
+    `pool` (tscl/rl/eval_shards.py) spreads the episodes over its processes.
+    Deterministic for a given (model, tasks, episodes, seed), whatever `batch_cap` and `pool`.
     """
     if episodes < 1:
         raise ValueError("episodes must be >= 1")
     plan = episode_plan(suite, tasks, episodes, seed)
-    returns = episode_returns(model, suite, plan, greedy, batch_cap)
+    if pool is not None:
+        returns = pool.episode_returns(model, suite, plan, greedy, batch_cap)
+    else:
+        returns = episode_returns(model, suite, plan, greedy, batch_cap)
     return summarize(tasks, returns.reshape(len(tasks), episodes))
 
 

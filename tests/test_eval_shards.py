@@ -1,0 +1,50 @@
+"""Sharded evaluation: the same returns from 1, 2 and 3 processes, bit for bit."""
+
+import numpy as np
+import pytest
+import torch
+
+from tscl.envs import get_suite
+from tscl.rl.config import StudentConfig
+from tscl.rl.eval_shards import EvalPool
+from tscl.rl.evaluate import episode_plan, episode_returns, evaluate
+from tscl.rl.student import make_student
+
+
+@pytest.fixture(scope="module")
+def decisive_model():
+    suite = get_suite("minigrid")
+    model = make_student(suite, StudentConfig(), torch.Generator().manual_seed(3)).model
+    with torch.no_grad():
+        model.policy_head.weight.mul_(30)  # episodes of different lengths, some successes
+    return model
+
+
+def test_one_two_and_three_shards_give_identical_rows(decisive_model):
+    suite = get_suite("minigrid")
+    tasks = ["Empty-5x5", "DoorKey-5x5", "MultiRoom-N2-S4", "KeyCorridor-S3R1"]
+    plan = episode_plan(suite, tasks, 7, seed=11)
+    alone = episode_returns(decisive_model, suite, plan)
+    assert (alone > 0).any()
+    reference = evaluate(decisive_model, suite, tasks, 7, seed=11)
+    for processes in (1, 2, 3):
+        with EvalPool(processes) as pool:
+            np.testing.assert_array_equal(pool.episode_returns(decisive_model, suite, plan), alone)
+            assert evaluate(decisive_model, suite, tasks, 7, seed=11, pool=pool) == reference
+            # the pool's workers are reused from one evaluation to the next
+            assert evaluate(decisive_model, suite, tasks, 7, seed=11, pool=pool) == reference
+
+
+def test_shards_evaluate_on_the_reference_backend_too(decisive_model):
+    suite = get_suite("minigrid", "minigrid")
+    plan = episode_plan(suite, ["Empty-6x6", "FourRooms"], 3, seed=2)
+    with EvalPool(2) as pool:
+        np.testing.assert_array_equal(
+            pool.episode_returns(decisive_model, suite, plan),
+            episode_returns(decisive_model, get_suite("minigrid"), plan),
+        )
+
+
+def test_a_pool_needs_a_process():
+    with pytest.raises(ValueError, match="at least one process"):
+        EvalPool(0)
