@@ -141,10 +141,17 @@ class ArrayMiniGridVecEnv:
         self._obs[i, self._x[i], self._y[i]] = (_AGENT_OBJ, _AGENT_COLOR, self._dir[i])
 
     # ------------------------------------------------------------------ the dynamics
+    @property
+    def observations(self) -> np.ndarray:
+        """Every environment's current observation, (num_envs, 25, 25, 3), updated in place."""
+        return self._obs
+
     def step(
-        self, actions: np.ndarray, env_ids: np.ndarray | None = None
+        self, actions: np.ndarray, env_ids: np.ndarray | None = None, observe: bool = True
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Step every environment, or only `env_ids` (then the returned arrays follow their order)."""
+        """Step every environment, or only `env_ids` (then the returned arrays follow their order).
+        observe=False skips copying the stepped rows out (the returned obs is None; the caller
+        reads `observations`)."""
         ids = self._all if env_ids is None else np.asarray(env_ids, dtype=np.int64)
         a = np.asarray(actions, dtype=np.int64)
         grid = self._grid
@@ -217,7 +224,7 @@ class ArrayMiniGridVecEnv:
                 self._load_level(i)
         if env_ids is None:
             return obs, rewards, terminated, truncated
-        return obs[ids], rewards, terminated, truncated
+        return (obs[ids] if observe else None), rewards, terminated, truncated
 
     def close(self) -> None:
         """Return the minigrid environments to the pool for the next batch."""

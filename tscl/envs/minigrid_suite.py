@@ -147,10 +147,16 @@ class MiniGridVecEnv:
         x, y = env.agent_pos
         self._obs[i, x, y] = (_AGENT_OBJ, _AGENT_COLOR, env.agent_dir)
 
+    @property
+    def observations(self) -> np.ndarray:
+        """Every environment's current observation, (num_envs, 25, 25, 3), updated in place."""
+        return self._obs
+
     def step(
-        self, actions: np.ndarray, env_ids: np.ndarray | None = None
+        self, actions: np.ndarray, env_ids: np.ndarray | None = None, observe: bool = True
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Step every environment, or only `env_ids` (then the returned arrays follow their order)."""
+        """Step every environment, or only `env_ids` (then the returned arrays follow their order).
+        observe=False: the returned obs is None (the caller reads `observations`)."""
         ids = range(self.num_envs) if env_ids is None else env_ids.tolist()
         count = self.num_envs if env_ids is None else len(ids)
         rewards, terminated, truncated = [0.0] * count, [False] * count, [False] * count
@@ -193,7 +199,7 @@ class MiniGridVecEnv:
         if env_ids is None:
             return self._obs, self._rewards, self._terminated, self._truncated
         return (
-            self._obs[env_ids],
+            self._obs[env_ids] if observe else None,
             self._rewards[:count].copy(),
             self._terminated[:count].copy(),
             self._truncated[:count].copy(),

@@ -58,15 +58,21 @@ class RowPolicy(Protocol):
     """The logits of a batch of evaluation episodes, each row independent of the others.
 
     Episodes occupy numbered slots; `start` announces new episodes (their first observations),
-    `logits` gives the logits for the current observations of some slots. `changed_cells`, where
-    the environment knows them (MiniGrid's `changed_cells`), name the only cells of each row
-    that can differ from that slot's previous observation; without them every input is compared.
+    `logits` gives the logits for the current observations of some slots: obs[i] is slot
+    slots[i]'s, or with by_slot=True obs[slots[i]] is (obs is then a whole batch's buffer, read in
+    place). `changed_cells`, where the environment knows them (MiniGrid's `changed_cells`), name
+    the only cells of each row that can differ from that slot's previous observation; without
+    them every input is compared.
     """
 
     def start(self, slots: np.ndarray, obs: np.ndarray) -> None: ...
 
     def logits(
-        self, slots: np.ndarray, obs: np.ndarray, changed_cells: np.ndarray | None = None
+        self,
+        slots: np.ndarray,
+        obs: np.ndarray,
+        changed_cells: np.ndarray | None = None,
+        by_slot: bool = False,
     ) -> np.ndarray: ...
 
 
@@ -81,8 +87,14 @@ class ChunkedPolicy:
 
     @torch.no_grad()
     def logits(
-        self, slots: np.ndarray, obs: np.ndarray, changed_cells: np.ndarray | None = None
+        self,
+        slots: np.ndarray,
+        obs: np.ndarray,
+        changed_cells: np.ndarray | None = None,
+        by_slot: bool = False,
     ) -> np.ndarray:
+        if by_slot:
+            obs = obs[slots]
         return chunked(lambda rows: self.model(rows)[0], torch.from_numpy(obs)).numpy()
 
 
@@ -118,20 +130,37 @@ class IncrementalMLPPolicy:
         self.head = (model.policy_head.weight.detach(), model.policy_head.bias.detach())
         self.previous = np.zeros((slots, self.inputs), dtype=np.uint8)
         self.pre_activation = torch.zeros((slots, weight.shape[0]), dtype=torch.float64)
+        # Each slot's last logits: a step that changes no input (a turn-less no-op: pickup with
+        # nothing in front, forward into a wall) leaves them as they were, so only the slots
+        # whose input changed run the network again. Row-independence makes the cached row
+        # exactly what recomputing it would give.
+        self.cached = np.zeros((slots, self.head[0].shape[0]), dtype=np.float32)
 
     def start(self, slots: np.ndarray, obs: np.ndarray) -> None:
         flat = obs.reshape(len(slots), -1)
         self.previous[slots] = flat
         self.pre_activation[torch.from_numpy(slots)] = torch.from_numpy(flat).double() @ self.weight
+        self._recompute(slots)
+
+    def _recompute(self, slots: np.ndarray) -> None:
+        if slots.size:
+            index = torch.from_numpy(slots)
+            hidden = (self.pre_activation[index] * self.scale).float() + self.bias
+            self.cached[slots] = chunked(self._tail, hidden).numpy()
 
     @torch.no_grad()
     def logits(
-        self, slots: np.ndarray, obs: np.ndarray, changed_cells: np.ndarray | None = None
+        self,
+        slots: np.ndarray,
+        obs: np.ndarray,
+        changed_cells: np.ndarray | None = None,
+        by_slot: bool = False,
     ) -> np.ndarray:
-        flat = obs.reshape(len(slots), -1)
+        flat = obs.reshape(len(obs), -1)
+        rows = slots if by_slot else np.arange(len(slots))
         if changed_cells is None:
-            inputs = np.broadcast_to(np.arange(self.inputs), flat.shape)
-            self._update(slots, flat, inputs, None)
+            inputs = np.broadcast_to(np.arange(self.inputs), (len(slots), self.inputs))
+            moved = self._update(slots, flat, rows, inputs, None)
         else:
             channels = obs.shape[-1]
             inputs = (changed_cells[:, :, None] * channels + np.arange(channels)).reshape(
@@ -140,9 +169,9 @@ class IncrementalMLPPolicy:
             # a cell named twice in a row is counted once
             valid = np.ones(inputs.shape, dtype=bool)
             valid[:, channels:] = (changed_cells[:, 1] != changed_cells[:, 0])[:, None]
-            self._update(slots, flat, inputs, valid)
-        hidden = (self.pre_activation[torch.from_numpy(slots)] * self.scale).float() + self.bias
-        return chunked(self._tail, hidden).numpy()
+            moved = self._update(slots, flat, rows, inputs, valid)
+        self._recompute(moved)
+        return self.cached[slots]
 
     def _tail(self, h: torch.Tensor) -> torch.Tensor:
         h = torch.relu(h)
@@ -151,25 +180,30 @@ class IncrementalMLPPolicy:
         return F.linear(h, *self.head)
 
     def _update(
-        self, slots: np.ndarray, flat: np.ndarray, inputs: np.ndarray, valid: np.ndarray | None
-    ) -> None:
+        self,
+        slots: np.ndarray,
+        flat: np.ndarray,
+        rows: np.ndarray,
+        inputs: np.ndarray,
+        valid: np.ndarray | None,
+    ) -> np.ndarray:
         """Add the change of `inputs` (one row of distinct input indices per slot, where
-        `valid`) since each slot's previous observation to its pre-activation; remember the
-        new values."""
-        rows = np.arange(len(slots))[:, None]
-        new = flat[rows, inputs]
+        `valid`) since each slot's previous observation (flat[rows[i]] is slot i's new one) to
+        its pre-activation; remember the new values. Returns the slots that changed."""
+        new = flat[rows[:, None], inputs]
         old = self.previous[slots[:, None], inputs]
         differs = new != old
         if valid is not None:
             differs &= valid
         moved_rows, moved = np.nonzero(differs)
         if not moved_rows.size:
-            return
+            return moved_rows
         delta = new[moved_rows, moved].astype(np.float64) - old[moved_rows, moved]
         changed_inputs = torch.from_numpy(inputs[moved_rows, moved])
         contributions = self.weight[changed_inputs] * torch.from_numpy(delta)[:, None]
         self.pre_activation.index_add_(0, torch.from_numpy(slots[moved_rows]), contributions)
         self.previous[slots[moved_rows], inputs[moved_rows, moved]] = new[moved_rows, moved]
+        return slots[np.unique(moved_rows)]
 
 
 def row_policy(model: ActorCritic, slots: int) -> RowPolicy:

@@ -114,20 +114,34 @@ def _play(model: ActorCritic, suite: Suite, plan: Sequence[Episode], greedy: boo
     with closing(suite.make_vec(tasks, seeds, autoreset=False)) as env:
         obs = env.reset()
         policy.start(live, obs)
-        t, changed = 0, None
+        # Environments that name their changed cells and keep all observations in one buffer
+        # (minigrid's backends) are read in place: no copy of the live rows per step.
+        buffer = getattr(env, "observations", None)
+        changed = np.zeros((count, 2), dtype=np.int64) if buffer is not None else None
+        t = 0
         while live.size:
-            logits = policy.logits(live, obs, changed)
+            if buffer is not None:
+                logits = policy.logits(live, buffer, changed, by_slot=True)
+            else:
+                logits = policy.logits(live, obs, changed)
             if greedy:
                 actions = logits.argmax(axis=1)
             else:
                 actions = sample_from_uniforms(logits, uniforms[live, t])
-            obs, rewards, terminated, truncated = env.step(actions, live)
+            if buffer is not None:
+                obs, rewards, terminated, truncated = env.step(actions, live, observe=False)
+            else:
+                obs, rewards, terminated, truncated = env.step(actions, live)
             returns[live] += rewards
             running = ~(terminated | truncated)
-            live, obs = live[running], obs[running]
-            changed = getattr(env, "changed_cells", None)
-            if changed is not None:
-                changed = changed[running]
+            live = live[running]
+            if buffer is not None:
+                changed = env.changed_cells[running]
+            else:
+                obs = obs[running]
+                changed = getattr(env, "changed_cells", None)
+                if changed is not None:
+                    changed = changed[running]
             t += 1
     return returns
 
