@@ -7,7 +7,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 EXTRAS ?= dev,ray,football
 
-.PHONY: install demo test lint bench bench-football gfootball clean-results
+.PHONY: install demo test lint bench bench-eval parity bench-football gfootball clean-results
 
 $(VENV)/.installed-$(EXTRAS): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -35,6 +35,14 @@ lint: install
 bench: install
 	$(BIN)/python -m pip install --quiet -e ".[bench]"
 	$(BIN)/python scripts/bench.py --all-tasks --sb3 --cmdp-step
+
+# Evaluation and CMDP step before/after the evaluation engine, 1 and 2 cores (docs/evaluation.md).
+bench-eval: install
+	$(BIN)/python scripts/bench_eval.py
+
+# The numpy minigrid backend against the reference for 1,000,000 random steps per task family.
+parity: install
+	$(BIN)/python scripts/minigrid_parity.py --steps 1000000
 
 # Google's original football engine (the `gfootball` backend), built from source for .venv.
 gfootball: install
