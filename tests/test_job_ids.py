@@ -8,11 +8,12 @@
 
 import dataclasses
 import json
+from pathlib import Path
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tscl.dsl import Document, expand
+from tscl.dsl import Document, expand, load_jobs
 from tscl.spec import JobSpec
 
 TASKS = ["Empty-5x5", "Empty-6x6", "DoorKey-5x5", "FourRooms", "KeyCorridor-S3R1"]
@@ -141,3 +142,18 @@ def test_minigrid_backends_share_ids_and_football_backends_do_not():
     # the transported spec keeps the chosen backend
     chosen = dataclasses.replace(grid, backend="minigrid")
     assert JobSpec.from_dict(chosen.to_dict()).backend == "minigrid"
+
+
+def test_keys_added_after_version_2_leave_ids_unchanged_at_their_default():
+    """student.micro_batch arrived after the version-2 ids were published: at its default (0)
+    it is not in the id, so existing jobs keep theirs; any other value is a different job."""
+    spec = JobSpec()
+    assert "micro_batch" not in json.loads(spec.identity_json())["student"]
+    micro = dataclasses.replace(spec, student=dataclasses.replace(spec.student, micro_batch=64))
+    assert micro.job_id != spec.job_id
+    assert json.loads(micro.identity_json())["student"]["micro_batch"] == 64
+    # the id of the thesis-scale Empty-5x5 single-task job, seed 1, as published with version 2
+    root = Path(__file__).parent.parent
+    jobs = load_jobs(root / "experiments.toml", "thesis")
+    thesis = [j for j in jobs if j.spec.task == "Empty-5x5" and j.spec.seed == 1]
+    assert "404e5d1e031f2b76" in {j.job_id for j in thesis}

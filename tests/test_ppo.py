@@ -66,3 +66,36 @@ def test_non_finite_loss_raises():
     batch = make_batch(model, advantages=torch.full((32,), float("nan")))
     with pytest.raises(NonFiniteLossError):
         ppo_update(model, make_optimizer(model, config), batch, config, torch.Generator(), 1e-3)
+
+
+def test_micro_batches_give_the_same_update_up_to_float_rounding():
+    """Gradient accumulation over parts of a minibatch (student.micro_batch) computes the same
+    means as the whole minibatch: weights and diagnostics agree to float32 rounding, and the
+    whole-minibatch path (micro_batch = 0, or >= the minibatch) is unchanged bit for bit."""
+    from tscl.rl.config import StudentConfig
+
+    generator = torch.Generator().manual_seed(0)
+    n = 96
+    batch = Batch(
+        obs=torch.randint(0, 11, (n, 25, 25, 3), generator=generator, dtype=torch.uint8),
+        actions=torch.randint(0, 6, (n,), generator=generator),
+        log_probs=torch.full((n,), -1.79),
+        values=torch.randn(n, generator=generator),
+        advantages=torch.randn(n, generator=generator),
+        returns=torch.randn(n, generator=generator),
+    )
+    results = {}
+    for micro in (0, 10, 48, 1000):
+        config = StudentConfig(hidden_sizes=(32,), minibatches=2, micro_batch=micro)
+        model = make_network("mlp", (25, 25, 3), 6, (32,), torch.Generator().manual_seed(1))
+        optimizer = make_optimizer(model, config)
+        stats = ppo_update(model, optimizer, batch, config, torch.Generator().manual_seed(2), 3e-4)
+        results[micro] = (torch.cat([p.detach().flatten() for p in model.parameters()]), stats)
+    whole_weights, whole_stats = results[0]
+    assert torch.equal(results[1000][0], whole_weights) and results[1000][1] == whole_stats
+    assert torch.allclose(results[48][0], whole_weights, atol=1e-6)  # one part per minibatch
+    weights, stats = results[10]  # 10 does not divide the minibatch of 48: a short last part
+    assert not torch.equal(weights, whole_weights)  # different rounding, so really parts
+    assert torch.allclose(weights, whole_weights, atol=1e-6)
+    for key, value in whole_stats.items():
+        assert stats[key] == pytest.approx(value, rel=1e-4, abs=1e-6), key

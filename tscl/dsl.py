@@ -118,10 +118,11 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
             resources = Resources(
                 **{k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("resources.")}
             )
-            if resources.cpus <= 0 or resources.gpus < 0:
+            if resources.cpus <= 0 or resources.gpus < 0 or resources.memory_gb < 0:
                 raise document.error(
                     ("experiment", name, "resources"),
-                    f"expected cpus > 0 and gpus >= 0, found cpus={resources.cpus}, gpus={resources.gpus}",
+                    "expected cpus > 0, gpus >= 0 and memory_gb >= 0, found "
+                    f"cpus={resources.cpus}, gpus={resources.gpus}, memory_gb={resources.memory_gb}",
                 )
             values = {k: v for k, v in values.items() if not k.startswith("resources.")}
             spec = _build_spec(document, ("experiment", name), values, scale)
@@ -305,6 +306,12 @@ def _check(document: Document, where: tuple[str, ...], key: str, value: Any) -> 
     return value
 
 
+_NON_NEGATIVE = (
+    "final_eval_seeds",
+    "episode_limit",
+    "student.micro_batch",
+    "teacher_ppo.micro_batch",
+)
 _CHOICES: dict[str, Any] = {
     "teacher": lambda: sorted(TEACHERS),
     "observation": lambda: OBSERVATIONS,
@@ -357,7 +364,7 @@ def _build_spec(
             raise fail(key, f"expected a number in [0, 1], found {value}")
         if key.endswith("learning_rate") and value <= 0:
             raise fail(key, f"expected a positive number, found {value}")
-        if key in ("final_eval_seeds", "episode_limit") and value < 0:
+        if key in _NON_NEGATIVE and value < 0:
             raise fail(key, f"expected an integer >= 0, found {value}")
     top = {k: v for k, v in values.items() if "." not in k}
     subs = {

@@ -25,14 +25,22 @@ AXIS_KEYS = ("suite", "teacher", "observation", "reward", "transfer", "task", "t
 
 @dataclass(frozen=True)
 class Resources:
-    """What one job asks of the executor (`resources = {cpus = 1, gpus = 0}` in experiments.toml).
+    """What one job asks of the executor (`resources = {cpus = 1, gpus = 0, memory_gb = 0}` in
+    experiments.toml).
 
     Not part of the job's identity: it changes where a job runs, not its results. The Ray
-    executor reserves these per job; the local executor runs one job per worker process.
+    executor reserves these per job (`memory_gb` > 0 becomes Ray's `memory`, so a node runs only
+    as many jobs as fit); a job's evaluations run on `cpus` processes (tscl/rl/eval_shards.py).
     """
 
     cpus: float = 1.0
     gpus: float = 0.0
+    memory_gb: float = 0.0
+
+
+# Keys added after the version-2 job ids were first published: at their default they are left
+# out of the id, so adding them did not change the id of any job that does not use them.
+_OMITTED_AT_DEFAULT = {"student": ("micro_batch",), "teacher_ppo": ("micro_batch",)}
 
 
 @dataclass(frozen=True)
@@ -103,6 +111,11 @@ class JobSpec:
         data = self.to_dict()
         if backends_give_same_results(self.suite):
             data["backend"] = ""
+        for table, keys in _OMITTED_AT_DEFAULT.items():
+            default = type(getattr(self, table))()
+            for key in keys:
+                if data[table][key] == getattr(default, key):
+                    del data[table][key]
         return json.dumps(data, sort_keys=True, separators=(",", ":"))
 
     @property

@@ -315,6 +315,10 @@ class FootballSuite:
         "student.unroll_length": 512,
         "student.number_of_actors": 40,
         "student.network": "gfootball-cnn",
+        # Not the thesis's: its minibatch of 5,120 stacked frames through the CNN peaked at 15 GB;
+        # 128 at a time with accumulated gradients peaks at 2.95 GB, the same update up to float
+        # rounding (scripts/bench_memory.py).
+        "student.micro_batch": 128,
     }
 
     def __init__(self, backend: str = DEFAULT_BACKEND, episode_limit: int = 0):

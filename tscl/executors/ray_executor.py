@@ -98,6 +98,7 @@ def run_ray(
                 remote.options(
                     num_cpus=job.resources.cpus,
                     num_gpus=job.resources.gpus,
+                    memory=int(job.resources.memory_gb * 2**30) or None,
                     max_retries=MAX_RETRIES,
                     retry_exceptions=False,
                     name=f"tscl-job-{job.job_id}",

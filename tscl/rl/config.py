@@ -29,6 +29,10 @@ class PPOConfig:
     optimizer: str = "adam"
     unroll_length: int = 256
     number_of_actors: int = 40
+    # > 0: a minibatch goes through the network this many samples at a time, its gradients
+    # accumulated, so peak memory is bounded by micro_batch instead of the minibatch; the update
+    # is the same up to float rounding (not part of the thesis: a memory bound for laptops).
+    micro_batch: int = 0
 
     @property
     def batch_size(self) -> int:

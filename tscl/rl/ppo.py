@@ -59,44 +59,75 @@ def ppo_update(
         order = torch.randperm(size, generator=generator)
         for start in range(0, size - minibatch_size + 1, minibatch_size):
             idx = order[start : start + minibatch_size]
-            logits, values = model(batch.obs[idx])
-            log_probs_all = F.log_softmax(logits, dim=-1)
-            log_probs = log_probs_all.gather(1, batch.actions[idx, None]).squeeze(1)
-            entropy = -(log_probs_all.exp() * log_probs_all).sum(-1).mean()
-
             advantages = batch.advantages[idx]
             if config.normalize_advantage and advantages.numel() > 1:
                 advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
-            log_ratio = log_probs - batch.log_probs[idx]
-            ratio = log_ratio.exp()
-            clipped = ratio.clamp(1.0 - config.clipping_range, 1.0 + config.clipping_range)
-            policy_loss = torch.max(-advantages * ratio, -advantages * clipped).mean()
-            value_loss = 0.5 * (values - batch.returns[idx]).pow(2).mean()
-            loss = (
-                policy_loss
-                + config.value_loss_coefficient * value_loss
-                - config.entropy_loss_coefficient * entropy
-            )
+            optimizer.zero_grad(set_to_none=True)
+            parts = _minibatch_losses(model, batch, idx, advantages, config)
+            loss = parts["loss"]
             if not torch.isfinite(loss):
                 raise NonFiniteLossError(f"PPO loss is {loss.item()}")
-
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
             grad_norm = nn.utils.clip_grad_norm_(model.parameters(), config.gradient_norm_clip)
             optimizer.step()
-
-            with torch.no_grad():
-                totals["policy_loss"] += policy_loss.item()
-                totals["value_loss"] += value_loss.item()
-                totals["entropy"] += entropy.item()
-                # The low-variance KL estimator (r - 1) - log r (Schulman, "Approximating KL").
-                totals["approx_kl"] += ((ratio - 1) - log_ratio).mean().item()
-                totals["clip_fraction"] += (
-                    ((ratio - 1).abs() > config.clipping_range).float().mean().item()
-                )
-                totals["grad_norm"] += float(grad_norm)
+            for key in ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction"):
+                totals[key] += float(parts[key])
+            totals["grad_norm"] += float(grad_norm)
             count += 1
     return {key: value / max(count, 1) for key, value in totals.items()}
+
+
+def _minibatch_losses(
+    model: nn.Module,
+    batch: Batch,
+    idx: torch.Tensor,
+    advantages: torch.Tensor,
+    config: PPOConfig,
+) -> dict[str, torch.Tensor]:
+    """The minibatch's PPO loss (eq. 7 and 9 as means over the minibatch) with its gradients
+    accumulated in `model`, and its diagnostics. With `config.micro_batch` > 0 the samples go
+    through the network that many at a time; each part's sums are divided by the whole
+    minibatch's size, so the parts add up to the same means (up to float rounding)."""
+    size = idx.shape[0]
+    step = config.micro_batch if 0 < config.micro_batch < size else size
+
+    # One part: the plain means (bit for bit the update without micro-batches); several: sums
+    # over the part divided by the minibatch's size.
+    def mean(values: torch.Tensor) -> torch.Tensor:
+        return values.mean() if step == size else values.sum() / size
+
+    sums = dict.fromkeys(
+        ("loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction"), 0.0
+    )
+    for start in range(0, size, step):
+        part = idx[start : start + step]
+        logits, values = model(batch.obs[part])
+        log_probs_all = F.log_softmax(logits, dim=-1)
+        log_probs = log_probs_all.gather(1, batch.actions[part, None]).squeeze(1)
+        entropy = mean(-(log_probs_all.exp() * log_probs_all).sum(-1))
+        part_advantages = advantages[start : start + step]
+        log_ratio = log_probs - batch.log_probs[part]
+        ratio = log_ratio.exp()
+        clipped = ratio.clamp(1.0 - config.clipping_range, 1.0 + config.clipping_range)
+        policy_loss = mean(torch.max(-part_advantages * ratio, -part_advantages * clipped))
+        value_loss = 0.5 * mean((values - batch.returns[part]).pow(2))
+        loss = (
+            policy_loss
+            + config.value_loss_coefficient * value_loss
+            - config.entropy_loss_coefficient * entropy
+        )
+        if torch.isfinite(loss):  # a non-finite part is reported by the caller, not applied
+            loss.backward()
+        with torch.no_grad():
+            sums["loss"] += loss.detach()
+            sums["policy_loss"] += policy_loss.item()
+            sums["value_loss"] += value_loss.item()
+            sums["entropy"] += entropy.item()
+            # The low-variance KL estimator (r - 1) - log r (Schulman, "Approximating KL").
+            sums["approx_kl"] += mean((ratio - 1) - log_ratio).item()
+            sums["clip_fraction"] += mean(
+                ((ratio - 1).abs() > config.clipping_range).float()
+            ).item()
+    return sums
 
 
 def explained_variance(values: torch.Tensor, returns: torch.Tensor) -> float:
