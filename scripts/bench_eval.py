@@ -6,7 +6,7 @@ student and of one trained on Empty-8x8, on:
 - before: the evaluation code of an earlier commit (default bdbb3fe, the last before the
   evaluation engine), run from a `git archive` of it in a subprocess on the same weights;
 - minigrid: today's engine on the reference backend (minigrid's own environments), 1 process;
-- numpy: today's engine on the default backend, 1 process, then 2 processes (EvalPool);
+- arrays: today's engine on the default backend, 1 process, then 2 processes (EvalPool);
 
 then one thesis-scale CMDP step (10,000 student steps on DoorKey-8x8 + that evaluation) and the
 cost of every thesis-scale grid-world job of experiments.toml estimated from these numbers.
@@ -105,26 +105,29 @@ def trained_student(steps: int):
 
 
 def evaluation_row(label: str, model, args, pool: EvalPool) -> dict[str, float]:
-    numpy_suite, reference_suite = get_suite("minigrid", "numpy"), get_suite("minigrid", "minigrid")
-    tasks = numpy_suite.tasks
+    arrays_suite, reference_suite = (
+        get_suite("minigrid", "arrays"),
+        get_suite("minigrid", "minigrid"),
+    )
+    tasks = arrays_suite.tasks
     # warm up: the environment pools and the shard workers, as in a running job
-    evaluate(model, numpy_suite, tasks, EPISODES, seed=1)
-    evaluate(model, numpy_suite, tasks, EPISODES, seed=1, pool=pool)
+    evaluate(model, arrays_suite, tasks, EPISODES, seed=1)
+    evaluate(model, arrays_suite, tasks, EPISODES, seed=1, pool=pool)
     row = {"before": before_seconds(model, args.before, args.repeats) or float("nan")}
     row["minigrid"], _ = best_of(
         args.repeats, lambda: evaluate(model, reference_suite, tasks, EPISODES, seed=0)
     )
-    row["numpy"], results = best_of(
-        args.repeats, lambda: evaluate(model, numpy_suite, tasks, EPISODES, seed=0)
+    row["arrays"], results = best_of(
+        args.repeats, lambda: evaluate(model, arrays_suite, tasks, EPISODES, seed=0)
     )
-    row["numpy x2"], sharded = best_of(
-        args.repeats, lambda: evaluate(model, numpy_suite, tasks, EPISODES, seed=0, pool=pool)
+    row["arrays x2"], sharded = best_of(
+        args.repeats, lambda: evaluate(model, arrays_suite, tasks, EPISODES, seed=0, pool=pool)
     )
     assert sharded == results, "sharded evaluation must give the same rows"
     before = row["before"]
     print(
-        f"{label:24} {before:8.2f} {row['minigrid']:9.2f} {row['numpy']:7.2f} "
-        f"{row['numpy x2']:9.2f}   {before / row['numpy']:6.1f}x {row['numpy'] / row['numpy x2']:6.2f}x"
+        f"{label:24} {before:8.2f} {row['minigrid']:9.2f} {row['arrays']:7.2f} "
+        f"{row['arrays x2']:9.2f}   {before / row['arrays']:6.1f}x {row['arrays'] / row['arrays x2']:6.2f}x"
         f"   (total mean return {total_mean_return(results):.2f})",
         flush=True,
     )
@@ -147,7 +150,7 @@ def training_seconds(backend: str, repeats: int, network: str = "mlp") -> float:
 def cnn_seconds(repeats: int) -> tuple[float, float]:
     """(training 10,000 steps, evaluation 100 x 18 scaled from 30 x 18: an upper bound, the
     per-step overhead scales less than the episodes) of the untrained CNN student."""
-    train_s = training_seconds("numpy", repeats, "cnn")
+    train_s = training_seconds("arrays", repeats, "cnn")
     suite = get_suite("minigrid")
     model = make_student(suite, StudentConfig(network="cnn"), torch.Generator().manual_seed(0))
     evaluate(model.model, suite, suite.tasks, 2, seed=1)
@@ -187,7 +190,7 @@ def main() -> None:
         f"thesis-scale evaluation: {EPISODES} episodes x 18 tasks, seconds (best of {args.repeats})"
     )
     print(
-        f"{'student':24} {'before':>8} {'minigrid':>9} {'numpy':>7} {'numpy x2':>9}   "
+        f"{'student':24} {'before':>8} {'minigrid':>9} {'arrays':>7} {'arrays x2':>9}   "
         f"{'speed-up':>7} {'2 cores':>7}"
     )
     rows = {}
@@ -197,15 +200,15 @@ def main() -> None:
             f"trained {args.train_steps // 1000}k on Empty-8x8", trained, args, pool
         )
     train_s = {
-        backend: training_seconds(backend, args.repeats) for backend in ("minigrid", "numpy")
+        backend: training_seconds(backend, args.repeats) for backend in ("minigrid", "arrays")
     }
     print(
         f"training 10,000 student steps on DoorKey-8x8: minigrid {train_s['minigrid']:.2f} s, "
-        f"numpy {train_s['numpy']:.2f} s"
+        f"arrays {train_s['arrays']:.2f} s"
     )
-    for label, eval_key in (("1 core", "numpy"), ("2 cores", "numpy x2")):
+    for label, eval_key in (("1 core", "arrays"), ("2 cores", "arrays x2")):
         for student in ("untrained", "trained"):
-            step = train_s["numpy"] + rows[student][eval_key]
+            step = train_s["arrays"] + rows[student][eval_key]
             print(f"thesis-scale CMDP step, {label}, {student} student: {step:.2f} s")
     before_step = train_s["minigrid"] + rows["untrained"]["before"]
     print(f"thesis-scale CMDP step before (untrained student): {before_step:.2f} s")
@@ -215,7 +218,7 @@ def main() -> None:
         f"scaled from 30 x 18) {cnn[1]:.1f} s"
     )
     for label, student in (("untrained (upper bound)", "untrained"), ("trained", "trained")):
-        costs = {"mlp": (train_s["numpy"], rows[student]["numpy"]), "cnn": cnn}
+        costs = {"mlp": (train_s["arrays"], rows[student]["arrays"]), "cnn": cnn}
         count, total, largest = study_estimate(costs)
         print(
             f"grid-world study at thesis scale, MLP evaluation as the {label} student, 1 core "

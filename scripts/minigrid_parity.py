@@ -1,4 +1,4 @@
-"""The numpy backend against the reference (minigrid) backend under random actions, for as many
+"""The arrays backend against the reference (minigrid) backend under random actions, for as many
 steps as you ask: observations, rewards, terminated, truncated and changed cells identical at
 every step, with automatic resets. tests/test_minigrid_arrays.py runs a short version of this.
 

@@ -129,12 +129,12 @@ def test_the_algorithm_version_is_part_of_the_id():
 
 
 def test_minigrid_backends_share_ids_and_football_backends_do_not():
-    """minigrid's numpy and minigrid backends compute the same rows (tests/test_minigrid_arrays.py),
+    """minigrid's arrays and minigrid backends compute the same rows (tests/test_minigrid_arrays.py),
     so they are one job; football's engines are different experiments."""
     grid = JobSpec(suite="minigrid", teacher="uniform")
     assert {
         grid.job_id,
-        dataclasses.replace(grid, backend="numpy").job_id,
+        dataclasses.replace(grid, backend="arrays").job_id,
         dataclasses.replace(grid, backend="minigrid").job_id,
     } == {grid.job_id}
     football = JobSpec(suite="football", task="Empty Goal Close")

@@ -1,4 +1,4 @@
-"""The `numpy` backend of the minigrid suite against the reference (`minigrid`) backend:
+"""The `arrays` backend of the minigrid suite against the reference (`minigrid`) backend:
 identical observations, rewards, episode ends and changed-cell hints at every step, under
 random actions on all 18 tasks and in scripted cases for every pickup, drop and toggle outcome.
 (scripts/minigrid_parity.py runs the same random check for 1,000,000 steps per task family.)"""
@@ -195,11 +195,11 @@ def test_unsupported_objects_are_refused():
 
 
 def test_numpy_is_the_default_backend_and_minigrid_the_reference():
-    assert MiniGridSuite().backend == BACKEND_NAME == "numpy"
+    assert MiniGridSuite().backend == BACKEND_NAME == "arrays"
     assert isinstance(
         MiniGridSuite(backend="minigrid").make_vec(["Empty-5x5"], [0]), MiniGridVecEnv
     )
-    with pytest.raises(ValueError, match="valid: numpy, minigrid"):
+    with pytest.raises(ValueError, match="valid: arrays, minigrid"):
         MiniGridSuite(backend="jax")
 
 
@@ -218,10 +218,10 @@ def test_a_job_gives_the_same_records_and_weights_on_both_backends():
         student=StudentConfig(number_of_actors=4, unroll_length=64, hidden_sizes=(64,)), seed=5,
     )  # fmt: skip
     runs = {}
-    for backend in ("numpy", "minigrid"):
+    for backend in ("arrays", "minigrid"):
         steps = list(curriculum.run(dataclasses.replace(spec, backend=backend)))
         runs[backend] = ([record for _, record in steps], steps[-1][0])
-    (ours, our_state), (theirs, their_state) = runs["numpy"], runs["minigrid"]
+    (ours, our_state), (theirs, their_state) = runs["arrays"], runs["minigrid"]
     for a, b in zip(ours, theirs, strict=True):
         # repr: NaN (no finished episode, no evaluation) compares equal to itself
         assert repr((a.task, a.teacher_reward, a.train, a.evals)) == repr(

@@ -95,13 +95,13 @@ def test_vec_env_seeds_each_env_and_resets_automatically():
     assert ended == 10
 
 
-@pytest.mark.parametrize("backend", ["numpy", "minigrid"])
+@pytest.mark.parametrize("backend", ["arrays", "minigrid"])
 def test_stepping_a_subset_only_moves_those_envs(backend):
     env = get_suite("minigrid", backend).make_vec(["Empty-8x8"] * 3, [0, 1, 2])
     before = env.reset().copy()
     obs, rewards, _term, _trunc = env.step(np.array([1]), np.array([1]))  # turn right
     assert obs.shape == (1, 25, 25, 3) and rewards.shape == (1,)
-    steps = env._steps if backend == "numpy" else [e.step_count for e in env.envs]
+    steps = env._steps if backend == "arrays" else [e.step_count for e in env.envs]
     assert steps[1] == 1 and steps[0] == 0
     np.testing.assert_array_equal(env._obs[0], before[0])
     assert not np.array_equal(obs[0], before[1])

@@ -53,7 +53,7 @@ class JobSpec:
     (and always after the last). final_eval_seeds: evaluation seeds of the final evaluation
     (thesis "Generality of Agents": 5), each with eval_episodes episodes per task.
     task: the task of a single-task ("none") job; target: the target task of the target reward.
-    backend: the suite's engine ("" = its default; minigrid: "numpy" or "minigrid", which give
+    backend: the suite's engine ("" = its default; minigrid: "arrays" or "minigrid", which give
     identical rows and so are not part of the job id; football: "envpool" or "gfootball").
     episode_limit: truncate every episode (training and evaluation) after this many steps;
     0 (the thesis) keeps each task's own limit. The smoke scale sets it so that CPU tests need

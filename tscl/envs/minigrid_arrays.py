@@ -1,4 +1,4 @@
-"""The `numpy` backend of the minigrid suite: minigrid's levels, stepped as array code.
+"""The `arrays` backend of the minigrid suite: minigrid's levels, stepped as array code.
 
 Levels come from minigrid itself: each slot keeps a minigrid environment whose `reset` (with the
 same seed, and afterwards continuing its own generator, exactly as in the reference backend)
@@ -18,12 +18,15 @@ with the success reward):
   carries a key of the door's color;
 - the episode is truncated when step_count reaches max_steps (or the suite's episode_limit).
 
-Why numpy (not numba or torch): the batches are 40 to 1,800 environments, where the cost of a
-step is the number of array operations, not their size; numpy's per-call overhead is the lowest
-of the three, it needs no compile step in every worker process (numba's first call costs
-seconds), and it is already a dependency. tests/test_minigrid_arrays.py holds it to the
-reference backend (tscl/envs/minigrid_suite.py) observation for observation on all 18 tasks,
-and scripts/minigrid_parity.py runs the long random-action check.
+Why arrays and a compiled loop: the state is a handful of numpy arrays, and one step of the
+whole batch is one call of a numba-compiled loop over the stepped environments
+(tscl/envs/minigrid_kernel.py). A numpy formulation (some fifty array operations per step) cost
+about 130 us per batch step even with one live episode, and evaluation is a sequence of up to
+2,560 batch steps (DoorKey-16x16); the compiled loop costs a few microseconds. torch would have
+the per-call overhead of numpy. numba compiles once and caches the machine code on disk.
+tests/test_minigrid_arrays.py holds this backend to the reference backend
+(tscl/envs/minigrid_suite.py) observation for observation on all 18 tasks, and
+scripts/minigrid_parity.py runs the long random-action check.
 """
 
 from __future__ import annotations
@@ -33,28 +36,19 @@ from collections.abc import Sequence
 
 import gymnasium as gym
 import numpy as np
-from minigrid.core.constants import OBJECT_TO_IDX
 
+from tscl.envs.minigrid_kernel import BALL, DOOR, EMPTY, GOAL, KEY, NOTHING, WALL, step_batch
 from tscl.envs.minigrid_suite import (
     _AGENT_COLOR,
     _AGENT_OBJ,
-    _DX,
-    _DY,
     _EMPTY,
     GRID_SIZE,
     THESIS_PAD_VALUE,
     make_minigrid_env,
 )
 
-EMPTY, WALL, DOOR = OBJECT_TO_IDX["empty"], OBJECT_TO_IDX["wall"], OBJECT_TO_IDX["door"]
-KEY, BALL, GOAL = OBJECT_TO_IDX["key"], OBJECT_TO_IDX["ball"], OBJECT_TO_IDX["goal"]
-LAVA = OBJECT_TO_IDX["lava"]
-OPEN, CLOSED, LOCKED = 0, 1, 2  # minigrid's door states
-NOTHING = 0  # carried type when the agent carries nothing
-BACKEND_NAME = "numpy"
+BACKEND_NAME = "arrays"
 SUPPORTED_OBJECTS = frozenset((EMPTY, WALL, DOOR, KEY, BALL, GOAL))
-LEFT, RIGHT, FORWARD, PICKUP, DROP, TOGGLE = range(6)
-DX, DY = np.array(_DX), np.array(_DY)
 # KeyCorridor tasks end with success when the agent picks up the ball (minigrid's
 # KeyCorridorEnv.step compares the carried object with the level's one ball).
 _PICKUP_BALL_ENDS = "KeyCorridor"
@@ -153,70 +147,18 @@ class ArrayMiniGridVecEnv:
         observe=False skips copying the stepped rows out (the returned obs is None; the caller
         reads `observations`)."""
         ids = self._all if env_ids is None else np.asarray(env_ids, dtype=np.int64)
-        a = np.asarray(actions, dtype=np.int64)
-        grid = self._grid
-        x, y, direction = self._x[ids], self._y[ids], self._dir[ids]
-        fx, fy = x + DX[direction], y + DY[direction]
-        front = grid[ids, fx, fy]  # (m, 3): type, color, state of the cell in front
-        ftype, fcolor, fstate = front[:, 0], front[:, 1], front[:, 2]
-        steps = self._steps[ids] + 1
-        self._steps[ids] = steps
-        carry = self._carry_type[ids]
-
-        # turns
-        turn = np.where(a == LEFT, -1, np.where(a == RIGHT, 1, 0))
-        self._dir[ids] = (direction + turn) % 4
-        # forward
-        forward = a == FORWARD
-        passable = (ftype == EMPTY) | (ftype == GOAL) | ((ftype == DOOR) & (fstate == OPEN))
-        move = forward & passable
-        new_x, new_y = np.where(move, fx, x), np.where(move, fy, y)
-        self._x[ids], self._y[ids] = new_x, new_y
-        terminated = forward & ((ftype == GOAL) | (ftype == LAVA))
-        success = forward & (ftype == GOAL)
-        # pickup
-        pickup = (a == PICKUP) & ((ftype == KEY) | (ftype == BALL)) & (carry == NOTHING)
-        # drop
-        drop = (a == DROP) & (ftype == EMPTY) & (carry != NOTHING)
-        # toggle (doors only: the other objects of these tasks ignore it)
-        door = (a == TOGGLE) & (ftype == DOOR)
-        unlock = door & (fstate == LOCKED) & (carry == KEY) & (self._carry_color[ids] == fcolor)
-        flip = door & (fstate != LOCKED)
-        new_state = np.where(unlock, OPEN, np.where(flip, OPEN + CLOSED - fstate, fstate))
-
-        edit = pickup | drop | unlock | flip
-        if edit.any():
-            rows, ex, ey = ids[edit], fx[edit], fy[edit]
-            cells = front[edit].copy()
-            p, d = pickup[edit], drop[edit]
-            self._carry_type[rows[p]] = cells[p, 0]
-            self._carry_color[rows[p]] = cells[p, 1]
-            cells[p] = _EMPTY
-            cells[d, 0] = self._carry_type[rows[d]]
-            cells[d, 1] = self._carry_color[rows[d]]
-            cells[d, 2] = 0
-            self._carry_type[rows[d]] = NOTHING
-            cells[~(p | d), 2] = new_state[edit][~(p | d)]
-            grid[rows, ex, ey] = cells
-        ball_taken = (a == PICKUP) & self._ball_ends[ids] & (self._carry_type[ids] == BALL)
-        success |= ball_taken
-        terminated |= ball_taken
-
-        max_steps = self._max_steps[ids]
-        rewards = np.where(success, 1 - 0.9 * (steps / max_steps), 0.0).astype(np.float32)
-        truncated = steps >= self._limit[ids]
-
-        # the observation: restore the old agent cell and the cell in front, draw the agent
+        count = len(ids)
+        rewards = np.empty(count, dtype=np.float32)
+        terminated = np.empty(count, dtype=bool)
+        truncated = np.empty(count, dtype=bool)
+        self.changed_cells = np.empty((count, 2), dtype=np.int64)
+        step_batch(
+            ids, np.asarray(actions, dtype=np.int64), self._grid, self._obs, self._x, self._y,
+            self._dir, self._carry_type, self._carry_color, self._steps, self._limit,
+            self._max_steps, self._ball_ends, rewards, terminated, truncated, self.changed_cells,
+            GRID_SIZE,
+        )  # fmt: skip
         obs = self._obs
-        obs[ids, x, y] = grid[ids, x, y]
-        obs[ids, fx, fy] = grid[ids, fx, fy]
-        agent = np.empty((len(ids), 3), dtype=np.uint8)
-        agent[:, 0], agent[:, 1], agent[:, 2] = _AGENT_OBJ, _AGENT_COLOR, self._dir[ids]
-        obs[ids, new_x, new_y] = agent
-        cell_old = x * GRID_SIZE + y
-        cell_new = np.where(a >= PICKUP, fx * GRID_SIZE + fy, new_x * GRID_SIZE + new_y)
-        self.changed_cells = np.stack([cell_old, cell_new], axis=1)
-
         done = terminated | truncated
         if self.autoreset and done.any():
             for i in ids[done].tolist():

@@ -56,7 +56,7 @@ GRID_SIZE = 25  # the thesis pads every task to 25x25 (MultiRoom-N6-S10 is 25x25
 # minigrid's OBJECT_TO_IDX, 1 is "empty" and a wall encodes as (2, 5, 0); we keep the thesis's
 # literal value (it is what its students saw) and make it a parameter of the suite.
 THESIS_PAD_VALUE = (1, 0, 0)
-BACKENDS = ("numpy", "minigrid")  # the default first
+BACKENDS = ("arrays", "minigrid")  # the default first
 NUM_ACTIONS = 6  # left, right, forward, pickup, drop, toggle; minigrid's "done" (6) is dropped
 
 _EMPTY = (OBJECT_TO_IDX["empty"], 0, 0)
@@ -212,7 +212,7 @@ class MiniGridVecEnv:
 class MiniGridSuite:
     """The `minigrid` suite: the thesis's 18 tasks, 25x25x3 observations, 6 actions.
 
-    backend "numpy" (the default) steps minigrid's levels as arrays (tscl/envs/minigrid_arrays.py);
+    backend "arrays" (the default) steps minigrid's levels as arrays (tscl/envs/minigrid_arrays.py);
     "minigrid" steps minigrid's own environments (MiniGridVecEnv above), the reference. Both give
     the same observations, rewards and episode ends, so a job's rows do not depend on the
     backend and the backend is not part of a minigrid job's id.
@@ -227,7 +227,7 @@ class MiniGridSuite:
         self,
         pad_value: tuple[int, int, int] = THESIS_PAD_VALUE,
         episode_limit: int = 0,
-        backend: str = "numpy",
+        backend: str = "arrays",
     ):
         if backend not in BACKENDS:
             raise ValueError(f"unknown minigrid backend {backend!r}; valid: {', '.join(BACKENDS)}")
@@ -246,7 +246,7 @@ class MiniGridSuite:
         self, tasks: Sequence[str], seeds: Sequence[int], autoreset: bool = True
     ) -> MiniGridVecEnv:
         env_ids = [self.env_id(t) for t in tasks]
-        if self.backend == "numpy":
+        if self.backend == "arrays":
             from tscl.envs.minigrid_arrays import ArrayMiniGridVecEnv
 
             return ArrayMiniGridVecEnv(

@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from typing import Protocol
 
+import numba
 import numpy as np
 import torch
 from torch import nn
@@ -110,6 +111,30 @@ def fixed_point_shift(weight: torch.Tensor, inputs: int) -> int:
     return weight_bits - math.ceil(math.log2(largest))
 
 
+@numba.njit(cache=True, nogil=True)
+def _apply_changes(slots, flat, rows, inputs, previous, weight, pre_activation, moved):
+    """For each k: the inputs inputs[k] of observation flat[rows[k]] that differ from slot
+    slots[k]'s previous values add (new - old) * their weight rows to its pre-activation, one
+    input at a time (an input named twice is then seen unchanged the second time). Writes the
+    slots that changed to `moved`; returns how many. Exact: integer-valued float64 sums."""
+    count = 0
+    for k in range(slots.shape[0]):
+        slot, row, changed = slots[k], rows[k], False
+        for j in range(inputs.shape[1]):
+            index = inputs[k, j]
+            new, old = flat[row, index], previous[slot, index]
+            if new != old:
+                delta = np.float64(new) - np.float64(old)
+                for h in range(weight.shape[1]):
+                    pre_activation[slot, h] += delta * weight[index, h]
+                previous[slot, index] = new
+                changed = True
+        if changed:
+            moved[count] = slot
+            count += 1
+    return count
+
+
 class IncrementalMLPPolicy:
     """The MLP with an exact fixed-point first layer updated from the changed inputs only."""
 
@@ -120,16 +145,17 @@ class IncrementalMLPPolicy:
         self.inputs = weight.shape[1]
         self.shift = fixed_point_shift(weight, self.inputs)
         # (inputs, hidden): one row per input, so the changed inputs gather whole rows
-        self.weight = torch.round(torch.ldexp(weight.double(), torch.tensor(self.shift))).T
-        self.weight = self.weight.contiguous()
+        fixed = torch.round(torch.ldexp(weight.double(), torch.tensor(self.shift)))
+        self.weight = np.ascontiguousarray(fixed.T.numpy())
         self.scale = 2.0**-self.shift
-        self.bias = first.bias.detach()
+        self.bias = first.bias.detach().numpy()
         # The rest of the network as plain (weight, bias) pairs: the same kernels as the
         # modules (nn.Linear is F.linear), without the module call overhead per chunk.
         self.hidden = [(m.weight.detach(), m.bias.detach()) for m in layers[1:]]
         self.head = (model.policy_head.weight.detach(), model.policy_head.bias.detach())
         self.previous = np.zeros((slots, self.inputs), dtype=np.uint8)
-        self.pre_activation = torch.zeros((slots, weight.shape[0]), dtype=torch.float64)
+        self.pre_activation = np.zeros((slots, weight.shape[0]), dtype=np.float64)
+        self._moved = np.zeros(slots, dtype=np.int64)
         # Each slot's last logits: a step that changes no input (a turn-less no-op: pickup with
         # nothing in front, forward into a wall) leaves them as they were, so only the slots
         # whose input changed run the network again. Row-independence makes the cached row
@@ -139,16 +165,18 @@ class IncrementalMLPPolicy:
     def start(self, slots: np.ndarray, obs: np.ndarray) -> None:
         flat = obs.reshape(len(slots), -1)
         self.previous[slots] = flat
-        self.pre_activation[torch.from_numpy(slots)] = torch.from_numpy(flat).double() @ self.weight
+        # integer-valued float64 products and sums: exact, whatever BLAS does
+        self.pre_activation[slots] = flat.astype(np.float64) @ self.weight
         self._recompute(slots)
 
     def _recompute(self, slots: np.ndarray) -> None:
         if slots.size:
-            index = torch.from_numpy(slots)
-            hidden = (self.pre_activation[index] * self.scale).float() + self.bias
-            self.cached[slots] = chunked(self._tail, hidden).numpy()
+            # a power-of-two scale is exact; then float32 rounding and the float32 bias, as the
+            # elementwise float32 ops of any library round them
+            hidden = (self.pre_activation[slots] * self.scale).astype(np.float32) + self.bias
+            with torch.no_grad():
+                self.cached[slots] = chunked(self._tail, torch.from_numpy(hidden)).numpy()
 
-    @torch.no_grad()
     def logits(
         self,
         slots: np.ndarray,
@@ -160,17 +188,16 @@ class IncrementalMLPPolicy:
         rows = slots if by_slot else np.arange(len(slots))
         if changed_cells is None:
             inputs = np.broadcast_to(np.arange(self.inputs), (len(slots), self.inputs))
-            moved = self._update(slots, flat, rows, inputs, None)
         else:
             channels = obs.shape[-1]
             inputs = (changed_cells[:, :, None] * channels + np.arange(channels)).reshape(
                 len(slots), -1
             )
-            # a cell named twice in a row is counted once
-            valid = np.ones(inputs.shape, dtype=bool)
-            valid[:, channels:] = (changed_cells[:, 1] != changed_cells[:, 0])[:, None]
-            moved = self._update(slots, flat, rows, inputs, valid)
-        self._recompute(moved)
+        count = _apply_changes(
+            slots, flat, rows, np.ascontiguousarray(inputs), self.previous, self.weight,
+            self.pre_activation, self._moved,
+        )  # fmt: skip
+        self._recompute(self._moved[:count].copy())
         return self.cached[slots]
 
     def _tail(self, h: torch.Tensor) -> torch.Tensor:
@@ -178,32 +205,6 @@ class IncrementalMLPPolicy:
         for weight, bias in self.hidden:
             h = torch.relu(F.linear(h, weight, bias))
         return F.linear(h, *self.head)
-
-    def _update(
-        self,
-        slots: np.ndarray,
-        flat: np.ndarray,
-        rows: np.ndarray,
-        inputs: np.ndarray,
-        valid: np.ndarray | None,
-    ) -> np.ndarray:
-        """Add the change of `inputs` (one row of distinct input indices per slot, where
-        `valid`) since each slot's previous observation (flat[rows[i]] is slot i's new one) to
-        its pre-activation; remember the new values. Returns the slots that changed."""
-        new = flat[rows[:, None], inputs]
-        old = self.previous[slots[:, None], inputs]
-        differs = new != old
-        if valid is not None:
-            differs &= valid
-        moved_rows, moved = np.nonzero(differs)
-        if not moved_rows.size:
-            return moved_rows
-        delta = new[moved_rows, moved].astype(np.float64) - old[moved_rows, moved]
-        changed_inputs = torch.from_numpy(inputs[moved_rows, moved])
-        contributions = self.weight[changed_inputs] * torch.from_numpy(delta)[:, None]
-        self.pre_activation.index_add_(0, torch.from_numpy(slots[moved_rows]), contributions)
-        self.previous[slots[moved_rows], inputs[moved_rows, moved]] = new[moved_rows, moved]
-        return slots[np.unique(moved_rows)]
 
 
 def row_policy(model: ActorCritic, slots: int) -> RowPolicy:
