@@ -6,7 +6,7 @@
 - minigrid: one thesis-scale CMDP step (training 10,240 steps, evaluation 100 x 18) of the MLP
   and of the appendix CNN student.
 
-    .venv/bin/python scripts/bench_memory.py [--micro-batches 0 512 256]
+    .venv/bin/python scripts/bench_memory.py [--micro-batches 0 256 128] [--skip-minigrid]
 
 The football engine's own server process (about 2.8 GB for 40 environments, measured before)
 is not included: the numbers are the job's worker process.
@@ -70,7 +70,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--micro-batches", type=int, nargs="+", default=[0, 512, 256])
+    parser.add_argument("--micro-batches", type=int, nargs="*", default=[0, 256, 128])
     parser.add_argument("--skip-minigrid", action="store_true")
     args = parser.parse_args()
     print("peak resident memory of the worker process (GB = 2**30 bytes)")
