@@ -56,9 +56,13 @@ FAST = StudentConfig(
 )
 
 
+# Thresholds: an untrained (near-uniform) policy returns 0.24 on Empty-5x5 (200 episodes) and
+# about 0 on DoorKey-5x5; the best possible return is about 0.95 on both. 0.85 on Empty-5x5
+# (seed 1 reaches 0.91 after 73,728 steps, then 0.90) leaves room for the sampling noise of 50
+# episodes, which moved when evaluation got per-episode action streams (ALGORITHM_VERSION 2).
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("task", "steps", "threshold"), [("Empty-5x5", 98_304, 0.9), ("DoorKey-5x5", 491_520, 0.8)]
+    ("task", "steps", "threshold"), [("Empty-5x5", 98_304, 0.85), ("DoorKey-5x5", 491_520, 0.8)]
 )
 def test_student_learns(task, steps, threshold):
     curve = list(

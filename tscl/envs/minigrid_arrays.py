@@ -36,14 +36,15 @@ from collections.abc import Sequence
 
 import gymnasium as gym
 import numpy as np
+from minigrid.core.constants import IDX_TO_OBJECT
 
 from tscl.envs.minigrid_kernel import BALL, DOOR, EMPTY, GOAL, KEY, NOTHING, WALL, step_batch
 from tscl.envs.minigrid_suite import (
     _AGENT_COLOR,
     _AGENT_OBJ,
-    _EMPTY,
     GRID_SIZE,
     THESIS_PAD_VALUE,
+    draw_layout,
     make_minigrid_env,
 )
 
@@ -118,15 +119,11 @@ class ArrayMiniGridVecEnv:
         if env.carrying is not None:
             raise ValueError(f"{self.env_ids[i]}: levels that start carrying are not supported")
         layout = self._grid[i]
-        layout[:, :] = self._pad
-        layout[: grid.width, : grid.height] = _EMPTY
-        width = grid.width
-        for k, obj in enumerate(grid.grid):
-            if obj is not None:
-                code = obj.encode()
-                if code[0] not in SUPPORTED_OBJECTS:
-                    raise ValueError(f"{self.env_ids[i]}: object {obj.type!r} is not supported")
-                layout[k % width, k // width] = code
+        draw_layout(grid, self._pad, layout)
+        found = set(np.unique(layout[: grid.width, : grid.height, 0]).tolist())
+        if not found <= SUPPORTED_OBJECTS:
+            names = sorted(IDX_TO_OBJECT[t] for t in found - SUPPORTED_OBJECTS)
+            raise ValueError(f"{self.env_ids[i]}: objects {names} are not supported")
         self._x[i], self._y[i] = env.agent_pos
         self._dir[i] = env.agent_dir
         self._carry_type[i] = NOTHING

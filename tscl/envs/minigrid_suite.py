@@ -74,6 +74,17 @@ def _skip_partial_view() -> None:
     return None
 
 
+def draw_layout(grid, pad: np.ndarray, layout: np.ndarray) -> None:
+    """Write minigrid `grid`'s encoding (FullyObsWrapper's image without the agent) into the
+    (25, 25, 3) `layout`, padded with `pad` beyond the grid."""
+    layout[:, :] = pad
+    layout[: grid.width, : grid.height] = _EMPTY
+    width = grid.width
+    for k, obj in enumerate(grid.grid):
+        if obj is not None:
+            layout[k % width, k // width] = obj.encode()
+
+
 def make_minigrid_env(env_id: str) -> gym.Env:
     """The bare minigrid environment (no gymnasium checker wrappers), partial view disabled.
 
@@ -136,13 +147,7 @@ class MiniGridVecEnv:
 
     def _draw_episode(self, i: int) -> None:
         env, background = self.envs[i], self._background[i]
-        grid = env.grid
-        background[:, :] = self._pad
-        background[: grid.width, : grid.height] = _EMPTY
-        width = grid.width
-        for k, obj in enumerate(grid.grid):
-            if obj is not None:
-                background[k % width, k // width] = obj.encode()
+        draw_layout(env.grid, self._pad, background)
         self._obs[i] = background
         x, y = env.agent_pos
         self._obs[i, x, y] = (_AGENT_OBJ, _AGENT_COLOR, env.agent_dir)
