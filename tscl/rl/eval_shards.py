@@ -43,7 +43,11 @@ def _play_shard(
 
 
 class EvalPool:
-    """`processes` cores for a job's evaluations (1: no worker processes at all)."""
+    """`processes` cores for a job's evaluations (1: no worker processes at all).
+
+    The workers are spawned (not forked: torch and numba state is not fork-safe), so a script
+    that makes a pool needs Python's usual `if __name__ == "__main__":` guard.
+    """
 
     def __init__(self, processes: int = 1):
         if processes < 1:
