@@ -48,3 +48,19 @@ def test_shards_evaluate_on_the_reference_backend_too(decisive_model):
 def test_a_pool_needs_a_process():
     with pytest.raises(ValueError, match="at least one process"):
         EvalPool(0)
+
+
+def test_a_local_job_evaluates_on_its_share_of_the_cores(monkeypatch):
+    from tscl.dsl import PlannedJob
+    from tscl.executors import local
+    from tscl.spec import JobSpec, Resources
+
+    monkeypatch.setattr(local.os, "cpu_count", lambda: 8)
+    job = PlannedJob(("a",), JobSpec(), Resources())
+    assert local.eval_processes(job, workers=8) == 1  # one job per core: one process each
+    assert local.eval_processes(job, workers=1) == 8  # --jobs 1 on an idle machine: all cores
+    assert local.eval_processes(job, workers=3) == 2
+    wide = PlannedJob(("a",), JobSpec(), Resources(cpus=4))
+    assert local.eval_processes(wide, workers=8) == 4  # what the job asks for
+    huge = PlannedJob(("a",), JobSpec(), Resources(cpus=64))
+    assert local.eval_processes(huge, workers=1) == 8  # never more than the machine has

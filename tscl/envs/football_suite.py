@@ -59,9 +59,9 @@ NUM_ACTIONS = 19  # gfootball's default action set; the keeper-rush action is no
 OBS_SIZE = FRAME_SIZE + NUM_ACTIONS
 BACKENDS = ("envpool", "gfootball")
 DEFAULT_BACKEND = "envpool"
-# The most environments alive at once in an evaluation: each football engine holds about
-# 50-60 MB, so 1,100 evaluation episodes cannot all run together. A constant of the suite
-# (never of the machine), because the batch's makeup decides the order of the sampled actions.
+# The most environments alive at once in an evaluation (per shard): each football engine holds
+# about 50-60 MB, so 1,100 evaluation episodes cannot all run together. It changes the speed and
+# the memory only: every episode has its own action stream (tscl/rl/evaluate.py).
 EVAL_BATCH = 100
 INSTALL_HINT = {
     "envpool": "pip install 'tscl[football]'  (or: pip install envpool)",
