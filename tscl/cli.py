@@ -101,7 +101,14 @@ def run(
     only: OnlyOpt = None,
     jobs: Annotated[
         int,
-        typer.Option("--jobs", "-j", min=1, help="Worker processes. Default: the number of cores."),
+        typer.Option(
+            "--jobs",
+            "-j",
+            min=1,
+            help="Jobs run at once, one worker process each. Default: the number of cores. A job "
+            "evaluates on its share of the cores (--jobs 1 on an idle machine: all of them), or on "
+            "its resources.cpus if that is more.",
+        ),
     ] = os.cpu_count() or 1,
     results: ResultsOpt = Path("results"),
     executor: Annotated[
