@@ -114,3 +114,31 @@ def test_a_killed_worker_fails_only_its_job_and_the_rerun_resumes_it(tmp_path, r
     rerun = tscl(*args)
     assert rerun.returncode == 0, rerun.stderr
     assert all_rows(results) == expected
+
+
+def test_a_job_killed_outright_leaves_no_evaluation_shard_behind(tmp_path, reference):
+    """With --jobs 1 on this 2-core machine a job evaluates on 2 processes; SIGKILL its worker
+    and its shard process must end too, and the rerun still gives the reference rows."""
+    if (os.cpu_count() or 1) < 2:
+        pytest.skip("needs two cores for a shard process")
+    grid, expected = reference
+    results = tmp_path / "results"
+    args = ("run", str(grid), "--scale", "tiny", "-r", str(results), "--jobs", "1")
+    run = tscl_background(*args, log=tmp_path / "run.log")
+    wait_for(lambda: steps_recorded(results) >= 1)
+    (worker,) = _worker_pids(run.pid)
+    wait_for(lambda: len(_worker_pids(worker)) == 1)  # the job's evaluation shard
+    (shard,) = _worker_pids(worker)
+    os.kill(worker, signal.SIGKILL)
+    wait_for(lambda: not Path(f"/proc/{shard}").exists() or _is_zombie(shard), timeout=10)
+    run.wait(300)
+    rerun = tscl(*args)
+    assert rerun.returncode == 0, rerun.stderr
+    assert all_rows(results) == expected
+
+
+def _is_zombie(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
+    except FileNotFoundError:
+        return True

@@ -14,12 +14,12 @@ import json
 import multiprocessing as mp
 import os
 import queue
-import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from tscl.dsl import PlannedJob
+from tscl.lifetime import exit_with_parent
 from tscl.progress import Reporter
 from tscl.runner import BUSY, FAILED, JobRow, run_job
 from tscl.spec import JobSpec
@@ -28,20 +28,10 @@ from tscl.store import JobStore
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
-def _exit_with_parent(parent_pid: int) -> None:
-    def watch() -> None:
-        while True:
-            if os.getppid() != parent_pid:
-                os._exit(3)
-            time.sleep(0.5)
-
-    threading.Thread(target=watch, daemon=True).start()
-
-
 def _worker(
     worker_id: int, jobs: mp.Queue, events: mp.Queue, results: str, parent_pid: int
 ) -> None:
-    _exit_with_parent(parent_pid)
+    exit_with_parent(parent_pid)
     import torch
 
     torch.set_num_threads(1)
@@ -91,7 +81,7 @@ def _run_batch(
             target=_worker,
             args=(worker_id, job_queue, events, str(results), os.getpid()),
             # not a daemon: a job may start its own evaluation processes (tscl/rl/eval_shards.py);
-            # _exit_with_parent still ends a worker whose parent died
+            # exit_with_parent still ends a worker whose parent died
             daemon=False,
         )
         process.start()

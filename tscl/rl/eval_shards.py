@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import multiprocessing as mp
+import os
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 
@@ -19,11 +20,13 @@ import numpy as np
 import torch
 
 from tscl.envs.suite import Suite, get_suite
+from tscl.lifetime import exit_with_parent
 from tscl.rl.evaluate import Episode, episode_returns
 from tscl.rl.networks import ActorCritic
 
 
-def _start_worker() -> None:
+def _start_worker(parent_pid: int) -> None:
+    exit_with_parent(parent_pid)  # a job killed outright leaves no shard behind
     torch.set_num_threads(1)  # one core per shard, as the job's own process
 
 
@@ -56,7 +59,10 @@ class EvalPool:
         self._executor: ProcessPoolExecutor | None = None
         if processes > 1:
             self._executor = ProcessPoolExecutor(
-                processes - 1, mp_context=mp.get_context("spawn"), initializer=_start_worker
+                processes - 1,
+                mp_context=mp.get_context("spawn"),
+                initializer=_start_worker,
+                initargs=(os.getpid(),),
             )
 
     def episode_returns(
