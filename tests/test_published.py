@@ -29,3 +29,15 @@ def test_published_jobs_are_the_declared_thesis_jobs_and_finished():
         assert counts[folder.name] == 18 * spec.final_eval_seeds  # every task, every seed
     size = sum(f.stat().st_size for f in PUBLISHED.rglob("*") if f.is_file())
     assert size < 20 * 2**20  # rows only: the repository stays small
+
+
+@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+def test_docs_results_is_what_the_script_makes_of_the_published_store():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "results_doc", ROOT / "scripts" / "results_doc.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert (ROOT / "docs" / "results.md").read_text() == module.page(PUBLISHED.resolve())
