@@ -4,5 +4,7 @@ __version__ = "0.1.0"
 
 # Bump when a code change changes results: it is part of every job id (see tscl/spec.py),
 # so results produced by older code are never mixed with new ones.
-# 2: evaluation episodes draw actions from their own streams (tscl/rl/evaluate.py).
+# 2: each evaluation episode draws its actions from its own stream, and the logits come from
+#    a row-independent forward pass (fixed chunks of 64 rows, an exact fixed-point first layer
+#    for the MLP): docs/evaluation.md.
 ALGORITHM_VERSION = 2
