@@ -60,9 +60,11 @@ OBS_SIZE = FRAME_SIZE + NUM_ACTIONS
 BACKENDS = ("envpool", "gfootball")
 DEFAULT_BACKEND = "envpool"
 # The most environments alive at once in an evaluation (per shard): each football engine holds
-# about 50-60 MB, so 1,100 evaluation episodes cannot all run together. It changes the speed and
-# the memory only: every episode has its own action stream (tscl/rl/evaluate.py).
-EVAL_BATCH = 100
+# about 50-60 MB, so 1,100 evaluation episodes cannot all run together. 40, as many as training
+# keeps (tab:FixedHyperparameters' actors), so evaluation never needs more engine memory than
+# training. It changes the speed and the memory only: every episode has its own action stream
+# (tscl/rl/evaluate.py). (It was 100, about 6 GB of engines, before the streams made it free.)
+EVAL_BATCH = 40
 INSTALL_HINT = {
     "envpool": "pip install 'tscl[football]'  (or: pip install envpool)",
     "gfootball": "scripts/install_gfootball.sh  (builds Google's gfootball for this Python)",
