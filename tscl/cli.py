@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import sys
 from enum import StrEnum
 from pathlib import Path
@@ -16,6 +17,7 @@ from rich.table import Table
 
 from tscl import __version__
 from tscl.errors import UsageError
+from tscl.interrupt import Interrupted, stop_on_signals
 
 app = typer.Typer(
     help="Teacher-student curriculum learning: declare experiments as TOML grids, run them as "
@@ -157,14 +159,19 @@ def run(
     )
     reporter = make_reporter(todo, {j.job_id: statuses[j.job_id].steps_done for j in todo})
     try:
-        if executor == Executor.ray:
-            from tscl.executors.ray_executor import run_ray
+        with stop_on_signals():
+            if executor == Executor.ray:
+                from tscl.executors.ray_executor import run_ray
 
-            outcomes = run_ray(todo, results, reporter, address=address, num_cpus=jobs)
-        else:
-            from tscl.executors.local import run_local
+                outcomes = run_ray(todo, results, reporter, address=address, num_cpus=jobs)
+            else:
+                from tscl.executors.local import run_local
 
-            outcomes = run_local(todo, results, jobs, reporter)
+                outcomes = run_local(todo, results, jobs, reporter)
+    except Interrupted as stop:
+        reporter.close()
+        stderr.print(_resume_line(stop, todo, results), highlight=False, soft_wrap=True)
+        raise typer.Exit(stop.exit_code) from None
     finally:
         reporter.close()
     failed = [job_id for job_id, status in outcomes.items() if status != "done"]
@@ -173,6 +180,31 @@ def run(
         stderr.print(f"  failed: {job_id}  (log: {results}/jobs/{job_id}/log.txt)")
     if failed:
         raise typer.Exit(1)
+
+
+def _resume_line(stop: Interrupted, todo: list, results: Path) -> str:
+    """One line after an interrupt: what will resume from where, and the command that does it."""
+    from tscl.plan import job_status
+
+    statuses = {j.job_id: job_status(results, j) for j in todo}
+    done = [i for i, s in statuses.items() if s.status == "done"]
+    started = {i: s for i, s in statuses.items() if s.status != "done" and s.steps_done > 0}
+    fresh = len(statuses) - len(done) - len(started)
+    shown = ", ".join(
+        f"{i} from step {s.steps_done}" for i, s in list(started.items())[:_RESUME_LISTED]
+    )
+    if len(started) > _RESUME_LISTED:
+        shown += f" and {len(started) - _RESUME_LISTED} more"
+    parts = [f"{len(done)} finished"] if done else []
+    if started:
+        parts.append(f"{len(started)} will resume from their last checkpoint ({shown})")
+    if fresh:
+        parts.append(f"{fresh} not started yet")
+    command = shlex.join(["tscl", *sys.argv[1:]])
+    return f"stopped by {stop}: " + "; ".join(parts) + f". Resume with: {command}"
+
+
+_RESUME_LISTED = 3
 
 
 def _require_ray() -> None:

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from tscl.dsl import PlannedJob
+from tscl.interrupt import sigint_ignored
 from tscl.lifetime import exit_with_parent
 from tscl.progress import Reporter
 from tscl.runner import BUSY, FAILED, JobRow, run_job
@@ -84,7 +85,10 @@ def _run_batch(
             # exit_with_parent still ends a worker whose parent died
             daemon=False,
         )
-        process.start()
+        with (
+            sigint_ignored()
+        ):  # Ctrl-C is for `tscl run`, which ends the workers (tscl/interrupt.py)
+            process.start()
         return process
 
     processes = {i: start(i) for i in range(running)}
@@ -136,10 +140,19 @@ def _run_batch(
                     )
                     reporter.finished(job_id, FAILED)
     finally:
+        # On an interrupt (tscl/interrupt.py) or any error: end the workers (their evaluation
+        # shards follow them, tscl/lifetime.py) and do not wait for jobs still in the queue's
+        # pipe, which would block the exit (the queue's feeder thread joins at exit).
+        job_queue.cancel_join_thread()
+        events.cancel_join_thread()
         for process in processes.values():
             if process.is_alive():
                 process.terminate()
+        for process in processes.values():
             process.join(timeout=5)
+            if process.is_alive():
+                process.kill()
+                process.join()
     return outcomes
 
 

@@ -92,6 +92,7 @@ def run_ray(
     poller = _ProgressPoller(results, jobs, reporter)
     outcomes: dict[str, str] = {}
     todo = list(jobs)
+    pending: list = []
     try:
         while todo:
             references = {
@@ -138,6 +139,12 @@ def run_ray(
             todo = busy
             while todo and all(JobStore(results, j.job_id).is_locked() for j in todo):
                 time.sleep(poll)
+    except BaseException:
+        # interrupted (tscl/interrupt.py) or failed: end this run's tasks on a cluster that
+        # outlives the driver; they resume from their checkpoints next time
+        for reference in pending:
+            ray.cancel(reference, force=True)
+        raise
     finally:
         if started_here:
             ray.shutdown()

@@ -1,0 +1,137 @@
+"""Ctrl-C and SIGTERM stop a real `tscl run` within seconds, workers included, with one line that
+says how to resume, the shell's exit code and no traceback; the store stays consistent and the
+next run finishes every job (tscl/interrupt.py)."""
+
+from __future__ import annotations
+
+import os
+import pty
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from helpers import kill_session, tscl, tscl_background, write_grid
+
+from tscl.store import JobStore, connect, job_dirs
+
+REPO = Path(__file__).resolve().parents[1]
+# The demo's grid: 69 smoke-scale jobs of the repository's own experiments file.
+DEMO = (
+    "--scale",
+    "smoke",
+    "--only",
+    "experiment=gridworld-best",
+    "--only",
+    "experiment=gridworld-none",
+)
+
+
+def _wait_for(condition, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.2)
+
+
+def _some_step_recorded(results: Path) -> bool:
+    for folder in job_dirs(results):
+        row = (
+            JobStore(results, folder.name).job_row() if (folder / "job.parquet").exists() else None
+        )
+        if row and row["steps_done"] >= 1:
+            return True
+    return False
+
+
+def _session_empty(process: subprocess.Popen) -> bool:
+    found = subprocess.run(["pgrep", "-s", str(process.pid)], capture_output=True, text=True)
+    return not found.stdout.strip()
+
+
+def _no_duplicate_rows(results: Path) -> None:
+    connection = connect(results)
+    for table, key in (("steps", "job_id, step"), ("evals", "job_id, step, task"),
+                       ("train", "job_id, step"), ("final", "job_id, eval_seed, task")):  # fmt: skip
+        twice = connection.execute(
+            f"SELECT count(*) FROM (SELECT {key} FROM {table} GROUP BY ALL HAVING count(*) > 1)"
+        ).fetchone()[0]
+        assert twice == 0, f"{table}: {twice} keys appear twice"
+
+
+def test_ctrl_c_stops_a_69_job_grid_and_the_next_run_finishes_it(tmp_path):
+    results = tmp_path / "results"
+    args = ("run", str(REPO / "experiments.toml"), *DEMO, "-r", str(results), "--jobs", "2")
+    run = tscl_background(*args, log=tmp_path / "run.log")
+    try:
+        _wait_for(lambda: _some_step_recorded(results), 180, "the first CMDP step")
+        os.killpg(run.pid, signal.SIGINT)  # what a terminal does on Ctrl-C: the whole group
+        sent = time.monotonic()
+        code = run.wait(timeout=20)
+        stopped_in = time.monotonic() - sent
+        _wait_for(lambda: _session_empty(run), 5, "the workers and shards to exit")
+    finally:
+        kill_session(run)
+    log = (tmp_path / "run.log").read_text()
+    assert code == 130, log
+    assert stopped_in < 10, f"took {stopped_in:.1f} s"
+    assert "Traceback" not in log and "KeyboardInterrupt" not in log, log
+    [line] = [line for line in log.splitlines() if line.startswith("stopped by SIGINT")]
+    assert "Resume with: tscl run " in line and "--only experiment=gridworld-best" in line, line
+
+    again = tscl(*args)
+    assert again.returncode == 0, again.stderr
+    done = connect(results).execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0]
+    assert done == 69
+    _no_duplicate_rows(results)
+
+
+def test_sigterm_exits_143_and_ends_the_workers(tmp_path):
+    grid = write_grid(tmp_path, steps=400)
+    run = tscl_background("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r"),
+                          log=tmp_path / "run.log")  # fmt: skip
+    try:
+        _wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
+        run.send_signal(signal.SIGTERM)  # the main process only, as a scheduler would
+        code = run.wait(timeout=20)
+        _wait_for(lambda: _session_empty(run), 5, "the workers to exit")
+    finally:
+        kill_session(run)
+    log = (tmp_path / "run.log").read_text()
+    assert code == 143, log
+    assert "Traceback" not in log, log
+    assert "stopped by SIGTERM: " in log and "2 will resume from their last checkpoint" in log, log
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="pty semantics")
+def test_ctrl_c_on_a_terminal_restores_the_cursor(tmp_path):
+    grid = write_grid(tmp_path, steps=400)
+    pid, fd = pty.fork()
+    if pid == 0:  # the child: `tscl run` on a terminal, so the Rich progress display is used
+        os.environ["COLUMNS"] = "100"
+        os.execv(sys.executable, [sys.executable, "-m", "tscl", "run", str(grid), "--scale",
+                                  "tiny", "-r", str(tmp_path / "r")])  # fmt: skip
+    output = b""
+    try:
+        _wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
+        os.write(fd, b"\x03")  # Ctrl-C typed on the terminal
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            try:
+                chunk = os.read(fd, 65536)
+            except OSError:  # the child closed the terminal
+                break
+            if not chunk:
+                break
+            output += chunk
+        _, status = os.waitpid(pid, 0)
+    finally:
+        os.close(fd)
+    assert os.waitstatus_to_exitcode(status) == 130, output
+    text = output.decode(errors="replace")
+    assert "Traceback" not in text, text
+    assert text.rfind("\x1b[?25h") > text.rfind("\x1b[?25l") >= 0, "cursor left hidden"
+    assert "Resume with: tscl run" in text.replace("\r\n", " ").replace("\n", " ")

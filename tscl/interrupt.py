@@ -1,0 +1,73 @@
+"""Stopping a run cleanly on Ctrl-C (SIGINT) or SIGTERM.
+
+The `tscl run` process turns the first of those signals into `Interrupted`, raised in its main
+thread, so the executor's `finally` ends the workers and the command prints how to resume; later
+signals are ignored while it cleans up (a second Ctrl-C would otherwise print a traceback
+halfway through). Worker processes are started with SIGINT ignored (`sigint_ignored`): a
+terminal sends Ctrl-C to the whole foreground process group, and only the `tscl run` process
+should act on it; it ends its workers with SIGTERM. An ignored signal stays ignored across the
+exec of a spawned process (and Python keeps it ignored at startup), so the workers' own
+children (evaluation shards) ignore it too, from their first instruction on.
+
+A job killed this way loses at most its unfinished CMDP step: every store file is written
+atomically, and a resumed job drops the rows written after its checkpoint (tscl/store.py).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+from collections.abc import Iterator
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(Exception):  # noqa: N818  (a stop request, not an error)
+    """The run was asked to stop by `signum`."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+    @property
+    def exit_code(self) -> int:
+        """The shell's convention: 128 + the signal's number (130 for SIGINT, 143 for SIGTERM)."""
+        return 128 + self.signum
+
+
+def _ignore_from_now_on() -> None:
+    for signum in SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """Within the block, SIGINT and SIGTERM raise `Interrupted` (once); afterwards the previous
+    handlers are back unless a signal came, in which case both stay ignored until exit."""
+
+    def handler(signum: int, frame: object) -> None:
+        _ignore_from_now_on()
+        raise Interrupted(signum)
+
+    previous = {signum: signal.signal(signum, handler) for signum in SIGNALS}
+    interrupted = False
+    try:
+        yield
+    except Interrupted:
+        interrupted = True
+        raise
+    finally:
+        if not interrupted:
+            for signum, old in previous.items():
+                signal.signal(signum, old)
+
+
+@contextlib.contextmanager
+def sigint_ignored() -> Iterator[None]:
+    """Processes started within the block ignore SIGINT (see the module's docstring). Keep the
+    block to the starts themselves: a Ctrl-C that comes while it is open is lost."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
