@@ -135,3 +135,56 @@ def test_ctrl_c_on_a_terminal_restores_the_cursor(tmp_path):
     assert "Traceback" not in text, text
     assert text.rfind("\x1b[?25h") > text.rfind("\x1b[?25l") >= 0, "cursor left hidden"
     assert "Resume with: tscl run" in text.replace("\r\n", " ").replace("\n", " ")
+
+
+# ---------------------------------------------------------------- the cost confirmation
+EXPENSIVE = "--scale", "thesis", "--only", "experiment=gridworld-best"  # 15 jobs, ~28 core-hours
+
+
+def test_an_expensive_run_off_a_terminal_is_refused_with_its_estimate(tmp_path):
+    results = tmp_path / "results"
+    refused = tscl("run", str(REPO / "experiments.toml"), *EXPENSIVE, "-r", str(results))
+    assert refused.returncode == 2, refused.stderr
+    assert "core-hours" in refused.stderr and "add --yes" in refused.stderr, refused.stderr
+    assert not results.exists(), "a refused run must not touch the store"
+
+
+def test_yes_starts_an_expensive_run(tmp_path):
+    grid = write_grid(tmp_path, steps=200_000)  # tiny steps, but so many that it costs hours
+    args = ("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r"))
+    assert tscl(*args).returncode == 2
+    run = tscl_background(*args, "--yes", log=tmp_path / "run.log")
+    try:
+        _wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
+        run.send_signal(signal.SIGTERM)
+        assert run.wait(timeout=20) == 143
+    finally:
+        kill_session(run)
+    assert "estimated " in (tmp_path / "run.log").read_text()
+
+
+def test_on_a_terminal_an_expensive_run_asks_first_and_no_means_nothing_runs(tmp_path):
+    results = tmp_path / "results"
+    pid, fd = pty.fork()
+    if pid == 0:
+        os.execv(sys.executable, [sys.executable, "-m", "tscl", "run", str(REPO / "experiments.toml"),
+                                  *EXPENSIVE, "-r", str(results)])  # fmt: skip
+    output = b""
+    try:
+        while b"Start it?" not in output:
+            output += os.read(fd, 4096)
+        os.write(fd, b"n\r")
+        while True:
+            try:
+                chunk = os.read(fd, 4096)
+            except OSError:
+                break
+            if not chunk:
+                break
+            output += chunk
+        _, status = os.waitpid(pid, 0)
+    finally:
+        os.close(fd)
+    assert os.waitstatus_to_exitcode(status) == 1, output
+    assert b"core-hours" in output
+    assert not results.exists()

@@ -16,6 +16,7 @@ from rich.console import Console
 from rich.table import Table
 
 from tscl import __version__
+from tscl.cost import CONFIRM_ABOVE_CORE_HOURS, Estimate, estimate, format_core_hours
 from tscl.errors import UsageError
 from tscl.interrupt import Interrupted, stop_on_signals
 
@@ -128,6 +129,15 @@ def run(
             help="Ray: join this cluster (HOST:PORT or auto); default: start a local one with --jobs CPUs.",
         ),
     ] = None,
+    yes: Annotated[
+        bool,
+        typer.Option(
+            "--yes",
+            "-y",
+            help=f"Start without asking even when the estimate is above "
+            f"{CONFIRM_ABOVE_CORE_HOURS:g} core-hours (needed when not on a terminal).",
+        ),
+    ] = False,
 ) -> None:
     """Run the pending, partial and failed jobs of the grid; resume each from its last checkpoint.
 
@@ -147,17 +157,23 @@ def run(
     if not todo:
         stderr.print(f"all {len(selected)} selected jobs are done; nothing to run")
         return
+    workers = min(jobs, len(todo))
+    cost = estimate((j.spec, statuses[j.job_id].steps_done) for j in todo)
+    if cost.core_hours > CONFIRM_ABOVE_CORE_HOURS and not yes:
+        _confirm_cost(cost, workers)
     resumed = sum(statuses[j.job_id].status in ("partial", "failed") for j in todo)
     where = (
         f"on Ray ({address or f'local cluster, {jobs} CPUs'})"
         if executor == Executor.ray
-        else f"with {min(jobs, len(todo))} workers"
+        else f"with {workers} workers"
     )
     stderr.print(
         f"running {len(todo)} of {len(selected)} jobs ({resumed} resumed, "
-        f"{len(selected) - len(todo)} already done) {where}; results in {results}/"
+        f"{len(selected) - len(todo)} already done) {where}; estimated {cost.describe()}; "
+        f"results in {results}/"
     )
-    reporter = make_reporter(todo, {j.job_id: statuses[j.job_id].steps_done for j in todo})
+    steps_done = {j.job_id: statuses[j.job_id].steps_done for j in todo}
+    reporter = make_reporter(todo, steps_done, workers)
     try:
         with stop_on_signals():
             if executor == Executor.ray:
@@ -180,6 +196,20 @@ def run(
         stderr.print(f"  failed: {job_id}  (log: {results}/jobs/{job_id}/log.txt)")
     if failed:
         raise typer.Exit(1)
+
+
+def _confirm_cost(cost: Estimate, workers: int) -> None:
+    """Ask before a run above the threshold; refuse (exit 2) where nobody can be asked."""
+    wall = format_core_hours(cost.core_hours / max(workers, 1))
+    message = (
+        f"this run is estimated at {cost.describe()} (about {wall} h on {workers} workers; "
+        f"tscl plan shows the cost per experiment)"
+    )
+    if sys.stdin.isatty() and sys.stderr.isatty():
+        if typer.confirm(f"{message}. Start it?", default=False, err=True):
+            return
+        raise typer.Exit(1)
+    raise _fail(UsageError(f"{message}; not on a terminal, so not started: add --yes to run it"))
 
 
 def _resume_line(stop: Interrupted, todo: list, results: Path) -> str:
@@ -233,20 +263,30 @@ def plan(
         selected = _load(file, scale, only)
     except UsageError as error:
         raise _fail(error) from None
+    from tscl.cost import job_core_seconds
+
     rows = []
     for job in selected:
         status = job_status(results, job)
+        remaining = (
+            0.0 if status.status == "done" else job_core_seconds(job.spec, status.steps_done)
+        )
         rows.append(
             {
                 "job_id": job.job_id, "experiments": list(job.experiments), "scale": job.spec.scale,
                 **job.spec.axis_values(), "network": job.spec.student.network,
                 "status": status.status, "steps_done": status.steps_done,
                 "teacher_steps": job.spec.teacher_steps, "error": status.error,
+                "core_hours": None if remaining is None else remaining / 3600,
             }
         )  # fmt: skip
     counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
+    from tscl.plan import parse_only
+
+    cost = _cost_by_experiment(rows, parse_only(only or []).get("experiment"))
     if format == PlanFormat.json:
-        stdout.print_json(json.dumps({"jobs": rows, "counts": counts, "total": len(rows)}))
+        document = {"jobs": rows, "counts": counts, "total": len(rows), "core_hours": cost}
+        stdout.print_json(json.dumps(document))
         return
     varying = [k for k in (*AXIS_KEYS, "network") if len({str(r[k]) for r in rows}) > 1]
     table = Table("job", "experiment", *varying, "status", box=None, header_style="bold")
@@ -261,6 +301,38 @@ def plan(
         )
     stdout.print(table)
     stdout.print(f"{len(rows)} jobs: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
+    stdout.print(
+        f"estimated core-hours still to run: {_cost_text(cost['total'], cost['unknown'])}; an "
+        'upper bound for students that learn (docs/experiments.md, "What a run costs")',
+        highlight=False,
+    )
+    if len(cost["experiments"]) > 1:
+        for name, entry in cost["experiments"].items():
+            stdout.print(
+                f"  {name}  {_cost_text(entry['core_hours'], entry['unknown'])}", highlight=False
+            )
+
+
+def _cost_by_experiment(rows: list[dict], chosen: set[str] | None) -> dict:
+    """Remaining core-hours per experiment (those `chosen` by --only, if any) and in total (a job
+    two experiments declare counts in each of them, and once in the total)."""
+    experiments: dict[str, dict] = {}
+    for row in rows:
+        for name in row["experiments"]:
+            if chosen and name not in chosen:
+                continue
+            entry = experiments.setdefault(name, {"core_hours": 0.0, "unknown": 0})
+            entry["core_hours"] += row["core_hours"] or 0.0
+            entry["unknown"] += row["core_hours"] is None
+    total = sum(row["core_hours"] or 0.0 for row in rows)
+    unknown = sum(row["core_hours"] is None for row in rows)
+    return {"experiments": experiments, "total": total, "unknown": unknown}
+
+
+def _cost_text(hours: float, unknown: int) -> str:
+    from tscl.cost import format_core_hours
+
+    return format_core_hours(hours) + (f" (+ {unknown} jobs of unknown cost)" if unknown else "")
 
 
 @app.command()

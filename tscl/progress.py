@@ -1,7 +1,9 @@
 """Progress of a grid run on stderr: a Rich display on a terminal, plain lines otherwise.
 
-Both count CMDP steps across all jobs (the ETA assumes the remaining steps cost what the steps
-so far did) and jobs by outcome (done, running, failed).
+Both count CMDP steps across all jobs and jobs by outcome (done, running, failed). The ETA is
+the cost model's remaining core-seconds (tscl/cost.py) scaled by this run's own pace: the wall
+time so far over the modelled cost of the steps done so far (before the first step, the modelled
+cost shared by the workers).
 """
 
 from __future__ import annotations
@@ -18,9 +20,9 @@ from rich.progress import (
     Progress,
     TextColumn,
     TimeElapsedColumn,
-    TimeRemainingColumn,
 )
 
+from tscl.cost import job_core_seconds
 from tscl.dsl import PlannedJob
 
 
@@ -33,14 +35,35 @@ class Reporter(Protocol):
 
 
 class _Counts:
-    def __init__(self, jobs: Sequence[PlannedJob], steps_done: dict[str, int]):
+    def __init__(self, jobs: Sequence[PlannedJob], steps_done: dict[str, int], workers: int = 1):
         self.jobs = {j.job_id: j for j in jobs}
+        self.workers = max(1, min(workers, len(jobs)))
         self.total_steps = sum(j.spec.teacher_steps for j in jobs)
         self.steps = dict(steps_done)
         self.initial_steps = sum(self.steps.values())
         self.running: set[str] = set()
         self.outcomes: dict[str, str] = {}
         self.start = time.monotonic()
+        self.initial_cost = self.remaining_cost()
+        every = [j.spec.axis_values() | {"network": j.spec.student.network} for j in jobs]
+        self.varying = {key for key in every[0] if len({str(v[key]) for v in every}) > 1}
+
+    def remaining_cost(self) -> float:
+        """Modelled core-seconds left (jobs of unknown cost count as none)."""
+        return sum(
+            job_core_seconds(job.spec, self.steps.get(job_id, 0)) or 0.0
+            for job_id, job in self.jobs.items()
+            if self.outcomes.get(job_id) not in ("done", "failed")
+        )
+
+    def describe(self, job_id: str) -> str:
+        """The job's id and the parameters that tell it apart from the other jobs of this run
+        (not its first experiment's name or default task, which may say nothing about it)."""
+        values = self.jobs[job_id].spec.axis_values() | {
+            "network": self.jobs[job_id].spec.student.network
+        }
+        shown = [key for key in values if key in self.varying] or ["teacher", "task", "seed"]
+        return " ".join([job_id, *(f"{key}={values[key]}" for key in shown)])
 
     def update(self, job_id: str, done: int) -> None:
         self.running.add(job_id)
@@ -62,34 +85,49 @@ class _Counts:
         return f"jobs {done}/{len(self.jobs)} done, {len(self.running)} running, {failed} failed"
 
     def eta_seconds(self) -> float | None:
-        advanced = self.done_steps - self.initial_steps
-        if advanced <= 0:
-            return None
-        rate = advanced / (time.monotonic() - self.start)
-        return (self.total_steps - self.done_steps) / rate
+        remaining = self.remaining_cost()
+        advanced = self.initial_cost - remaining
+        if advanced > 0:
+            return remaining * (time.monotonic() - self.start) / advanced
+        return remaining / self.workers if remaining else None
 
 
 class RichReporter:
-    def __init__(self, jobs: Sequence[PlannedJob], steps_done: dict[str, int], console: Console):
-        self.counts = _Counts(jobs, steps_done)
+    def __init__(
+        self,
+        jobs: Sequence[PlannedJob],
+        steps_done: dict[str, int],
+        console: Console,
+        workers: int = 1,
+    ):
+        self.counts = _Counts(jobs, steps_done, workers)
         self.display = Progress(
             TextColumn("{task.description}"),
             BarColumn(),
             MofNCompleteColumn(),
             TextColumn("CMDP steps"),
             TimeElapsedColumn(),
-            TextColumn("ETA"),
-            TimeRemainingColumn(),
+            TextColumn("ETA {task.fields[eta]}"),
             console=console,
         )
         self.task = self.display.add_task(
-            self.counts.summary(), total=self.counts.total_steps, completed=self.counts.done_steps
+            self.counts.summary(),
+            total=self.counts.total_steps,
+            completed=self.counts.done_steps,
+            eta=self._eta(),
         )
         self.display.start()
 
+    def _eta(self) -> str:
+        eta = self.counts.eta_seconds()
+        return "unknown" if eta is None else _duration(eta)
+
     def _refresh(self) -> None:
         self.display.update(
-            self.task, completed=self.counts.done_steps, description=self.counts.summary()
+            self.task,
+            completed=self.counts.done_steps,
+            description=self.counts.summary(),
+            eta=self._eta(),
         )
 
     def progress(self, job_id: str, done: int, total: int) -> None:
@@ -99,7 +137,9 @@ class RichReporter:
     def finished(self, job_id: str, status: str) -> None:
         self.counts.finish(job_id, status)
         if status == "failed":
-            self.display.console.print(f"[red]failed[/red] {_describe(self.counts.jobs[job_id])}")
+            self.display.console.print(
+                f"[red]failed[/red] {self.counts.describe(job_id)}", highlight=False, markup=True
+            )
         self._refresh()
 
     def close(self) -> None:
@@ -115,8 +155,9 @@ class PlainReporter:
         steps_done: dict[str, int],
         stream=None,
         interval: float = 30.0,
+        workers: int = 1,
     ):
-        self.counts = _Counts(jobs, steps_done)
+        self.counts = _Counts(jobs, steps_done, workers)
         self.stream = stream or sys.stderr
         self.interval = interval
         self.last = time.monotonic()
@@ -137,15 +178,10 @@ class PlainReporter:
 
     def finished(self, job_id: str, status: str) -> None:
         self.counts.finish(job_id, status)
-        self._line(f"{status:6} {_describe(self.counts.jobs[job_id])}  [{self._status()}]")
+        self._line(f"{status:6} {self.counts.describe(job_id)}  [{self._status()}]")
 
     def close(self) -> None:
         pass
-
-
-def _describe(job: PlannedJob) -> str:
-    spec = job.spec
-    return f"{job.job_id} {job.experiment} teacher={spec.teacher} task={spec.task} seed={spec.seed}"
 
 
 def _duration(seconds: float) -> str:
@@ -155,8 +191,10 @@ def _duration(seconds: float) -> str:
     return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{secs:02d}s"
 
 
-def make_reporter(jobs: Sequence[PlannedJob], steps_done: dict[str, int]) -> Reporter:
+def make_reporter(
+    jobs: Sequence[PlannedJob], steps_done: dict[str, int], workers: int = 1
+) -> Reporter:
     console = Console(stderr=True)
     if console.is_terminal:
-        return RichReporter(jobs, steps_done, console)
-    return PlainReporter(jobs, steps_done)
+        return RichReporter(jobs, steps_done, console, workers=workers)
+    return PlainReporter(jobs, steps_done, workers=workers)

@@ -1,0 +1,52 @@
+"""The cost model (tscl/cost.py): its formula, by hand, on made-up per-step costs."""
+
+from __future__ import annotations
+
+import pytest
+
+from tscl import cost
+from tscl.envs.suite import get_suite
+from tscl.rl.config import StudentConfig
+from tscl.spec import JobSpec
+
+MADE_UP = {"costs": {"minigrid/mlp": {"train_s_per_step": 1e-4, "eval_s_per_step": 1e-5,
+                                      "job_overhead_s": 7.0}}}  # fmt: skip
+
+
+@pytest.fixture
+def made_up_costs(monkeypatch):
+    monkeypatch.setattr(cost, "cost_model", lambda: MADE_UP)
+
+
+def test_evaluations_count_the_evaluated_steps_the_last_one_and_the_final_seeds():
+    assert cost.evaluations(JobSpec(teacher_steps=1000, eval_every=1, final_eval_seeds=5)) == 1005
+    assert cost.evaluations(JobSpec(teacher_steps=1000, eval_every=100, final_eval_seeds=5)) == 15
+    # steps 100, ..., 1000 and the last one, 1001
+    assert cost.evaluations(JobSpec(teacher_steps=1001, eval_every=100, final_eval_seeds=0)) == 11
+
+
+def test_a_job_costs_overhead_plus_whole_rollouts_plus_evaluations_at_their_limits(made_up_costs):
+    spec = JobSpec(teacher_steps=10, student_steps=10_000, eval_episodes=3, eval_every=5,
+                   final_eval_seeds=1)  # fmt: skip
+    limits = sum(get_suite("minigrid").max_steps(t) for t in get_suite("minigrid").tasks)
+    # 10,000 steps are one rollout of 40 x 256 = 10,240; evaluated after steps 5 and 10, + final
+    expected = 7.0 + 10 * 10_240 * 1e-4 + 3 * 3 * limits * 1e-5
+    assert cost.job_core_seconds(spec) == pytest.approx(expected)
+    # half the steps done: half the training and evaluations left, and a resume starts up again
+    assert cost.job_core_seconds(spec, 5) == pytest.approx((expected - 7.0) / 2 + 7.0)
+    assert cost.job_core_seconds(spec, 10) == 0.0
+
+
+def test_an_unmeasured_network_has_unknown_cost_and_is_counted_apart(made_up_costs):
+    known = JobSpec(teacher_steps=1)
+    unknown = JobSpec(teacher_steps=1, student=StudentConfig(network="cnn"))
+    total = cost.estimate([(known, 0), (unknown, 0)])
+    assert (total.jobs, total.unknown) == (2, 1)
+    assert total.core_hours == pytest.approx(cost.job_core_seconds(known) / 3600)
+    assert "1 jobs of unknown cost" in total.describe()
+
+
+def test_the_shipped_model_covers_the_thesis_suites_and_networks():
+    for name in ("minigrid/mlp", "minigrid/cnn", "football/gfootball-cnn"):
+        measured = cost.cost_model()["costs"][name]
+        assert all(measured[key] > 0 for key in ("train_s_per_step", "eval_s_per_step"))

@@ -1,0 +1,127 @@
+"""What a job costs before it runs: core-hours from measured per-step costs.
+
+`tscl plan` prints these estimates per experiment and in total, `tscl run` asks before starting
+more than `CONFIRM_ABOVE_CORE_HOURS` (tscl/cli.py), and the progress ETA is the model's remaining
+cost, scaled by how fast this run has gone so far (tscl/progress.py).
+
+The model (docs/experiments.md, "What a run costs"): per (suite, student network), measured by
+scripts/bench_cost.py into tscl/cost_model.json,
+
+    cost = overhead + CMDP steps x student steps (whole rollouts) x train_s_per_step
+         + evaluations x episodes x sum over the evaluated tasks of their episode limit
+           x eval_s_per_step
+
+where evaluations = the CMDP steps evaluated (every `eval_every`-th and the last) plus the final
+evaluation's `final_eval_seeds`. Evaluation is priced as if every episode ran to its limit (an
+untrained student, measured that way), so for a student that learns it is an upper bound.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from importlib import resources
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # the CLI imports this module for its help text: keep that import light
+    from tscl.spec import JobSpec
+
+# A run estimated above this asks for confirmation on a terminal and needs --yes elsewhere.
+CONFIRM_ABOVE_CORE_HOURS = 2.0
+
+
+@dataclass(frozen=True)
+class StepCosts:
+    train_s_per_step: float
+    eval_s_per_step: float
+    job_overhead_s: float
+
+
+@functools.cache
+def cost_model() -> dict:
+    """tscl/cost_model.json: {"measured": where and when, "costs": {"suite/network": {...}}}."""
+    return json.loads(resources.files("tscl").joinpath("cost_model.json").read_text())
+
+
+def step_costs(suite: str, network: str) -> StepCosts | None:
+    """The measured costs of `suite` with a `network` student (None: never measured)."""
+    found = cost_model()["costs"].get(f"{suite}/{network}")
+    return None if found is None else StepCosts(**found)
+
+
+def evaluations(spec: JobSpec) -> int:
+    """Full evaluations a job runs: the evaluated CMDP steps and the final evaluation's seeds."""
+    evaluated = spec.teacher_steps // spec.eval_every
+    if spec.teacher_steps % spec.eval_every:
+        evaluated += 1  # the last step is always evaluated (tscl.curriculum.is_evaluated)
+    return evaluated + spec.final_eval_seeds
+
+
+def _student_steps(spec: JobSpec) -> int:
+    rollout = spec.student.unroll_length * spec.student.number_of_actors
+    return math.ceil(spec.student_steps / rollout) * rollout
+
+
+@functools.cache
+def _evaluation_steps(suite_name: str, episode_limit: int) -> int:
+    """The most environment steps one episode on each of the suite's tasks can take."""
+    from tscl.envs.suite import get_suite
+
+    suite = get_suite(suite_name, episode_limit=episode_limit)
+    return sum(suite.max_steps(task) for task in suite.tasks)
+
+
+def job_core_seconds(spec: JobSpec, from_step: int = 0) -> float | None:
+    """Estimated core-seconds of `spec` from CMDP step `from_step` to the end (None: no costs
+    measured for its suite and network)."""
+    costs = step_costs(spec.suite, spec.student.network)
+    if costs is None:
+        return None
+    remaining = max(0, spec.teacher_steps - from_step)
+    fraction = remaining / spec.teacher_steps if spec.teacher_steps else 0.0
+    training = remaining * _student_steps(spec) * costs.train_s_per_step
+    per_evaluation = (
+        spec.eval_episodes
+        * _evaluation_steps(spec.suite, spec.episode_limit)
+        * costs.eval_s_per_step
+    )
+    evaluating = evaluations(spec) * fraction * per_evaluation
+    overhead = costs.job_overhead_s if remaining else 0.0
+    return overhead + training + evaluating
+
+
+@dataclass(frozen=True)
+class Estimate:
+    core_hours: float  # of the jobs whose cost is known
+    jobs: int
+    unknown: int  # jobs with no measured costs (suite/network not in the model)
+
+    def describe(self) -> str:
+        text = f"{format_core_hours(self.core_hours)} core-hours"
+        if self.unknown:
+            text += f" (+ {self.unknown} jobs of unknown cost)"
+        return text
+
+
+def estimate(specs: Iterable[tuple[JobSpec, int]]) -> Estimate:
+    """The total cost of (spec, steps already done) pairs."""
+    total, jobs, unknown = 0.0, 0, 0
+    for spec, done in specs:
+        jobs += 1
+        seconds = job_core_seconds(spec, done)
+        if seconds is None:
+            unknown += 1
+        else:
+            total += seconds
+    return Estimate(total / 3600, jobs, unknown)
+
+
+def format_core_hours(hours: float) -> str:
+    if hours < 0.01:
+        return "<0.01"
+    if hours < 10:
+        return f"{hours:.2f}"
+    return f"{hours:,.0f}"
