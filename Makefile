@@ -19,10 +19,12 @@ $(VENV)/.installed-$(EXTRAS): pyproject.toml
 install: $(VENV)/.installed-$(EXTRAS)
 
 # The thesis's best-results grid (tab:gridworldBestResults: every teacher, and each task alone)
-# at smoke scale (real MiniGrid, real PPO, seconds per job), then its table.
+# at smoke scale (real MiniGrid, real PPO, seconds per job), then its table as `tscl report`
+# builds it.
 demo: install
 	$(BIN)/tscl run experiments.toml --scale smoke --only experiment=gridworld-best --only experiment=gridworld-none
-	$(BIN)/tscl query -- "$$(cat scripts/demo_report.sql)"
+	$(BIN)/tscl report --table gridworld-best --scale smoke
+	@echo "smoke scale: 2 CMDP steps per job, so the teachers mostly pick the same tasks and identical columns are expected (--scale mini shows learning)."
 
 test: install
 	$(BIN)/python -m pytest -n 2 --durations=15

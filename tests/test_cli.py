@@ -53,8 +53,14 @@ def test_run_plan_query_and_rerun(tmp_path):
     plan = plan_json(grid, results)
     assert plan["counts"]["done"] == 2
     assert {j["task"] for j in plan["jobs"]} == {"Empty-5x5", "DoorKey-5x5"}
-    table = tscl("plan", str(grid), "--scale", "tiny", "-r", str(results)).stdout
-    assert "2 jobs: 2 done" in table
+    table = tscl("plan", str(grid), "--scale", "tiny", "-r", str(results))
+    assert "2 jobs: 2 done" in table.stderr
+    # in a pipe the table is tab-separated, with whole 16-character ids
+    header, *lines = table.stdout.splitlines()
+    assert header.split("\t") == ["job", "experiment", "task", "status"]
+    assert sorted(line.split("\t")[0] for line in lines) == sorted(
+        j["job_id"] for j in plan["jobs"]
+    )
 
     again = tscl("run", str(grid), "--scale", "tiny", "-r", str(results))
     assert again.returncode == 0 and "nothing to run" in again.stderr

@@ -102,9 +102,13 @@ def test_layers_defaults_experiment_then_scale_win_in_that_order():
     (job,) = jobs_of(text, "quick")
     assert (job.spec.alpha, job.spec.eval_episodes, job.spec.teacher_steps) == (0.1, 2, 3)
     assert job.spec.scale == "quick"
-    (thesis,) = jobs_of(text)
+    (thesis,) = jobs_of(text, "thesis")
     assert thesis.spec.scale == "thesis" and thesis.spec.teacher_steps == 1000
     assert thesis.spec.eval_episodes == 50
+    # No --scale: no preset, and the job is not labelled the thesis's (its budget may be anything).
+    (unscaled,) = jobs_of(text)
+    assert unscaled.spec.scale == "" and unscaled.spec.teacher_steps == 1000
+    assert unscaled.job_id != thesis.job_id
     # Built-in defaults are the thesis's tables.
     assert thesis.spec.student == JobSpec().student and thesis.spec.student.learning_rate == 3e-4
 

@@ -96,7 +96,7 @@ def test_all_writes_every_table_and_figure_and_an_index(store, tmp_path):
     from tscl.reports.tables import TABLES
 
     root, jobs = store
-    index = write_all(jobs, root, "syn", "max", tmp_path / "all", "experiments.toml")
+    index, _ = write_all(jobs, root, "syn", "max", tmp_path / "all", "experiments.toml")
     text = index.read_text()
     for name in FIGURES:
         assert f"![{name}]({name}.png)" in text and (tmp_path / "all" / f"{name}.pdf").exists()

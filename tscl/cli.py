@@ -13,12 +13,12 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
-from rich.table import Table
 
 from tscl import __version__
 from tscl.cost import CONFIRM_ABOVE_CORE_HOURS, Estimate, estimate, format_core_hours
 from tscl.errors import UsageError
 from tscl.interrupt import Interrupted, stop_on_signals
+from tscl.terminal import print_table
 
 app = typer.Typer(
     help="Teacher-student curriculum learning: declare experiments as TOML grids, run them as "
@@ -26,6 +26,9 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # Plain click help: no Rich markup, which ate "[scale.NAME]" and "'tscl[ray]'" from the help
+    # text, and no "<bool>"-style type labels on flags.
+    rich_markup_mode=None,
 )
 stdout = Console(soft_wrap=True)
 stderr = Console(stderr=True, soft_wrap=True)
@@ -90,6 +93,47 @@ def main(
     _state["debug"] = debug
 
 
+def _check_results_folder(results: Path) -> None:
+    if results.exists() and not results.is_dir():
+        raise UsageError(f"--results {results}: expected a folder, found a file")
+
+
+def _require_store(results: Path) -> None:
+    """A store to read: the folder exists and holds at least one job."""
+    from tscl.store import job_dirs
+
+    _check_results_folder(results)
+    if not results.exists():
+        raise UsageError(
+            f"--results {results}: no such folder; `tscl run` creates it, or pass the folder "
+            "that holds your results"
+        )
+    if not job_dirs(results):
+        raise UsageError(f"--results {results}: holds no results (no jobs/ folder with jobs in it)")
+
+
+def _report_scale(results: Path, asked: str | None) -> str:
+    """The scale label a report reads ("" for jobs run without --scale): the one asked for, or
+    the only one in the store."""
+    from tscl.store import connect
+
+    present = [row[0] for row in connect(results).execute(
+        "SELECT DISTINCT scale FROM jobs ORDER BY scale").fetchall()]  # fmt: skip
+    shown = ", ".join(scale or "none" for scale in present)
+    if asked is not None:
+        label = "" if asked == "none" else asked
+        if label not in present:
+            raise UsageError(
+                f"--scale {asked}: no results at that scale in {results}; it holds: {shown}"
+            )
+        return label
+    if len(present) != 1:
+        raise UsageError(
+            f"{results} holds results of several scales ({shown}): choose one with --scale"
+        )
+    return present[0]
+
+
 def _load(file: Path, scale: str | None, only: list[str] | None):
     from tscl.dsl import load_jobs
     from tscl.plan import select
@@ -147,6 +191,7 @@ def run(
     from tscl.progress import make_reporter
 
     try:
+        _check_results_folder(results)
         selected = _load(file, scale, only)
         if executor == Executor.ray:
             _require_ray()
@@ -260,6 +305,7 @@ def plan(
     from tscl.spec import AXIS_KEYS
 
     try:
+        _check_results_folder(results)
         selected = _load(file, scale, only)
     except UsageError as error:
         raise _fail(error) from None
@@ -289,19 +335,20 @@ def plan(
         stdout.print_json(json.dumps(document))
         return
     varying = [k for k in (*AXIS_KEYS, "network") if len({str(r[k]) for r in rows}) > 1]
-    table = Table("job", "experiment", *varying, "status", box=None, header_style="bold")
+    lines = []
     for r in rows:
         progress = (
             f"{r['status']} {r['steps_done']}/{r['teacher_steps']}"
             if r["status"] in ("partial", "running", "failed")
             else r["status"]
         )
-        table.add_row(
-            r["job_id"], ",".join(r["experiments"]), *(str(r[k]) for k in varying), progress
+        lines.append(
+            [r["job_id"], ",".join(r["experiments"]), *(str(r[k]) for k in varying), progress]
         )
-    stdout.print(table)
-    stdout.print(f"{len(rows)} jobs: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
-    stdout.print(
+    print_table(["job", "experiment", *varying, "status"], lines, stdout, whole=["job"])
+    # the counts and the cost go to stderr, so that stdout in a pipe is the table alone
+    stderr.print(f"{len(rows)} jobs: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
+    stderr.print(
         f"estimated core-hours still to run: {_cost_text(cost['total'], cost['unknown'])}; an "
         'upper bound for students that learn (docs/experiments.md, "What a run costs")',
         highlight=False,
@@ -354,21 +401,35 @@ def query(
     from tscl.store import connect
 
     try:
+        _require_store(results)
         frame = connect(results).sql(sql)
         if frame is None:
             return
         data = frame.pl()
     except duckdb.Error as error:
         raise _fail(UsageError(f"query failed: {error}")) from None
+    except UsageError as error:
+        raise _fail(error) from None
     if format == TableFormat.csv:
-        sys.stdout.write(data.write_csv())
+        sys.stdout.write(_nested_as_json(data).write_csv())
     elif format == TableFormat.json:
         sys.stdout.write(data.write_json() + "\n")
     else:
-        table = Table(*data.columns, box=None, header_style="bold")
-        for row in data.iter_rows():
-            table.add_row(*(_cell(v) for v in row))
-        stdout.print(table)
+        print_table(data.columns, ([_cell(v) for v in row] for row in data.iter_rows()), stdout)
+
+
+def _nested_as_json(data):
+    """CSV has no lists or structs: write those columns as JSON text (e.g. "[0.5, 0.25]")."""
+    import polars as pl
+
+    nested = [name for name, kind in data.schema.items() if kind.is_nested()]
+    return data.with_columns(
+        pl.col(name).map_elements(
+            lambda value: json.dumps(value.to_list() if isinstance(value, pl.Series) else value),
+            return_dtype=pl.String,
+        )
+        for name in nested
+    )
 
 
 def _cell(value: object) -> str:
@@ -417,8 +478,15 @@ def report(
         bool, typer.Option("--list", help="List the reports with their thesis labels.")
     ] = False,
     scale: Annotated[
-        str, typer.Option("--scale", "-s", help="Which scale's results to show.")
-    ] = "thesis",
+        str | None,
+        typer.Option(
+            "--scale",
+            "-s",
+            metavar="NAME",
+            help="Which scale's results to show ('none': jobs run without --scale). Default: "
+            "the scale of the results in the store, when they are all of one.",
+        ),
+    ] = None,
     format: Annotated[
         ReportFormat, typer.Option("--format", "-f", help="md, latex or csv.")
     ] = ReportFormat.md,
@@ -473,20 +541,18 @@ def report(
     from tscl.reports.render import explain as explain_table
 
     if list_reports or (table is None and figure is None and not all_reports):
-        listing = Table("report", "kind", "thesis label", "title", box=None, header_style="bold")
+        listing = []
         for spec in TABLES.values():
-            listing.add_row(spec.name, "table", spec.label, spec.title)
-        listing.add_row(
-            "sample-efficiency",
-            "table",
-            "fig:sampleEfficiency",
-            "Sample-efficiency metrics vs the task alone",
-        )
+            listing.append((spec.name, "table", spec.label, spec.title))
+        listing.append(
+            ("sample-efficiency", "table", "fig:sampleEfficiency",
+             "Sample-efficiency metrics vs the task alone")
+        )  # fmt: skip
         for name, title in REFERENCE_TITLES.items():
-            listing.add_row(name, "table", reference_table(name)["label"], title)
+            listing.append((name, "table", reference_table(name)["label"], title))
         for name, (label, title) in FIGURES.items():
-            listing.add_row(name, "figure", label, title)
-        stdout.print(listing)
+            listing.append((name, "figure", label, title))
+        print_table(["report", "kind", "thesis label", "title"], listing, stdout, whole=["report"])
         return
     try:
         if compare not in (None, "thesis"):
@@ -500,25 +566,34 @@ def report(
             raise UsageError(
                 "--figure and --all need --out (a file name for a figure, a folder for --all)"
             )
-        jobs = load_jobs(experiments, scale)
+        if table in REFERENCE_TITLES:  # the thesis's own numbers: no store needed
+            _emit(render_reference(table, format.value), out)
+            return
+        _require_store(results)
+        scale = _report_scale(results, scale)
+        jobs = load_jobs(experiments, scale or None)
     except UsageError as error:
         raise _fail(error) from None
     if all_reports:
         from tscl.reports.index import write_all
 
-        stderr.print(f"wrote {write_all(jobs, results, scale, stat.value, out, str(experiments))}")
+        index, empty = write_all(jobs, results, scale, stat.value, out, str(experiments))
+        stderr.print(f"wrote {index}")
+        for name in empty:
+            stderr.print(f"figure {name}: no data (no done job at scale {scale or 'none'})")
+        if strict and empty:
+            raise typer.Exit(1)
         return
     if figure is not None:
         fig, drawn = make_figure(figure, jobs, results, scale)
         for path in save(fig, out):
             stderr.print(f"wrote {path}")
+        if drawn.empty:
+            stderr.print(f"figure {figure}: no data (no done job at scale {scale or 'none'})")
         for item in drawn.missing:
-            stderr.print(f"missing: {item} (no done job at scale {scale})")
-        if strict and drawn.missing:
+            stderr.print(f"missing: {item} (no done job at scale {scale or 'none'})")
+        if strict and (drawn.missing or drawn.empty):
             raise typer.Exit(1)
-        return
-    if table in REFERENCE_TITLES:
-        _emit(render_reference(table, format.value), out)
         return
     if table == "sample-efficiency":
         from tscl.reports.efficiency import markdown as efficiency_markdown
@@ -549,10 +624,7 @@ def tasks(suite: Annotated[str, typer.Argument(help="The suite.")] = "minigrid")
         found = get_suite(suite)
     except ValueError as error:
         raise _fail(UsageError(str(error))) from None
-    table = Table("task", "max_steps", box=None, header_style="bold")
-    for task in found.tasks:
-        table.add_row(task, str(found.max_steps(task)))
-    stdout.print(table)
+    print_table(["task", "max_steps"], [(t, found.max_steps(t)) for t in found.tasks], stdout)
 
 
 if __name__ == "__main__":

@@ -36,7 +36,10 @@ _SUB_TYPES = {
 _EXPERIMENT_ONLY = ("description", "include", "exclude")
 _TOP_LEVEL = ("defaults", "scale", "experiment")
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
-DEFAULT_SCALE = "thesis"
+# `--scale thesis` works in any file: the built-in defaults are the thesis's budgets, and a
+# [scale.thesis] table (as in the repository's experiments.toml) only restates or adjusts them.
+THESIS_SCALE = "thesis"
+NO_SCALE = ""
 
 
 @dataclass(frozen=True)
@@ -93,14 +96,20 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
         if key not in _TOP_LEVEL:
             raise document.error((key,), f"unknown top-level key; allowed: {', '.join(_TOP_LEVEL)}")
     defaults = _flat_values(document, ("defaults",), _table(document, ("defaults",)))
-    scale = scale or DEFAULT_SCALE
     scales = _table(document, ("scale",))
-    if scale not in scales and scale != DEFAULT_SCALE:
-        known = sorted({*scales, DEFAULT_SCALE})
+    if scale is not None and scale not in scales and scale != THESIS_SCALE:
+        known = sorted({*scales, THESIS_SCALE})
         raise DSLError(
             document.path, None, None, f"unknown scale {scale!r}; defined: {', '.join(known)}"
         )
-    overrides = _flat_values(document, ("scale", scale), _table(document, ("scale", scale)))
+    # No --scale: no preset, the file's own values, recorded with scale "" ("none"), so that a
+    # hand-set budget is never labelled the thesis's.
+    overrides = (
+        _flat_values(document, ("scale", scale), _table(document, ("scale", scale)))
+        if scale is not None
+        else {}
+    )
+    scale = scale or NO_SCALE
     for name in scales:
         _flat_values(document, ("scale", name), _table(document, ("scale", name)))
     experiments = _table(document, ("experiment",))

@@ -55,6 +55,8 @@ class JobSpec:
     task: the task of a single-task ("none") job; target: the target task of the target reward.
     backend: the suite's engine ("" = its default; minigrid: "arrays" or "minigrid", which give
     identical rows and so are not part of the job id; football: "envpool" or "gfootball").
+    scale: the `[scale.NAME]` preset the job was planned with ("" when none, shown as "none");
+    a label, but part of the id, so that results of different scales never mix.
     episode_limit: truncate every episode (training and evaluation) after this many steps;
     0 (the thesis) keeps each task's own limit. The smoke scale sets it so that CPU tests need
     not play football's 3,000-frame full games.
@@ -94,7 +96,7 @@ class JobSpec:
     episode_limit: int = 0
     student: StudentConfig = field(default_factory=StudentConfig)
     teacher_ppo: TeacherPPOConfig = field(default_factory=TeacherPPOConfig)
-    scale: str = "thesis"
+    scale: str = ""
     algorithm_version: int = ALGORITHM_VERSION
 
     def to_dict(self) -> dict[str, Any]:

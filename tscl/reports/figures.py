@@ -20,6 +20,7 @@ import matplotlib
 matplotlib.use("Agg")  # files only, no display
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from tscl.dsl import PlannedJob
 from tscl.plan import matches
@@ -138,6 +139,10 @@ class Drawn:
     series: dict[str, list[str]]
     missing: list[str]
 
+    @property
+    def empty(self) -> bool:
+        return not any(self.series.values())
+
 
 def curve_figure(
     figure: CurveFigure, jobs: Sequence[PlannedJob], results: Path, scale: str
@@ -217,7 +222,7 @@ def cnn_vs_mlp(jobs: Sequence[PlannedJob], results: Path, scale: str) -> tuple[p
         ax.bar(positions + (k - 0.5) * width, np.nan_to_num(best), width, label=net.upper())
         drawn["final return"].append(net.upper())
     ax.set_xticks(positions, TASKS, rotation=60, ha="right", fontsize="small")
-    ax.set_ylabel("mean return at the end of training (best seed)")
+    ax.set_ylabel("final mean return\n(best seed)")  # two short lines: a long one was clipped
     ax.legend()
     ax.set_title(f"MLP vs CNN students (fig:cnnvsmlp, scale {scale})")
     fig.tight_layout()
@@ -259,7 +264,13 @@ def teacher_sampling(
     right.plot([s for s, _ in rewards], [r for _, r in rewards])
     right.set_xlabel("CMDP step")
     right.set_ylabel("teacher reward (total mean return)")
-    fig.suptitle(f"PPO teacher {best} (fig:sampleProbability, scale {scale})")
+    for axis in (left, right):  # CMDP steps are whole numbers
+        axis.xaxis.set_major_locator(MaxNLocator(integer=True))
+    seed = next(j.spec.seed for j in jobs if j.job_id == best)
+    fig.suptitle(
+        f"PPO teacher (PTR observation, policy transfer): task sampling and teacher reward\n"
+        f"best seed: {seed} (job {best}); fig:sampleProbability, scale {scale or 'none'}"
+    )
     fig.tight_layout()
     return fig, Drawn({"probabilities": list(TASKS)}, [])
 
@@ -267,18 +278,26 @@ def teacher_sampling(
 def make_figure(
     name: str, jobs: Sequence[PlannedJob], results: Path | str, scale: str
 ) -> tuple[plt.Figure, Drawn]:
+    """The figure `name` from the done jobs of `scale`; one with nothing to draw says so on it."""
     results = Path(results)
     if name in CURVE_FIGURES:
-        return curve_figure(CURVE_FIGURES[name], jobs, results, scale)
-    if name == "cnn-vs-mlp":
-        return cnn_vs_mlp(jobs, results, scale)
-    if name == "teacher-sampling":
-        return teacher_sampling(jobs, results, scale)
-    if name == "value-shaping":
+        fig, drawn = curve_figure(CURVE_FIGURES[name], jobs, results, scale)
+    elif name == "cnn-vs-mlp":
+        fig, drawn = cnn_vs_mlp(jobs, results, scale)
+    elif name == "teacher-sampling":
+        fig, drawn = teacher_sampling(jobs, results, scale)
+    elif name == "value-shaping":
         from tscl.reports.value_shaping import value_shaping
 
-        return value_shaping(jobs, results, scale)
-    raise ValueError(f"unknown figure {name!r}; figures: {', '.join(FIGURES)}")
+        fig, drawn = value_shaping(jobs, results, scale)
+    else:
+        raise ValueError(f"unknown figure {name!r}; figures: {', '.join(FIGURES)}")
+    if drawn.empty:
+        label, title = FIGURES[name]
+        fig.suptitle(f"{title} ({label})")
+        fig.text(0.5, 0.5, f"no data: no done job at scale {scale or 'none'}", ha="center",
+                 va="center", fontsize=14, color="0.4")  # fmt: skip
+    return fig, drawn
 
 
 def save(fig: plt.Figure, out: Path) -> list[Path]:

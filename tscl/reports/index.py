@@ -25,7 +25,8 @@ def write_all(
     stat: str,
     out: Path,
     experiments_file: str,
-) -> Path:
+) -> tuple[Path, list[str]]:
+    """Writes the folder; returns the index and the figures that had no data to draw."""
     out.mkdir(parents=True, exist_ok=True)
     statuses = {j.job_id: job_status(results, j).status for j in jobs}
     parts = [f"# tscl reports (scale {scale}, stat {stat})", ""]
@@ -42,12 +43,15 @@ def write_all(
         reference = render_reference(name, "md")
         atomic_write_bytes(out / f"{name}.md", reference.encode())
         parts += [reference, ""]
+    empty = []
     for name, (label, title) in FIGURES.items():
         fig, drawn = make_figure(name, jobs, results, scale)
+        if drawn.empty:
+            empty.append(name)
         save(fig, out / name)
         parts += [f"### {title} ({label})", "", f"![{name}]({name}.png) ([PDF]({name}.pdf))", ""]
         if drawn.missing:
             parts += ["Missing: " + "; ".join(drawn.missing), ""]
     index = out / "index.md"
     atomic_write_bytes(index, "\n".join(parts).encode())
-    return index
+    return index, empty

@@ -1,0 +1,46 @@
+"""Tables on stdout: aligned for a person at a terminal, plain for a pipe.
+
+On a terminal a table is drawn by Rich with every column folding rather than truncating (an id
+or a name a user must type is never cut to "gridworld-transfer-ba…"); in a pipe or a file it is
+tab-separated lines, one per row, headers first, never wrapped, for `cut`, `awk` and spreadsheets.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterable, Sequence
+
+from rich.console import Console
+from rich.table import Table
+
+
+def print_table(
+    columns: Sequence[str],
+    rows: Iterable[Sequence[object]],
+    console: Console | None = None,
+    whole: Sequence[str] = (),
+) -> None:
+    """`whole`: columns never broken across lines (ids to copy); the others fold."""
+    console = console or Console(soft_wrap=True)
+    rows = [[_plain(v) for v in row] for row in rows]
+    if not console.is_terminal:
+        out = console.file if console.file is not None else sys.stdout
+        for line in (columns, *rows):
+            out.write("\t".join(_plain(v) for v in line) + "\n")
+        out.flush()
+        return
+    table = Table(box=None, header_style="bold")
+    for index, name in enumerate(columns):
+        if name in whole:
+            width = max([len(name), *(len(row[index]) for row in rows)])
+            table.add_column(name, no_wrap=True, min_width=width)
+        else:
+            table.add_column(name, overflow="fold")
+    for row in rows:
+        table.add_row(*row)
+    console.print(table, highlight=False, soft_wrap=False)
+
+
+def _plain(value: object) -> str:
+    # a tab or a newline inside a value would break the row apart
+    return str(value).replace("\t", " ").replace("\n", " ")
