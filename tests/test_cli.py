@@ -102,3 +102,66 @@ def test_a_failing_job_does_not_stop_the_others_and_exits_1(tmp_path):
     failed = [j for j in plan["jobs"] if j["status"] == "failed"]
     assert len(failed) == 1 and "NonFiniteLossError" in failed[0]["error"]
     assert plan["counts"]["done"] == 1
+
+
+def test_help_keeps_brackets_shows_real_defaults_and_teaches_with_examples():
+    run_help = tscl("run", "--help").stdout
+    assert "[scale.NAME]" in run_help and "'tscl[ray]'" in run_help  # not eaten as markup
+    assert "[default: (the number of cores)" in " ".join(run_help.split())
+    assert "--scale NAME" in run_help and "--only KEY=VALUE" in run_help
+    for command in ("run", "plan", "query", "report", "tasks"):
+        text = tscl(command, "--help").stdout
+        assert "Examples:" in text, command
+        assert "<bool>" not in text and "<list[str]>" not in text, command
+
+
+def test_a_damaged_done_job_is_named_and_the_printed_rerun_repairs_it(tmp_path):
+    from pathlib import Path
+
+    experiments = str(Path(__file__).resolve().parents[1] / "experiments.toml")
+    results = tmp_path / "results"
+    selection = ("--scale", "smoke", "--only", "experiment=gridworld-none", "--only", "seed=1")
+    assert tscl("run", experiments, *selection, "-r", str(results)).returncode == 0
+    victim = sorted((results / "jobs").iterdir())[0]
+    (victim / "evals.parquet").unlink()  # store damage: the job row still says done
+    (victim / "final.parquet").unlink()
+    report = tscl(
+        "report", "-t", "gridworld-best", "--experiments", experiments, "-r", str(results)
+    )
+    assert "marked done but their rows are missing" in report.stderr, report.stderr
+    [command] = [line.strip() for line in report.stderr.splitlines() if "--rerun" in line]
+    assert command == f"tscl run {experiments} --scale smoke --rerun job={victim.name}"
+    # the other missing jobs (seeds 2 and 3, and the curricula) get the shortest selection
+    [fill] = [line for line in report.stderr.splitlines() if "--only" in line]
+    assert sorted(f.strip() for f in fill.split("--only ")[1:]) == [
+        "experiment=gridworld-best",
+        "experiment=gridworld-none",
+    ], fill
+    repaired = tscl(*command.split()[1:], *selection, "-r", str(results))
+    assert repaired.returncode == 0, repaired.stderr
+    assert (victim / "evals.parquet").exists()
+    again = tscl("report", "-t", "gridworld-best", "--experiments", experiments, "-r", str(results))
+    assert "marked done" not in again.stderr
+
+
+def test_the_fill_hint_is_the_shortest_selection():
+    from tscl.dsl import Document, expand
+    from tscl.plan import shortest_selection
+
+    jobs = expand(Document.parse("""
+    [experiment.a]
+    teacher = "none"
+    task = ["Empty-5x5", "Empty-6x6"]
+    seed = [1, 2, 3]
+    [experiment.b]
+    teacher = "uniform"
+    seed = [1, 2, 3]
+    """), "thesis")  # fmt: skip
+    done = {j.job_id: "done" for j in jobs if j.spec.seed != 2}
+    wanted = [j for j in jobs if j.spec.seed == 2]  # one of a's tasks, one of b's
+    assert shortest_selection(wanted, jobs, done) == ["experiment=a", "experiment=b"]
+    # all of experiment a is wanted but seed 2 of b is not: --only experiment=a is enough
+    wanted = [j for j in jobs if "a" in j.experiments and j.spec.seed == 2]
+    assert shortest_selection(wanted, jobs, {}) == ["experiment=a", "seed=2"]
+    # a single job: its id is shorter than any selection
+    assert shortest_selection(wanted[:1], jobs, {}) == [f"job={wanted[0].job_id}"]

@@ -34,24 +34,32 @@ stdout = Console(soft_wrap=True)
 stderr = Console(stderr=True, soft_wrap=True)
 _state = {"debug": False}
 
-FileArg = Annotated[Path, typer.Argument(help="The experiments file, e.g. experiments.toml.")]
+FileArg = Annotated[
+    Path, typer.Argument(metavar="FILE", help="The experiments file, e.g. experiments.toml.")
+]
 ScaleOpt = Annotated[
     str | None,
     typer.Option(
         "--scale",
         "-s",
-        help="Budget preset from [scale.NAME] (smoke, mini, thesis). Default: thesis.",
+        metavar="NAME",
+        help="Budget preset from the file's [scale.NAME] tables (the repository's: smoke, mini, "
+        "thesis). Without it the file's own values are used and the jobs are recorded with "
+        "scale 'none'.",
     ),
 ]
 OnlyOpt = Annotated[
     list[str] | None,
     typer.Option(
         "--only",
+        metavar="KEY=VALUE",
         help="Keep jobs with KEY=VALUE (experiment, job, or any parameter such as task, seed, "
         "student.learning_rate). Repeat a key for any of several values; different keys must all match.",
     ),
 ]
-ResultsOpt = Annotated[Path, typer.Option("--results", "-r", help="The results folder.")]
+ResultsOpt = Annotated[
+    Path, typer.Option("--results", "-r", metavar="FOLDER", help="The results folder.")
+]
 
 
 class TableFormat(StrEnum):
@@ -152,7 +160,9 @@ def run(
             "--jobs",
             "-j",
             min=1,
-            help="Jobs run at once, one worker process each. Default: the number of cores. A job "
+            metavar="N",
+            show_default="the number of cores",
+            help="Jobs run at once, one worker process each. A job "
             "evaluates on its share of the cores (--jobs 1 on an idle machine: all of them), or on "
             "its resources.cpus if that is more.",
         ),
@@ -170,6 +180,7 @@ def run(
         str | None,
         typer.Option(
             "--address",
+            metavar="HOST:PORT",
             help="Ray: join this cluster (HOST:PORT or auto); default: start a local one with --jobs CPUs.",
         ),
     ] = None,
@@ -182,22 +193,43 @@ def run(
             f"{CONFIRM_ABOVE_CORE_HOURS:g} core-hours (needed when not on a terminal).",
         ),
     ] = False,
+    rerun: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--rerun",
+            metavar="KEY=VALUE",
+            help="Delete what the store holds for the selected jobs matching KEY=VALUE (as "
+            "--only), and run them again from scratch: repairs a damaged job.",
+        ),
+    ] = None,
 ) -> None:
     """Run the pending, partial and failed jobs of the grid; resume each from its last checkpoint.
 
-    Exit code 0 when every selected job is done, 1 when any failed, 2 on bad input.
+    Prints the estimated cost first; above 2 core-hours it asks (off a terminal: needs --yes).
+    Ctrl-C stops every worker within seconds and prints the command that resumes. Exit code 0
+    when every selected job is done, 1 when any failed, 2 on bad input, 130/143 when stopped.
+
+    \b
+    Examples:
+      tscl run experiments.toml --scale smoke --only experiment=gridworld-best
+      tscl run experiments.toml --scale mini --only task=Empty-5x5 --jobs 2
+      tscl run experiments.toml --scale thesis --only experiment=gridworld-none --yes
+      tscl run experiments.toml --scale smoke --executor ray --address auto
     """
-    from tscl.plan import job_status
+    from tscl.plan import JobStatus, job_status, select
     from tscl.progress import make_reporter
 
     try:
         _check_results_folder(results)
         selected = _load(file, scale, only)
+        again = select(selected, rerun) if rerun else []
         if executor == Executor.ray:
             _require_ray()
     except UsageError as error:
         raise _fail(error) from None
     statuses = {j.job_id: job_status(results, j) for j in selected}
+    for job in again:
+        statuses[job.job_id] = JobStatus("pending", 0)
     todo = [j for j in selected if statuses[j.job_id].status != "done"]
     if not todo:
         stderr.print(f"all {len(selected)} selected jobs are done; nothing to run")
@@ -206,6 +238,10 @@ def run(
     cost = estimate((j.spec, statuses[j.job_id].steps_done) for j in todo)
     if cost.core_hours > CONFIRM_ABOVE_CORE_HOURS and not yes:
         _confirm_cost(cost, workers)
+    try:
+        _discard(results, again)
+    except UsageError as error:
+        raise _fail(error) from None
     resumed = sum(statuses[j.job_id].status in ("partial", "failed") for j in todo)
     where = (
         f"on Ray ({address or f'local cluster, {jobs} CPUs'})"
@@ -241,6 +277,18 @@ def run(
         stderr.print(f"  failed: {job_id}  (log: {results}/jobs/{job_id}/log.txt)")
     if failed:
         raise typer.Exit(1)
+
+
+def _discard(results: Path, jobs: list) -> None:
+    """--rerun: empty each job's folder (not while another process runs the job)."""
+    from tscl.store import JobStore
+
+    for job in jobs:
+        if not JobStore(results, job.job_id).discard():
+            raise UsageError(
+                f"--rerun: job {job.job_id} is running in another process; not touched"
+            )
+        stderr.print(f"discarded what the store held for job {job.job_id}; it runs from scratch")
 
 
 def _confirm_cost(cost: Estimate, workers: int) -> None:
@@ -300,7 +348,14 @@ def plan(
     ] = PlanFormat.table,
 ) -> None:
     """List the jobs of the grid with their status (done, running, partial with progress, failed,
-    pending) and the counts."""
+    pending), the counts and the estimated core-hours still to run. Starts nothing.
+
+    \b
+    Examples:
+      tscl plan experiments.toml --scale smoke
+      tscl plan experiments.toml --scale thesis --only experiment=gridworld-best
+      tscl plan experiments.toml --scale mini --format json | jq '.core_hours.total'
+    """
     from tscl.plan import STATUSES, job_status
     from tscl.spec import AXIS_KEYS
 
@@ -385,16 +440,25 @@ def _cost_text(hours: float, unknown: int) -> str:
 @app.command()
 def query(
     sql: Annotated[
-        str, typer.Argument(help="DuckDB SQL over the tables jobs, steps, evals, train, final.")
+        str,
+        typer.Argument(
+            metavar="SQL", help="DuckDB SQL over the tables jobs, steps, evals, train, final."
+        ),
     ],
     results: ResultsOpt = Path("results"),
     format: Annotated[
         TableFormat, typer.Option("--format", "-f", help="table, csv or json.")
     ] = TableFormat.table,
 ) -> None:
-    """Run SQL over the result store, e.g.
+    """Run DuckDB SQL over the result store (tables: docs/store.md).
 
-    tscl query "SELECT task, max(mean_return) FROM evals GROUP BY task"
+    In a pipe the table is tab-separated; --format csv writes list columns as JSON text.
+
+    \b
+    Examples:
+      tscl query "SELECT task, max(mean_return) FROM evals GROUP BY task"
+      tscl query "SELECT job_id, status, steps_done FROM jobs WHERE status <> 'done'"
+      tscl query "SELECT * FROM evals WHERE task = 'Empty-5x5'" --format csv > evals.csv
     """
     import duckdb
 
@@ -464,11 +528,14 @@ def _emit(text: str, out: Path | None) -> None:
 @app.command()
 def report(
     table: Annotated[
-        str | None, typer.Option("--table", "-t", help="The table to build (see --list).")
+        str | None,
+        typer.Option("--table", "-t", metavar="NAME", help="The table to build (see --list)."),
     ] = None,
     figure: Annotated[
         str | None,
-        typer.Option("--figure", help="The figure to draw, as PNG and PDF (see --list)."),
+        typer.Option(
+            "--figure", metavar="NAME", help="The figure to draw, as PNG and PDF (see --list)."
+        ),
     ] = None,
     all_reports: Annotated[
         bool,
@@ -502,6 +569,7 @@ def report(
         typer.Option(
             "--out",
             "-o",
+            metavar="PATH",
             help="Table: a file (default stdout). Figure: FILE (.png and .pdf). --all: a folder.",
         ),
     ] = None,
@@ -512,24 +580,41 @@ def report(
         bool, typer.Option("--explain", help="List the jobs, seeds and rows behind every cell.")
     ] = False,
     experiments: Annotated[
-        Path, typer.Option("--experiments", help="The experiments file that declares the jobs.")
+        Path,
+        typer.Option(
+            "--experiments", metavar="FILE", help="The experiments file that declares the jobs."
+        ),
     ] = Path("experiments.toml"),
     compare: Annotated[
         str | None,
         typer.Option(
-            "--compare", help="thesis: show the thesis's number and the difference in every cell."
+            "--compare",
+            metavar="thesis",
+            help="thesis: show the thesis's number and the difference in every cell.",
         ),
     ] = None,
     threshold: Annotated[
         float,
-        typer.Option("--threshold", help="sample-efficiency: the return of 'time to threshold'."),
+        typer.Option(
+            "--threshold",
+            metavar="RETURN",
+            help="sample-efficiency: the return of 'time to threshold'.",
+        ),
     ] = 0.5,
     results: ResultsOpt = Path("results"),
 ) -> None:
-    """Regenerate a thesis table from the store, saying exactly which cells are missing.
+    """Regenerate a thesis table or figure from the store, saying exactly which cells are missing.
 
     Cells are the thesis's (rows, columns, best value per row in bold); a missing or partial cell
     says so, and the summary on stderr gives the `tscl run` that fills it.
+
+    \b
+    Examples:
+      tscl report --list
+      tscl report --table gridworld-best --scale smoke
+      tscl report --table gridworld-transfer --stat iqm --compare thesis
+      tscl report --figure learning-curves --out figures/curves
+      tscl report --all --out reports/
     """
     from tscl.dsl import load_jobs
     from tscl.plan import job_status
@@ -608,16 +693,25 @@ def report(
     _emit(RENDERERS[format.value](result, compare == "thesis"), out)
     if explain:
         sys.stdout.write(explain_table(result))
-    needed = {job_id for cell in result.cells for job_id in cell.needed}
-    statuses = {j.job_id: job_status(results, j).status for j in jobs if j.job_id in needed}
-    stderr.print(summary(result, statuses, str(experiments)), highlight=False, end="")
+    statuses = {j.job_id: job_status(results, j).status for j in jobs}
+    stderr.print(summary(result, statuses, str(experiments), jobs), highlight=False, end="")
     if strict and any(c.status in ("missing", "partial", "undeclared") for c in result.cells):
         raise typer.Exit(1)
 
 
 @app.command()
-def tasks(suite: Annotated[str, typer.Argument(help="The suite.")] = "minigrid") -> None:
-    """List the tasks of a suite with their episode limits."""
+def tasks(
+    suite: Annotated[
+        str, typer.Argument(metavar="SUITE", help="minigrid or football.")
+    ] = "minigrid",
+) -> None:
+    """List the tasks of a suite with their episode limits.
+
+    \b
+    Examples:
+      tscl tasks
+      tscl tasks football
+    """
     from tscl.envs import get_suite
 
     try:

@@ -95,3 +95,45 @@ def job_status(results: Path | str, job: PlannedJob) -> JobStatus:
 def matches(job: PlannedJob, filters: dict) -> bool:
     """Whether `job` has every KEY=VALUE of `filters` (the `--only` comparison rules)."""
     return all(_matches(key, _value(job, key), {str(value)}) for key, value in filters.items())
+
+
+def shortest_selection(wanted: Sequence[PlannedJob], jobs: Sequence[PlannedJob],
+                       statuses: dict[str, str]) -> list[str]:  # fmt: skip
+    """The fewest `--only` filters that select every job of `wanted` out of `jobs`, for a hint
+    such as "to fill them: tscl run ... --only experiment=gridworld-transfer".
+
+    Experiments are chosen to cover `wanted` (greedily: most wanted jobs first, then fewest other
+    unfinished jobs); then a parameter all wanted jobs share (a seed, a task) is added when it
+    leaves out unfinished jobs that are not wanted. Finished jobs cost nothing: `tscl run` skips
+    them. Falls back to `--only job=ID` for each job when that is shorter.
+    """
+    wanted_ids = {j.job_id for j in wanted}
+    if not wanted_ids:
+        return []
+
+    def extra(selection: Sequence[PlannedJob]) -> int:
+        return sum(
+            j.job_id not in wanted_ids and statuses.get(j.job_id) != "done" for j in selection
+        )
+
+    uncovered, chosen = set(wanted_ids), []
+    candidates = sorted({e for j in wanted for e in j.experiments})
+    members = {name: [j for j in jobs if name in j.experiments] for name in candidates}
+    while uncovered:
+        covered = {name: uncovered & {j.job_id for j in members[name]} for name in candidates}
+        best = min(candidates, key=lambda name: (-len(covered[name]), extra(members[name])))
+        chosen.append(best)
+        uncovered -= covered[best]
+    filters = [f"experiment={name}" for name in chosen]
+    selected = [j for j in jobs if set(j.experiments) & set(chosen)]
+    for key in ("seed", "task", "teacher", "observation", "transfer", "reward"):
+        values = {str(getattr(j.spec, key)) for j in wanted}
+        if len(values) != 1:
+            continue
+        (value,) = values
+        narrowed = [j for j in selected if str(getattr(j.spec, key)) == value]
+        if extra(narrowed) < extra(selected):
+            filters.append(f"{key}={value}")
+            selected = narrowed
+    by_id = [f"job={job_id}" for job_id in sorted(wanted_ids)]
+    return by_id if len(" ".join(by_id)) < len(" ".join(filters)) else filters

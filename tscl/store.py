@@ -127,6 +127,24 @@ class JobStore:
             finally:
                 fcntl.flock(handle, fcntl.LOCK_UN)
 
+    def discard(self) -> bool:
+        """Delete everything the job's folder holds except its lock (rows, checkpoint, logs), so
+        that it runs again from scratch. False (and nothing deleted) if another process holds
+        the job. Nothing to discard is not an error."""
+        if not self.dir.exists():
+            return True
+        with self.lock() as acquired:
+            if not acquired:
+                return False
+            for entry in self.dir.iterdir():
+                if entry.name == "lock":
+                    continue
+                if entry.is_dir():
+                    shutil.rmtree(entry)
+                else:
+                    entry.unlink()
+        return True
+
     def is_locked(self) -> bool:
         if not (self.dir / "lock").exists():
             return False

@@ -34,7 +34,13 @@ def write_all(
         result = build_table(spec, jobs, results, scale, stat)
         table = markdown(result)
         atomic_write_bytes(out / f"{name}.md", table.encode())
-        parts += [table, "```", summary(result, statuses, experiments_file).rstrip(), "```", ""]
+        parts += [
+            table,
+            "```",
+            summary(result, statuses, experiments_file, jobs).rstrip(),
+            "```",
+            "",
+        ]
     rows, missing = sample_efficiency(jobs, results, scale)
     efficiency = efficiency_markdown(rows, missing, scale, 0.5)
     atomic_write_bytes(out / "sample-efficiency-metrics.md", efficiency.encode())

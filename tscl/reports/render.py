@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
+from tscl.dsl import PlannedJob
+from tscl.plan import shortest_selection
 from tscl.reports.build import Cell, TableResult
 from tscl.reports.thesis import thesis_cells
 
@@ -168,17 +170,29 @@ def csv_text(result: TableResult, compare: bool = False) -> str:
 RENDERERS = {"md": markdown, "latex": latex, "csv": csv_text}
 
 
-def summary(result: TableResult, statuses: dict[str, str], experiments_file: str) -> str:
-    """What is missing, and the `tscl run` that fills it."""
+def summary(
+    result: TableResult,
+    statuses: dict[str, str],
+    experiments_file: str,
+    jobs: Sequence[PlannedJob] = (),
+) -> str:
+    """What is missing, and the `tscl run` that fills it (the shortest `--only` selection of
+    `jobs` that does, tscl.plan.shortest_selection). A job that is done but whose rows are not in
+    the store is damaged: `--rerun` runs it again from scratch."""
     cells = [c for c in result.cells if c.status != "n/a"]
     complete = sum(c.status == "complete" for c in cells)
-    lines = [f"{complete} of {len(cells)} cells complete (scale {result.scale})."]
+    scale = result.scale or "none"
+    lines = [f"{complete} of {len(cells)} cells complete (scale {scale})."]
     undeclared = sum(c.status == "undeclared" for c in cells)
     if undeclared:
         lines.append(
             f"{undeclared} cells have no job declared in {experiments_file} at this scale."
         )
     missing = result.missing_jobs()
+    damaged = [j for j in missing if statuses.get(j) == "done"]
+    missing = [j for j in missing if j not in damaged]
+    planned = {j.job_id: j for j in jobs}
+    run = f"tscl run {experiments_file}" + (f" --scale {result.scale}" if result.scale else "")
     if missing:
         by_status: dict[str, int] = {}
         for job_id in missing:
@@ -190,10 +204,17 @@ def summary(result: TableResult, statuses: dict[str, str], experiments_file: str
             + ", ".join(f"{n} {s}" for s, n in sorted(by_status.items()))
             + "); to fill them:"
         )
+        if all(j in planned for j in missing):
+            selection = shortest_selection([planned[j] for j in missing], jobs, statuses)
+        else:
+            selection = [f"job={j}" for j in missing]
+        lines.append(f"  {run} " + " ".join(f"--only {f}" for f in selection))
+    if damaged:
         lines.append(
-            f"  tscl run {experiments_file} --scale {result.scale} "
-            + " ".join(f"--only job={j}" for j in missing)
+            f"{len(damaged)} jobs are marked done but their rows are missing from the store "
+            "(damaged); to run them again from scratch:"
         )
+        lines.append(f"  {run} " + " ".join(f"--rerun job={j}" for j in damaged))
     return "\n".join(lines) + "\n"
 
 
