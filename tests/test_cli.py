@@ -165,3 +165,31 @@ def test_the_fill_hint_is_the_shortest_selection():
     assert shortest_selection(wanted, jobs, {}) == ["experiment=a", "seed=2"]
     # a single job: its id is shorter than any selection
     assert shortest_selection(wanted[:1], jobs, {}) == [f"job={wanted[0].job_id}"]
+
+
+def test_finished_jobs_keep_only_what_they_need_and_prune_cleans_older_stores(tmp_path):
+    import torch
+
+    from tscl import curriculum
+    from tscl.dsl import load_jobs
+    from tscl.store import JobStore
+
+    grid = write_grid(tmp_path, steps=2)
+    results = tmp_path / "results"
+    assert tscl("run", str(grid), "--scale", "tiny", "-r", str(results)).returncode == 0
+    job = load_jobs(grid, "tiny")[0]
+    store = JobStore(results, job.job_id)
+    assert store.final_path.exists() and not store.checkpoint_path.exists()
+    final = store.load_final()
+    # a store written before: a finished job with its full checkpoint and no final models
+    state = curriculum.initial_state(job.spec)
+    state.student.model.load_state_dict(final["student"])
+    store.save_checkpoint(curriculum.state_dict(state))
+    store.final_path.unlink()
+    pruned = tscl("prune", "-r", str(results))
+    assert pruned.returncode == 0 and "pruned 1 finished jobs" in pruned.stderr, pruned.stderr
+    assert not store.checkpoint_path.exists()
+    student, previous = curriculum.load_final_models(job.spec, store.load_final())
+    for name, tensor in final["student"].items():
+        assert torch.equal(student.state_dict()[name], tensor)
+    assert previous is None  # policy transfer: no shaping value function

@@ -36,8 +36,11 @@ def test_value_shaping_draws_the_shaping_value_of_both_transfers(tmp_path):
     assert len(fig.axes) == 8  # 4 heat maps and their colour bars
 
     job = jobs[0]
-    state = curriculum.load_state(job.spec, JobStore(tmp_path, job.job_id).load_checkpoint())
-    values = value_map(state.previous_value, "Empty-8x8")
+    store = JobStore(tmp_path, job.job_id)
+    # a finished job keeps its final models and drops what only a resume needs
+    assert store.final_path.exists() and not store.checkpoint_path.exists()
+    _, previous = curriculum.load_final_models(job.spec, store.load_final())
+    values = value_map(previous, "Empty-8x8")
     assert values.shape == (8, 8)
     assert np.isnan(values[0]).all() and np.isnan(values[6, 6])  # walls and the goal
     assert np.isfinite(values[1:7, 1:7]).sum() == 35
@@ -53,5 +56,5 @@ def test_value_shaping_draws_the_shaping_value_of_both_transfers(tmp_path):
     with torch.no_grad():
         # (a batch of one may round differently from the batch of 35 in the last bits)
         assert values[3, 2] == pytest.approx(
-            state.previous_value.value(torch.from_numpy(obs)).item(), rel=1e-5
+            previous.value(torch.from_numpy(obs)).item(), rel=1e-5
         )

@@ -700,6 +700,46 @@ def report(
 
 
 @app.command()
+def prune(results: ResultsOpt = Path("results")) -> None:
+    """Free the disk that finished jobs no longer need: their checkpoints and PCA bases.
+
+    A finished job keeps its rows, spec, log and final student (final_student.pt, written from
+    the checkpoint for jobs finished before tscl did this itself); unfinished jobs are not
+    touched (docs/store.md lists every file).
+
+    \b
+    Examples:
+      tscl prune
+      tscl prune --results /shared/tscl-results
+    """
+    from tscl.store import JobStore, job_dirs
+
+    try:
+        _require_store(results)
+    except UsageError as error:
+        raise _fail(error) from None
+    freed, pruned = 0, 0
+    for folder in job_dirs(results):
+        store = JobStore(results, folder.name)
+        with store.lock() as acquired:
+            row = store.job_row() if acquired else None
+            if not row or row["status"] != "done":
+                continue
+            if not store.final_path.exists() and store.checkpoint_path.exists():
+                saved = store.load_checkpoint()
+                models = {
+                    "student": saved["student"]["model"],
+                    "previous_value": saved["previous_value"],
+                }
+                store.save_final(models)
+                freed -= store.final_path.stat().st_size
+            released = store.drop_resume_files()
+            freed += released
+            pruned += released > 0
+    stderr.print(f"pruned {pruned} finished jobs, freed {freed / 2**20:.1f} MiB in {results}/")
+
+
+@app.command()
 def tasks(
     suite: Annotated[
         str, typer.Argument(metavar="SUITE", help="minigrid or football.")

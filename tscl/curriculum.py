@@ -248,3 +248,29 @@ def learning_curve(
     for _, record in run(spec, eval_tasks=tasks):
         assert record.evals is not None
         yield CurvePoint(record.student_steps, record.evals)
+
+
+def final_models(state: JobState) -> dict:
+    """What a finished job keeps (tscl/store.py, `final_student.pt`): the final student's
+    weights, and the frozen value function of reward shaping if the job has one, without the
+    optimizer, teacher or history a resume would need (a third of a checkpoint's size)."""
+    return {
+        "student": state.student.model.state_dict(),
+        "previous_value": None
+        if state.previous_value is None
+        else state.previous_value.state_dict(),
+    }
+
+
+def load_final_models(spec: JobSpec, saved: dict) -> tuple[ActorCritic, ActorCritic | None]:
+    """(final student, v_prev or None) from `final_models` output or from a full checkpoint."""
+    suite = job_suite(spec)
+    student = make_student(suite, spec.student, torch_generator(spec.seed, "student-init")).model
+    weights = saved["student"]
+    student.load_state_dict(weights["model"] if "optimizer" in weights else weights)
+    previous = None
+    if saved.get("previous_value") is not None:
+        previous = frozen_copy(student)
+        previous.load_state_dict(saved["previous_value"])
+    return student, previous
+

@@ -196,7 +196,9 @@ def run_job(
             if final_rows:
                 store.write_part("final", spec.teacher_steps, final_rows)
             store.compact()
+            store.save_final(curriculum.final_models(state))
             store.write_job_row(row.make(DONE, spec.teacher_steps))
+            store.drop_resume_files()  # killed before this: `tscl prune` finishes it
             log.info("done in %.1f s", row.make(DONE, 0)["wall_s"])
             return DONE
         except Exception as error:  # recorded as the job's failure; the other jobs go on

@@ -5,6 +5,9 @@ Layout under the results folder, one folder per job:
     jobs/<job_id>/job.parquet            the job's row of the `jobs` table (rewritten atomically)
     jobs/<job_id>/spec.json              the canonical spec
     jobs/<job_id>/checkpoint.pt          the fold's state after the last finished CMDP step
+                                         (an unfinished job only)
+    jobs/<job_id>/pca.npz                the PCA observation's basis (unfinished PCA jobs only)
+    jobs/<job_id>/final_student.pt       a finished job's final student (and v_prev)
     jobs/<job_id>/log.txt                the job's log
     jobs/<job_id>/parts/<table>/<step>.parquet   rows of an unfinished job, one file per CMDP step
     jobs/<job_id>/<table>.parquet        rows of a finished job, compacted: one file per table
@@ -75,6 +78,9 @@ SCHEMAS: dict[str, pa.Schema] = {
     ),
 }  # fmt: skip
 ROW_TABLES = ("steps", "evals", "train", "final")
+# A finished job keeps its rows, spec, log and final models; these only serve a resume.
+FINAL_MODELS = "final_student.pt"
+RESUME_ONLY = ("checkpoint.pt", "pca.npz")
 TABLES = ("jobs", *ROW_TABLES)
 
 
@@ -209,6 +215,40 @@ class JobStore:
         buffer = io.BytesIO()
         torch.save(state, buffer)
         atomic_write_bytes(self.checkpoint_path, buffer.getvalue())
+
+    @property
+    def final_path(self) -> Path:
+        return self.dir / FINAL_MODELS
+
+    def save_final(self, models: dict) -> None:
+        import io
+
+        import torch
+
+        buffer = io.BytesIO()
+        torch.save(models, buffer)
+        atomic_write_bytes(self.final_path, buffer.getvalue())
+
+    def load_final(self) -> dict | None:
+        """The finished job's models (tscl.curriculum.final_models), or its checkpoint in a store
+        written before finished jobs dropped theirs; None if it has neither."""
+        if self.final_path.exists():
+            import torch
+
+            return torch.load(self.final_path, weights_only=False)
+        return self.load_checkpoint()
+
+    def drop_resume_files(self) -> int:
+        """Delete what only a resume needs (the checkpoint, the PCA basis: tscl/teachers/pca.py
+        refits it from the spec) once the job is done and its models are saved; returns the
+        bytes freed."""
+        freed = 0
+        for name in RESUME_ONLY:
+            path = self.dir / name
+            if path.exists():
+                freed += path.stat().st_size
+                path.unlink()
+        return freed
 
     def load_checkpoint(self) -> dict | None:
         if not self.checkpoint_path.exists():

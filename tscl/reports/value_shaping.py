@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from tscl.curriculum import load_state
+from tscl.curriculum import load_final_models
 from tscl.dsl import PlannedJob
 from tscl.envs import get_suite
 from tscl.plan import matches
@@ -62,15 +62,17 @@ def value_shaping(
             j
             for j in candidates
             if (JobStore(results, j.job_id).job_row() or {}).get("status") == "done"
-            and JobStore(results, j.job_id).checkpoint_path.exists()
+            and (
+                JobStore(results, j.job_id).final_path.exists()
+                or JobStore(results, j.job_id).checkpoint_path.exists()
+            )
         ]
         if not done:
             missing.append(f"{transfer} transfer (PPO, PTR)")
             continue
         job = min(done, key=lambda j: j.spec.seed)
-        saved = JobStore(results, job.job_id).load_checkpoint()
-        state = load_state(job.spec, saved, JobStore(results, job.job_id).dir)
-        model = state.previous_value or state.student.model
+        student, previous = load_final_models(job.spec, JobStore(results, job.job_id).load_final())
+        model = previous or student
         for row, task in enumerate(TASKS):
             ax = axes[row][column]
             image = ax.imshow(value_map(model, task).T, cmap="viridis")
