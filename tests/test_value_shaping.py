@@ -55,6 +55,4 @@ def test_value_shaping_draws_the_shaping_value_of_both_transfers(tmp_path):
     obs[0, 3, 2] = (10, 0, 0)
     with torch.no_grad():
         # (a batch of one may round differently from the batch of 35 in the last bits)
-        assert values[3, 2] == pytest.approx(
-            previous.value(torch.from_numpy(obs)).item(), rel=1e-5
-        )
+        assert values[3, 2] == pytest.approx(previous.value(torch.from_numpy(obs)).item(), rel=1e-5)

@@ -18,7 +18,7 @@ state at all: a job resumed from a checkpoint repeats an uninterrupted run bit f
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import closing
 from copy import deepcopy
 from dataclasses import dataclass, field
@@ -230,6 +230,7 @@ def learning_curve(
     seed: int = 0,
     student: JobSpec | None = None,
     tasks: Sequence[str] | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Iterator[CurvePoint]:
     """Single-task training (the thesis's "None" column) as a library call: train on `task` for
     `steps` environment steps, evaluating on every task of the suite every `eval_interval` steps.
@@ -238,6 +239,12 @@ def learning_curve(
     `student`: a JobSpec whose `student` config is used (default: the suite's student, e.g.
     tab:studentGWPPO for minigrid, tab:FixedHyperparameters for football).
     `tasks`: evaluate on these tasks only (default: every task of the suite).
+    `progress(points done, points in all)`: called before the first point and after each, e.g.
+    `progress=lambda done, total: print(f"{done}/{total}", file=sys.stderr)`.
+
+    Cost: each point trains `eval_interval` steps and evaluates `eval_episodes` episodes on each
+    evaluated task; with every minigrid task (18) and 100 episodes that evaluation is a few
+    seconds per point on one core (docs/evaluation.md), so pass `tasks=[...]` for a quick curve.
     """
     config = student.student if student is not None else suite_student_config(get_suite(suite))
     spec = JobSpec(
@@ -245,8 +252,12 @@ def learning_curve(
         teacher_steps=max(1, steps // eval_interval), student_steps=eval_interval,
         student=config, final_eval_seeds=0,
     )  # fmt: skip
+    if progress:
+        progress(0, spec.teacher_steps)
     for _, record in run(spec, eval_tasks=tasks):
         assert record.evals is not None
+        if progress:
+            progress(record.step + 1, spec.teacher_steps)
         yield CurvePoint(record.student_steps, record.evals)
 
 
@@ -273,4 +284,3 @@ def load_final_models(spec: JobSpec, saved: dict) -> tuple[ActorCritic, ActorCri
         previous = frozen_copy(student)
         previous.load_state_dict(saved["previous_value"])
     return student, previous
-
