@@ -55,3 +55,24 @@ def test_a_football_grid_runs_and_stores_an_evaluation_of_every_scenario(tmp_pat
     rows = all_rows(results)
     again = tscl("run", str(path), "--scale", "tiny", "--results", str(results))
     assert again.returncode == 0 and all_rows(results) == rows  # resumable: nothing to redo
+
+
+def test_a_football_curriculum_over_two_scenarios(tmp_path):
+    from tscl.store import connect
+
+    path = tmp_path / "experiments.toml"
+    subset = ["Empty Goal Close", "Run to Score"]
+    path.write_text(
+        GRID.replace(
+            'teacher = ["uniform", "ppo"]', f'teacher = "ppo"\ntasks = {subset!r}'.replace("'", '"')
+        )
+    )
+    results = tmp_path / "results"
+    done = tscl("run", str(path), "--scale", "tiny", "--results", str(results))
+    assert done.returncode == 0, done.stderr
+    db = connect(results)
+    assert {t for (t,) in db.execute("SELECT DISTINCT task FROM evals").fetchall()} == set(subset)
+    sizes = db.execute(
+        "SELECT DISTINCT len(action_probabilities), len(teacher_observation) FROM steps"
+    ).fetchall()
+    assert sizes == [(2, 3)]  # two scenarios; PTR: their one-hot and the chosen one's return

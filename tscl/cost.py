@@ -66,12 +66,12 @@ def _student_steps(spec: JobSpec) -> int:
 
 
 @functools.cache
-def _evaluation_steps(suite_name: str, episode_limit: int) -> int:
-    """The most environment steps one episode on each of the suite's tasks can take."""
+def _evaluation_steps(suite_name: str, episode_limit: int, tasks: tuple[str, ...]) -> int:
+    """The most environment steps one episode on each of `tasks` can take."""
     from tscl.envs.suite import get_suite
 
     suite = get_suite(suite_name, episode_limit=episode_limit)
-    return sum(suite.max_steps(task) for task in suite.tasks)
+    return sum(suite.max_steps(task) for task in tasks)
 
 
 def job_core_seconds(spec: JobSpec, from_step: int = 0) -> float | None:
@@ -82,10 +82,12 @@ def job_core_seconds(spec: JobSpec, from_step: int = 0) -> float | None:
         return None
     remaining = max(0, spec.teacher_steps - from_step)
     fraction = remaining / spec.teacher_steps if spec.teacher_steps else 0.0
+    from tscl.spec import evaluation_tasks
+
     training = remaining * _student_steps(spec) * costs.train_s_per_step
     per_evaluation = (
         spec.eval_episodes
-        * _evaluation_steps(spec.suite, spec.episode_limit)
+        * _evaluation_steps(spec.suite, spec.episode_limit, evaluation_tasks(spec))
         * costs.eval_s_per_step
     )
     evaluating = evaluations(spec) * fraction * per_evaluation

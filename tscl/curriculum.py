@@ -32,7 +32,7 @@ from tscl.rl.evaluate import TaskEval, evaluate
 from tscl.rl.networks import ActorCritic
 from tscl.rl.student import Student, TrainStats, make_student, suite_student_config, train
 from tscl.seeding import int_seeds, numpy_generator, torch_generator
-from tscl.spec import JobSpec
+from tscl.spec import JobSpec, evaluation_tasks, teacher_tasks
 from tscl.teachers import Teacher, make_teacher
 from tscl.teachers.base import History
 from tscl.teachers.pca import flat_weights, load_or_fit
@@ -75,7 +75,7 @@ def initial_state(spec: JobSpec, folder: Path | None = None) -> JobState:
     from its spec (the PCA basis, tscl/teachers/pca.py); None keeps them in memory only."""
     suite = job_suite(spec)
     student = make_student(suite, spec.student, torch_generator(spec.seed, "student-init"))
-    teacher = make_teacher(spec, suite.tasks)
+    teacher = make_teacher(spec, teacher_tasks(spec))
     if spec.teacher == "ppo" and spec.observation == "pca":
         teacher.pca = load_or_fit(spec, folder)
     return JobState(0, student, teacher)
@@ -88,7 +88,8 @@ def frozen_copy(model: ActorCritic) -> ActorCritic:
 
 
 def teacher_reward(spec: JobSpec, suite: Suite, evals: list[TaskEval]) -> float:
-    """Thesis "Reward Signal": `source` = sum over all tasks of the mean evaluation return;
+    """Thesis "Reward Signal": `source` = sum over the evaluated tasks (all of the suite's in
+    the thesis) of the mean evaluation return;
     `target` = the mean evaluation return on `spec.target`."""
     if spec.reward == "source":
         return float(sum(e.mean_return for e in evals))
@@ -107,14 +108,16 @@ def step(
 ) -> StepRecord:
     """Run CMDP step `state.step` and advance `state` in place.
 
-    eval_tasks: the tasks to evaluate on; default (and in every job) all tasks of the suite.
+    eval_tasks: the tasks to evaluate on; default (and in every job) the spec's evaluation tasks
+    (tscl.spec.evaluation_tasks; a library caller may evaluate fewer, e.g. learning_curve).
     pool: processes to spread the evaluation over (tscl/rl/eval_shards.py); the rows are the
     same with any pool.
     """
     suite = job_suite(spec)
     t = state.step
     choice = state.teacher.choose(state.history(), numpy_generator(spec.seed, "teacher", t))
-    task = suite.tasks[choice.task_index]
+    tasks = teacher_tasks(spec)
+    task = tasks[choice.task_index]
     if spec.transfer == "reward" and state.chosen and choice.task_index != state.chosen[-1]:
         state.student = make_student(
             suite, spec.student, torch_generator(spec.seed, "student-init", t)
@@ -134,15 +137,16 @@ def step(
         state.previous_value = frozen_copy(state.student.model)
 
     evals = None
-    returns = np.full(len(suite.tasks), np.nan)
+    returns = np.full(len(tasks), np.nan)  # the History's columns: the teacher's tasks
     reward = float("nan")
     if is_evaluated(spec, t):
-        tasks = tuple(eval_tasks) if eval_tasks else suite.tasks
+        evaluated = tuple(eval_tasks) if eval_tasks else evaluation_tasks(spec)
         evals = evaluate(
-            state.student.model, suite, tasks, spec.eval_episodes, eval_seed(spec, t), pool=pool
+            state.student.model, suite, evaluated, spec.eval_episodes, eval_seed(spec, t), pool=pool
         )
         for result in evals:  # tasks left out of the evaluation stay NaN
-            returns[suite.tasks.index(result.task)] = result.mean_return
+            if result.task in tasks:
+                returns[tasks.index(result.task)] = result.mean_return
         reward = teacher_reward(spec, suite, evals)
     state.chosen.append(choice.task_index)
     state.returns.append(returns)
@@ -168,7 +172,9 @@ def final_evaluation(
     for k in range(spec.final_eval_seeds):
         seed = int_seeds(spec.seed, "final-eval", k, count=1)[0]
         model = state.student.model
-        for result in evaluate(model, suite, suite.tasks, spec.eval_episodes, seed, pool=pool):
+        for result in evaluate(
+            model, suite, evaluation_tasks(spec), spec.eval_episodes, seed, pool=pool
+        ):
             results.append((k, result))
     return results
 

@@ -23,7 +23,7 @@ from tscl.envs.suite import get_suite, suite_backends, suite_names
 from tscl.errors import DSLError
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
 from tscl.rl.networks import NETWORKS
-from tscl.spec import JobSpec, Resources
+from tscl.spec import JobSpec, Resources, evaluation_tasks, teacher_tasks
 from tscl.teachers import OBSERVATIONS, REWARDS, TEACHERS, TRANSFERS
 
 SUBTABLES: dict[str, type] = {"student": StudentConfig, "teacher_ppo": TeacherPPOConfig}
@@ -176,7 +176,11 @@ def _grid(document: Document, name: str) -> list[dict[str, Any]]:
     for key, value in _flatten(
         document, where, {k: v for k, v in table.items() if k not in _EXPERIMENT_ONLY}
     ):
-        if isinstance(value, list):
+        if isinstance(value, list) and _is_set_of_tasks(key, value):
+            # `tasks = ["A", "B"]` is the set itself: a list of task names can only mean that
+            # (an axis of them is a list of lists, `tasks = [["A", "B"], ["A", "C"]]`)
+            scalars[key] = _check(document, (*where, *key.split(".")), key, value)
+        elif isinstance(value, list):
             if not value:
                 raise document.error((*where, *key.split(".")), "an axis needs at least one value")
             axes[key] = [_check(document, (*where, *key.split(".")), key, v) for v in value]
@@ -283,6 +287,13 @@ def _expected_type(key: str) -> Any:
     return _SPEC_TYPES[key]
 
 
+_TASK_SETS = ("tasks", "eval_tasks", "sequence")
+
+
+def _is_set_of_tasks(key: str, value: list) -> bool:
+    return key in _TASK_SETS and all(isinstance(v, str) for v in value)
+
+
 def _check(document: Document, where: tuple[str, ...], key: str, value: Any) -> Any:
     """The value converted to the parameter's type, or a DSLError saying expected vs found."""
     expected = _expected_type(key)
@@ -386,21 +397,39 @@ def _build_spec(
         scale=scale,
         **top,
     )
-    tasks = get_suite(spec.suite, spec.backend).tasks
-    for name in spec.sequence:
-        if name not in tasks:
-            raise fail(
-                "sequence",
-                f"unknown task {name!r} in suite {spec.suite!r}; valid tasks: {', '.join(tasks)}",
-            )
+    suite_tasks = get_suite(spec.suite, spec.backend).tasks
+    for key in ("tasks", "eval_tasks", "sequence"):
+        for name in getattr(spec, key):
+            if name not in suite_tasks:
+                raise fail(
+                    key,
+                    f"unknown task {name!r} in suite {spec.suite!r}; valid tasks: {', '.join(suite_tasks)}",
+                )
+        if len(set(getattr(spec, key))) != len(getattr(spec, key)) and key != "sequence":
+            raise fail(key, f"a task is listed twice in {list(getattr(spec, key))}")
+    tasks, evaluated = teacher_tasks(spec), evaluation_tasks(spec)
+    if missing := [t for t in tasks if t not in evaluated]:
+        raise fail(
+            "eval_tasks",
+            f"every task the teacher can choose must be evaluated (its observations and "
+            f"rewards come from the evaluations); not in eval_tasks: {', '.join(missing)}",
+        )
     if spec.teacher == "sequence" and not spec.sequence:
         raise fail("sequence", "teacher 'sequence' needs a non-empty list of tasks")
-    for key in ("task", "target"):
-        if getattr(spec, key) not in tasks:
-            raise fail(
-                key,
-                f"unknown task {getattr(spec, key)!r} in suite {spec.suite!r}; valid tasks: {', '.join(tasks)}",
-            )
+    for key, allowed, what, used in (
+        ("sequence", tasks, "the teacher's tasks", True),
+        ("task", tasks, "the teacher's tasks", spec.teacher == "none" or not spec.tasks),
+        ("target", evaluated, "the evaluated tasks", spec.reward == "target" or not spec.tasks),
+    ):
+        if not used:  # e.g. the default target of a subset that does not use the target reward
+            continue
+        for name in (getattr(spec, key),) if key != "sequence" else spec.sequence:
+            if name not in allowed:
+                raise fail(
+                    key,
+                    f"unknown task {name!r}: not one of {what} in suite {spec.suite!r} "
+                    f"({', '.join(allowed)})",
+                )
     for key in SUBTABLES:
         config = getattr(spec, key)
         if config.minibatches > config.batch_size:

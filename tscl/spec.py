@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from tscl import ALGORITHM_VERSION
-from tscl.envs.suite import backends_give_same_results
+from tscl.envs.suite import backends_give_same_results, get_suite
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
 
 # The names a job's axes may take (teachers, observations, rewards, transfers are checked
@@ -40,7 +40,11 @@ class Resources:
 
 # Keys added after the version-2 job ids were first published: at their default they are left
 # out of the id, so adding them did not change the id of any job that does not use them.
-_OMITTED_AT_DEFAULT = {"student": ("micro_batch",), "teacher_ppo": ("micro_batch",)}
+_OMITTED_AT_DEFAULT = {
+    "": ("tasks", "eval_tasks"),  # top-level keys
+    "student": ("micro_batch",),
+    "teacher_ppo": ("micro_batch",),
+}
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,9 @@ class JobSpec:
     (and always after the last). final_eval_seeds: evaluation seeds of the final evaluation
     (thesis "Generality of Agents": 5), each with eval_episodes episodes per task.
     task: the task of a single-task ("none") job; target: the target task of the target reward.
+    tasks: the tasks the teacher chooses among, in this order (() = every task of the suite, the
+    thesis); eval_tasks: the tasks evaluated after a CMDP step and at the end (() = `tasks`);
+    they include `tasks`, whose observations and rewards come from their evaluations.
     backend: the suite's engine ("" = its default; minigrid: "arrays" or "minigrid", which give
     identical rows and so are not part of the job id; football: "envpool" or "gfootball").
     scale: the `[scale.NAME]` preset the job was planned with ("" when none, shown as "none");
@@ -75,6 +82,8 @@ class JobSpec:
     transfer: str = "policy"
     task: str = "Empty-5x5"
     target: str = "KeyCorridor-S3R3"
+    tasks: tuple[str, ...] = ()
+    eval_tasks: tuple[str, ...] = ()
     alpha: float = 0.5
     fast_alpha: float = 0.5
     slow_alpha: float = 0.1
@@ -114,10 +123,11 @@ class JobSpec:
         if backends_give_same_results(self.suite):
             data["backend"] = ""
         for table, keys in _OMITTED_AT_DEFAULT.items():
-            default = type(getattr(self, table))()
+            default = type(getattr(self, table))() if table else JobSpec()
+            node = data[table] if table else data
             for key in keys:
-                if data[table][key] == getattr(default, key):
-                    del data[table][key]
+                if node[key] == json.loads(json.dumps(getattr(default, key))):
+                    del node[key]
         return json.dumps(data, sort_keys=True, separators=(",", ":"))
 
     @property
@@ -132,11 +142,22 @@ class JobSpec:
         for sub in (student, teacher):
             if "hidden_sizes" in sub:
                 sub["hidden_sizes"] = tuple(sub["hidden_sizes"])
-        if "sequence" in data:
-            data["sequence"] = tuple(data["sequence"])
+        for key in ("sequence", "tasks", "eval_tasks"):
+            if key in data:
+                data[key] = tuple(data[key])
         return cls(
             student=StudentConfig(**student), teacher_ppo=TeacherPPOConfig(**teacher), **data
         )
 
     def axis_values(self) -> dict[str, Any]:
         return {key: getattr(self, key) for key in AXIS_KEYS}
+
+
+def teacher_tasks(spec: JobSpec) -> tuple[str, ...]:
+    """The tasks the teacher of `spec` chooses among (its action i is the i-th)."""
+    return spec.tasks or get_suite(spec.suite, spec.backend).tasks
+
+
+def evaluation_tasks(spec: JobSpec) -> tuple[str, ...]:
+    """The tasks `spec` evaluates its student on (the teacher's, unless `eval_tasks` says)."""
+    return spec.eval_tasks or teacher_tasks(spec)

@@ -26,7 +26,7 @@ import torch
 from tscl.envs.suite import job_suite
 from tscl.rl.student import make_student, train
 from tscl.seeding import int_seeds, numpy_generator, torch_generator
-from tscl.spec import JobSpec
+from tscl.spec import JobSpec, teacher_tasks
 
 
 def flat_weights(model: torch.nn.Module) -> np.ndarray:
@@ -57,16 +57,17 @@ def fit_pca(snapshots: np.ndarray, components: int) -> PCABasis:
 def weight_dataset(spec: JobSpec) -> np.ndarray:
     """(pca_rounds * num_tasks, D) student weights at different tasks and training stages."""
     suite = job_suite(spec)
+    tasks = teacher_tasks(spec)  # the weights of students trained on the teacher's tasks
     student = make_student(suite, spec.student, torch_generator(spec.seed, "pca-dataset", "init"))
     actors = spec.student.number_of_actors
     rollout = spec.student.unroll_length * actors
     snapshots = []
     for round_index in range(spec.pca_rounds):
         order = numpy_generator(spec.seed, "pca-dataset", "order", round_index).permutation(
-            len(suite.tasks)
+            len(tasks)
         )
         for task_index in order.tolist():
-            task = suite.tasks[task_index]
+            task = tasks[task_index]
             seeds = int_seeds(spec.seed, "pca-dataset", round_index, task_index, count=actors)
             with closing(suite.make_vec([task] * actors, seeds)) as env:
                 train(
