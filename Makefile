@@ -24,7 +24,7 @@ install: $(VENV)/.installed-$(EXTRAS)
 demo: install
 	$(BIN)/tscl run experiments.toml --scale smoke --only experiment=gridworld-best --only experiment=gridworld-none
 	$(BIN)/tscl report --table gridworld-best --scale smoke
-	@echo "smoke scale: 2 CMDP steps per job, so the teachers mostly pick the same tasks and identical columns are expected (--scale mini shows learning)."
+	@echo "smoke scale: 2 CMDP steps of 2 small PPO updates barely change a student, and every job is evaluated on the same levels with the same random numbers, so identical columns are expected (--scale mini shows learning)."
 
 test: install
 	$(BIN)/python -m pytest -n 2 --durations=15

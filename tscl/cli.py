@@ -601,6 +601,17 @@ def report(
             help="sample-efficiency: the return of 'time to threshold'.",
         ),
     ] = 0.5,
+    experiment: Annotated[
+        str | None,
+        typer.Option(
+            "--experiment",
+            "-x",
+            metavar="NAME",
+            help="Any experiment of --experiments, yours included: a table comparing whatever "
+            "varies in it (a column per combination, rows total, % solved and each task), or "
+            "with --figure learning-curves|teacher-sampling its figure.",
+        ),
+    ] = None,
     results: ResultsOpt = Path("results"),
 ) -> None:
     """Regenerate a thesis table or figure from the store, saying exactly which cells are missing.
@@ -615,6 +626,8 @@ def report(
       tscl report --table gridworld-transfer --stat iqm --compare thesis
       tscl report --figure learning-curves --out figures/curves
       tscl report --all --out reports/
+      tscl report --experiment my-curriculum --experiments mine.toml --stat iqm
+      tscl report --experiment my-curriculum --figure learning-curves --out curves
     """
     from tscl.dsl import load_jobs
     from tscl.plan import job_status
@@ -625,7 +638,9 @@ def report(
     from tscl.reports.render import RENDERERS, summary
     from tscl.reports.render import explain as explain_table
 
-    if list_reports or (table is None and figure is None and not all_reports):
+    if list_reports or (
+        table is None and figure is None and not all_reports and experiment is None
+    ):
         listing = []
         for spec in TABLES.values():
             listing.append((spec.name, "table", spec.label, spec.title))
@@ -645,7 +660,9 @@ def report(
         if table is not None and table not in (*TABLES, "sample-efficiency", *REFERENCE_TITLES):
             names = ", ".join((*TABLES, "sample-efficiency", *REFERENCE_TITLES))
             raise UsageError(f"unknown table {table!r}; tables: {names}")
-        if figure is not None and figure not in FIGURES:
+        if experiment is not None and (table is not None or all_reports):
+            raise UsageError("--experiment builds its own table: leave out --table and --all")
+        if figure is not None and figure not in FIGURES and experiment is None:
             raise UsageError(f"unknown figure {figure!r}; figures: {', '.join(FIGURES)}")
         if (figure is not None or all_reports) and out is None:
             raise UsageError(
@@ -657,6 +674,13 @@ def report(
         _require_store(results)
         scale = _report_scale(results, scale)
         jobs = load_jobs(experiments, scale or None)
+        table_spec = TABLES.get(table or "")
+        if experiment is not None:
+            from tscl.reports.experiment import experiment_figure, experiment_table
+
+            table_spec = experiment_table(jobs, experiment)
+            if figure is not None:
+                fig, drawn = experiment_figure(figure, jobs, experiment, results, scale)
     except UsageError as error:
         raise _fail(error) from None
     if all_reports:
@@ -670,7 +694,8 @@ def report(
             raise typer.Exit(1)
         return
     if figure is not None:
-        fig, drawn = make_figure(figure, jobs, results, scale)
+        if experiment is None:
+            fig, drawn = make_figure(figure, jobs, results, scale)
         for path in save(fig, out):
             stderr.print(f"wrote {path}")
         if drawn.empty:
@@ -689,7 +714,8 @@ def report(
         if strict and missing:
             raise typer.Exit(1)
         return
-    result = build_table(TABLES[table], jobs, results, scale, stat.value)
+    assert table_spec is not None
+    result = build_table(table_spec, jobs, results, scale, stat.value)
     _emit(RENDERERS[format.value](result, compare == "thesis"), out)
     if explain:
         sys.stdout.write(explain_table(result))

@@ -25,6 +25,7 @@ from matplotlib.ticker import MaxNLocator
 from tscl.dsl import PlannedJob
 from tscl.plan import matches
 from tscl.reports.tables import OBSERVATION_COLUMNS, TASKS, TRANSFERS, ppo_filters
+from tscl.spec import teacher_tasks
 from tscl.store import connect
 
 CURVES = """
@@ -56,6 +57,7 @@ class CurveFigure:
     panels: tuple[Panel, ...]
     seeds: str = "best"  # "best" or "mean"
     extra: dict[str, Any] = field(default_factory=dict)
+    tasks: tuple[str, ...] = TASKS  # a point of the total curve needs all of them
 
 
 CURVE_FIGURES: dict[str, CurveFigure] = {
@@ -120,12 +122,17 @@ def job_curves(
 
 
 def curve_points(
-    points: dict[int, tuple[int, dict[str, float]]], task: str | None
+    points: dict[int, tuple[int, dict[str, float]]],
+    task: str | None,
+    tasks: Sequence[str] = TASKS,
 ) -> tuple[np.ndarray, np.ndarray]:
+    """(student steps, return) of each evaluated step: on `task`, or (None) the total over
+    `tasks`, at the steps where all of them were evaluated."""
     xs, ys = [], []
     for step in sorted(points):
         steps, returns = points[step]
-        if task is None and len(returns) == len(TASKS):
+        if task is None and set(returns) >= set(tasks):
+            returns = {t: returns[t] for t in tasks}
             xs.append(steps), ys.append(sum(returns.values()))
         elif task is not None and task in returns:
             xs.append(steps), ys.append(returns[task])
@@ -158,7 +165,7 @@ def curve_figure(
     fig, axes = plt.subplots(
         1,
         len(figure.panels),
-        figsize=(5.5 * len(figure.panels), 4),
+        figsize=(max(8.0, 5.5 * len(figure.panels)), 4),
         squeeze=False,
         sharey=figure.panels[0].task is None,
     )
@@ -168,7 +175,7 @@ def curve_figure(
         drawn[panel.title] = []
         for series in panel.series:
             curves = [
-                curve_points(data[j.job_id], panel.task)
+                curve_points(data[j.job_id], panel.task, figure.tasks)
                 for j in selected[panel.title][series.label]
                 if j.job_id in data
             ]
@@ -230,11 +237,19 @@ def cnn_vs_mlp(jobs: Sequence[PlannedJob], results: Path, scale: str) -> tuple[p
 
 
 def teacher_sampling(
-    jobs: Sequence[PlannedJob], results: Path, scale: str
+    jobs: Sequence[PlannedJob],
+    results: Path,
+    scale: str,
+    candidates: Sequence[PlannedJob] | None = None,
+    what: str = "PPO teacher (PTR observation, policy transfer)",
 ) -> tuple[plt.Figure, Drawn]:
-    """The task distribution of the best-seed PPO teacher (PTR, policy) over CMDP steps, and its
-    learning curve (fig:sampleProbability)."""
-    candidates = [j.job_id for j in jobs if matches(j, ppo_filters("ptr", transfer="policy"))]
+    """The task distribution of the best of `candidates` (default: the PPO teachers with the PTR
+    observation and policy transfer) over CMDP steps, and its teacher reward
+    (fig:sampleProbability). Best: the highest last teacher reward."""
+    if candidates is None:
+        candidates = [j for j in jobs if matches(j, ppo_filters("ptr", transfer="policy"))]
+    planned = {j.job_id: j for j in candidates}
+    candidates = list(planned)
     connection = connect(results)
     rows = []
     if candidates:
@@ -248,14 +263,15 @@ def teacher_sampling(
         by_job[job_id].append((step, probabilities, reward))
     fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4))
     if not by_job:
-        return fig, Drawn({"probabilities": []}, ["PPO teacher (PTR, policy transfer)"])
+        return fig, Drawn({"probabilities": []}, [what])
     best = max(
         by_job, key=lambda j: next((r for _, _, r in reversed(by_job[j]) if r is not None), -np.inf)
     )
     steps = np.array([s for s, _, _ in by_job[best]])
     probabilities = np.array([p for _, p, _ in by_job[best]]).T
+    labels = teacher_tasks(planned[best].spec)
     left.stackplot(
-        steps, probabilities, labels=TASKS, colors=plt.cm.tab20(np.linspace(0, 1, len(TASKS)))
+        steps, probabilities, labels=labels, colors=plt.cm.tab20(np.linspace(0, 1, len(labels)))
     )
     left.set_xlabel("CMDP step")
     left.set_ylabel("sampling probability")
@@ -266,13 +282,13 @@ def teacher_sampling(
     right.set_ylabel("teacher reward (total mean return)")
     for axis in (left, right):  # CMDP steps are whole numbers
         axis.xaxis.set_major_locator(MaxNLocator(integer=True))
-    seed = next(j.spec.seed for j in jobs if j.job_id == best)
+    seed = planned[best].spec.seed
     fig.suptitle(
-        f"PPO teacher (PTR observation, policy transfer): task sampling and teacher reward\n"
+        f"{what}: task sampling and teacher reward\n"
         f"best seed: {seed} (job {best}); fig:sampleProbability, scale {scale or 'none'}"
     )
     fig.tight_layout()
-    return fig, Drawn({"probabilities": list(TASKS)}, [])
+    return fig, Drawn({"probabilities": list(labels)}, [])
 
 
 def make_figure(

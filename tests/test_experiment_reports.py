@@ -1,0 +1,84 @@
+"""`tscl report --experiment NAME` on a user's own experiment file: a table over whatever varies
+(checked against SQL on the store), a single-task layout, and the two figures."""
+
+from __future__ import annotations
+
+import duckdb
+import pytest
+from helpers import tscl, write_grid
+
+MINE = """
+[scale.tiny]
+teacher_steps = 2
+student_steps = 128
+eval_episodes = 2
+final_eval_seeds = 1
+[scale.tiny.student]
+number_of_actors = 2
+unroll_length = 64
+hidden_sizes = [32]
+[scale.tiny.teacher_ppo]
+unroll_length = 2
+
+[experiment.my-curriculum]
+tasks = ["Empty-5x5", "DoorKey-5x5", "Empty-6x6"]
+teacher = ["uniform", "ppo"]
+seed = [1, 2]
+"""
+
+
+@pytest.fixture(scope="module")
+def mine(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("mine")
+    (folder / "mine.toml").write_text(MINE)
+    done = tscl("run", str(folder / "mine.toml"), "-s", "tiny", "-r", str(folder / "r"))
+    assert done.returncode == 0, done.stderr
+    return folder
+
+
+def report(folder, *args):
+    return tscl("report", "-x", "my-curriculum", "--experiments", str(folder / "mine.toml"),
+                "-r", str(folder / "r"), *args)  # fmt: skip
+
+
+def test_the_table_has_a_column_per_teacher_and_max_over_seeds_of_the_sql_totals(mine):
+    table = report(mine, "--format", "csv")
+    assert table.returncode == 0, table.stderr
+    rows = {(r.split(",")[4], r.split(",")[5]): r.split(",")[6]
+            for r in table.stdout.splitlines()[1:]}  # (row, column) -> value  # fmt: skip
+    assert {column for _, column in rows} == {"uniform", "ppo"}
+    assert {row for row, _ in rows} == {"total", "solved", "Empty-5x5", "DoorKey-5x5", "Empty-6x6"}
+    db = duckdb.connect()
+    base = str(mine / "r" / "jobs" / "*")
+    for teacher in ("uniform", "ppo"):
+        (expected,) = db.execute(
+            f"SELECT max(total) FROM (SELECT j.seed, sum(e.mean_return) AS total "
+            f"FROM '{base}/evals.parquet' e JOIN '{base}/job.parquet' j USING (job_id) "
+            f"WHERE j.teacher = '{teacher}' AND e.step = 1 GROUP BY j.seed)"
+        ).fetchone()
+        assert float(rows[("total", teacher)]) == pytest.approx(expected)
+    assert "10 of 10 cells complete (scale tiny)" in table.stderr
+
+
+def test_the_figures_of_an_experiment(mine, tmp_path):
+    for figure in ("learning-curves", "teacher-sampling"):
+        drawn = report(mine, "--figure", figure, "--out", str(tmp_path / figure))
+        assert drawn.returncode == 0, drawn.stderr
+        assert (
+            "no data" not in drawn.stderr and (tmp_path / f"{figure}.png").stat().st_size > 10_000
+        )
+    wrong = report(mine, "--figure", "alpha-learning-curves", "--out", str(tmp_path / "x"))
+    assert wrong.returncode == 2 and "learning-curves, teacher-sampling" in wrong.stderr
+    unknown = tscl(
+        "report", "-x", "nope", "--experiments", str(mine / "mine.toml"), "-r", str(mine / "r")
+    )
+    assert unknown.returncode == 2 and "experiments: my-curriculum" in unknown.stderr
+
+
+def test_a_single_task_experiment_has_a_row_per_task_from_each_tasks_own_job(tmp_path):
+    grid = write_grid(tmp_path, steps=2)  # teacher "none", task = [Empty-5x5, DoorKey-5x5]
+    assert tscl("run", str(grid), "-s", "tiny", "-r", str(tmp_path / "r")).returncode == 0
+    table = tscl("report", "-x", "small", "--experiments", str(grid), "-r", str(tmp_path / "r"))
+    assert table.returncode == 0, table.stderr
+    assert "| Empty-5x5 |" in table.stdout and "| DoorKey-5x5 |" in table.stdout
+    assert "| Total mean return | – |" in table.stdout  # no total across different jobs

@@ -1,0 +1,124 @@
+"""Reports for any experiment, not only the thesis's: `tscl report --experiment NAME`.
+
+The experiment's own jobs decide the layout. Every parameter whose value differs between its
+jobs, other than the seed, makes the columns (one column per combination, e.g. "teacher=lp");
+the rows are the total mean return over the evaluated tasks, the fraction solved and each task
+(after the last CMDP step, as the thesis's tables); a cell aggregates the seeds with `--stat`
+(max ± std, or mean / IQM with bootstrap CIs). A single-task experiment (teacher "none" with a
+`task` axis) gets a column per remaining combination whose rows are each task's own jobs, as
+the thesis's None column. The table is an ordinary TableSpec, so it renders, explains and says
+what is missing exactly as the thesis's tables do.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+
+from tscl.dsl import PlannedJob
+from tscl.errors import UsageError
+from tscl.reports.figures import CurveFigure, Drawn, Panel, Series, curve_figure, teacher_sampling
+from tscl.reports.tables import TableSpec
+from tscl.spec import evaluation_tasks
+
+# Parameters that never make a column: they label or place a job, they do not compare.
+_NOT_COMPARED = {"seed", "scale", "algorithm_version", "backend"}
+EXPERIMENT_FIGURES = ("learning-curves", "teacher-sampling")
+
+
+def _flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            flat.update(_flat(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def experiment_jobs(jobs: Sequence[PlannedJob], name: str) -> list[PlannedJob]:
+    chosen = [j for j in jobs if name in j.experiments]
+    if not chosen:
+        names = sorted({e for j in jobs for e in j.experiments})
+        raise UsageError(
+            f"--experiment {name!r}: no such experiment; experiments: {', '.join(names)}"
+        )
+    return chosen
+
+
+def varying(jobs: Sequence[PlannedJob]) -> list[str]:
+    """The parameters whose values differ between `jobs` (seed and labels left out), in the
+    order of the spec."""
+    flats = [_flat(j.spec.to_dict()) for j in jobs]
+    return [
+        key
+        for key in flats[0]
+        if key not in _NOT_COMPARED and len({repr(f.get(key)) for f in flats}) > 1
+    ]
+
+
+def _columns(jobs: Sequence[PlannedJob], keys: Sequence[str]) -> list[tuple[str, dict]]:
+    combos: dict[tuple, dict] = {}
+    for job in jobs:
+        flat = _flat(job.spec.to_dict())
+        combos.setdefault(tuple(repr(flat[k]) for k in keys), {k: flat[k] for k in keys})
+    columns = []
+    for filters in combos.values():
+        if len(keys) == 1:
+            header = str(next(iter(filters.values())))
+        else:
+            header = ", ".join(f"{k}={v}" for k, v in filters.items())
+        columns.append((header or "all", filters))
+    return columns
+
+
+def experiment_table(jobs: Sequence[PlannedJob], name: str) -> TableSpec:
+    """The comparison table of experiment `name` (see the module's docstring)."""
+    own = experiment_jobs(jobs, name)
+    keys = varying(own)
+    tasks = tuple(dict.fromkeys(t for j in own for t in evaluation_tasks(j.spec)))
+    single_task = all(j.spec.teacher == "none" for j in own) and "task" in keys
+    if single_task:
+        keys = [k for k in keys if k != "task"]
+    columns = tuple((header, {"experiment": name, **f}) for header, f in _columns(own, keys))
+    return TableSpec(
+        name=f"experiment-{name}",
+        label=f"experiment {name}",
+        title=f"Experiment {name}" + (f": varying {', '.join(keys)}" if keys else ""),
+        columns=columns,
+        rows=("total", "solved", *tasks),
+        per_task_columns=frozenset(h for h, _ in columns) if single_task else frozenset(),
+        tasks=tasks,
+    )
+
+
+def experiment_figure(
+    figure: str, jobs: Sequence[PlannedJob], name: str, results: Path, scale: str
+) -> tuple[plt.Figure, Drawn]:
+    """`learning-curves` (total mean return over student steps, mean over seeds with a min-max
+    band, a line per column of the table) or `teacher-sampling` (the best job's task
+    distribution) of experiment `name`."""
+    if figure not in EXPERIMENT_FIGURES:
+        raise UsageError(
+            f"--figure {figure!r} with --experiment: one of {', '.join(EXPERIMENT_FIGURES)}"
+        )
+    table = experiment_table(jobs, name)
+    own = experiment_jobs(jobs, name)
+    if figure == "teacher-sampling":
+        chosen = [j for j in own if j.spec.teacher != "none"]
+        return teacher_sampling(jobs, results, scale, chosen, f"Experiment {name}")
+    if table.per_task_columns:  # single-task jobs: a panel per task
+        panels = tuple(
+            Panel(task, tuple(Series(h, {**f, "task": task}) for h, f in table.columns), task=task)
+            for task in table.tasks
+        )
+    else:
+        panels = (Panel("total mean return", tuple(Series(h, f) for h, f in table.columns)),)
+    curves = CurveFigure(
+        f"experiment-{name}", "mean over seeds, min-max band", f"{name}: learning curves",
+        panels, seeds="mean", tasks=table.tasks,
+    )  # fmt: skip
+    return curve_figure(curves, jobs, results, scale)
