@@ -193,3 +193,49 @@ def test_finished_jobs_keep_only_what_they_need_and_prune_cleans_older_stores(tm
     for name, tensor in final["student"].items():
         assert torch.equal(student.state_dict()[name], tensor)
     assert previous is None  # policy transfer: no shaping value function
+
+
+def test_report_reads_the_stores_only_scale_and_an_empty_figure_says_so(tmp_path):
+    grid = write_grid(tmp_path, steps=2)
+    results = tmp_path / "results"
+    assert tscl("run", str(grid), "--scale", "tiny", "-r", str(results)).returncode == 0
+    figure = tscl("report", "--figure", "teacher-sampling", "--out", str(tmp_path / "f"),
+                  "--experiments", str(grid), "-r", str(results), "--strict")  # fmt: skip
+    # the store holds scale "tiny" only: no --scale needed; no PPO-teacher job: nothing to draw
+    assert figure.returncode == 1, figure.stderr
+    assert "figure teacher-sampling: no data (no done job at scale tiny)" in figure.stderr
+    assert (tmp_path / "f.png").exists()
+    # without --scale the file's own values hold: the built-in (thesis) budget, so it is refused
+    assert tscl("run", str(grid), "-r", str(results)).returncode == 2
+    # a second scale in the store: the report asks which
+    other = tmp_path / "other.toml"
+    other.write_text(grid.read_text().replace("[scale.tiny]", "[scale.tiny2]").replace(
+        "[scale.tiny.student]", "[scale.tiny2.student]"))  # fmt: skip
+    assert tscl("run", str(other), "--scale", "tiny2", "-r", str(results)).returncode == 0
+    both = tscl("report", "-t", "gridworld-best", "--experiments", str(grid), "-r", str(results))
+    assert both.returncode == 2 and "several scales (tiny, tiny2)" in both.stderr, both.stderr
+    missing = tscl("report", "-t", "gridworld-best", "-r", str(tmp_path / "nowhere"))
+    assert missing.returncode == 2 and "no such folder" in missing.stderr
+
+
+def test_progress_names_a_job_by_what_varies_in_the_run(tmp_path):
+    grid = write_grid(tmp_path, steps=1)
+    run = tscl("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r"))
+    finished = [line for line in run.stderr.splitlines() if line.startswith("done ")]
+    assert len(finished) == 2
+    for line in finished:  # only the task varies in this grid
+        assert " task=" in line and "teacher=" not in line and "small" not in line, line
+
+
+def test_learning_curve_reports_its_progress():
+    from tscl.curriculum import learning_curve
+    from tscl.dsl import Document, expand
+
+    tiny = expand(Document.parse(
+        '[experiment.a]\nstudent = { number_of_actors = 2, unroll_length = 32, hidden_sizes = [[16]] }'
+    ), "thesis")[0].spec  # fmt: skip
+    calls = []
+    points = list(learning_curve("Empty-5x5", steps=192, eval_interval=64, eval_episodes=1,
+                                 student=tiny, tasks=["Empty-5x5"],
+                                 progress=lambda done, total: calls.append((done, total))))  # fmt: skip
+    assert len(points) == 3 and calls == [(0, 3), (1, 3), (2, 3), (3, 3)]
