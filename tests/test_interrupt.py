@@ -9,6 +9,7 @@ import pty
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -45,6 +46,30 @@ def _some_step_recorded(results: Path) -> bool:
         if row and row["steps_done"] >= 1:
             return True
     return False
+
+
+class _Terminal:
+    """Reads a pty's output all along (a child writing to a full pty would block) until closed."""
+
+    def __init__(self, fd: int):
+        self.fd, self.output = fd, b""
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self) -> None:
+        while True:
+            try:
+                chunk = os.read(self.fd, 65536)
+            except OSError:  # the child closed the terminal
+                return
+            if not chunk:
+                return
+            self.output += chunk
+
+    def close(self) -> bytes:
+        self.reader.join(timeout=10)
+        os.close(self.fd)
+        return self.output
 
 
 def _session_empty(process: subprocess.Popen) -> bool:
@@ -114,22 +139,13 @@ def test_ctrl_c_on_a_terminal_restores_the_cursor(tmp_path):
         os.environ["COLUMNS"] = "100"
         os.execv(sys.executable, [sys.executable, "-m", "tscl", "run", str(grid), "--scale",
                                   "tiny", "-r", str(tmp_path / "r")])  # fmt: skip
-    output = b""
+    terminal = _Terminal(fd)
     try:
         _wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
         os.write(fd, b"\x03")  # Ctrl-C typed on the terminal
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            try:
-                chunk = os.read(fd, 65536)
-            except OSError:  # the child closed the terminal
-                break
-            if not chunk:
-                break
-            output += chunk
         _, status = os.waitpid(pid, 0)
     finally:
-        os.close(fd)
+        output = terminal.close()
     assert os.waitstatus_to_exitcode(status) == 130, output
     text = output.decode(errors="replace")
     assert "Traceback" not in text, text
@@ -169,22 +185,13 @@ def test_on_a_terminal_an_expensive_run_asks_first_and_no_means_nothing_runs(tmp
     if pid == 0:
         os.execv(sys.executable, [sys.executable, "-m", "tscl", "run", str(REPO / "experiments.toml"),
                                   *EXPENSIVE, "-r", str(results)])  # fmt: skip
-    output = b""
+    terminal = _Terminal(fd)
     try:
-        while b"Start it?" not in output:
-            output += os.read(fd, 4096)
+        _wait_for(lambda: b"Start it?" in terminal.output, 60, "the question")
         os.write(fd, b"n\r")
-        while True:
-            try:
-                chunk = os.read(fd, 4096)
-            except OSError:
-                break
-            if not chunk:
-                break
-            output += chunk
         _, status = os.waitpid(pid, 0)
     finally:
-        os.close(fd)
+        output = terminal.close()
     assert os.waitstatus_to_exitcode(status) == 1, output
     assert b"core-hours" in output
     assert not results.exists()
