@@ -166,7 +166,8 @@ def test_the_report_command(store, tmp_path_factory):
     )
     done = tscl(*args)
     assert done.returncode == 0 and "| Policy | Total mean return |" in done.stdout
-    assert f"--only job={left_out.job_id}" in done.stderr
+    # the left-out job is the only unfinished job of its experiment: naming that is shortest
+    assert "--scale syn --only experiment=baselines\n" in done.stderr, done.stderr
     assert tscl(*args, "--strict").returncode == 1
     out = tmp_path_factory.mktemp("out") / "table.tex"
     assert (

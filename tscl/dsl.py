@@ -424,6 +424,11 @@ def _build_spec(
         if not used:  # e.g. the default target of a subset that does not use the target reward
             continue
         for name in (getattr(spec, key),) if key != "sequence" else spec.sequence:
+            if name not in suite_tasks:
+                raise fail(
+                    key,
+                    f"unknown task {name!r} in suite {spec.suite!r}; valid tasks: {', '.join(suite_tasks)}",
+                )
             if name not in allowed:
                 raise fail(
                     key,
