@@ -148,7 +148,7 @@ def test_generality_uses_the_median_over_evaluation_seeds(store):
 def test_the_report_command(store, tmp_path_factory):
     from helpers import tscl
 
-    root, _, left_out = store
+    root, _, _ = store
     grid = tmp_path_factory.mktemp("grid") / "experiments.toml"
     grid.write_text(GRID)
     listing = tscl("report", "--list")
