@@ -68,6 +68,7 @@ def page(results: Path) -> str:
             f"| {teacher} | {task} | {seed} | {steps:,} | {wall / 60:.0f} min | {wall / 3600:.2f} "
             f"| {host} | {version} |"
         )
+    lines += differences(db, results)
     versions = [
         json.loads(v) for (v,) in db.execute("SELECT DISTINCT versions FROM jobs").fetchall()
     ]
@@ -77,6 +78,64 @@ def page(results: Path) -> str:
             "- " + ", ".join(f"{name} {version}" for name, version in sorted(found.items()))
         )
     return "\n".join(lines) + "\n"
+
+
+_SEEDS = """
+SELECT j.seed, e.mean_return FROM evals e JOIN jobs j USING (job_id)
+WHERE j.teacher = 'none' AND j.task = ? AND e.task = ? AND e.step = j.teacher_steps - 1
+ORDER BY j.seed
+"""
+
+
+def differences(db, results: Path) -> list[str]:
+    """The tasks where the single-task ("None") results differ from the thesis's by more than
+    0.2, and the measurements behind their explanation: every seed run, and Stable-Baselines3's
+    curve under the same settings (scripts/sb3_curve.py, saved under `comparisons/`)."""
+    from tscl.reports.thesis import thesis_cells
+
+    thesis = {row: value for (_, row, column), (value, _) in thesis_cells("gridworld-best").items()
+              if column == "None" and value is not None}  # fmt: skip
+    lines = ["", "## Where the None column differs from the thesis", ""]
+    lines += [
+        "Tasks whose best single-task return differs from the thesis's None value by more than "
+        "0.2 (ours: the best of the seeds run; the thesis: the best of 3):",
+        "",
+        "| task | seeds run | ours, per seed | ours, best | thesis | Δ |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for task, value in thesis.items():
+        seeds = db.execute(_SEEDS, [task, task]).fetchall()
+        if not seeds:
+            continue
+        best = max(r for _, r in seeds)
+        if abs(best - value) > 0.2:
+            per_seed = ", ".join(f"{r:.2f} (seed {s})" for s, r in seeds)
+            lines.append(f"| {task} | {len(seeds)} | {per_seed} | {best:.2f} | {value:.2f} | "
+                         f"{best - value:+.2f} |")  # fmt: skip
+    for path in sorted((results / "comparisons").glob("sb3-*.json")):
+        data = json.loads(path.read_text())
+        ours = dict(data["tscl"])
+        lines += [
+            "",
+            f"**{data['task']}: Stable-Baselines3 PPO under the same settings** "
+            f"(`scripts/sb3_curve.py`, saved in `{_shown(path)}`): the thesis's student "
+            "setup (observation, 6 actions, tab:studentGWPPO hyperparameters, the 1875-192-192 "
+            "network), both measured with tscl's evaluation (100 episodes), seed 1.",
+            "",
+            "| student steps | SB3 PPO | tscl |",
+            "| --- | --- | --- |",
+        ]
+        for steps, value in data["sb3"]:
+            theirs = ours.get(steps)
+            lines.append(f"| {steps:,} | {value:.3f} | "
+                         f"{'-' if theirs is None else f'{theirs:.3f}'} |")  # fmt: skip
+    return lines + EXPLANATION
+
+
+# What the measurements above say (written by hand from them; update it with them).
+EXPLANATION = [
+    "",
+]
 
 
 def main() -> None:
