@@ -140,14 +140,15 @@ EXPLANATION = [
     "PPO learns DoorKey-6x6 more slowly than tscl's, not faster (0.09 against 0.43 after 3,072,000",
     "steps, one seed each), so the gap is not a defect of tscl's PPO against a reference",
     "implementation. Seeds 2 and 3 end at 0.60 and 0.75: the best of three is 0.75, 0.19 below",
-    "the thesis (so the task is no longer in the table above), and each seed gained 0.15 to",
+    "the thesis (so the task is no longer in the table above), and each seed gained 0.14 to",
     "0.17 over the last 5 million steps (seed 2 flat over its last 3 million), so a student that",
     "learns a little faster reaches the thesis's number within the budget. What would make the",
     "thesis's student faster is not found: the",
     "observation, reward and hyperparameters are the thesis's (docs/experiments.md), and the",
     "levels come from minigrid's own generator. Empty-16x16 goes the other way: tscl's student",
     "solves it (0.98) where the thesis reports 0.00 for the task alone, while the thesis's",
-    "curricula reach 0.67 to 0.93 on it; that is the thesis's outlier, not tscl's.",
+    "curricula reach 0.67 to 0.93 on it; tscl's 0.98 is in line with the other Empty rooms (0.95",
+    "to 0.96), and why the thesis's task-alone runs failed there is not known.",
 ]
 
 
