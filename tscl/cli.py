@@ -410,7 +410,7 @@ def plan(
     )
     if len(cost["experiments"]) > 1:
         for name, entry in cost["experiments"].items():
-            stdout.print(
+            stderr.print(
                 f"  {name}  {_cost_text(entry['core_hours'], entry['unknown'])}", highlight=False
             )
 
@@ -624,7 +624,7 @@ def report(
       tscl report --list
       tscl report --table gridworld-best --scale smoke
       tscl report --table gridworld-transfer --stat iqm --compare thesis
-      tscl report --figure learning-curves --out figures/curves
+      tscl report --figure transfer-learning-curves --out figures/curves
       tscl report --all --out reports/
       tscl report --experiment my-curriculum --experiments mine.toml --stat iqm
       tscl report --experiment my-curriculum --figure learning-curves --out curves
@@ -738,6 +738,7 @@ def prune(results: ResultsOpt = Path("results")) -> None:
       tscl prune
       tscl prune --results /shared/tscl-results
     """
+    from tscl.curriculum import final_models_of_checkpoint
     from tscl.store import JobStore, job_dirs
 
     try:
@@ -752,12 +753,7 @@ def prune(results: ResultsOpt = Path("results")) -> None:
             if not row or row["status"] != "done":
                 continue
             if not store.final_path.exists() and store.checkpoint_path.exists():
-                saved = store.load_checkpoint()
-                models = {
-                    "student": saved["student"]["model"],
-                    "previous_value": saved["previous_value"],
-                }
-                store.save_final(models)
+                store.save_final(final_models_of_checkpoint(store.load_checkpoint()))
                 freed -= store.final_path.stat().st_size
             released = store.drop_resume_files()
             freed += released

@@ -279,6 +279,12 @@ def final_models(state: JobState) -> dict:
     }
 
 
+def final_models_of_checkpoint(saved: dict) -> dict:
+    """`final_models` from a finished job's full checkpoint (`state_dict`), for stores written
+    before finished jobs dropped theirs (`tscl prune`)."""
+    return {"student": saved["student"]["model"], "previous_value": saved["previous_value"]}
+
+
 def load_final_models(spec: JobSpec, saved: dict) -> tuple[ActorCritic, ActorCritic | None]:
     """(final student, v_prev or None) from `final_models` output or from a full checkpoint."""
     suite = job_suite(spec)

@@ -45,7 +45,7 @@ class _Counts:
         self.outcomes: dict[str, str] = {}
         self.start = time.monotonic()
         self.initial_cost = self.remaining_cost()
-        every = [j.spec.axis_values() | {"network": j.spec.student.network} for j in jobs]
+        every = [_labels(j) for j in jobs]
         self.varying = {key for key in every[0] if len({str(v[key]) for v in every}) > 1}
 
     def remaining_cost(self) -> float:
@@ -59,9 +59,7 @@ class _Counts:
     def describe(self, job_id: str) -> str:
         """The job's id and the parameters that tell it apart from the other jobs of this run
         (not its first experiment's name or default task, which may say nothing about it)."""
-        values = self.jobs[job_id].spec.axis_values() | {
-            "network": self.jobs[job_id].spec.student.network
-        }
+        values = _labels(self.jobs[job_id])
         shown = [key for key in values if key in self.varying] or ["teacher", "task", "seed"]
         return " ".join([job_id, *(f"{key}={values[key]}" for key in shown)])
 
@@ -182,6 +180,11 @@ class PlainReporter:
 
     def close(self) -> None:
         pass
+
+
+def _labels(job: PlannedJob) -> dict:
+    """The parameters a job is named by (those of `tscl plan`'s columns)."""
+    return job.spec.axis_values() | {"network": job.spec.student.network}
 
 
 def _duration(seconds: float) -> str:
