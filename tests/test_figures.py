@@ -68,12 +68,23 @@ def test_transfer_curves_have_a_series_per_observation_that_ran(store):
     np.testing.assert_allclose(ax.get_lines()[0].get_xdata(), [100, 200, 300])
 
 
+def synthetic_value(jobs, job, step):
+    """The fixture's per-task return of `job` after `step`: 0.01 * (its index + 1) * (step + 1)."""
+    return 0.01 * ([j.job_id for j in jobs].index(job.job_id) + 1) * (step + 1)
+
+
 def test_alpha_curves_average_the_seeds(store):
     root, jobs = store
     fig, drawn = make_figure("alpha-learning-curves", jobs, root, "syn")
     assert drawn.series["EMA"] == ["0.1", "0.5"]
-    ys = fig.axes[0].get_lines()[0].get_ydata()
-    assert len(ys) == 3 and np.all(np.diff(ys) > 0)
+    seeds = [j for j in jobs if j.spec.observation == "ema" and j.spec.alpha == 0.1]
+    assert sorted(j.spec.seed for j in seeds) == [1, 2]
+    # the total over the 18 tasks, per seed; the line is their mean, the band their min and max
+    totals = np.array([[18 * synthetic_value(jobs, j, t) for t in range(3)] for j in seeds])
+    line = fig.axes[0].get_lines()[0]
+    np.testing.assert_allclose(line.get_ydata(), totals.mean(axis=0))
+    band = fig.axes[0].collections[0].get_paths()[0].vertices[:, 1]
+    np.testing.assert_allclose([band.min(), band.max()], [totals.min(), totals.max()])
 
 
 def test_every_figure_is_written_as_png_and_pdf(store, tmp_path):
@@ -112,8 +123,20 @@ def test_sample_efficiency_metrics_against_the_task_alone(store):
     rows, missing = sample_efficiency(jobs, root, "syn", threshold=0.05)
     assert [(r.task, r.seed) for r in rows] == [("Empty-16x16", 1), ("FourRooms", 1)]
     assert any(m.startswith("DoorKey-16x16 seed 1") for m in missing)
+    curriculum = next(
+        j for j in jobs
+        if j.spec.teacher == "ppo" and j.spec.observation == "ptr"
+        and j.spec.transfer == "policy" and j.spec.seed == 1
+    )  # fmt: skip
     for r in rows:
-        # synthetic curves are c * (step + 1): the last point is 3x the first, the mean 2x
-        assert r.asymptotic == pytest.approx(3 * r.jumpstart)
-        assert r.area == pytest.approx(2 * r.jumpstart)
+        alone = next(j for j in jobs if j.spec.teacher == "none" and j.spec.task == r.task
+                     and j.spec.student.network == "mlp")  # fmt: skip
+        # synthetic curves are c * (step + 1) at 100, 200, 300 steps; the metrics are the
+        # curriculum's minus the task alone's: first point, last point, and the mean height
+        # of the trapezoid area (c + 2c) / 2 + (2c + 3c) / 2 over 200 steps = 2c
+        c = synthetic_value(jobs, curriculum, 0) - synthetic_value(jobs, alone, 0)
+        assert c != 0
+        assert r.jumpstart == pytest.approx(c)
+        assert r.asymptotic == pytest.approx(3 * c)
+        assert r.area == pytest.approx(2 * c)
     assert "| Empty-16x16 | 1 |" in markdown(rows, missing, "syn", 0.05)

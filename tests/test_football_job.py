@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.helpers import all_rows, tscl
+from helpers import all_rows, tscl
 
 pytest.importorskip("envpool", reason="the envpool backend needs: pip install 'tscl[football]'")
 

@@ -76,8 +76,17 @@ def test_thompson_draws_progress_from_each_buffer_and_takes_the_largest():
     assert choices(teacher("thompson", buffer_size=1), history(rows), n=50)[2] == 50
 
 
-@pytest.mark.parametrize("rule", ["every", "threshold"])
-def test_sequence_switches_by_steps_or_by_threshold_and_stays_on_the_last(rule):
+# Returns on the task being trained, step by step: the threshold (0.5) is first reached after
+# step 1, so the threshold rule moves on after one step where the step rule waits for two.
+# Each case's expected picks follow from the rule by hand.
+@pytest.mark.parametrize(
+    ("rule", "expected"),
+    [
+        ("every", ["DoorKey-5x5", "DoorKey-5x5", "Empty-5x5", "Empty-5x5", "Empty-5x5"]),
+        ("threshold", ["DoorKey-5x5", "Empty-5x5", "Empty-5x5", "Empty-5x5", "Empty-5x5"]),
+    ],
+)
+def test_sequence_switches_by_steps_or_by_threshold_and_stays_on_the_last(rule, expected):
     t = teacher(
         "sequence",
         sequence=("DoorKey-5x5", "Empty-5x5"),
@@ -86,17 +95,37 @@ def test_sequence_switches_by_steps_or_by_threshold_and_stays_on_the_last(rule):
         switch_threshold=0.5,
     )
     picked, chosen, rows = [], [], []
-    returns_on_current = [0.1, 0.6, 0.7, 0.8]  # the threshold is passed after the 2nd step
-    for step in range(4):
+    returns_on_current = [0.6, 0.1, 0.7, 0.8, 0.9]
+    for step in range(5):
         choice = t.choose(history(rows, chosen), np.random.default_rng(step))
         picked.append(TASKS[choice.task_index])
+        np.testing.assert_array_equal(choice.probabilities, np.eye(4)[choice.task_index])
         chosen.append(choice.task_index)
         row = [0.0] * 4
         row[choice.task_index] = returns_on_current[step]
         rows.append(row)
         t.update(history(rows, chosen), 0.0)
-    assert picked == ["DoorKey-5x5", "DoorKey-5x5", "Empty-5x5", "Empty-5x5"]
+    assert picked == expected
     state = t.state_dict()
     fresh = teacher("sequence", sequence=("DoorKey-5x5", "Empty-5x5"), switch_rule=rule)
     fresh.load_state_dict(state)
-    assert fresh.position == 1
+    assert fresh.position == 1 and fresh.steps_on_task == t.steps_on_task
+
+
+def test_sequence_threshold_looks_at_the_current_task_after_an_evaluated_step_only():
+    t = teacher(
+        "sequence",
+        sequence=("DoorKey-5x5", "Empty-5x5", "FourRooms"),
+        switch_rule="threshold",
+        switch_threshold=0.5,
+    )
+    nan = float("nan")
+    # another task (Empty-6x6) is above the threshold: no switch
+    t.update(history([[0.0, 0.9, 0.1, 0.0]], [2]), 0.0)
+    assert t.position == 0
+    # the current task was above it at an earlier evaluation, but this step was not evaluated
+    t.update(history([[0.0, 0.0, 0.9, 0.0], [nan] * 4], [2, 2]), nan)
+    assert t.position == 0
+    # the current task reaches it exactly at the latest evaluated step: switch
+    t.update(history([[0.0, 0.0, 0.1, 0.0], [0.0, 0.0, 0.5, 0.0]], [2, 2]), 0.0)
+    assert t.position == 1

@@ -99,3 +99,73 @@ def test_micro_batches_give_the_same_update_up_to_float_rounding():
     assert torch.allclose(weights, whole_weights, atol=1e-6)
     for key, value in whole_stats.items():
         assert stats[key] == pytest.approx(value, rel=1e-4, abs=1e-6), key
+
+
+def _ratio_batch(model, ratios, advantages, returns_offset=0.0):
+    """A batch whose old log-probabilities make pi_new / pi_old equal `ratios` exactly."""
+    size = len(ratios)
+    g = torch.Generator().manual_seed(3)
+    obs = torch.randint(0, 11, (size, 5, 5, 3), generator=g, dtype=torch.uint8)
+    actions = torch.arange(size) % 4
+    with torch.no_grad():
+        logits, values = model(obs)
+    log_probs = torch.log_softmax(logits, -1).gather(1, actions[:, None]).squeeze(1)
+    old = log_probs - torch.log(torch.tensor(ratios))
+    advantages = torch.tensor(advantages)
+    return Batch(obs, actions, old, values, advantages, values + returns_offset), logits
+
+
+def test_policy_loss_is_the_clipped_surrogate_by_hand():
+    """Clip range 0.2, four samples (ratio, advantage): loss_i = max(-A r, -A clip(r, 0.8, 1.2))
+    (1.5, +1): max(-1.5, -1.2) = -1.2    (1.5, -1): max(1.5, 1.2) = 1.5
+    (0.5, +1): max(-0.5, -0.8) = -0.5    (0.5, -1): max(0.5, 0.8) = 0.8
+    mean 0.15 (the unclipped surrogate would give 0). Every ratio is outside [0.8, 1.2]: clip
+    fraction 1. Values equal returns - 2: value loss 0.5 * 2^2 = 2."""
+    model = make_network("mlp", (5, 5, 3), 4, (16,), torch.Generator().manual_seed(0))
+    config = PPOConfig(epochs=1, minibatches=1, normalize_advantage=False, clipping_range=0.2)
+    batch, logits = _ratio_batch(model, [1.5, 1.5, 0.5, 0.5], [1.0, -1.0, 1.0, -1.0], 2.0)
+    stats = ppo_update(model, make_optimizer(model, config), batch, config, torch.Generator(), 0.0)
+    assert stats["policy_loss"] == pytest.approx(0.15, abs=1e-6)
+    assert stats["clip_fraction"] == 1.0
+    assert stats["value_loss"] == pytest.approx(2.0, rel=1e-6)
+    probabilities = torch.softmax(logits, -1)
+    entropy = float(-(probabilities * probabilities.log()).sum(-1).mean())
+    assert stats["entropy"] == pytest.approx(entropy, rel=1e-6)
+    # (r - 1) - log r, averaged: the KL estimate
+    kl = sum((r - 1) - math.log(r) for r in (1.5, 1.5, 0.5, 0.5)) / 4
+    assert stats["approx_kl"] == pytest.approx(kl, rel=1e-5)
+
+
+def test_loss_weights_the_value_and_entropy_terms_by_their_coefficients():
+    """Inside the clip range with zero advantages the policy term is 0, so the total loss's
+    gradient is c_v * grad(value loss) - c_e * grad(entropy): checked against autograd of that
+    expression written out here."""
+    model = make_network("mlp", (5, 5, 3), 4, (16,), torch.Generator().manual_seed(0))
+    config = PPOConfig(
+        epochs=1, minibatches=1, normalize_advantage=False, value_loss_coefficient=0.7,
+        entropy_loss_coefficient=0.3, gradient_norm_clip=1e9,
+    )  # fmt: skip
+    batch, _ = _ratio_batch(model, [1.0] * 4, [0.0] * 4, 1.0)
+    ppo_update(model, make_optimizer(model, config), batch, config, torch.Generator(), 0.0)
+    got = [p.grad.clone() for p in model.parameters()]
+    model.zero_grad()
+    logits, values = model(batch.obs)
+    log_p = torch.log_softmax(logits, -1)
+    entropy = -(log_p.exp() * log_p).sum(-1).mean()
+    (0.7 * 0.5 * (values - batch.returns).pow(2).mean() - 0.3 * entropy).backward()
+    for a, b in zip(got, (p.grad for p in model.parameters()), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-7)
+
+
+def test_gradients_are_clipped_to_the_configured_norm():
+    """Large advantages make a gradient far above the clip norm: the reported grad_norm is the
+    norm before clipping, and the gradient the optimizer used has exactly the clip norm."""
+    model = make_network("mlp", (5, 5, 3), 4, (16,), torch.Generator().manual_seed(0))
+    config = PPOConfig(
+        epochs=1, minibatches=1, normalize_advantage=False, gradient_norm_clip=0.5
+    )
+    batch, _ = _ratio_batch(model, [1.0] * 4, [100.0, -100.0, 50.0, -50.0])
+    stats = ppo_update(model, make_optimizer(model, config), batch, config, torch.Generator(), 0.0)
+    applied = torch.cat([p.grad.flatten() for p in model.parameters()]).norm()
+    assert stats["grad_norm"] > 10 * 0.5
+    assert float(applied) == pytest.approx(0.5, rel=1e-5)

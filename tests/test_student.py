@@ -13,14 +13,14 @@ from tscl.seeding import int_seeds, torch_generator
 from tscl.spec import JobSpec
 
 
-def train_once(seed: int, network: str = "mlp"):
+def train_once(seed: int, network: str = "mlp", steps: int = 256):
     suite = get_suite("minigrid")
     config = StudentConfig(
         number_of_actors=4, unroll_length=32, epochs=2, minibatches=2, network=network
     )
     student = make_student(suite, config, torch_generator(seed, "init"))
     env = suite.make_vec(["DoorKey-5x5"] * 4, int_seeds(seed, "env", count=4))
-    stats = train(student, env, 256, torch_generator(seed, "train"))
+    stats = train(student, env, steps, torch_generator(seed, "train"))
     result = evaluate(student.model, suite, ["DoorKey-5x5", "Empty-6x6"], 4, seed)
     return student, stats, result
 
@@ -37,9 +37,11 @@ def test_same_seed_gives_bit_identical_weights_and_returns(network):
     assert not torch.equal(next(a.model.parameters()), next(c.model.parameters()))
 
 
-def test_train_rounds_up_to_whole_rollouts():
-    _, stats, _ = train_once(0)
-    assert stats.env_steps == 256 and stats.updates == 2
+@pytest.mark.parametrize(("steps", "updates"), [(1, 1), (128, 1), (129, 2), (200, 2), (256, 2)])
+def test_train_rounds_up_to_whole_rollouts(steps, updates):
+    # one rollout is 4 actors x 32 steps = 128 environment steps: ceil(steps / 128) rollouts
+    _, stats, _ = train_once(0, steps=steps)
+    assert stats.updates == updates and stats.env_steps == 128 * updates
 
 
 # Scaled configuration for CI: the thesis settings (40 actors x 256 steps, 2 epochs of one

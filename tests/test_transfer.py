@@ -19,11 +19,15 @@ from tscl.spec import JobSpec
 SMALL = StudentConfig(number_of_actors=2, unroll_length=16, hidden_sizes=(16,))
 
 
+# A sequence teacher that switches task every second step: the task repeats at steps 1 and 3
+# and changes at step 2, so a transfer that restarts too often or too rarely shows.
+TASK_AT_STEP = ["Empty-5x5", "Empty-5x5", "DoorKey-5x5", "DoorKey-5x5"]
+
+
 def job(transfer):
-    # A sequence teacher that switches task every step: Empty-5x5, then DoorKey-5x5.
     return JobSpec(
-        teacher="sequence", sequence=("Empty-5x5", "DoorKey-5x5", "FourRooms"), switch_every=1,
-        transfer=transfer, teacher_steps=3, student_steps=32, eval_episodes=1, final_eval_seeds=0,
+        teacher="sequence", sequence=("Empty-5x5", "DoorKey-5x5"), switch_every=2,
+        transfer=transfer, teacher_steps=4, student_steps=32, eval_episodes=1, final_eval_seeds=0,
         student=SMALL, scale="test",
     )  # fmt: skip
 
@@ -38,6 +42,7 @@ def record_training(monkeypatch):
             {
                 "weights": [p.detach().clone() for p in student.model.parameters()],
                 "bonus": reward_bonus,
+                "optimizer_moments": len(student.optimizer.state),  # 0 for a fresh optimizer
                 "student": student,
             }
         )
@@ -56,26 +61,30 @@ def test_what_each_transfer_starts_from_and_adds(monkeypatch, transfer):
     calls = record_training(monkeypatch)
     spec = job(transfer)
     state = curriculum.initial_state(spec)
-    ends, values = [], []
+    ends, values, tasks = [], [], []
     probe = torch.from_numpy(
         get_suite("minigrid").make_vec(["DoorKey-5x5"] * 3, [1, 2, 3]).reset().copy()
     )
-    for _ in range(3):
-        curriculum.step(state, spec)
+    for _ in range(4):
+        tasks.append(curriculum.step(state, spec).task)
         ends.append([p.detach().clone() for p in state.student.model.parameters()])
         with torch.no_grad():
             values.append(state.student.model.value(probe))
+    assert tasks == TASK_AT_STEP
     assert calls[0]["bonus"] is None  # no shaping on the first task
-    for t in (1, 2):
+    for t in (1, 2, 3):
         fresh = make_student(
             get_suite("minigrid"), SMALL, torch_generator(spec.seed, "student-init", t)
         )
-        if transfer == "reward":
+        if transfer == "reward" and TASK_AT_STEP[t] != TASK_AT_STEP[t - 1]:
             # a fresh student on each new task: its initial weights, not the previous step's
             assert same(calls[t]["weights"], [p.detach() for p in fresh.model.parameters()])
             assert not same(calls[t]["weights"], ends[t - 1])
+            assert calls[t]["optimizer_moments"] == 0  # and a fresh optimizer
         else:
-            assert same(calls[t]["weights"], ends[t - 1])  # all weights carry over
+            # all weights carry over (for `reward`: while the task repeats)
+            assert same(calls[t]["weights"], ends[t - 1])
+            assert calls[t]["optimizer_moments"] > 0  # with the optimizer's moments
         if transfer == "policy":
             assert calls[t]["bonus"] is None
         else:

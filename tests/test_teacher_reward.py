@@ -1,0 +1,45 @@
+"""The teacher's reward (thesis "Reward Signal") on hand-made evaluations, and through a real
+CMDP step: `source` is the sum over the evaluated tasks, `target` the return on `spec.target`."""
+
+import pytest
+
+from tscl import curriculum
+from tscl.envs import get_suite
+from tscl.rl.config import StudentConfig
+from tscl.rl.evaluate import TaskEval
+from tscl.spec import JobSpec
+
+EVALS = [
+    TaskEval("Empty-5x5", 0.75, 0.0, 4),
+    TaskEval("DoorKey-5x5", 0.125, 0.0, 4),
+    TaskEval("FourRooms", 0.5, 0.0, 4),
+]
+
+
+def test_source_is_the_sum_of_the_mean_returns():
+    spec = JobSpec(reward="source")
+    assert curriculum.teacher_reward(spec, get_suite("minigrid"), EVALS) == 0.75 + 0.125 + 0.5
+
+
+@pytest.mark.parametrize(("target", "expected"), [("DoorKey-5x5", 0.125), ("FourRooms", 0.5)])
+def test_target_is_the_mean_return_on_the_target_task_alone(target, expected):
+    spec = JobSpec(reward="target", target=target)
+    assert curriculum.teacher_reward(spec, get_suite("minigrid"), EVALS) == expected
+
+
+@pytest.mark.parametrize("reward", ["source", "target"])
+def test_a_cmdp_step_gives_the_teacher_the_reward_of_its_evaluation(reward):
+    spec = JobSpec(
+        teacher="uniform", reward=reward, target="Empty-6x6", teacher_steps=1, student_steps=16,
+        eval_episodes=2, final_eval_seeds=0, scale="test",
+        student=StudentConfig(number_of_actors=2, unroll_length=8, hidden_sizes=(8,)),
+    )  # fmt: skip
+    state = curriculum.initial_state(spec)
+    rewards = []
+    state.teacher.update = lambda history, value: rewards.append(value)
+    record = curriculum.step(state, spec)
+    by_task = {e.task: e.mean_return for e in record.evals}
+    # an untrained student scores on other tasks too, so the two rewards differ here
+    assert sum(by_task.values()) != by_task["Empty-6x6"]
+    expected = sum(by_task.values()) if reward == "source" else by_task["Empty-6x6"]
+    assert record.teacher_reward == expected and rewards == [expected]
