@@ -11,6 +11,10 @@ from pathlib import Path
 
 import duckdb
 
+from tscl.fault_injection import FAULT_VARIABLE, KEEP_CHECKPOINT_VARIABLE
+
+__all__ = ["FAULT_VARIABLE", "KEEP_CHECKPOINT_VARIABLE"]
+
 # Two real single-task jobs, each a few CMDP steps of real MiniGrid training and evaluation.
 SMALL_GRID = """
 [scale.tiny]
@@ -30,20 +34,35 @@ seed = {seeds}
 """
 
 
-def write_grid(folder: Path, steps: int = 3, seeds: str = "[1]") -> Path:
+# A PPO-teacher job over two tasks whose teacher updates every 2 CMDP steps, so a job killed
+# after step 2 has a teacher that has learned (weights, optimizer moments, update count).
+PPO_EXPERIMENT = """
+[experiment.curriculum]
+teacher = "ppo"
+observation = "ptr"
+tasks = ["Empty-5x5", "DoorKey-5x5"]
+seed = 1
+[experiment.curriculum.teacher_ppo]
+unroll_length = 2
+"""
+
+
+def write_grid(folder: Path, steps: int = 3, seeds: str = "[1]", ppo: bool = False) -> Path:
+    """The small grid (two single-task jobs), and with `ppo` the PPO-teacher job as well."""
     path = folder / "experiments.toml"
-    path.write_text(SMALL_GRID.format(steps=steps, seeds=seeds))
+    path.write_text(SMALL_GRID.format(steps=steps, seeds=seeds) + (PPO_EXPERIMENT if ppo else ""))
     return path
 
 
-def tscl(*args: str, **kwargs) -> subprocess.CompletedProcess:
-    env = {**os.environ, "COLUMNS": "200"}
+def tscl(*args: str, env: dict[str, str] | None = None, **kwargs) -> subprocess.CompletedProcess:
+    """`tscl ARGS`, waited for; `env`: variables added to this process's environment."""
     return subprocess.run(
-        [sys.executable, "-m", "tscl", *args], capture_output=True, text=True, env=env, **kwargs
-    )
+        [sys.executable, "-m", "tscl", *args], capture_output=True, text=True,
+        env={**os.environ, "COLUMNS": "200", **(env or {})}, **kwargs,
+    )  # fmt: skip
 
 
-def tscl_background(*args: str, log: Path) -> subprocess.Popen:
+def tscl_background(*args: str, log: Path, env: dict[str, str] | None = None) -> subprocess.Popen:
     """`tscl ARGS` in the background, in a session of its own (see `kill_session`)."""
     handle = open(log, "w")  # noqa: SIM115  (closed by the process's end)
     return subprocess.Popen(
@@ -51,7 +70,21 @@ def tscl_background(*args: str, log: Path) -> subprocess.Popen:
         stdout=handle,
         stderr=subprocess.STDOUT,
         start_new_session=True,
+        env={**os.environ, **(env or {})},
     )
+
+
+def session_processes(session: int) -> list[int]:
+    """The pids still alive (not zombies) in a session, e.g. one `tscl_background` started."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        if fields[0] != "Z" and int(fields[3]) == session:
+            found.append(int(stat.parent.name))
+    return found
 
 
 def kill_session(process: subprocess.Popen) -> None:
@@ -78,10 +111,60 @@ def all_rows(results: Path) -> dict[str, list[tuple]]:
     return rows
 
 
-def straight_run(folder: Path, steps: int) -> tuple[Path, dict[str, list[tuple]]]:
+def straight_run(
+    folder: Path, steps: int, ppo: bool = False
+) -> tuple[Path, dict[str, list[tuple]]]:
     """Write the small grid with `steps` CMDP steps, run it uninterrupted with the local
-    executor, and return (the grid file, all its rows): the reference a crash test compares to."""
-    grid = write_grid(folder, steps=steps)
-    done = tscl("run", str(grid), "--scale", "tiny", "-r", str(folder / "results"), "--jobs", "2")
+    executor, and return (the grid file, all its rows): the reference a crash test compares to.
+    Finished jobs keep their full checkpoints here (`final_states`)."""
+    grid = write_grid(folder, steps=steps, ppo=ppo)
+    done = tscl(
+        "run", str(grid), "--scale", "tiny", "-r", str(folder / "results"), "--jobs", "2",
+        env={KEEP_CHECKPOINT_VARIABLE: "1"},
+    )  # fmt: skip
     assert done.returncode == 0, done.stderr
     return grid, all_rows(folder / "results")
+
+
+def final_states(results: Path) -> dict[str, dict]:
+    """Per job: its final checkpoint (student weights and optimizer, teacher state, history,
+    v_prev) and its saved final models; needs the run to have kept checkpoints."""
+    import torch
+
+    from tscl.store import job_dirs
+
+    return {
+        d.name: {
+            name: torch.load(d / name, weights_only=False)
+            for name in ("checkpoint.pt", "final_student.pt")
+        }
+        for d in job_dirs(results)
+    }
+
+
+def assert_same_state(a, b, where: str = "") -> None:
+    """Equal bit for bit, recursively: tensors and arrays element by element (NaN = NaN)."""
+    import numpy as np
+    import torch
+
+    assert type(a) is type(b), where
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for key in a:
+            assert_same_state(a[key], b[key], f"{where}/{key}")
+    elif isinstance(a, list | tuple):
+        assert len(a) == len(b), where
+        for k, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_same_state(x, y, f"{where}[{k}]")
+    elif isinstance(a, torch.Tensor):
+        assert a.dtype == b.dtype and a.shape == b.shape, where
+        if a.is_floating_point():
+            assert torch.equal(a.isnan(), b.isnan()), where
+            a, b = a.nan_to_num(), b.nan_to_num()
+        assert torch.equal(a, b), where
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(a, b, err_msg=where)
+    elif isinstance(a, float) and a != a:
+        assert b != b, where
+    else:
+        assert a == b, where

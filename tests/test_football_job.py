@@ -4,7 +4,6 @@ PPO; a tiny budget and a 20-frame episode cap so it takes seconds)."""
 from __future__ import annotations
 
 import pytest
-
 from helpers import all_rows, tscl
 
 pytest.importorskip("envpool", reason="the envpool backend needs: pip install 'tscl[football]'")

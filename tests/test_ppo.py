@@ -161,9 +161,7 @@ def test_gradients_are_clipped_to_the_configured_norm():
     """Large advantages make a gradient far above the clip norm: the reported grad_norm is the
     norm before clipping, and the gradient the optimizer used has exactly the clip norm."""
     model = make_network("mlp", (5, 5, 3), 4, (16,), torch.Generator().manual_seed(0))
-    config = PPOConfig(
-        epochs=1, minibatches=1, normalize_advantage=False, gradient_norm_clip=0.5
-    )
+    config = PPOConfig(epochs=1, minibatches=1, normalize_advantage=False, gradient_norm_clip=0.5)
     batch, _ = _ratio_batch(model, [1.0] * 4, [100.0, -100.0, 50.0, -50.0])
     stats = ppo_update(model, make_optimizer(model, config), batch, config, torch.Generator(), 0.0)
     applied = torch.cat([p.grad.flatten() for p in model.parameters()]).norm()

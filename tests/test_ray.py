@@ -1,18 +1,24 @@
 """The Ray executor on a real local Ray cluster (2 CPUs): same rows as the local executor, a
-killed worker's job retried and resumed, a killed driver's grid resumed."""
+killed worker's job retried and resumed, a killed driver's grid resumed. Each test has a time
+limit, so a hung cluster fails the test instead of blocking CI."""
 
-import os
 import signal
-import time
 
 import pytest
-from helpers import all_rows, kill_session, straight_run, tscl, tscl_background
-from test_resume import steps_recorded, wait_dead, wait_for
+from helpers import (
+    FAULT_VARIABLE,
+    all_rows,
+    kill_session,
+    straight_run,
+    tscl,
+    tscl_background,
+)
+from test_resume import steps_recorded, wait_for
 
-from tscl.store import JobStore, job_dirs
+from tscl.store import job_dirs
 
 pytest.importorskip("ray")
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
 
 @pytest.fixture(scope="module")
@@ -43,25 +49,16 @@ def test_ray_gives_the_same_rows_as_the_local_executor(tmp_path, local_reference
     assert all_rows(tmp_path / "results") == expected
 
 
-def _running_worker_pid(results) -> int | None:
-    """The pid of a worker that is in the middle of a job (past its first CMDP step)."""
-    for job_dir in job_dirs(results):
-        row = JobStore(results, job_dir.name).job_row()
-        log = job_dir / "log.txt"
-        if row and row["status"] == "running" and 1 <= row["steps_done"] < row["teacher_steps"]:
-            return int(log.read_text().split("(pid ")[-1].split()[0])
-    return None
-
-
 def test_a_killed_ray_worker_is_retried_and_its_job_resumes(tmp_path, local_reference):
+    """The fault hook SIGKILLs the Ray worker right after one job's step-1 checkpoint, once."""
     grid, expected = local_reference
     results = tmp_path / "results"
-    run = tscl_background(*ray_args(grid, results), log=tmp_path / "run.log")
-    wait_for(lambda: _running_worker_pid(results) is not None, timeout=300)
-    os.kill(_running_worker_pid(results), signal.SIGKILL)
-    assert run.wait(600) == 0, (tmp_path / "run.log").read_text()
+    kill = f"at=checkpoint step=1 kill=worker once={tmp_path / 'fired'}"
+    run = tscl(*ray_args(grid, results), env={FAULT_VARIABLE: kill})
+    assert run.returncode == 0, run.stderr
+    assert (tmp_path / "fired").exists()
     logs = "".join((d / "log.txt").read_text() for d in job_dirs(results))
-    assert "resuming job" in logs
+    assert logs.count("resuming job") == 1 and "at CMDP step 2/4" in logs, logs
     assert all_rows(results) == expected
 
 
@@ -70,9 +67,11 @@ def test_killing_the_driver_and_running_again_resumes_the_grid(tmp_path, local_r
     results = tmp_path / "results"
     run = tscl_background(*ray_args(grid, results), log=tmp_path / "first.log")
     wait_for(lambda: steps_recorded(results) >= 2, timeout=300)
+    # Killed by the test, at whatever step it has reached: the fault hook runs in a Ray worker,
+    # which cannot reach the driver. The cluster outlives its driver; the rerun waits for any
+    # task the dead driver left running (its job is "busy") and resumes the rest.
     run.send_signal(signal.SIGKILL)
-    wait_dead(run)
-    time.sleep(3)  # Ray ends the dead driver's tasks
+    run.wait(30)
     try:
         again = tscl(*ray_args(grid, results))
     finally:

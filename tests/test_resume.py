@@ -1,17 +1,32 @@
 """Crash safety end to end, with real `tscl run` processes: SIGKILL and resume bit for bit, two
-runs on one results folder, a worker killed mid-job."""
+runs on one results folder, a worker killed mid-job, a worker lost before it starts its job.
 
-import os
-import signal
-import time
+Every kill happens at a chosen place of a chosen CMDP step through the runner's fault hook
+(tscl/fault_injection.py), never after a sleep; "bit for bit" compares every row of every table
+(timing columns aside) and each job's whole final state: student weights and Adam moments, the
+PPO teacher's network, optimizer and update count, the evaluation history, the saved models."""
+
 from pathlib import Path
 
 import pytest
-from helpers import all_rows, straight_run, tscl, tscl_background, write_grid
+from helpers import (
+    FAULT_VARIABLE,
+    KEEP_CHECKPOINT_VARIABLE,
+    all_rows,
+    assert_same_state,
+    final_states,
+    session_processes,
+    straight_run,
+    tscl,
+    tscl_background,
+    write_grid,
+)
 
 from tscl.store import JobStore, job_dirs
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
+
+KEEP = {KEEP_CHECKPOINT_VARIABLE: "1"}
 
 
 def steps_recorded(results: Path) -> int:
@@ -23,6 +38,9 @@ def steps_recorded(results: Path) -> int:
 
 
 def wait_for(condition, timeout=120.0):
+    """Poll `condition` until true; fails after `timeout` s (for the Ray tests' driver)."""
+    import time
+
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if condition():
@@ -32,39 +50,59 @@ def wait_for(condition, timeout=120.0):
 
 
 def wait_dead(process, timeout=30):
+    """Wait for a killed run and for every process of its session (workers, evaluation shards)."""
     process.wait(timeout)
-    time.sleep(1.0)  # workers notice their parent is gone within 0.5 s and exit
+    wait_for(lambda: not session_processes(process.pid), timeout)
+
+
+def ppo_job(grid_results: Path) -> str:
+    import json
+
+    (job_id,) = [
+        d.name for d in job_dirs(grid_results)
+        if json.loads((d / "spec.json").read_text())["teacher"] == "ppo"
+    ]  # fmt: skip
+    return job_id
 
 
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """The grid run straight through, once."""
-    return straight_run(tmp_path_factory.mktemp("reference"), steps=6)
+    """The grid (two single-task jobs and a PPO-teacher job) run straight through, once."""
+    folder = tmp_path_factory.mktemp("reference")
+    grid, rows = straight_run(folder, steps=6, ppo=True)
+    return grid, rows, final_states(folder / "results"), ppo_job(folder / "results")
 
 
-def test_sigkill_at_two_moments_then_resume_gives_identical_rows(tmp_path, reference):
-    grid, expected = reference
+def fault(at: str, step: int, job: str = "", kill: str = "run", once: Path | None = None) -> dict:
+    plan = f"at={at} step={step} kill={kill}" + (f" job={job}" if job else "")
+    return {**KEEP, FAULT_VARIABLE: plan + (f" once={once}" if once else "")}
+
+
+def test_sigkill_at_two_moments_then_resume_gives_identical_records(tmp_path, reference):
+    grid, expected, states, ppo = reference
     results = tmp_path / "results"
     args = ("run", str(grid), "--scale", "tiny", "-r", str(results), "--jobs", "2")
 
-    first = tscl_background(*args, log=tmp_path / "first.log")
-    wait_for(lambda: steps_recorded(results) >= 3)
-    first.send_signal(signal.SIGKILL)
+    # 1. the whole run dies after the PPO job wrote step 3's rows but before its checkpoint:
+    # its teacher has updated twice (after steps 1 and 3) in memory, once on disk
+    first = tscl_background(*args, log=tmp_path / "first.log", env=fault("parts", 3, ppo))
     wait_dead(first)
-    at_first_kill = steps_recorded(results)
-    assert 3 <= at_first_kill < 12
+    assert first.returncode == -9
+    assert JobStore(results, ppo).job_row()["steps_done"] == 3
 
-    second = tscl_background(*args, log=tmp_path / "second.log")
-    wait_for(lambda: steps_recorded(results) >= at_first_kill + 2)
-    second.send_signal(signal.SIGKILL)
+    # 2. the next run dies just after the PPO job's step 4 checkpoint
+    second = tscl_background(*args, log=tmp_path / "second.log", env=fault("checkpoint", 4, ppo))
     wait_dead(second)
+    assert second.returncode == -9
+    assert JobStore(results, ppo).load_checkpoint()["teacher"]["updates"] == 2
 
-    final = tscl(*args)
+    final = tscl(*args, env=KEEP)
     assert final.returncode == 0, final.stderr
     assert "resumed" in final.stderr
     assert all_rows(results) == expected
-    logs = [(d / "log.txt").read_text() for d in job_dirs(results)]
-    assert sum(log.count("resuming job") for log in logs) >= 2
+    assert_same_state(final_states(results), states)
+    log = (results / "jobs" / ppo / "log.txt").read_text()
+    assert log.count("resuming job") == 2, log
 
 
 def test_two_runs_on_one_results_folder_never_run_a_job_twice(tmp_path):
@@ -86,59 +124,58 @@ def test_two_runs_on_one_results_folder_never_run_a_job_twice(tmp_path):
     assert [r[4] for r in rows["jobs"]] == ["done"] * 4
 
 
-def _worker_pids(parent: int) -> list[int]:
-    pids = []
-    for child in Path(f"/proc/{parent}/task/{parent}/children").read_text().split():
-        command = Path(f"/proc/{child}/cmdline").read_bytes().replace(b"\0", b" ")
-        if b"spawn_main" in command and b"resource_tracker" not in command:
-            pids.append(int(child))
-    return pids
-
-
 def test_a_killed_worker_fails_only_its_job_and_the_rerun_resumes_it(tmp_path, reference):
-    grid, expected = reference
+    grid, expected, states, ppo = reference
     results = tmp_path / "results"
     args = ("run", str(grid), "--scale", "tiny", "-r", str(results), "--jobs", "2")
-    run = tscl_background(*args, log=tmp_path / "run.log")
-    wait_for(lambda: steps_recorded(results) >= 2)
-    workers = _worker_pids(run.pid)
-    assert len(workers) == 2
-    os.kill(workers[0], signal.SIGKILL)
-    assert run.wait(300) == 1
-    output = (tmp_path / "run.log").read_text()
-    assert "1 done, 1 failed" in output, output
-    rows = all_rows(results)["jobs"]
-    errors = [r for r in rows if r[4] == "failed"]
+    killed = fault("checkpoint", 2, ppo, kill="worker")
+    run = tscl(*args, env=killed)
+    assert run.returncode == 1
+    assert "2 done, 1 failed" in run.stderr, run.stderr
+    errors = [r for r in all_rows(results)["jobs"] if r[4] == "failed"]
     assert len(errors) == 1 and "worker process died with exit code -9" in str(errors[0])
+    assert JobStore(results, ppo).job_row()["status"] == "failed"
 
-    rerun = tscl(*args)
+    rerun = tscl(*args, env=KEEP)
     assert rerun.returncode == 0, rerun.stderr
     assert all_rows(results) == expected
+    assert_same_state(final_states(results), states)
+
+
+def test_a_worker_lost_before_it_starts_its_job_fails_the_job_not_the_run(tmp_path, reference):
+    """The worker dies after taking the job from the queue and before saying so: no job is
+    recorded as its own, so the executor finds the job lost once the other workers are done."""
+    grid, expected, states, ppo = reference
+    results = tmp_path / "results"
+    args = ("run", str(grid), "--scale", "tiny", "-r", str(results), "--jobs", "2")
+    lost = {FAULT_VARIABLE: f"at=taken job={ppo} kill=worker once={tmp_path / 'fired'}", **KEEP}
+    run = tscl(*args, env=lost)
+    assert run.returncode == 1 and (tmp_path / "fired").exists()
+    assert "2 done, 1 failed" in run.stderr, run.stderr
+    assert JobStore(results, ppo).job_row()["error"] == "lost: its worker died before starting it"
+    rerun = tscl(*args, env=KEEP)
+    assert rerun.returncode == 0, rerun.stderr
+    assert all_rows(results) == expected
+    assert_same_state(final_states(results), states)
 
 
 def test_a_job_killed_outright_leaves_no_evaluation_shard_behind(tmp_path, reference):
     """With --jobs 1 on this 2-core machine a job evaluates on 2 processes; SIGKILL its worker
-    and its shard process must end too, and the rerun still gives the reference rows."""
+    mid-job and its shard process must end too (no process of the run's session outlives it),
+    and the rerun still gives the reference records."""
+    import os
+
     if (os.cpu_count() or 1) < 2:
         pytest.skip("needs two cores for a shard process")
-    grid, expected = reference
+    grid, expected, states, ppo = reference
     results = tmp_path / "results"
     args = ("run", str(grid), "--scale", "tiny", "-r", str(results), "--jobs", "1")
-    run = tscl_background(*args, log=tmp_path / "run.log")
-    wait_for(lambda: steps_recorded(results) >= 1)
-    (worker,) = _worker_pids(run.pid)
-    wait_for(lambda: len(_worker_pids(worker)) == 1)  # the job's evaluation shard
-    (shard,) = _worker_pids(worker)
-    os.kill(worker, signal.SIGKILL)
-    wait_for(lambda: not Path(f"/proc/{shard}").exists() or _is_zombie(shard), timeout=10)
-    run.wait(300)
-    rerun = tscl(*args)
+    run = tscl_background(
+        *args, log=tmp_path / "run.log", env=fault("checkpoint", 1, ppo, "worker")
+    )
+    wait_dead(run)  # every process of the session, the shard included, has ended
+    assert run.returncode == 1, (tmp_path / "run.log").read_text()
+    rerun = tscl(*args, env=KEEP)
     assert rerun.returncode == 0, rerun.stderr
     assert all_rows(results) == expected
-
-
-def _is_zombie(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().split()[2] == "Z"
-    except FileNotFoundError:
-        return True
+    assert_same_state(final_states(results), states)

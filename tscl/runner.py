@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from tscl import ALGORITHM_VERSION, __version__, curriculum
+from tscl.fault_injection import fault_point, keep_checkpoint
 from tscl.rl.eval_shards import EvalPool
 from tscl.spec import JobSpec
 from tscl.store import JobStore
@@ -179,7 +180,9 @@ def run_job(
                 for table, rows in _step_rows(spec.job_id, record).items():
                     if rows:
                         store.write_part(table, record.step, rows)
+                fault_point("parts", spec.job_id, record.step)
                 store.save_checkpoint(curriculum.state_dict(state))
+                fault_point("checkpoint", spec.job_id, record.step)
                 steps_done = state.step
                 store.write_job_row(row.make("running", state.step))
                 log.info(
@@ -198,7 +201,8 @@ def run_job(
             store.compact()
             store.save_final(curriculum.final_models(state))
             store.write_job_row(row.make(DONE, spec.teacher_steps))
-            store.drop_resume_files()  # killed before this: `tscl prune` finishes it
+            if not keep_checkpoint():
+                store.drop_resume_files()  # killed before this: `tscl prune` finishes it
             log.info("done in %.1f s", row.make(DONE, 0)["wall_s"])
             return DONE
         except Exception as error:  # recorded as the job's failure; the other jobs go on

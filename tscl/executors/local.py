@@ -1,7 +1,10 @@
 """The local executor: N worker processes on this machine, one torch thread each.
 
 Workers are long-lived (torch is imported once per worker, not once per job) and take jobs from
-a queue. A job's failure is recorded by the job itself (tscl/runner.py); a worker that dies
+a queue. Each reports back on a pipe of its own, written synchronously: a worker killed at any
+moment loses none of the events it sent before and cannot leave a lock of a shared queue held
+(a `multiprocessing.Queue` writes from a feeder thread, so a SIGKILL right after "job done"
+could drop that event or deadlock the other workers). A job's failure is recorded by the job itself (tscl/runner.py); a worker that dies
 outright (a segfault, the OOM killer) is noticed here, its job recorded as failed, and a new
 worker takes its place, so one crash never stops the other jobs. A worker exits when the `tscl
 run` process that started it dies (even by SIGKILL), leaving its job to be resumed from the last
@@ -13,12 +16,13 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
-import queue
 import time
 from collections.abc import Sequence
+from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
 from tscl.dsl import PlannedJob
+from tscl.fault_injection import fault_point
 from tscl.interrupt import sigint_ignored
 from tscl.lifetime import exit_with_parent
 from tscl.progress import Reporter
@@ -30,7 +34,7 @@ _THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS
 
 
 def _worker(
-    worker_id: int, jobs: mp.Queue, events: mp.Queue, results: str, parent_pid: int
+    worker_id: int, jobs: mp.Queue, events: Connection, results: str, parent_pid: int
 ) -> None:
     exit_with_parent(parent_pid)
     import torch
@@ -38,14 +42,15 @@ def _worker(
     torch.set_num_threads(1)
 
     def report(job_id: str, done: int, total: int) -> None:
-        events.put(("progress", worker_id, job_id, done, total))
+        events.send(("progress", worker_id, job_id, done, total))
 
     while (item := jobs.get()) is not None:
         spec_json, experiments, eval_processes = item
         spec = JobSpec.from_dict(json.loads(spec_json))
-        events.put(("take", worker_id, spec.job_id))
+        fault_point("taken", spec.job_id)
+        events.send(("take", worker_id, spec.job_id))
         status = run_job(spec, results, tuple(experiments), report, eval_processes)
-        events.put(("end", worker_id, spec.job_id, status))
+        events.send(("end", worker_id, spec.job_id, status))
 
 
 def eval_processes(job: PlannedJob, workers: int) -> int:
@@ -69,7 +74,7 @@ def _run_batch(
         os.environ.setdefault(variable, "1")
     context = mp.get_context("spawn")
     job_queue: mp.Queue = context.Queue()
-    events: mp.Queue = context.Queue()
+    readers: dict[int, Connection] = {}  # each worker's event pipe
     by_id = {j.job_id: j for j in jobs}
     running = min(workers, len(jobs))
     for job in jobs:
@@ -78,9 +83,10 @@ def _run_batch(
 
     def start(worker_id: int) -> mp.Process:
         job_queue.put(None)  # one stop signal per worker
+        reader, writer = context.Pipe(duplex=False)
         process = context.Process(
             target=_worker,
-            args=(worker_id, job_queue, events, str(results), os.getpid()),
+            args=(worker_id, job_queue, writer, str(results), os.getpid()),
             # not a daemon: a job may start its own evaluation processes (tscl/rl/eval_shards.py);
             # exit_with_parent still ends a worker whose parent died
             daemon=False,
@@ -89,7 +95,18 @@ def _run_batch(
             sigint_ignored()
         ):  # Ctrl-C is for `tscl run`, which ends the workers (tscl/interrupt.py)
             process.start()
+        writer.close()  # the worker's copy is its own: its death closes the pipe
+        readers[worker_id] = reader
         return process
+
+    def receive(worker_id: int) -> bool:
+        """Handle one event from the worker's pipe; False once the pipe is closed."""
+        try:
+            handle(readers[worker_id].recv())
+            return True
+        except (EOFError, OSError):
+            readers.pop(worker_id).close()
+            return False
 
     processes = {i: start(i) for i in range(running)}
     current: dict[int, str] = {}
@@ -109,20 +126,17 @@ def _run_batch(
 
     try:
         while len(outcomes) < len(jobs):
-            try:
-                handle(events.get(timeout=0.2))
+            by_reader = {id(reader): worker_id for worker_id, reader in readers.items()}
+            ready = wait(list(readers.values()), timeout=0.2)
+            for reader in ready:
+                receive(by_reader[id(reader)])
+            if ready:
                 continue
-            except queue.Empty:
-                pass
             for worker_id, process in list(processes.items()):
                 if process.is_alive():
                     continue
-                time.sleep(0.1)  # let the dead worker's last events arrive
-                while True:
-                    try:
-                        handle(events.get_nowait())
-                    except queue.Empty:
-                        break
+                while worker_id in readers and receive(worker_id):
+                    pass  # every event the dead worker sent, up to its pipe's end
                 del processes[worker_id]
                 job_id = current.pop(worker_id, None)
                 if job_id is not None and job_id not in outcomes:
@@ -144,7 +158,8 @@ def _run_batch(
         # shards follow them, tscl/lifetime.py) and do not wait for jobs still in the queue's
         # pipe, which would block the exit (the queue's feeder thread joins at exit).
         job_queue.cancel_join_thread()
-        events.cancel_join_thread()
+        for reader in readers.values():
+            reader.close()
         for process in processes.values():
             if process.is_alive():
                 process.terminate()

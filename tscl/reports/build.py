@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -10,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from tscl.dsl import PlannedJob
+from tscl.errors import UsageError
 from tscl.plan import matches
 from tscl.reports.stats import STATISTICS, Aggregate
 from tscl.reports.tables import TASKS, TableSpec, generality_filters
@@ -101,6 +103,25 @@ def _generality_value(column: str, per_seed: dict[int, dict[str, float]]) -> flo
     return float(np.median([v for v in values if v is not None]))
 
 
+def _one_job_per_seed(cell: str, used: Sequence[PlannedJob]) -> None:
+    """A cell takes one value per seed: two matching jobs with one seed are two configurations
+    the table's filters do not tell apart, and keeping either would be a silent choice."""
+    by_seed: dict[int, list[PlannedJob]] = defaultdict(list)
+    for job in used:
+        by_seed[job.spec.seed].append(job)
+    for seed, same in sorted(by_seed.items()):
+        if len(same) > 1:
+            first, second = (json.loads(j.spec.canonical_json()) for j in same[:2])
+            differ = sorted(
+                k for k in first.keys() | second.keys() if first.get(k) != second.get(k)
+            )
+            raise UsageError(
+                f"report cell {cell}: {len(same)} matching jobs have seed {seed} "
+                f"({', '.join(j.job_id for j in same)}), differing in {', '.join(differ)}; "
+                f"keep one with --only KEY=VALUE"
+            )
+
+
 def build_table(
     spec: TableSpec, jobs: Sequence[PlannedJob], results: Path | str, scale: str, stat: str = "max"
 ) -> TableResult:
@@ -121,6 +142,8 @@ def build_table(
                     filters = {**filters, "task": row}
                 needed = [j for j in jobs if matches(j, filters)]
                 used = [j for j in needed if j.job_id in data]
+                if not (per_task and row == "solved"):  # there, one job per task and seed
+                    _one_job_per_seed(f"{block or spec.name}/{row}/{column}", used)
                 values: dict[int, float] = {}
                 if spec.source == "final":
                     values = {j.spec.seed: _generality_value(column, data[j.job_id]) for j in used}
