@@ -75,3 +75,42 @@ def test_a_football_curriculum_over_two_scenarios(tmp_path):
         "SELECT DISTINCT len(action_probabilities), len(teacher_observation) FROM steps"
     ).fetchall()
     assert sizes == [(2, 3)]  # two scenarios; PTR: their one-hot and the chosen one's return
+
+
+PARENT = """
+import sys, time
+from tscl.envs.envpool_server import EngineClient
+client = EngineClient(["academy_empty_goal_close"], [1], 1)
+print(client._process.pid, flush=True)
+time.sleep(600)
+"""
+
+
+def _alive(pid: int) -> bool:
+    from pathlib import Path
+
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_the_engine_server_ends_when_its_parent_is_killed():
+    """The server holds the engine's memory; a parent killed outright (SIGKILL, no cleanup)
+    must not leave it running: it sees its socket's end and exits."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    parent = subprocess.Popen([sys.executable, "-c", PARENT], stdout=subprocess.PIPE, text=True)
+    try:
+        server = int(parent.stdout.readline())
+        assert _alive(server)
+    finally:
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(30)
+    deadline = time.monotonic() + 30
+    while _alive(server) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _alive(server), f"engine server {server} outlived its parent"

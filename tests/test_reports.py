@@ -262,3 +262,28 @@ def test_the_football_table_of_tab_gfootball_results(tmp_path):
         None,
     )
     assert len(result.missing_jobs()) == 1
+
+
+def test_two_matching_jobs_with_one_seed_are_refused_not_overwritten(tmp_path):
+    """A grid whose uniform jobs also vary the learning rate, which gridworld-transfer-baselines does not
+    pin: each of its cells matches two jobs per seed. Keeping either would be a silent choice."""
+    from tscl.errors import UsageError
+
+    grid = """
+    [scale.syn]
+    teacher_steps = 2
+    [experiment.lr]
+    teacher = "uniform"
+    student.learning_rate = [1e-3, 3e-4]
+    seed = 1
+    """
+    jobs = expand(Document.parse(grid), "syn")
+    for job in jobs:
+        write_job(tmp_path, job)
+    with pytest.raises(UsageError) as error:
+        build_table(TABLES["gridworld-transfer-baselines"], jobs, tmp_path, "syn")
+    message = str(error.value)
+    assert "2 matching jobs have seed 1" in message and "student" in message
+    assert all(j.job_id in message for j in jobs) and "--only" in message
+    # narrowed to one of them, the table builds
+    build_table(TABLES["gridworld-transfer-baselines"], jobs[:1], tmp_path, "syn")

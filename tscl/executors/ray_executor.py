@@ -63,6 +63,19 @@ class _ProgressPoller:
                 )
 
 
+def task_options(job: PlannedJob) -> dict:
+    """What Ray is asked for a job's task: the job's `resources` (memory in bytes, none when
+    0), retries after a lost worker, never after an exception (the job records those)."""
+    return {
+        "num_cpus": job.resources.cpus,
+        "num_gpus": job.resources.gpus,
+        "memory": int(job.resources.memory_gb * 2**30) or None,
+        "max_retries": MAX_RETRIES,
+        "retry_exceptions": False,
+        "name": f"tscl-job-{job.job_id}",
+    }
+
+
 def run_ray(
     jobs: Sequence[PlannedJob],
     results: Path | str,
@@ -96,14 +109,7 @@ def run_ray(
     try:
         while todo:
             references = {
-                remote.options(
-                    num_cpus=job.resources.cpus,
-                    num_gpus=job.resources.gpus,
-                    memory=int(job.resources.memory_gb * 2**30) or None,
-                    max_retries=MAX_RETRIES,
-                    retry_exceptions=False,
-                    name=f"tscl-job-{job.job_id}",
-                ).remote(
+                remote.options(**task_options(job)).remote(
                     job.spec.canonical_json(),
                     list(job.experiments),
                     str(results),
