@@ -1,0 +1,114 @@
+"""Mutation testing of the pure core (`make mutation`): does a green test suite mean it?
+
+mutmut (configured in pyproject.toml, [tool.mutmut]) makes small changes ("mutants") to the
+teachers, observations, GAE, the PPO loss, the CMDP step, the DSL's grid expansion and
+validation, and the report statistics and cell builder, and runs the fast tests that call each
+changed function. A mutant the tests do not notice ("survived") is a behaviour no test pins
+down. This script runs mutmut, then prints the mutation score per module (killed out of
+checked) and every surviving mutant; `--show` prints each survivor's diff.
+
+    .venv/bin/python scripts/mutation.py              # run (resumes an interrupted run) + report
+    .venv/bin/python scripts/mutation.py --report     # the report of the last run only
+    .venv/bin/python scripts/mutation.py --show       # ... with the diff of every survivor
+
+A full run is about 2,400 mutants; mutmut keeps its results in mutants/ and re-checks only the
+functions that changed since. Not in CI: it takes far longer than the suite.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+MUTMUT = Path(sys.executable).parent / "mutmut"
+
+# mutmut's exit codes per mutant (mutmut.stats.status_by_exit_code), folded to four outcomes.
+KILLED = {1, 3, 37}  # a test failed (or pytest errored, or the type check caught it)
+SURVIVED = {0}
+TIMEOUT = {36, -24, 24, 152, 255}  # counts as killed: the mutant made a test hang
+NOT_RUN = {None, 5, 33, 34}  # not checked, or no test calls the function
+
+
+def outcomes(mutants: Path) -> dict[str, dict[str, int | None]]:
+    """{module path: {mutant name: exit code}} from mutmut's .meta files."""
+    found = {}
+    for meta in sorted(mutants.rglob("*.py.meta")):
+        module = str(meta.relative_to(mutants)).removesuffix(".meta")
+        found[module] = json.loads(meta.read_text())["exit_code_by_key"]
+    return found
+
+
+def outcome(code: int | None) -> str:
+    if code in KILLED:
+        return "killed"
+    if code in TIMEOUT:
+        return "timeout"
+    if code in SURVIVED:
+        return "survived"
+    if code in NOT_RUN:
+        return "no test" if code in (5, 33) else "not run"
+    return "suspicious"
+
+
+def report(mutants: Path, show: bool) -> int:
+    """Print the score table and the survivors; returns the number of survivors."""
+    by_module = outcomes(mutants)
+    if not by_module:
+        print("no mutmut results in mutants/: run without --report first", file=sys.stderr)
+        return 0
+    print("module\tmutants\tkilled\ttimeout\tsurvived\tno test\tnot run\tscore")
+    survivors: list[str] = []
+    totals: Counter[str] = Counter()
+    for module, codes in by_module.items():
+        counts = Counter(outcome(c) for c in codes.values())
+        totals.update(counts)
+        checked = counts["killed"] + counts["timeout"] + counts["survived"]
+        score = (counts["killed"] + counts["timeout"]) / checked if checked else float("nan")
+        print(
+            f"{module}\t{len(codes)}\t{counts['killed']}\t{counts['timeout']}\t"
+            f"{counts['survived']}\t{counts['no test']}\t{counts['not run']}\t{score:.1%}"
+        )
+        survivors += [name for name, code in codes.items() if outcome(code) == "survived"]
+    checked = totals["killed"] + totals["timeout"] + totals["survived"]
+    if checked:
+        print(
+            f"all\t{sum(totals.values())}\t{totals['killed']}\t{totals['timeout']}\t"
+            f"{totals['survived']}\t{totals['no test']}\t{totals['not run']}\t"
+            f"{(totals['killed'] + totals['timeout']) / checked:.1%}"
+        )
+    print(f"\n{len(survivors)} surviving mutants" + (":" if survivors else ""))
+    for name in survivors:
+        if show:
+            subprocess.run([str(MUTMUT), "show", name], cwd=ROOT, check=False)
+        else:
+            print(name)
+    return len(survivors)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+    )
+    parser.add_argument("--report", action="store_true", help="only report the last run")
+    parser.add_argument("--show", action="store_true", help="print each survivor's diff")
+    parser.add_argument("--max-children", type=int, default=os.cpu_count() or 1)
+    args = parser.parse_args()
+    if not MUTMUT.exists():
+        sys.exit("mutmut is not installed: .venv/bin/pip install -e '.[dev]'")
+    if not args.report:
+        run = subprocess.run(
+            [str(MUTMUT), "run", "--max-children", str(args.max_children)], cwd=ROOT, check=False
+        )
+        if run.returncode not in (0, 1):
+            sys.exit(run.returncode)
+    report(ROOT / "mutants", args.show)
+
+
+if __name__ == "__main__":
+    main()
