@@ -89,3 +89,10 @@ def test_the_ppo_teacher_counts_a_missing_reward_as_zero():
     t.choose(History((0,), np.array([NAN])), np.random.default_rng(1))
     t.update(History((0, 0), np.array([NAN, [0.5, 0.25]])), 0.75)
     assert [transition[-1] for transition in t.transitions] == [0.0, 0.75]
+
+
+def test_last_evaluated_step_is_minus_one_before_any_evaluation():
+    assert History((), np.zeros((0, 2))).last_evaluated_step() == -1
+    assert History((0, 1), np.array([NAN, NAN])).last_evaluated_step() == -1
+    assert History((0, 1), np.array([[0.0, 0.0], NAN])).last_evaluated_step() == 0
+    assert len(History((0,), np.array([NAN])).evaluated()) == 0

@@ -59,3 +59,15 @@ def test_fast_slow_ema_is_the_difference_of_two_emas():
 )
 def test_observation_sizes(name, size):
     assert observation_size(name, 3, pca_components=7) == size
+
+
+def test_before_any_evaluation_every_observation_is_zeros_of_its_size():
+    # no evaluation yet, task 1 chosen once at step 1: RH still records when it was chosen
+    empty = RETURNS[:0]
+    np.testing.assert_array_equal(reward_history((1,), empty, 3), [0, 0, 0, 1, 0, 0])
+    np.testing.assert_array_equal(reward_history((), empty, 3), np.zeros(6))
+    np.testing.assert_array_equal(previous_task_reward((1,), empty, 3), [0, 1, 0, 0])
+    for observe in (learning_progress, absolute_learning_progress):
+        np.testing.assert_array_equal(observe((), empty, 3), np.zeros(3))
+    np.testing.assert_array_equal(ema(empty, 0.5, 3), np.zeros(3))
+    np.testing.assert_array_equal(fast_slow_ema(empty, 0.9, 0.1, 3), np.zeros(3))
