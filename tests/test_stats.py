@@ -1,0 +1,53 @@
+"""The per-seed aggregates of a report cell (tscl/reports/stats.py) on values whose answers are
+known: by hand, by enumerating every resample, or by the normal approximation."""
+
+import numpy as np
+import pytest
+
+from tscl.reports.stats import STATISTICS, interquartile_mean, maximum, mean
+
+
+def test_max_is_the_best_seed_with_the_sample_standard_deviation():
+    result = maximum(np.array([0.2, 0.5, 0.8]))
+    assert result.value == 0.8
+    assert result.spread == pytest.approx(0.3)  # sqrt(((-.3)^2 + 0 + .3^2) / (3 - 1))
+    assert maximum(np.array([0.4])).spread == 0.0
+
+
+def test_one_seed_or_identical_seeds_give_a_point_interval():
+    for aggregate in (mean, interquartile_mean):
+        one = aggregate(np.array([0.3]))
+        assert (one.value, one.low, one.high) == (0.3, 0.3, 0.3)
+        same = aggregate(np.array([0.5, 0.5, 0.5]))
+        assert (same.value, same.low, same.high) == (0.5, 0.5, 0.5)
+
+
+def test_two_seeds_bootstrap_to_their_extremes():
+    # resampling [0, 1]: means 0, 0.5, 1 with probabilities 1/4, 1/2, 1/4, so the 2.5th and
+    # 97.5th percentiles of 2,000 resampled means are 0 and 1
+    result = mean(np.array([0.0, 1.0]))
+    assert (result.value, result.low, result.high) == (0.5, 0.0, 1.0)
+
+
+def test_the_mean_interval_is_the_95_percent_one():
+    values = np.random.default_rng(7).normal(0.5, 0.1, size=40)
+    result = mean(values)
+    half_width = 1.96 * values.std(ddof=1) / np.sqrt(len(values))
+    assert result.low < result.value < result.high
+    assert result.value == pytest.approx(values.mean())
+    # the percentile bootstrap agrees with the normal approximation to within 15%
+    assert (result.high - result.low) / 2 == pytest.approx(half_width, rel=0.15)
+    assert (result.low + result.high) / 2 == pytest.approx(values.mean(), abs=0.2 * half_width)
+    assert mean(values) == result  # a fixed generator: the same report every time
+
+
+def test_iqm_drops_a_quarter_at_each_end():
+    # 8 values: the IQM is the mean of the middle four, whatever the outliers
+    values = np.array([-100.0, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 100.0])
+    result = interquartile_mean(values)
+    assert result.value == pytest.approx(np.mean([0.1, 0.2, 0.3, 0.4]))
+    assert -100 < result.low <= result.value <= result.high < 100
+
+
+def test_every_statistic_is_registered_by_its_cli_name():
+    assert STATISTICS == {"max": maximum, "mean": mean, "iqm": interquartile_mean}
