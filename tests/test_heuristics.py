@@ -129,3 +129,35 @@ def test_sequence_threshold_looks_at_the_current_task_after_an_evaluated_step_on
     # the current task reaches it exactly at the latest evaluated step: switch
     t.update(history([[0.0, 0.0, 0.1, 0.0], [0.0, 0.0, 0.5, 0.0]], [2, 2]), 0.0)
     assert t.position == 1
+
+
+def test_teachers_that_see_nothing_store_an_empty_observation():
+    for name in ("uniform", "none", "sequence"):
+        changes = {"task": "Empty-5x5"} if name == "none" else {}
+        if name == "sequence":
+            changes = {"sequence": ("Empty-5x5",)}
+        choice = teacher(name, **changes).choose(history([]), np.random.default_rng(0))
+        assert choice.observation.shape == (0,), name
+
+
+def test_thompson_draws_each_tasks_buffer_independently_and_reproducibly():
+    # task 0's LP buffer is (+1, 0), task 1's is (0, +1): drawing one row for every task would
+    # never tie them (1 vs 0 or 0 vs 1); independent draws tie them half the time (both 1 or
+    # both 0, a quarter each)
+    rows = [[0.0, 0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [1.0, 1.0, 0.0, 0.0]]
+    t = teacher("thompson", buffer_size=10)
+    ties = 0
+    for seed in range(400):
+        observation = t.choose(history(rows), np.random.default_rng(seed)).observation
+        ties += observation[0] == observation[1]
+    assert 150 < ties < 250  # half the draws, by independence
+    a = t.choose(history(rows), np.random.default_rng(5))
+    b = t.choose(history(rows), np.random.default_rng(5))
+    np.testing.assert_array_equal(a.probabilities, b.probabilities)  # estimated reproducibly
+
+
+def test_thompson_splits_the_probability_of_a_tie():
+    # tasks 0 and 1 have the same single LP (0.5): every draw ties them, each wins half
+    rows = [[0.0, 0.0, 0.0, 0.0], [0.5, 0.5, 0.1, 0.0]]
+    probabilities = teacher("thompson").choose(history(rows), np.random.default_rng(0)).probabilities
+    np.testing.assert_allclose(probabilities, [0.5, 0.5, 0, 0])
