@@ -71,3 +71,28 @@ def test_before_any_evaluation_every_observation_is_zeros_of_its_size():
         np.testing.assert_array_equal(observe((), empty, 3), np.zeros(3))
     np.testing.assert_array_equal(ema(empty, 0.5, 3), np.zeros(3))
     np.testing.assert_array_equal(fast_slow_ema(empty, 0.9, 0.1, 3), np.zeros(3))
+
+
+@pytest.mark.parametrize(
+    ("name", "expected"),
+    [
+        ("rh", [0.5, 2, 0.0, 0, 0.1, 3]),
+        ("ptr", [0, 0, 1, 0.1]),
+        ("lp", [0.1, 0.0, -0.2]),
+        ("alp", [0.1, 0.0, 0.2]),
+        ("ema", [0.35, 0.0, 0.175]),  # alpha 0.5, as above
+        ("fs-ema", [0.4, 0.0, -0.08]),  # fast 0.9, slow 0.1, as above
+    ],
+)
+def test_observe_dispatches_each_name_with_its_own_parameters(name, expected):
+    from tscl.teachers.observations import observe
+
+    value = observe(name, CHOSEN, RETURNS, 3, alpha=0.5, fast_alpha=0.9, slow_alpha=0.1)
+    np.testing.assert_allclose(value, expected, atol=1e-12)
+
+
+def test_observe_refuses_an_unknown_name():
+    from tscl.teachers.observations import observe
+
+    with pytest.raises(ValueError, match="unknown observation 'pca'"):
+        observe("pca", CHOSEN, RETURNS, 3, 0.5, 0.9, 0.1)
