@@ -27,11 +27,11 @@ demo: install
 	@echo "smoke scale: 2 CMDP steps of 2 small PPO updates barely change a student, and every job is evaluated on the same levels with the same random numbers, so identical columns are expected (--scale mini shows learning)."
 
 # The quick part first, exactly as the README gives it (so it keeps collecting), then the slow
-# part; tests of one module share a worker (their module fixtures are computed once). Every test
-# over 5 s is listed: one that is not marked slow should be.
+# part. A module with module fixtures runs in one worker (xdist_group), so each fixture is
+# computed once. Every test over 5 s is listed: one that is not marked slow should be.
 test: install
-	$(BIN)/pytest -m "not slow" -n 2 --dist loadscope --durations=0 --durations-min=5
-	$(BIN)/pytest -m slow -n 2 --dist loadscope --durations=0 --durations-min=5
+	$(BIN)/pytest -m "not slow" -n 2 --dist loadgroup --durations=0 --durations-min=5
+	$(BIN)/pytest -m slow -n 2 --dist loadgroup --durations=0 --durations-min=5
 
 # Mutation testing of the pure core against the fast tests (scripts/mutation.py): the score per
 # module and every surviving mutant. Not in CI (tens of minutes on 2 cores); resumes if stopped.

@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from helpers import all_rows, tscl, write_grid
 
 
@@ -15,6 +16,7 @@ def plan_json(grid, results, *only: str) -> dict:
 BAD = '[experiment.a]\nteacher = "ppo2"\n'
 
 
+@pytest.mark.slow
 def test_bad_input_exits_2_with_the_location_and_writes_nothing(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(BAD)
@@ -40,6 +42,7 @@ def test_bad_input_exits_2_with_the_location_and_writes_nothing(tmp_path):
     assert missing.returncode == 2 and "cannot read" in missing.stderr
 
 
+@pytest.mark.slow
 def test_run_plan_query_and_rerun(tmp_path):
     grid = write_grid(tmp_path, steps=2)
     results = tmp_path / "results"
@@ -88,6 +91,7 @@ def test_run_plan_query_and_rerun(tmp_path):
     assert len(all_rows(results)["steps"]) == 4
 
 
+@pytest.mark.slow
 def test_a_failing_job_does_not_stop_the_others_and_exits_1(tmp_path):
     grid = tmp_path / "grid.toml"
     grid.write_text(
@@ -115,6 +119,7 @@ def test_help_keeps_brackets_shows_real_defaults_and_teaches_with_examples():
         assert "<bool>" not in text and "<list[str]>" not in text, command
 
 
+@pytest.mark.slow
 def test_a_damaged_done_job_is_named_and_the_printed_rerun_repairs_it(tmp_path):
     from pathlib import Path
 
@@ -167,6 +172,7 @@ def test_the_fill_hint_is_the_shortest_selection():
     assert shortest_selection(wanted[:1], jobs, {}) == [f"job={wanted[0].job_id}"]
 
 
+@pytest.mark.slow
 def test_finished_jobs_keep_only_what_they_need_and_prune_cleans_older_stores(tmp_path):
     import torch
 
@@ -195,6 +201,7 @@ def test_finished_jobs_keep_only_what_they_need_and_prune_cleans_older_stores(tm
     assert previous is None  # policy transfer: no shaping value function
 
 
+@pytest.mark.slow
 def test_report_reads_the_stores_only_scale_and_an_empty_figure_says_so(tmp_path):
     grid = write_grid(tmp_path, steps=2)
     results = tmp_path / "results"
@@ -218,6 +225,7 @@ def test_report_reads_the_stores_only_scale_and_an_empty_figure_says_so(tmp_path
     assert missing.returncode == 2 and "no such folder" in missing.stderr
 
 
+@pytest.mark.slow
 def test_progress_names_a_job_by_what_varies_in_the_run(tmp_path):
     grid = write_grid(tmp_path, steps=1)
     run = tscl("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r"))

@@ -10,6 +10,8 @@ from tscl.rl.eval_shards import EvalPool
 from tscl.rl.evaluate import episode_plan, episode_returns, evaluate
 from tscl.rl.student import make_student
 
+pytestmark = pytest.mark.xdist_group("eval_shards")  # its module fixtures run once
+
 
 @pytest.fixture(scope="module")
 def decisive_model():
@@ -20,6 +22,7 @@ def decisive_model():
     return model
 
 
+@pytest.mark.slow
 def test_one_two_and_three_shards_give_identical_rows(decisive_model):
     suite = get_suite("minigrid")
     tasks = ["Empty-5x5", "DoorKey-5x5", "MultiRoom-N2-S4", "KeyCorridor-S3R1"]
@@ -66,6 +69,7 @@ def test_a_local_job_evaluates_on_its_share_of_the_cores(monkeypatch):
     assert local.eval_processes(huge, workers=1) == 8  # never more than the machine has
 
 
+@pytest.mark.slow
 def test_football_evaluation_shards_give_the_same_rows():
     """Football's engines run in each shard's own server process; the rows do not change."""
     pytest.importorskip("envpool", reason="the envpool backend needs: pip install 'tscl[football]'")

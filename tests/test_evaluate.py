@@ -16,6 +16,8 @@ from tscl.rl.evaluate import (
 from tscl.rl.student import make_student
 from tscl.seeding import int_seeds, numpy_generator
 
+pytestmark = pytest.mark.xdist_group("evaluate")  # its module fixtures run once
+
 
 @pytest.fixture(scope="module")
 def model():

@@ -27,6 +27,10 @@ seed = [1, 2]
 """
 
 
+# End to end (real jobs through `tscl run`); the module fixture runs once, in one worker.
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("experiment_reports")]
+
+
 @pytest.fixture(scope="module")
 def mine(tmp_path_factory):
     folder = tmp_path_factory.mktemp("mine")

@@ -10,6 +10,9 @@ from tscl.reports.tables import TASKS
 from tscl.runner import JobRow
 from tscl.store import JobStore
 
+pytestmark = pytest.mark.xdist_group("figures")  # its module fixtures run once
+
+
 GRID = """
 [scale.syn]
 teacher_steps = 3
@@ -87,6 +90,7 @@ def test_alpha_curves_average_the_seeds(store):
     np.testing.assert_allclose([band.min(), band.max()], [totals.min(), totals.max()])
 
 
+@pytest.mark.slow
 def test_every_figure_is_written_as_png_and_pdf(store, tmp_path):
     root, jobs = store
     for name in FIGURES:
@@ -102,6 +106,7 @@ def test_every_figure_is_written_as_png_and_pdf(store, tmp_path):
     assert drawn.series["DoorKey-16x16"] == ["curriculum (PPO, PTR)"]
 
 
+@pytest.mark.slow
 def test_all_writes_every_table_and_figure_and_an_index(store, tmp_path):
     from tscl.reports.index import write_all
     from tscl.reports.tables import TABLES

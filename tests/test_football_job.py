@@ -7,6 +7,7 @@ import pytest
 from helpers import all_rows, tscl
 
 pytest.importorskip("envpool", reason="the envpool backend needs: pip install 'tscl[football]'")
+pytestmark = pytest.mark.slow
 
 GRID = """
 [scale.tiny]

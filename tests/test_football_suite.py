@@ -102,6 +102,7 @@ def test_a_goal_gives_plus_one_ends_the_episode_and_the_next_observation_starts_
     np.testing.assert_array_equal(obs, first)
 
 
+@pytest.mark.slow
 def test_same_seeds_same_episodes_whatever_the_batch_and_thread_count(monkeypatch):
     suite = get_suite("football")
     rng = np.random.default_rng(0)
@@ -117,6 +118,7 @@ def test_same_seeds_same_episodes_whatever_the_batch_and_thread_count(monkeypatc
     assert not np.array_equal(a[:, 1], d[:, 1])
 
 
+@pytest.mark.slow
 def test_stepping_a_subset_of_a_mixed_batch():
     suite = get_suite("football")
     tasks = ["Empty Goal", "11 vs 11 easy", "Empty Goal", "Hard Counter-Attack"]

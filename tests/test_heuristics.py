@@ -159,5 +159,7 @@ def test_thompson_draws_each_tasks_buffer_independently_and_reproducibly():
 def test_thompson_splits_the_probability_of_a_tie():
     # tasks 0 and 1 have the same single LP (0.5): every draw ties them, each wins half
     rows = [[0.0, 0.0, 0.0, 0.0], [0.5, 0.5, 0.1, 0.0]]
-    probabilities = teacher("thompson").choose(history(rows), np.random.default_rng(0)).probabilities
+    probabilities = (
+        teacher("thompson").choose(history(rows), np.random.default_rng(0)).probabilities
+    )
     np.testing.assert_allclose(probabilities, [0.5, 0.5, 0, 0])

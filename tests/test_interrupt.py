@@ -87,6 +87,7 @@ def _no_duplicate_rows(results: Path) -> None:
         assert twice == 0, f"{table}: {twice} keys appear twice"
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_a_69_job_grid_and_the_next_run_finishes_it(tmp_path):
     results = tmp_path / "results"
     args = ("run", str(REPO / "experiments.toml"), *DEMO, "-r", str(results), "--jobs", "2")
@@ -114,6 +115,7 @@ def test_ctrl_c_stops_a_69_job_grid_and_the_next_run_finishes_it(tmp_path):
     _no_duplicate_rows(results)
 
 
+@pytest.mark.slow
 def test_sigterm_exits_143_and_ends_the_workers(tmp_path):
     grid = write_grid(tmp_path, steps=400)
     run = tscl_background("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r"),
@@ -132,6 +134,7 @@ def test_sigterm_exits_143_and_ends_the_workers(tmp_path):
     assert "stopped by SIGTERM: " in log and "will resume from their last checkpoint" in log, log
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(sys.platform != "linux", reason="pty semantics")
 def test_ctrl_c_on_a_terminal_restores_the_cursor(tmp_path):
     grid = write_grid(tmp_path, steps=400)
@@ -166,6 +169,7 @@ def test_an_expensive_run_off_a_terminal_is_refused_with_its_estimate(tmp_path):
     assert not results.exists(), "a refused run must not touch the store"
 
 
+@pytest.mark.slow
 def test_yes_starts_an_expensive_run(tmp_path):
     grid = write_grid(tmp_path, steps=200_000)  # tiny steps, but so many that it costs hours
     args = ("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r"))

@@ -145,6 +145,7 @@ def test_generality_uses_the_median_over_evaluation_seeds(store):
     ).aggregate.value == pytest.approx(1 / 18)
 
 
+@pytest.mark.slow
 def test_the_report_command(store, tmp_path_factory):
     from helpers import tscl
 

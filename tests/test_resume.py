@@ -24,7 +24,7 @@ from helpers import (
 
 from tscl.store import JobStore, job_dirs
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(600), pytest.mark.xdist_group("resume")]
 
 KEEP = {KEEP_CHECKPOINT_VARIABLE: "1"}
 

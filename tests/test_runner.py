@@ -168,6 +168,7 @@ def test_every_teacher_and_transfer_resumes_bit_for_bit(changes):
         np.testing.assert_array_equal(a.teacher_observation, b.teacher_observation)
 
 
+@pytest.mark.slow
 def test_a_job_evaluated_on_two_processes_writes_the_same_rows(tmp_path):
     """Sharded evaluation (tscl/rl/eval_shards.py) is a way of computing: same rows."""
     spec = small_spec(teacher="uniform", eval_episodes=3)

@@ -50,4 +50,4 @@ def test_iqm_drops_a_quarter_at_each_end():
 
 
 def test_every_statistic_is_registered_by_its_cli_name():
-    assert STATISTICS == {"max": maximum, "mean": mean, "iqm": interquartile_mean}
+    assert {"max": maximum, "mean": mean, "iqm": interquartile_mean} == STATISTICS

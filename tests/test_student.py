@@ -25,7 +25,7 @@ def train_once(seed: int, network: str = "mlp", steps: int = 256):
     return student, stats, result
 
 
-@pytest.mark.parametrize("network", ["mlp", "cnn"])
+@pytest.mark.parametrize("network", ["mlp", pytest.param("cnn", marks=pytest.mark.slow)])
 def test_same_seed_gives_bit_identical_weights_and_returns(network):
     a, stats_a, eval_a = train_once(1, network)
     b, stats_b, eval_b = train_once(1, network)
