@@ -10,6 +10,7 @@ checked) and every surviving mutant; `--show` prints each survivor's diff.
     .venv/bin/python scripts/mutation.py              # run (resumes an interrupted run) + report
     .venv/bin/python scripts/mutation.py --report     # the report of the last run only
     .venv/bin/python scripts/mutation.py --show       # ... with the diff of every survivor
+    .venv/bin/python scripts/mutation.py --recheck    # after adding tests: re-run the survivors
 
 A full run is about 2,400 mutants; mutmut keeps its results in mutants/ and re-checks only the
 functions that changed since. Not in CI: it takes far longer than the suite.
@@ -97,13 +98,27 @@ def main() -> None:
     )
     parser.add_argument("--report", action="store_true", help="only report the last run")
     parser.add_argument("--show", action="store_true", help="print each survivor's diff")
+    parser.add_argument(
+        "--recheck", action="store_true", help="re-run the last run's survivors and untested"
+    )
     parser.add_argument("--max-children", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args()
     if not MUTMUT.exists():
         sys.exit("mutmut is not installed: .venv/bin/pip install -e '.[dev]'")
     if not args.report:
+        names: list[str] = []
+        if args.recheck:  # mutmut keeps a mutant's result unless it is named again
+            names = [
+                name
+                for codes in outcomes(ROOT / "mutants").values()
+                for name, code in codes.items()
+                if outcome(code) in ("survived", "no test")
+            ]
+            print(f"re-checking {len(names)} mutants", file=sys.stderr)
         run = subprocess.run(
-            [str(MUTMUT), "run", "--max-children", str(args.max_children)], cwd=ROOT, check=False
+            [str(MUTMUT), "run", "--max-children", str(args.max_children), *names],
+            cwd=ROOT,
+            check=False,
         )
         if run.returncode not in (0, 1):
             sys.exit(run.returncode)
