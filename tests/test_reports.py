@@ -57,8 +57,13 @@ def write_job(root, job, final=False):
     )
 
 
-@pytest.fixture
-def store(tmp_path):
+# Read only, so written once per module (and its tests kept on one worker).
+pytestmark = pytest.mark.xdist_group("reports")
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    tmp_path = tmp_path_factory.mktemp("synthetic-store")
     jobs = expand(Document.parse(GRID), "syn")
     left_out = next(
         j for j in jobs if (j.spec.teacher, j.spec.transfer, j.spec.seed) == ("window", "reward", 2)
