@@ -51,3 +51,17 @@ def test_iqm_drops_a_quarter_at_each_end():
 
 def test_every_statistic_is_registered_by_its_cli_name():
     assert {"max": maximum, "mean": mean, "iqm": interquartile_mean} == STATISTICS
+
+
+def test_the_mean_interval_is_the_percentile_bootstrap_by_enumeration():
+    """All 5^5 = 3,125 equally likely resamples of five seeds, enumerated: the 2.5th and 97.5th
+    percentiles of their means are 0.08 and 0.56, which 2,000 random resamples reproduce here
+    (a bias-corrected (BCa) interval would be 0.10 to 0.60, a basic one 0.04 to 0.52)."""
+    import itertools
+
+    values = np.array([0.0, 0.1, 0.2, 0.4, 0.8])
+    means = [np.mean(resample) for resample in itertools.product(values, repeat=len(values))]
+    exact_low, exact_high = np.quantile(means, [0.025, 0.975])
+    result = mean(values)
+    assert (exact_low, exact_high) == pytest.approx((0.08, 0.56))
+    assert (result.low, result.high) == pytest.approx((exact_low, exact_high), abs=1e-9)
