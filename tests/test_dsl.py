@@ -197,3 +197,40 @@ def test_the_football_grid_of_tab_gfootball_results():
     assert {(j.spec.teacher_steps, j.spec.eval_episodes, j.spec.episode_limit) for j in jobs} == {
         (1000, 100, 0)
     }
+
+
+def test_the_ends_of_every_checked_range_are_accepted():
+    """[0, 1] includes both ends, non-negative includes 0: the checks refuse only outside."""
+    (job,) = jobs_of(
+        """
+        [experiment.a]
+        teacher = "lp"
+        alpha = 0.0
+        fast_alpha = 1.0
+        epsilon = 0
+        final_eval_seeds = 0
+        episode_limit = 0
+        student.micro_batch = 0
+        student.discount = 1.0
+        student.learning_rate = 1e-9
+        """
+    )
+    spec = job.spec
+    assert (spec.alpha, spec.fast_alpha, spec.epsilon, spec.final_eval_seeds) == (0, 1, 0, 0)
+    assert (spec.episode_limit, spec.student.micro_batch, spec.student.discount) == (0, 0, 1.0)
+    assert spec.student.learning_rate == 1e-9
+
+
+def test_task_lists_of_the_suite_are_kept_in_order():
+    (job,) = jobs_of(
+        """
+        [experiment.a]
+        teacher = "sequence"
+        tasks = ["DoorKey-5x5", "Empty-5x5", "FourRooms"]
+        eval_tasks = ["FourRooms", "Empty-5x5", "DoorKey-5x5", "Empty-6x6"]
+        sequence = ["Empty-5x5", "DoorKey-5x5", "Empty-5x5"]
+        """
+    )
+    assert job.spec.tasks == ("DoorKey-5x5", "Empty-5x5", "FourRooms")
+    assert job.spec.eval_tasks == ("FourRooms", "Empty-5x5", "DoorKey-5x5", "Empty-6x6")
+    assert job.spec.sequence == ("Empty-5x5", "DoorKey-5x5", "Empty-5x5")  # repeats allowed
