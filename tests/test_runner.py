@@ -6,7 +6,7 @@ import io
 import numpy as np
 import pytest
 import torch
-from helpers import all_rows
+from helpers import all_rows, assert_same_state
 
 from tscl import curriculum
 from tscl.rl.config import StudentConfig
@@ -177,3 +177,37 @@ def test_a_job_evaluated_on_two_processes_writes_the_same_rows(tmp_path):
     assert all_rows(tmp_path / "one") == all_rows(tmp_path / "two")
     log = (JobStore(tmp_path / "two", spec.job_id).dir / "log.txt").read_text()
     assert "evaluating on 2 process(es)" in log
+
+
+@pytest.mark.parametrize("transfer", ["policy", "both"])
+def test_the_final_models_round_trip_from_a_state_and_from_a_full_checkpoint(transfer):
+    """What a finished job keeps (`final_models`) and what `tscl prune` derives from an older
+    store's checkpoint load back as the same student and v_prev (None without shaping)."""
+    spec = small_spec(teacher_steps=2, transfer=transfer, final_eval_seeds=0)
+    state = curriculum.initial_state(spec)
+    for _ in curriculum.run(spec, state):
+        pass
+    saved = curriculum.final_models(state)
+    from_checkpoint = curriculum.final_models_of_checkpoint(curriculum.state_dict(state))
+    for models in (saved, from_checkpoint):
+        student, previous = curriculum.load_final_models(spec, models)
+        assert_same_state(student.state_dict(), state.student.model.state_dict())
+        if transfer == "policy":
+            assert previous is None and models["previous_value"] is None
+        else:
+            assert_same_state(previous.state_dict(), state.previous_value.state_dict())
+            assert not any(p.requires_grad for p in previous.parameters())  # frozen
+
+
+def test_learning_curve_evaluates_every_interval_on_the_asked_tasks():
+    progress = []
+    curve = list(
+        curriculum.learning_curve(
+            "Empty-5x5", 64, 32, eval_episodes=2, seed=3, student=small_spec(), tasks=["Empty-6x6"],
+            progress=lambda done, total: progress.append((done, total)),
+        )
+    )  # fmt: skip
+    assert [p.student_steps for p in curve] == [64, 128]  # 2 points of one 64-step rollout each
+    assert all([e.task for e in p.evals] == ["Empty-6x6"] for p in curve)
+    assert all(e.episodes == 2 for p in curve for e in p.evals)
+    assert progress == [(0, 2), (1, 2), (2, 2)]
