@@ -7,14 +7,13 @@ from __future__ import annotations
 import os
 import pty
 import signal
-import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
 
 import pytest
-from helpers import kill_session, tscl, tscl_background, write_grid
+from helpers import kill_session, session_processes, tscl, tscl_background, write_grid
 
 from tscl.store import JobStore, connect, job_dirs
 
@@ -72,11 +71,6 @@ class _Terminal:
         return self.output
 
 
-def _session_empty(process: subprocess.Popen) -> bool:
-    found = subprocess.run(["pgrep", "-s", str(process.pid)], capture_output=True, text=True)
-    return not found.stdout.strip()
-
-
 def _no_duplicate_rows(results: Path) -> None:
     connection = connect(results)
     for table, key in (("steps", "job_id, step"), ("evals", "job_id, step, task"),
@@ -98,7 +92,7 @@ def test_ctrl_c_stops_a_69_job_grid_and_the_next_run_finishes_it(tmp_path):
         sent = time.monotonic()
         code = run.wait(timeout=20)
         stopped_in = time.monotonic() - sent
-        _wait_for(lambda: _session_empty(run), 5, "the workers and shards to exit")
+        _wait_for(lambda: not session_processes(run.pid), 5, "the workers and shards to exit")
     finally:
         kill_session(run)
     log = (tmp_path / "run.log").read_text()
@@ -124,7 +118,7 @@ def test_sigterm_exits_143_and_ends_the_workers(tmp_path):
         _wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
         run.send_signal(signal.SIGTERM)  # the main process only, as a scheduler would
         code = run.wait(timeout=20)
-        _wait_for(lambda: _session_empty(run), 5, "the workers to exit")
+        _wait_for(lambda: not session_processes(run.pid), 5, "the workers to exit")
     finally:
         kill_session(run)
     log = (tmp_path / "run.log").read_text()
