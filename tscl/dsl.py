@@ -180,6 +180,14 @@ def _grid(document: Document, name: str) -> list[dict[str, Any]]:
             # `tasks = ["A", "B"]` is the set itself: a list of task names can only mean that
             # (an axis of them is a list of lists, `tasks = [["A", "B"], ["A", "C"]]`)
             scalars[key] = _check(document, (*where, *key.split(".")), key, value)
+        elif (
+            isinstance(value, list) and key in _TASK_SETS and any(isinstance(v, str) for v in value)
+        ):
+            # neither a set of task names nor an axis of sets: say so about the whole list
+            raise document.error(
+                (*where, *key.split(".")),
+                f"expected a list of task names (or a list of such lists, an axis), found {value!r}",
+            )
         elif isinstance(value, list):
             if not value:
                 raise document.error((*where, *key.split(".")), "an axis needs at least one value")
