@@ -23,7 +23,8 @@ from tscl.store import atomic_write_bytes, connect
 ROOT = Path(__file__).resolve().parent.parent
 
 _COSTS = """
-SELECT task, teacher, seed, steps_done, wall_s, host, algorithm_version
+SELECT CASE WHEN teacher = 'none' THEN task ELSE 'curriculum' END AS task, teacher, seed,
+       steps_done, wall_s, host, algorithm_version
 FROM jobs WHERE status = 'done' AND scale = 'thesis'
 ORDER BY teacher, task, seed
 """
@@ -58,7 +59,8 @@ def page(results: Path) -> str:
         "",
         "Wall time as recorded by the job (all its attempts added up), on the machine named; one",
         "core per job, so core-hours = wall time. Jobs that shared a machine with other work ran",
-        "slower than they would alone.",
+        "slower than they would alone, and a job paused while the machine ran other checks counts",
+        "the pause too (the seed-1 curriculum jobs were paused for about 30 minutes in one session).",
         "",
         "| teacher | task | seed | CMDP steps | wall time | core-hours | host | algorithm version |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
