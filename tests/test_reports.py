@@ -145,6 +145,8 @@ def test_generality_uses_the_median_over_evaluation_seeds(store):
     cell = result.cell("", "trained on Empty-5x5", "Total mean return")
     # final: eval seed k has return (k + 1) * 0.1 on the first task only -> median 0.3
     assert cell.aggregate.value == pytest.approx(0.3)
+    # its provenance: the 3 seeds' jobs, 5 evaluation seeds x 18 tasks of final rows each
+    assert cell.seeds == (1, 2, 3) and cell.store_rows == 3 * 5 * 18
     assert result.cell(
         "", "trained on Empty-5x5", "% environments solved"
     ).aggregate.value == pytest.approx(1 / 18)
@@ -289,7 +291,34 @@ def test_two_matching_jobs_with_one_seed_are_refused_not_overwritten(tmp_path):
     with pytest.raises(UsageError) as error:
         build_table(TABLES["gridworld-transfer-baselines"], jobs, tmp_path, "syn")
     message = str(error.value)
-    assert "2 matching jobs have seed 1" in message and "student" in message
+    assert "2 matching jobs have seed 1" in message and "differing in student;" in message
     assert all(j.job_id in message for j in jobs) and "--only" in message
     # narrowed to one of them, the table builds
     build_table(TABLES["gridworld-transfer-baselines"], jobs[:1], tmp_path, "syn")
+
+
+def test_every_cell_of_a_table_is_there_and_the_none_total_is_not_applicable(store):
+    root, jobs, _ = store
+    spec = TABLES["gridworld-best"]
+    result = build_table(spec, jobs, root, "syn")
+    assert len(result.cells) == len(spec.blocks) * len(spec.rows) * len(spec.columns)
+    none_total = result.cell("", "total", "None")
+    assert none_total.status == "n/a" and none_total.aggregate is None
+    assert (none_total.needed, none_total.used, none_total.seeds, none_total.store_rows) == (
+        (),
+        (),
+        (),
+        0,
+    )
+    assert result.cell("", "total", "Uniform").status == "complete"  # the next column is built
+
+
+def test_a_total_needs_every_task_and_solved_counts_the_tasks_present():
+    from tscl.reports.build import _row_value
+
+    returns = {"Empty-5x5": 0.5, "DoorKey-5x5": 0.0, "FourRooms": 0.25}
+    assert _row_value("total", returns, tasks=tuple(returns)) == 0.75
+    assert _row_value("total", returns, tasks=(*returns, "Empty-6x6")) is None  # one missing
+    assert _row_value("solved", returns) == pytest.approx(2 / 3)
+    assert _row_value("solved", {}) is None
+    assert _row_value("FourRooms", returns) == 0.25
