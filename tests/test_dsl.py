@@ -213,12 +213,16 @@ def test_the_ends_of_every_checked_range_are_accepted():
         student.micro_batch = 0
         student.discount = 1.0
         student.learning_rate = 1e-9
+        student.normalize_advantage = false
+        teacher_ppo.linear_learning_rate_schedule = true
         """
     )
     spec = job.spec
     assert (spec.alpha, spec.fast_alpha, spec.epsilon, spec.final_eval_seeds) == (0, 1, 0, 0)
     assert (spec.episode_limit, spec.student.micro_batch, spec.student.discount) == (0, 0, 1.0)
     assert spec.student.learning_rate == 1e-9
+    assert spec.student.normalize_advantage is False
+    assert spec.teacher_ppo.linear_learning_rate_schedule is True
 
 
 def test_task_lists_of_the_suite_are_kept_in_order():
