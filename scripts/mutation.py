@@ -11,6 +11,7 @@ checked) and every surviving mutant; `--show` prints each survivor's diff.
     .venv/bin/python scripts/mutation.py --report     # the report of the last run only
     .venv/bin/python scripts/mutation.py --show       # ... with the diff of every survivor
     .venv/bin/python scripts/mutation.py --recheck    # after adding tests: re-run the survivors
+    .venv/bin/python scripts/mutation.py --recheck 'tscl.dsl.*'   # ... of one module
 
 A full run is about 2,400 mutants; mutmut keeps its results in mutants/ and re-checks only the
 functions that changed since. Not in CI: it takes far longer than the suite.
@@ -24,6 +25,7 @@ import os
 import subprocess
 import sys
 from collections import Counter
+from fnmatch import fnmatch
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -99,7 +101,12 @@ def main() -> None:
     parser.add_argument("--report", action="store_true", help="only report the last run")
     parser.add_argument("--show", action="store_true", help="print each survivor's diff")
     parser.add_argument(
-        "--recheck", action="store_true", help="re-run the last run's survivors and untested"
+        "--recheck",
+        nargs="?",
+        const="*",
+        metavar="PATTERN",
+        help="re-run the last run's survivors and untested mutants (those whose name matches "
+        "PATTERN, e.g. 'tscl.dsl.*'; default all)",
     )
     parser.add_argument("--max-children", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args()
@@ -112,7 +119,7 @@ def main() -> None:
                 name
                 for codes in outcomes(ROOT / "mutants").values()
                 for name, code in codes.items()
-                if outcome(code) in ("survived", "no test")
+                if outcome(code) in ("survived", "no test") and fnmatch(name, args.recheck)
             ]
             print(f"re-checking {len(names)} mutants", file=sys.stderr)
         run = subprocess.run(
