@@ -167,3 +167,17 @@ def test_gradients_are_clipped_to_the_configured_norm():
     applied = torch.cat([p.grad.flatten() for p in model.parameters()]).norm()
     assert stats["grad_norm"] > 10 * 0.5
     assert float(applied) == pytest.approx(0.5, rel=1e-5)
+
+
+def test_explained_variance_by_hand():
+    """1 - Var[returns - values] / Var[returns]. returns (1, 2, 3, 5), values (1, 2, 3, 4): the
+    squared deviations sum to 8.75 for the returns and 0.75 for the residual (0, 0, 0, 1), so
+    EV = 1 - 0.75 / 8.75 = 32/35; a perfect critic gives 1, a constant one 0, and constant
+    returns (nothing to explain) NaN."""
+    from tscl.rl.ppo import explained_variance
+
+    returns = torch.tensor([1.0, 2.0, 3.0, 5.0])
+    assert explained_variance(torch.tensor([1.0, 2.0, 3.0, 4.0]), returns) == pytest.approx(32 / 35)
+    assert explained_variance(returns.clone(), returns) == 1.0
+    assert explained_variance(torch.full((4,), 7.0), returns) == pytest.approx(0.0, abs=1e-7)
+    assert math.isnan(explained_variance(returns, torch.full((4,), 2.0)))
