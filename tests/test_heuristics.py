@@ -163,3 +163,25 @@ def test_thompson_splits_the_probability_of_a_tie():
         teacher("thompson").choose(history(rows), np.random.default_rng(0)).probabilities
     )
     np.testing.assert_allclose(probabilities, [0.5, 0.5, 0, 0])
+
+
+def test_sequence_walks_a_longer_list_giving_each_task_its_full_turn():
+    # three tasks, two steps each: a counter not reset on a switch, or a position that jumps,
+    # shows as a task given one step or skipped
+    t = teacher(
+        "sequence", sequence=("Empty-6x6", "DoorKey-5x5", "FourRooms"), switch_rule="every",
+        switch_every=2,
+    )  # fmt: skip
+    picked, chosen, rows = [], [], []
+    for step in range(7):
+        choice = t.choose(history(rows, chosen), np.random.default_rng(step))
+        picked.append(TASKS[choice.task_index])
+        chosen.append(choice.task_index)
+        rows.append([0.0] * 4)
+        t.update(history(rows, chosen), 0.0)
+    assert picked == ["Empty-6x6"] * 2 + ["DoorKey-5x5"] * 2 + ["FourRooms"] * 3
+
+
+def test_sequence_without_tasks_is_refused():
+    with pytest.raises(ValueError, match="needs a non-empty `sequence`"):
+        teacher("sequence", sequence=())
