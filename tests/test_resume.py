@@ -49,10 +49,12 @@ def wait_for(condition, timeout=120.0):
     raise AssertionError("timed out")
 
 
-def wait_dead(process, timeout=30):
-    """Wait for a killed run and for every process of its session (workers, evaluation shards)."""
+def wait_dead(process, timeout=300):
+    """Wait for a run the fault hook kills (it has to reach the fault first: minutes on a loaded
+    machine) and then for every process of its session (workers, evaluation shards), which must
+    follow within 30 s."""
     process.wait(timeout)
-    wait_for(lambda: not session_processes(process.pid), timeout)
+    wait_for(lambda: not session_processes(process.pid), 30)
 
 
 def ppo_job(grid_results: Path) -> str:
