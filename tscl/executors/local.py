@@ -4,11 +4,11 @@ Workers are long-lived (torch is imported once per worker, not once per job) and
 a queue. Each reports back on a pipe of its own, written synchronously: a worker killed at any
 moment loses none of the events it sent before and cannot leave a lock of a shared queue held
 (a `multiprocessing.Queue` writes from a feeder thread, so a SIGKILL right after "job done"
-could drop that event or deadlock the other workers). A job's failure is recorded by the job itself (tscl/runner.py); a worker that dies
-outright (a segfault, the OOM killer) is noticed here, its job recorded as failed, and a new
-worker takes its place, so one crash never stops the other jobs. A worker exits when the `tscl
-run` process that started it dies (even by SIGKILL), leaving its job to be resumed from the last
-checkpoint by the next `tscl run`.
+could drop that event or deadlock the other workers). A job's failure is recorded by the job
+itself (tscl/runner.py); a worker that dies outright (a segfault, the OOM killer) is noticed
+here, its job recorded as failed, and a new worker takes its place, so one crash never stops the
+other jobs. A worker exits when the `tscl run` process that started it dies (even by SIGKILL),
+leaving its job to be resumed from the last checkpoint by the next `tscl run`.
 """
 
 from __future__ import annotations
@@ -126,10 +126,10 @@ def _run_batch(
 
     try:
         while len(outcomes) < len(jobs):
-            by_reader = {id(reader): worker_id for worker_id, reader in readers.items()}
             ready = wait(list(readers.values()), timeout=0.2)
-            for reader in ready:
-                receive(by_reader[id(reader)])
+            for worker_id, reader in list(readers.items()):
+                if reader in ready:
+                    receive(worker_id)
             if ready:
                 continue
             for worker_id, process in list(processes.items()):
