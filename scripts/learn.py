@@ -61,7 +61,7 @@ def main() -> None:
         ):
             result = point.evals[0]
             print(
-                f"  {point.student_steps:>10,} steps  mean return {result.mean_return:.3f} ± {result.std_return:.3f}"
+                f"  {point.total_student_steps:>10,} steps  mean return {result.mean_return:.3f} ± {result.std_return:.3f}"
                 f"  ({time.perf_counter() - start:,.0f} s)",
                 flush=True,
             )

@@ -3,8 +3,9 @@ locks), e.g. the published results under results/published/ that the repository 
 
     .venv/bin/python scripts/publish_rows.py results/thesis results/published
 
-Only jobs whose status is "done" are copied (a job's compacted tables and its spec.json);
-copying again replaces them. The target is a store like any other: `tscl report`, `tscl query`
+Only jobs whose status is "done" are copied (a job's compacted tables and its spec.json), each
+table rewritten in today's schema (tscl/rows.py; columns renamed since are renamed); copying
+again replaces them. The target is a store like any other: `tscl report`, `tscl query`
 and `tscl plan --results TARGET` read it.
 """
 
@@ -14,9 +15,9 @@ import argparse
 import shutil
 from pathlib import Path
 
-from tscl.store import ROW_TABLES, JobStore, job_dirs
-
-FILES = ("job.parquet", "spec.json", *(f"{table}.parquet" for table in ROW_TABLES))
+from tscl.atomic import atomic_write_table
+from tscl.rows import TABLES
+from tscl.store import JobStore, job_dirs, read_rows
 
 
 def publish(source: Path, target: Path) -> list[str]:
@@ -27,9 +28,11 @@ def publish(source: Path, target: Path) -> list[str]:
             continue
         destination = target / "jobs" / folder.name
         destination.mkdir(parents=True, exist_ok=True)
-        for name in FILES:
+        shutil.copy2(folder / "spec.json", destination / "spec.json")
+        for table in TABLES:
+            name = "job.parquet" if table == "jobs" else f"{table}.parquet"
             if (folder / name).exists():
-                shutil.copy2(folder / name, destination / name)
+                atomic_write_table(destination / name, read_rows(folder / name, table))
         copied.append(folder.name)
     return copied
 

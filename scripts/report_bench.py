@@ -20,8 +20,9 @@ import pyarrow as pa
 from tscl.dsl import load_jobs
 from tscl.reports import TABLES, build_table
 from tscl.reports.tables import TASKS
-from tscl.runner import JobRow
-from tscl.store import SCHEMAS, JobStore, atomic_write_table, connect
+from tscl.atomic import atomic_write_table
+from tscl.rows import SCHEMAS, JobRowBuilder
+from tscl.store import JobStore, connect
 
 
 def main() -> None:
@@ -42,7 +43,7 @@ def main() -> None:
             values = rng.random(len(steps)) * 0.5
             table = pa.table(
                 {
-                    "job_id": [job.job_id] * len(steps), "step": steps, "student_steps": steps * 10240,
+                    "job_id": [job.job_id] * len(steps), "step": steps, "total_student_steps": steps * 10240,
                     "task": list(TASKS) * args.steps, "mean_return": values, "std_return": values / 2,
                     "episodes": np.full(len(steps), 100), "solved": values > 0.25,
                 },
@@ -50,7 +51,7 @@ def main() -> None:
             )  # fmt: skip
             atomic_write_table(store.dir / "evals.parquet", table)
             store.write_job_row(
-                JobRow(job.spec, job.experiments, None).make("done", job.spec.teacher_steps)
+                JobRowBuilder(job.spec, job.experiments, None).make("done", job.spec.teacher_steps)
             )
         rows = connect(root).execute("SELECT count(*) FROM evals").fetchone()[0]
         print(

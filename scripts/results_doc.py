@@ -18,7 +18,8 @@ from tscl.dsl import load_jobs
 from tscl.reports.build import build_table
 from tscl.reports.render import markdown
 from tscl.reports.tables import TABLES
-from tscl.store import atomic_write_bytes, connect
+from tscl.atomic import atomic_write_bytes
+from tscl.store import connect
 
 ROOT = Path(__file__).resolve().parent.parent
 

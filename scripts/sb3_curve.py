@@ -49,7 +49,7 @@ def tscl_curve(store: Path, task: str) -> list[tuple[int, float]]:
     return (
         connect(store)
         .execute(
-            "SELECT e.student_steps, e.mean_return FROM evals e JOIN jobs j USING (job_id) "
+            "SELECT e.total_student_steps, e.mean_return FROM evals e JOIN jobs j USING (job_id) "
             "WHERE j.teacher = 'none' AND j.task = ? AND e.task = ? AND j.seed = 1 ORDER BY e.step",
             [task, task],
         )

@@ -54,9 +54,8 @@ def test_a_pool_needs_a_process():
 
 
 def test_a_local_job_evaluates_on_its_share_of_the_cores(monkeypatch):
-    from tscl.dsl import PlannedJob
     from tscl.executors import local
-    from tscl.spec import JobSpec, Resources
+    from tscl.spec import JobSpec, PlannedJob, Resources
 
     monkeypatch.setattr(local.os, "cpu_count", lambda: 8)
     job = PlannedJob(("a",), JobSpec(), Resources())

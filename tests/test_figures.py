@@ -7,7 +7,7 @@ import pytest
 from tscl.dsl import Document, expand
 from tscl.reports.figures import FIGURES, make_figure, save
 from tscl.reports.tables import TASKS
-from tscl.runner import JobRow
+from tscl.rows import JobRowBuilder
 from tscl.store import JobStore
 
 pytestmark = pytest.mark.xdist_group("figures")  # its module fixtures run once
@@ -44,7 +44,7 @@ def store(tmp_path_factory):
         for step in range(3):
             value = 0.01 * (n + 1) * (step + 1)
             store.write_part("evals", step, [
-                {"job_id": job.job_id, "step": step, "student_steps": 100 * (step + 1), "task": task,
+                {"job_id": job.job_id, "step": step, "total_student_steps": 100 * (step + 1), "task": task,
                  "mean_return": value, "std_return": 0.0, "episodes": 5, "solved": True}
                 for task in TASKS
             ])  # fmt: skip
@@ -52,10 +52,10 @@ def store(tmp_path_factory):
             store.write_part("steps", step, [
                 {"job_id": job.job_id, "step": step, "task": TASKS[step], "task_index": step,
                  "teacher_reward": 18 * value, "teacher_observation": [], "action_probabilities": probabilities,
-                 "student_steps": 100 * (step + 1)}
+                 "total_student_steps": 100 * (step + 1)}
             ])  # fmt: skip
         store.compact()
-        store.write_job_row(JobRow(job.spec, job.experiments, None).make("done", 3))
+        store.write_job_row(JobRowBuilder(job.spec, job.experiments, None).make("done", 3))
     return root, jobs
 
 

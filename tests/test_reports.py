@@ -9,7 +9,7 @@ from tscl.dsl import Document, expand
 from tscl.reports import TABLES, build_table
 from tscl.reports.render import csv_text, explain, latex, markdown, summary
 from tscl.reports.tables import TASKS
-from tscl.runner import JobRow
+from tscl.rows import JobRowBuilder
 from tscl.store import JobStore
 
 GRID = """
@@ -38,7 +38,7 @@ def write_job(root, job, final=False):
     store = JobStore(root, job.job_id)
     last = job.spec.teacher_steps - 1
     rows = [
-        {"job_id": job.job_id, "step": last, "student_steps": 100, "task": task,
+        {"job_id": job.job_id, "step": last, "total_student_steps": 100, "task": task,
          "mean_return": synthetic_return(job, i), "std_return": 0.0, "episodes": 10,
          "solved": synthetic_return(job, i) > 0}
         for i, task in enumerate(TASKS)
@@ -53,7 +53,7 @@ def write_job(root, job, final=False):
         store.write_part("final", 99, final_rows)
     store.compact()
     store.write_job_row(
-        JobRow(job.spec, job.experiments, None).make("done", job.spec.teacher_steps)
+        JobRowBuilder(job.spec, job.experiments, None).make("done", job.spec.teacher_steps)
     )
 
 
@@ -248,13 +248,13 @@ def test_the_football_table_of_tab_gfootball_results(tmp_path):
             lambda k: (k - 5) / 10
         )  # fmt: skip
         rows = [
-            {"job_id": job.job_id, "step": 1, "student_steps": 100, "task": task,
+            {"job_id": job.job_id, "step": 1, "total_student_steps": 100, "task": task,
              "mean_return": value(k), "std_return": 0.0, "episodes": 1, "solved": value(k) > 0}
             for k, task in enumerate(FOOTBALL_TASKS)
         ]  # fmt: skip
         store.write_part("evals", 1, rows)
         store.compact()
-        store.write_job_row(JobRow(job.spec, job.experiments, None).make("done", 2))
+        store.write_job_row(JobRowBuilder(job.spec, job.experiments, None).make("done", 2))
     result = build_table(TABLES["football"], jobs, tmp_path, "syn")
     uniform_total = sum((k - 5) / 10 for k in range(11))  # 0.0
     assert result.cell("", "total", "Uniform").aggregate.value == pytest.approx(uniform_total)

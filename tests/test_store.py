@@ -3,13 +3,15 @@
 import multiprocessing as mp
 
 import pyarrow.parquet as pq
+import pytest
 
+from tscl.rows import SCHEMAS
 from tscl.store import JobStore, connect, table_files
 
 
 def eval_rows(job_id, step, n=2):
     return [
-        {"job_id": job_id, "step": step, "student_steps": 10 * (step + 1), "task": f"t{i}",
+        {"job_id": job_id, "step": step, "total_student_steps": 10 * (step + 1), "task": f"t{i}",
          "mean_return": 0.1 * i, "std_return": 0.0, "episodes": 3, "solved": i > 0}
         for i in range(n)
     ]  # fmt: skip
@@ -108,3 +110,51 @@ def test_files_left_by_a_writer_killed_mid_write_do_not_break_compaction(tmp_pat
     assert not (tmp_path / "jobs" / "j" / "parts" / "evals").exists()
     store.remove_temporary_files()
     assert not list((tmp_path / "jobs" / "j").rglob("*.tmp"))
+
+
+def _old_eval_rows(job_id, step):
+    """Rows as tscl wrote them before the cumulative count was renamed (`student_steps`)."""
+    renamed = {"total_student_steps": "student_steps"}
+    return [{renamed.get(k, k): v for k, v in row.items()} for row in eval_rows(job_id, step)]
+
+
+def _write_old_part(store, step):
+    import pyarrow as pa
+
+    old = pa.Table.from_pylist(_old_eval_rows(store.job_id, step))
+    path = store.dir / "parts" / "evals" / f"{step:07d}.parquet"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(old, path)
+
+
+def test_a_store_written_before_the_rename_reads_under_the_new_name(tmp_path):
+    old, new = JobStore(tmp_path, "old"), JobStore(tmp_path, "new")
+    _write_old_part(old, 0)
+    query = "SELECT job_id, step, total_student_steps FROM evals ORDER BY ALL"
+    assert connect(tmp_path).execute(query).fetchall() == [("old", 0, 10), ("old", 0, 10)]
+    assert "student_steps" not in connect(tmp_path).execute("SELECT * FROM evals").description[0]
+    new.write_part("evals", 1, eval_rows("new", 1))  # old and new files side by side
+    assert connect(tmp_path).execute(query).fetchall() == [
+        ("new", 1, 20), ("new", 1, 20), ("old", 0, 10), ("old", 0, 10),
+    ]  # fmt: skip
+    names = [d[0] for d in connect(tmp_path).execute("SELECT * FROM evals").description]
+    assert names == SCHEMAS["evals"].names
+
+
+def test_a_job_started_before_the_rename_compacts_its_old_parts_under_the_new_name(tmp_path):
+    store = JobStore(tmp_path, "job")
+    _write_old_part(store, 0)  # written by the older tscl before it was stopped
+    store.write_part("evals", 1, eval_rows("job", 1))  # written by this one after the resume
+    store.compact()
+    table = pq.read_table(store.dir / "evals.parquet")
+    assert table.schema == SCHEMAS["evals"]
+    assert table.column("total_student_steps").to_pylist() == [10, 10, 20, 20]
+
+
+def test_a_row_with_a_missing_or_unknown_column_is_refused_not_written_as_nulls(tmp_path):
+    store = JobStore(tmp_path, "job")
+    with pytest.raises(
+        ValueError, match=r"missing \['total_student_steps'\], unknown \['student_steps'\]"
+    ):
+        store.write_part("evals", 0, _old_eval_rows("job", 0))
+    assert not (store.dir / "parts").exists()

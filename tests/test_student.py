@@ -80,5 +80,5 @@ def test_student_learns(task, steps, threshold):
     )
     final = curve[-1].evals[0]
     assert [e.task for e in curve[-1].evals] == [task]  # evaluated on the asked tasks only
-    assert curve[-1].student_steps == steps
+    assert curve[-1].total_student_steps == steps
     assert final.mean_return >= threshold, [p.evals[0].mean_return for p in curve]

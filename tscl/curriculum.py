@@ -48,7 +48,7 @@ class JobState:
     chosen: list[int] = field(default_factory=list)
     # per step: the (num_tasks,) mean evaluation returns, NaN where the step was not evaluated
     returns: list[np.ndarray] = field(default_factory=list)
-    student_steps: int = 0
+    total_student_steps: int = 0  # student environment steps since the job began
     previous_value: ActorCritic | None = None  # frozen, for the reward-shaping transfers
 
     def history(self) -> History:
@@ -65,7 +65,7 @@ class StepRecord:
     teacher_reward: float  # NaN when the step was not evaluated
     teacher_observation: np.ndarray
     action_probabilities: np.ndarray
-    student_steps: int  # cumulative, after this step
+    total_student_steps: int  # student environment steps since the job began, after this step
     train: TrainStats
     evals: list[TaskEval] | None  # None when the step was not evaluated
 
@@ -132,7 +132,7 @@ def step(
         stats = train(
             state.student, env, spec.student_steps, torch_generator(spec.seed, "train", t), bonus
         )
-    state.student_steps += stats.env_steps
+    state.total_student_steps += stats.env_steps
     if spec.transfer in ("reward", "both"):
         state.previous_value = frozen_copy(state.student.model)
 
@@ -154,7 +154,7 @@ def step(
     state.step = t + 1
     return StepRecord(
         t, task, choice.task_index, reward, choice.observation, choice.probabilities,
-        state.student_steps, stats, evals,
+        state.total_student_steps, stats, evals,
     )  # fmt: skip
 
 
@@ -186,7 +186,7 @@ def state_dict(state: JobState) -> dict:
         "teacher": state.teacher.state_dict(),
         "chosen": list(state.chosen),
         "returns": [r.tolist() for r in state.returns],
-        "student_steps": state.student_steps,
+        "total_student_steps": state.total_student_steps,
         "previous_value": None
         if state.previous_value is None
         else state.previous_value.state_dict(),
@@ -200,7 +200,8 @@ def load_state(spec: JobSpec, saved: dict, folder: Path | None = None) -> JobSta
     state.teacher.load_state_dict(saved["teacher"])
     state.chosen = list(saved["chosen"])
     state.returns = [np.array(r, dtype=np.float64) for r in saved["returns"]]
-    state.student_steps = saved["student_steps"]
+    # checkpoints written before the rename (tscl.rows.RENAMED_COLUMNS) call it student_steps
+    state.total_student_steps = saved.get("total_student_steps", saved.get("student_steps", 0))
     if saved["previous_value"] is not None:
         state.previous_value = frozen_copy(state.student.model)
         state.previous_value.load_state_dict(saved["previous_value"])
@@ -222,7 +223,7 @@ def run(
 
 @dataclass(frozen=True)
 class CurvePoint:
-    student_steps: int
+    total_student_steps: int
     evals: list[TaskEval]
 
 
@@ -264,7 +265,7 @@ def learning_curve(
         assert record.evals is not None
         if progress:
             progress(record.step + 1, spec.teacher_steps)
-        yield CurvePoint(record.student_steps, record.evals)
+        yield CurvePoint(record.total_student_steps, record.evals)
 
 
 def final_models(state: JobState) -> dict:

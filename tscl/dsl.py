@@ -15,16 +15,23 @@ import re
 import tomllib
 import typing
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from tscl.envs.suite import get_suite, suite_backends, suite_names
 from tscl.errors import DSLError
-from tscl.rl.config import StudentConfig, TeacherPPOConfig
-from tscl.rl.networks import NETWORKS
-from tscl.spec import JobSpec, Resources, evaluation_tasks, teacher_tasks
-from tscl.teachers import OBSERVATIONS, REWARDS, TEACHERS, TRANSFERS
+from tscl.rl.config import STUDENT_NETWORKS, TEACHER_NETWORKS, StudentConfig, TeacherPPOConfig
+from tscl.spec import (
+    REWARDS,
+    TRANSFERS,
+    JobSpec,
+    PlannedJob,
+    Resources,
+    evaluation_tasks,
+    teacher_tasks,
+)
+from tscl.teachers import OBSERVATIONS, TEACHERS
 
 SUBTABLES: dict[str, type] = {"student": StudentConfig, "teacher_ppo": TeacherPPOConfig}
 _RESERVED = {"scale", "algorithm_version", *SUBTABLES}
@@ -70,23 +77,6 @@ class Document:
 
     def error(self, key: tuple[str, ...], message: str) -> DSLError:
         return DSLError(self.path, locate(self.text, key), ".".join(key), message)
-
-
-@dataclass(frozen=True)
-class PlannedJob:
-    """A job of the grid. `experiments`: every experiment that declares this exact spec."""
-
-    experiments: tuple[str, ...]
-    spec: JobSpec
-    resources: Resources = field(default_factory=Resources)
-
-    @property
-    def experiment(self) -> str:
-        return self.experiments[0]
-
-    @property
-    def job_id(self) -> str:
-        return self.spec.job_id
 
 
 def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
@@ -346,8 +336,8 @@ _CHOICES: dict[str, Any] = {
     "reward": lambda: REWARDS,
     "transfer": lambda: TRANSFERS,
     "suite": suite_names,
-    "student.network": lambda: NETWORKS,
-    "teacher_ppo.network": lambda: ("mlp", "lstm"),
+    "student.network": lambda: STUDENT_NETWORKS,
+    "teacher_ppo.network": lambda: TEACHER_NETWORKS,
     "switch_rule": lambda: ("every", "threshold"),
     "student.optimizer": lambda: ("adam",),
     "teacher_ppo.optimizer": lambda: ("adam",),

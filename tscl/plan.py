@@ -7,9 +7,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from tscl.dsl import PlannedJob, parameter_names
+from tscl.dsl import parameter_names
 from tscl.errors import UsageError
-from tscl.spec import JobSpec
+from tscl.spec import JobSpec, PlannedJob
 from tscl.store import JobStore
 
 STATUSES = ("done", "running", "partial", "failed", "pending")

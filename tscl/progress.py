@@ -23,7 +23,7 @@ from rich.progress import (
 )
 
 from tscl.cost import job_core_seconds
-from tscl.dsl import PlannedJob
+from tscl.spec import PlannedJob
 
 
 class Reporter(Protocol):

@@ -5,116 +5,36 @@ The same function runs in a local worker process and in a Ray task (tscl/executo
 
 from __future__ import annotations
 
-import contextlib
-import datetime as dt
-import json
 import logging
-import math
 import os
-import platform
 import socket
-import time
 import traceback
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
-import numpy as np
-
-from tscl import ALGORITHM_VERSION, __version__, curriculum
+from tscl import curriculum
 from tscl.fault_injection import fault_point, keep_checkpoint
 from tscl.rl.eval_shards import EvalPool
+from tscl.rows import DONE, FAILED, RUNNING, JobRowBuilder, as_dicts, final_rows, step_rows
 from tscl.spec import JobSpec
 from tscl.store import JobStore
 
 # (job_id, steps done, steps total)
 ProgressCallback = Callable[[str, int, int], None]
 
-DONE, FAILED, BUSY = "done", "failed", "busy"
+BUSY = "busy"  # another process holds the job (never a status in the store)
 
 
-def _versions() -> str:
-    import importlib.metadata as md
-
-    packages = ("torch", "numpy", "gymnasium", "minigrid", "pyarrow")
-    found = {"python": platform.python_version()}
-    for name in packages:
-        with contextlib.suppress(md.PackageNotFoundError):
-            found[name] = md.version(name)
-    return json.dumps(found, sort_keys=True)
-
-
-def _now() -> dt.datetime:
-    return dt.datetime.now(dt.UTC).replace(microsecond=0)
-
-
-def _nan_to_none(value: float) -> float | None:
-    return None if math.isnan(value) else value
-
-
-def _step_rows(job_id: str, record: curriculum.StepRecord) -> dict[str, list[dict[str, Any]]]:
-    stats = record.train
-    rows: dict[str, list[dict[str, Any]]] = {
-        "steps": [
-            {
-                "job_id": job_id, "step": record.step, "task": record.task,
-                "task_index": record.task_index,
-                "teacher_reward": _nan_to_none(record.teacher_reward),
-                "teacher_observation": np.asarray(record.teacher_observation, dtype=float).tolist(),
-                "action_probabilities": np.asarray(record.action_probabilities, dtype=float).tolist(),
-                "student_steps": record.student_steps,
-            }
-        ],
-        "train": [
-            {
-                "job_id": job_id, "step": record.step, "task": record.task,
-                "env_steps": stats.env_steps, "updates": stats.updates, "episodes": stats.episodes,
-                "mean_episode_return": _nan_to_none(stats.mean_episode_return),
-                "policy_loss": stats.policy_loss, "value_loss": stats.value_loss,
-                "entropy": stats.entropy, "approx_kl": stats.approx_kl,
-                "clip_fraction": stats.clip_fraction, "grad_norm": stats.grad_norm,
-                "explained_variance": _nan_to_none(stats.explained_variance),
-            }
-        ],
-        "evals": [
-            {
-                "job_id": job_id, "step": record.step, "student_steps": record.student_steps,
-                "task": e.task, "mean_return": e.mean_return, "std_return": e.std_return,
-                "episodes": e.episodes, "solved": e.solved,
-            }
-            for e in record.evals or []
-        ],
-    }  # fmt: skip
-    return rows
-
-
-class JobRow:
-    """Builds the job's row of the `jobs` table as the run goes."""
-
-    def __init__(self, spec: JobSpec, experiments: tuple[str, ...], previous: dict | None):
-        self.base = {
-            "job_id": spec.job_id, "experiment": experiments[0],
-            "experiments": ",".join(experiments), "scale": spec.scale, "suite": spec.suite,
-            "teacher": spec.teacher, "observation": spec.observation, "reward": spec.reward,
-            "transfer": spec.transfer, "task": spec.task, "target": spec.target,
-            "alpha": spec.alpha, "seed": spec.seed, "network": spec.student.network,
-            "teacher_steps": spec.teacher_steps, "student_steps": spec.student_steps,
-            "eval_episodes": spec.eval_episodes, "spec": spec.canonical_json(),
-            "tscl_version": __version__, "algorithm_version": ALGORITHM_VERSION,
-            "versions": _versions(), "host": socket.gethostname(),
-        }  # fmt: skip
-        # Wall time accumulates over resumed attempts; started_at is the first attempt's.
-        self.started_at = (previous or {}).get("started_at") or _now()
-        self.previous_wall = (previous or {}).get("wall_s") or 0.0
-        self.attempt_start = time.monotonic()
-
-    def make(self, status: str, steps_done: int, error: str | None = None) -> dict[str, Any]:
-        finished = _now() if status in (DONE, FAILED) else None
-        wall = self.previous_wall + time.monotonic() - self.attempt_start
-        return {
-            **self.base, "status": status, "steps_done": steps_done, "started_at": self.started_at,
-            "finished_at": finished, "wall_s": wall, "error": error,
-        }  # fmt: skip
+def record_crash(
+    results: Path | str, spec: JobSpec, experiments: tuple[str, ...], message: str
+) -> None:
+    """Record as failed a job whose process died without recording anything (a killed worker, a
+    lost Ray task), at the steps its last row says were done; an executor calls this."""
+    store = JobStore(results, spec.job_id)
+    previous = store.job_row()
+    steps = previous["steps_done"] if previous else 0
+    row = JobRowBuilder(spec, experiments, previous).make(FAILED, steps, message[:2000])
+    store.write_job_row(row)
 
 
 def _job_logger(store: JobStore) -> logging.Logger:
@@ -150,7 +70,7 @@ def run_job(
         store.remove_temporary_files()
         store.write_spec(spec.canonical_json())
         log = _job_logger(store)
-        row = JobRow(spec, experiments, previous)
+        row = JobRowBuilder(spec, experiments, previous)
         steps_done = 0
         pool: EvalPool | None = None
         try:
@@ -163,7 +83,7 @@ def run_job(
             )
             steps_done = state.step
             store.drop_parts_from(state.step)
-            store.write_job_row(row.make("running", state.step))
+            store.write_job_row(row.make(RUNNING, state.step))
             log.info(
                 "%s job %s at CMDP step %d/%d (pid %d on %s)",
                 "resuming" if saved else "starting",
@@ -177,27 +97,24 @@ def run_job(
                 progress(spec.job_id, state.step, spec.teacher_steps)
             log.info("evaluating on %d process(es)", eval_processes)
             for _, record in curriculum.run(spec, state, pool=pool):
-                for table, rows in _step_rows(spec.job_id, record).items():
+                for table, rows in step_rows(spec.job_id, record).items():
                     if rows:
-                        store.write_part(table, record.step, rows)
+                        store.write_part(table, record.step, as_dicts(rows))
                 fault_point("parts", spec.job_id, record.step)
                 store.save_checkpoint(curriculum.state_dict(state))
                 fault_point("checkpoint", spec.job_id, record.step)
                 steps_done = state.step
-                store.write_job_row(row.make("running", state.step))
+                store.write_job_row(row.make(RUNNING, state.step))
                 log.info(
-                    "step %d task=%s student_steps=%d teacher_reward=%s entropy=%.3f",
-                    record.step, record.task, record.student_steps, record.teacher_reward, record.train.entropy,
+                    "step %d task=%s total_student_steps=%d teacher_reward=%s entropy=%.3f",
+                    record.step, record.task, record.total_student_steps, record.teacher_reward,
+                    record.train.entropy,
                 )  # fmt: skip
                 if progress:
                     progress(spec.job_id, state.step, spec.teacher_steps)
-            final_rows = [
-                {"job_id": spec.job_id, "eval_seed": k, "task": e.task, "mean_return": e.mean_return,
-                 "std_return": e.std_return, "episodes": e.episodes, "solved": e.solved}
-                for k, e in curriculum.final_evaluation(state, spec, pool)
-            ]  # fmt: skip
-            if final_rows:
-                store.write_part("final", spec.teacher_steps, final_rows)
+            final = final_rows(spec.job_id, curriculum.final_evaluation(state, spec, pool))
+            if final:
+                store.write_part("final", spec.teacher_steps, as_dicts(final))
             store.compact()
             store.save_final(curriculum.final_models(state))
             store.write_job_row(row.make(DONE, spec.teacher_steps))

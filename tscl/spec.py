@@ -1,6 +1,6 @@
 """The fully resolved, frozen specification of one job, and its identity.
 
-A job is a pure function of its JobSpec (../shared/DESIGN.md, "The pipeline"). The job id is a
+A job is a pure function of its JobSpec (docs/design.md, "The pipeline"). The job id is a
 hash of the canonical spec: every field that can change results is in it, including
 `algorithm_version`, and nothing else is (the experiment's name is not: two experiments that
 declare the same job share it, and it runs once).
@@ -18,9 +18,13 @@ from tscl import ALGORITHM_VERSION
 from tscl.envs.suite import backends_give_same_results, get_suite
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
 
-# The names a job's axes may take (teachers, observations, rewards, transfers are checked
-# against tscl.teachers' registries by tscl.dsl).
+# The keys of a job that are its axes in reports and `--only` (teachers and observations are
+# checked against tscl.teachers' registries by tscl.dsl, rewards and transfers against these).
 AXIS_KEYS = ("suite", "teacher", "observation", "reward", "transfer", "task", "target", "seed")
+# The teacher's reward (thesis "Reward Signal") and the transfer methods ("Transfer Method"),
+# implemented by the job loop (tscl/curriculum.py).
+REWARDS = ("source", "target")
+TRANSFERS = ("policy", "reward", "both")
 
 
 @dataclass(frozen=True)
@@ -151,6 +155,23 @@ class JobSpec:
 
     def axis_values(self) -> dict[str, Any]:
         return {key: getattr(self, key) for key in AXIS_KEYS}
+
+
+@dataclass(frozen=True)
+class PlannedJob:
+    """A job of the grid. `experiments`: every experiment that declares this exact spec."""
+
+    experiments: tuple[str, ...]
+    spec: JobSpec
+    resources: Resources = field(default_factory=Resources)
+
+    @property
+    def experiment(self) -> str:
+        return self.experiments[0]
+
+    @property
+    def job_id(self) -> str:
+        return self.spec.job_id
 
 
 def teacher_tasks(spec: JobSpec) -> tuple[str, ...]:

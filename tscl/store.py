@@ -24,7 +24,6 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
-import os
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
@@ -34,79 +33,27 @@ import duckdb
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-_F64, _I64, _STR = pa.float64(), pa.int64(), pa.string()
+from tscl.atomic import atomic_write_bytes, atomic_write_table
+from tscl.rows import RENAMED_COLUMNS, ROW_TABLES, SCHEMAS, TABLES
 
-SCHEMAS: dict[str, pa.Schema] = {
-    "jobs": pa.schema(
-        [
-            ("job_id", _STR), ("experiment", _STR), ("experiments", _STR), ("scale", _STR),
-            ("status", _STR), ("suite", _STR), ("teacher", _STR), ("observation", _STR),
-            ("reward", _STR), ("transfer", _STR), ("task", _STR), ("target", _STR),
-            ("alpha", _F64), ("seed", _I64), ("network", _STR), ("teacher_steps", _I64),
-            ("student_steps", _I64), ("eval_episodes", _I64), ("steps_done", _I64),
-            ("spec", _STR), ("started_at", pa.timestamp("s", tz="UTC")),
-            ("finished_at", pa.timestamp("s", tz="UTC")), ("wall_s", _F64), ("error", _STR),
-            ("tscl_version", _STR), ("algorithm_version", _I64), ("versions", _STR), ("host", _STR),
-        ]
-    ),
-    "steps": pa.schema(
-        [
-            ("job_id", _STR), ("step", _I64), ("task", _STR), ("task_index", _I64),
-            ("teacher_reward", _F64), ("teacher_observation", pa.list_(_F64)),
-            ("action_probabilities", pa.list_(_F64)), ("student_steps", _I64),
-        ]
-    ),
-    "evals": pa.schema(
-        [
-            ("job_id", _STR), ("step", _I64), ("student_steps", _I64), ("task", _STR),
-            ("mean_return", _F64), ("std_return", _F64), ("episodes", _I64), ("solved", pa.bool_()),
-        ]
-    ),
-    "train": pa.schema(
-        [
-            ("job_id", _STR), ("step", _I64), ("task", _STR), ("env_steps", _I64), ("updates", _I64),
-            ("episodes", _I64), ("mean_episode_return", _F64), ("policy_loss", _F64),
-            ("value_loss", _F64), ("entropy", _F64), ("approx_kl", _F64), ("clip_fraction", _F64),
-            ("grad_norm", _F64), ("explained_variance", _F64),
-        ]
-    ),
-    "final": pa.schema(
-        [
-            ("job_id", _STR), ("eval_seed", _I64), ("task", _STR), ("mean_return", _F64),
-            ("std_return", _F64), ("episodes", _I64), ("solved", pa.bool_()),
-        ]
-    ),
-}  # fmt: skip
-ROW_TABLES = ("steps", "evals", "train", "final")
 # A finished job keeps its rows, spec, log and final models; these only serve a resume.
 FINAL_MODELS = "final_student.pt"
 RESUME_ONLY = ("checkpoint.pt", "pca.npz")
-TABLES = ("jobs", *ROW_TABLES)
 
 
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as handle:
-        handle.write(data)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(path.parent)
-
-
-def atomic_write_table(path: Path, table: pa.Table) -> None:
-    sink = pa.BufferOutputStream()
-    pq.write_table(table, sink, compression="zstd")
-    atomic_write_bytes(path, sink.getvalue().to_pybytes())
+def _table(table: str, rows: list[dict[str, Any]]) -> pa.Table:
+    """`rows` as an Arrow table of `table`'s schema; a row whose keys are not exactly the
+    table's columns is an error (pyarrow would silently write nulls for a missing one)."""
+    schema = SCHEMAS[table]
+    for row in rows:
+        if list(row) != schema.names:
+            missing = [n for n in schema.names if n not in row]
+            extra = [k for k in row if k not in schema.names]
+            raise ValueError(
+                f"a row of table {table!r} must have its columns in order {schema.names}; "
+                f"missing {missing}, unknown {extra}"
+            )
+    return pa.Table.from_pylist(rows, schema=schema)
 
 
 class JobStore:
@@ -159,8 +106,7 @@ class JobStore:
 
     # -- rows
     def write_part(self, table: str, step: int, rows: list[dict[str, Any]]) -> None:
-        data = pa.Table.from_pylist(rows, schema=SCHEMAS[table])
-        atomic_write_table(self.dir / "parts" / table / f"{step:07d}.parquet", data)
+        atomic_write_table(self.dir / "parts" / table / f"{step:07d}.parquet", _table(table, rows))
 
     def remove_temporary_files(self) -> None:
         """Delete what writers killed mid-write left behind (`.NAME.PID.tmp`); only the lock
@@ -181,22 +127,25 @@ class JobStore:
             parts = sorted((self.dir / "parts" / table).glob("*.parquet"))
             if not parts:
                 continue
-            merged = pa.concat_tables([pq.read_table(p, schema=SCHEMAS[table]) for p in parts])
+            merged = pa.concat_tables([read_rows(p, table) for p in parts])
             atomic_write_table(self.dir / f"{table}.parquet", merged)
             # rmtree, not unlink + rmdir: a writer killed mid-write may have left a temporary file
             shutil.rmtree(self.dir / "parts" / table)
 
     # -- the job row, spec, checkpoint
+    @property
+    def job_row_path(self) -> Path:
+        """The job's row of the `jobs` table, rewritten after every CMDP step (its mtime says
+        when the job last made progress)."""
+        return self.dir / "job.parquet"
+
     def write_job_row(self, row: dict[str, Any]) -> None:
-        atomic_write_table(
-            self.dir / "job.parquet", pa.Table.from_pylist([row], schema=SCHEMAS["jobs"])
-        )
+        atomic_write_table(self.job_row_path, _table("jobs", [row]))
 
     def job_row(self) -> dict[str, Any] | None:
-        path = self.dir / "job.parquet"
-        if not path.exists():
+        if not self.job_row_path.exists():
             return None
-        return pq.read_table(path).to_pylist()[0]
+        return pq.read_table(self.job_row_path).to_pylist()[0]
 
     def write_spec(self, canonical_json: str) -> None:
         path = self.dir / "spec.json"
@@ -281,16 +230,46 @@ def table_files(root: Path | str, table: str) -> list[Path]:
     return files
 
 
+def read_rows(path: Path, table: str) -> pa.Table:
+    """A file of `table`'s rows in today's schema, renaming the columns of files written before
+    a rename (a job started by an older tscl and resumed by this one, an older store copied)."""
+    data = pq.read_table(path)
+    renames = RENAMED_COLUMNS.get(table, {})
+    data = data.rename_columns([renames.get(name, name) for name in data.column_names])
+    return data.select(SCHEMAS[table].names).cast(SCHEMAS[table])
+
+
+def _select_list(table: str, columns: list[str]) -> str:
+    """The view's columns in schema order, each read from its old name where only files written
+    before a rename have it (`coalesce` where a store holds both)."""
+    renamed = {new: old for old, new in RENAMED_COLUMNS.get(table, {}).items()}
+    selected = []
+    for name in SCHEMAS[table].names:
+        old = renamed.get(name)
+        if old in columns and name in columns:
+            selected.append(f'coalesce("{name}", "{old}") AS "{name}"')
+        elif old in columns:
+            selected.append(f'"{old}" AS "{name}"')
+        else:
+            selected.append(f'"{name}"')
+    return ", ".join(selected)
+
+
 def connect(root: Path | str = "results") -> duckdb.DuckDBPyConnection:
     """An in-memory DuckDB connection with one view per store table (jobs, steps, evals, train,
-    final) over the Parquet files under `root`, as they are at the time of the call."""
+    final) over the Parquet files under `root`, as they are at the time of the call. Files
+    written before a column was renamed (tscl.rows.RENAMED_COLUMNS) read under the new name."""
     connection = duckdb.connect()
     for table in TABLES:
         files = table_files(root, table)
         if files:
             paths = ", ".join("'" + str(f).replace("'", "''") + "'" for f in files)
+            source = f"read_parquet([{paths}], union_by_name = true)"
+            columns = [
+                row[0] for row in connection.execute(f"DESCRIBE SELECT * FROM {source}").fetchall()
+            ]
             connection.execute(
-                f"CREATE VIEW {table} AS SELECT * FROM read_parquet([{paths}], union_by_name = true)"
+                f"CREATE VIEW {table} AS SELECT {_select_list(table, columns)} FROM {source}"
             )
         else:
             connection.register(f"_empty_{table}", SCHEMAS[table].empty_table())

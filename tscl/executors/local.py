@@ -21,13 +21,13 @@ from collections.abc import Sequence
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
-from tscl.dsl import PlannedJob
 from tscl.fault_injection import fault_point
 from tscl.interrupt import sigint_ignored
 from tscl.lifetime import exit_with_parent
 from tscl.progress import Reporter
-from tscl.runner import BUSY, FAILED, JobRow, run_job
-from tscl.spec import JobSpec
+from tscl.rows import FAILED
+from tscl.runner import BUSY, record_crash, run_job
+from tscl.spec import JobSpec, PlannedJob
 from tscl.store import JobStore
 
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
@@ -58,13 +58,6 @@ def eval_processes(job: PlannedJob, workers: int) -> int:
     cores when that is more (`--jobs 1` on an idle machine evaluates on every core)."""
     cores = os.cpu_count() or 1
     return max(1, min(cores, max(int(job.resources.cpus), cores // max(workers, 1))))
-
-
-def _record_crash(results: Path, job: PlannedJob, message: str) -> None:
-    store = JobStore(results, job.job_id)
-    previous = store.job_row()
-    steps = previous["steps_done"] if previous else 0
-    store.write_job_row(JobRow(job.spec, job.experiments, previous).make(FAILED, steps, message))
 
 
 def _run_batch(
@@ -141,7 +134,8 @@ def _run_batch(
                 job_id = current.pop(worker_id, None)
                 if job_id is not None and job_id not in outcomes:
                     message = f"worker process died with exit code {process.exitcode}"
-                    _record_crash(results, by_id[job_id], message)
+                    job = by_id[job_id]
+                    record_crash(results, job.spec, job.experiments, message)
                     outcomes[job_id] = FAILED
                     reporter.finished(job_id, FAILED)
                 if process.exitcode != 0 and len(outcomes) < len(jobs):
@@ -149,9 +143,9 @@ def _run_batch(
             if not processes and len(outcomes) < len(jobs):
                 for job_id in by_id.keys() - outcomes.keys():  # taken by a worker that died at once
                     outcomes[job_id] = FAILED
-                    _record_crash(
-                        results, by_id[job_id], "lost: its worker died before starting it"
-                    )
+                    job = by_id[job_id]
+                    message = "lost: its worker died before starting it"
+                    record_crash(results, job.spec, job.experiments, message)
                     reporter.finished(job_id, FAILED)
     finally:
         # On an interrupt (tscl/interrupt.py) or any error: end the workers (their evaluation

@@ -19,10 +19,10 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from tscl.dsl import PlannedJob
 from tscl.progress import Reporter
-from tscl.runner import BUSY, DONE, FAILED, JobRow, run_job
-from tscl.spec import JobSpec
+from tscl.rows import DONE, FAILED
+from tscl.runner import BUSY, record_crash, run_job
+from tscl.spec import JobSpec, PlannedJob
 from tscl.store import JobStore
 
 # A worker that dies (killed, out of memory, node lost) is retried this many times.
@@ -48,15 +48,15 @@ class _ProgressPoller:
 
     def poll(self, unfinished: set[str]) -> None:
         for job_id in unfinished:
-            path = self.results / "jobs" / job_id / "job.parquet"
+            store = JobStore(self.results, job_id)
             try:
-                mtime = path.stat().st_mtime
+                mtime = store.job_row_path.stat().st_mtime
             except FileNotFoundError:
                 continue
             if self.seen.get(job_id) == mtime:
                 continue
             self.seen[job_id] = mtime
-            row = JobStore(self.results, job_id).job_row()
+            row = store.job_row()
             if row:
                 self.reporter.progress(
                     job_id, row["steps_done"], self.jobs[job_id].spec.teacher_steps
@@ -127,15 +127,8 @@ def run_ray(
                         status = ray.get(reference)
                     except Exception as error:  # retries exhausted, or the task could not run
                         status = FAILED
-                        store = JobStore(results, job.job_id)
-                        previous = store.job_row()
-                        steps = previous["steps_done"] if previous else 0
                         message = f"Ray task failed: {type(error).__name__}: {error}"
-                        store.write_job_row(
-                            JobRow(job.spec, job.experiments, previous).make(
-                                FAILED, steps, message[:2000]
-                            )
-                        )
+                        record_crash(results, job.spec, job.experiments, message)
                     if status == BUSY:
                         busy.append(job)
                         continue

@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
-from tscl.dsl import PlannedJob
 from tscl.errors import UsageError
 from tscl.plan import matches
 from tscl.reports.stats import STATISTICS, Aggregate
 from tscl.reports.tables import TASKS, TableSpec, generality_filters
+from tscl.spec import PlannedJob
 from tscl.store import connect
 
 # The declared queries: per done job of the scale, the per-task mean returns behind its cells.

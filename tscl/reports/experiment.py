@@ -18,11 +18,10 @@ from typing import Any
 
 import matplotlib.pyplot as plt
 
-from tscl.dsl import PlannedJob
 from tscl.errors import UsageError
 from tscl.reports.figures import CurveFigure, Drawn, Panel, Series, curve_figure, teacher_sampling
 from tscl.reports.tables import TableSpec
-from tscl.spec import evaluation_tasks
+from tscl.spec import PlannedJob, evaluation_tasks
 
 # Parameters that never make a column: they label or place a job, they do not compare.
 _NOT_COMPARED = {"seed", "scale", "algorithm_version", "backend"}

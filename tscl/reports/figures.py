@@ -22,14 +22,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
-from tscl.dsl import PlannedJob
 from tscl.plan import matches
 from tscl.reports.tables import OBSERVATION_COLUMNS, TASKS, TRANSFERS, ppo_filters
-from tscl.spec import teacher_tasks
+from tscl.spec import PlannedJob, teacher_tasks
 from tscl.store import connect
 
 CURVES = """
-SELECT e.job_id, e.step, any_value(e.student_steps) AS student_steps, e.task, e.mean_return
+SELECT e.job_id, e.step, any_value(e.total_student_steps) AS total_student_steps, e.task, e.mean_return
 FROM evals e JOIN jobs j USING (job_id)
 WHERE j.scale = ? AND j.job_id IN (SELECT unnest(?))
 GROUP BY ALL ORDER BY e.job_id, e.step
@@ -110,7 +109,7 @@ FIGURES = {**{k: (f.label, f.title) for k, f in CURVE_FIGURES.items()}, **OTHER_
 def job_curves(
     results: Path, scale: str, job_ids: Sequence[str]
 ) -> dict[str, dict[int, tuple[int, dict[str, float]]]]:
-    """job -> step -> (student_steps, {task: mean_return})."""
+    """job -> step -> (total_student_steps, {task: mean_return})."""
     data: dict = defaultdict(dict)
     if not job_ids:
         return data

@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from tscl.dsl import PlannedJob
 from tscl.plan import job_status
 from tscl.reports.build import build_table
 from tscl.reports.efficiency import markdown as efficiency_markdown
@@ -15,6 +14,7 @@ from tscl.reports.reference import TITLES as REFERENCE_TITLES
 from tscl.reports.reference import render_reference
 from tscl.reports.render import markdown, summary
 from tscl.reports.tables import TABLES
+from tscl.spec import PlannedJob
 from tscl.store import atomic_write_bytes
 
 

@@ -7,10 +7,10 @@ import csv
 import io
 from collections.abc import Callable, Sequence
 
-from tscl.dsl import PlannedJob
 from tscl.plan import shortest_selection
 from tscl.reports.build import Cell, TableResult
 from tscl.reports.thesis import thesis_cells
+from tscl.spec import PlannedJob
 
 ROW_LABELS = {"total": "Total mean return", "solved": "% environments solved"}
 

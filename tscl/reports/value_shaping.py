@@ -16,12 +16,12 @@ import numpy as np
 import torch
 
 from tscl.curriculum import load_final_models
-from tscl.dsl import PlannedJob
 from tscl.envs import get_suite
 from tscl.plan import matches
 from tscl.reports.figures import Drawn
 from tscl.reports.tables import PPO
 from tscl.rl.networks import ActorCritic
+from tscl.spec import PlannedJob
 from tscl.store import JobStore
 
 TASKS = ("Empty-8x8", "Empty-16x16")

@@ -10,6 +10,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+# The networks a config may name (built by tscl/rl/networks.py; listed here so that checking an
+# experiment file does not import torch).
+STUDENT_NETWORKS = ("cnn", "gfootball-cnn", "mlp")
+TEACHER_NETWORKS = ("mlp", "lstm")
+
 
 @dataclass(frozen=True)
 class PPOConfig:

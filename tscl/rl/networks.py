@@ -14,6 +14,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from tscl.rl.config import STUDENT_NETWORKS
+
 
 def _init_linear_and_conv(module: nn.Module, gain: float, generator: torch.Generator) -> None:
     for layer in module.modules():
@@ -170,9 +172,6 @@ class GFootballCNNActorCritic(ActorCritic):
         return torch.relu(self.dense(torch.cat([x, extra], dim=1)))
 
 
-NETWORKS = ("cnn", "gfootball-cnn", "mlp")
-
-
 def make_network(
     kind: str,
     obs_shape: Sequence[int],
@@ -191,7 +190,7 @@ def make_network(
             raise ValueError("network 'gfootball-cnn' needs a suite with image frames (football)")
         extra = math.prod(obs_shape) - math.prod(frame_shape)
         return GFootballCNNActorCritic(frame_shape, extra, num_actions, generator)
-    raise ValueError(f"unknown network {kind!r}; valid networks: {', '.join(NETWORKS)}")
+    raise ValueError(f"unknown network {kind!r}; valid networks: {', '.join(STUDENT_NETWORKS)}")
 
 
 def count_parameters(model: nn.Module) -> int:

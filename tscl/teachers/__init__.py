@@ -5,9 +5,7 @@ from tscl.teachers.base import TEACHER_NAMES, Teacher, make_teacher
 
 # Teacher observations (thesis "Teacher Observation") and rewards ("Reward Signal").
 OBSERVATIONS = ("rh", "ptr", "lp", "alp", "ema", "fs-ema", "pca")
-REWARDS = ("source", "target")
-TRANSFERS = ("policy", "reward", "both")
 
 TEACHERS = TEACHER_NAMES
 
-__all__ = ["OBSERVATIONS", "REWARDS", "TEACHERS", "TRANSFERS", "Teacher", "make_teacher"]
+__all__ = ["OBSERVATIONS", "TEACHERS", "Teacher", "make_teacher"]

@@ -1,0 +1,43 @@
+"""Atomic file writes: a reader (or a job killed mid-write) never sees a partial file.
+
+Every file tscl writes into a result store or a report folder goes through here: the bytes are
+written to `.NAME.PID.tmp` beside the target, flushed to disk, renamed over the target (atomic
+on POSIX) and the folder's entry is flushed too, so the rename survives a power cut. A writer
+killed before the rename leaves only its `.tmp` file, which the job's next lock holder deletes
+(tscl.store.JobStore.remove_temporary_files).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write `data` to `path` (creating its folder) so that it appears whole or not at all."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as handle:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
+def atomic_write_table(path: Path, table: pa.Table) -> None:
+    """Write `table` to `path` as zstd-compressed Parquet, atomically."""
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, compression="zstd")
+    atomic_write_bytes(path, sink.getvalue().to_pybytes())
