@@ -17,10 +17,10 @@ import time
 import numpy as np
 import pyarrow as pa
 
+from tscl.atomic import atomic_write_table
 from tscl.dsl import load_jobs
 from tscl.reports import TABLES, build_table
 from tscl.reports.tables import TASKS
-from tscl.atomic import atomic_write_table
 from tscl.rows import SCHEMAS, JobRowBuilder
 from tscl.store import JobStore, connect
 

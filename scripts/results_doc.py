@@ -14,11 +14,11 @@ import argparse
 import json
 from pathlib import Path
 
+from tscl.atomic import atomic_write_bytes
 from tscl.dsl import load_jobs
 from tscl.reports.build import build_table
 from tscl.reports.render import markdown
 from tscl.reports.tables import TABLES
-from tscl.atomic import atomic_write_bytes
 from tscl.store import connect
 
 ROOT = Path(__file__).resolve().parent.parent

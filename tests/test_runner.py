@@ -39,7 +39,9 @@ def test_a_job_records_every_step_and_the_final_evaluation(tmp_path):
         job[:5] == ("done", "exp", 3, "Empty-5x5", 0)
         and JobSpec.from_dict(__import__("json").loads(job[5])) == spec
     )
-    assert db.execute("SELECT step, task, total_student_steps FROM steps ORDER BY step").fetchall() == [
+    assert db.execute(
+        "SELECT step, task, total_student_steps FROM steps ORDER BY step"
+    ).fetchall() == [
         (0, "Empty-5x5", 64),
         (1, "Empty-5x5", 128),
         (2, "Empty-5x5", 192),
@@ -207,7 +209,10 @@ def test_learning_curve_evaluates_every_interval_on_the_asked_tasks():
             progress=lambda done, total: progress.append((done, total)),
         )
     )  # fmt: skip
-    assert [p.total_student_steps for p in curve] == [64, 128]  # 2 points of one 64-step rollout each
+    assert [p.total_student_steps for p in curve] == [
+        64,
+        128,
+    ]  # 2 points of one 64-step rollout each
     assert all([e.task for e in p.evals] == ["Empty-6x6"] for p in curve)
     assert all(e.episodes == 2 for p in curve for e in p.evals)
     assert progress == [(0, 2), (1, 2), (2, 2)]

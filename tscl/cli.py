@@ -519,7 +519,7 @@ def _emit(text: str, out: Path | None) -> None:
     if out is None:
         sys.stdout.write(text)
         return
-    from tscl.store import atomic_write_bytes
+    from tscl.atomic import atomic_write_bytes
 
     atomic_write_bytes(out, text.encode())
     stderr.print(f"wrote {out}")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from tscl.atomic import atomic_write_bytes
 from tscl.plan import job_status
 from tscl.reports.build import build_table
 from tscl.reports.efficiency import markdown as efficiency_markdown
@@ -15,7 +16,6 @@ from tscl.reports.reference import render_reference
 from tscl.reports.render import markdown, summary
 from tscl.reports.tables import TABLES
 from tscl.spec import PlannedJob
-from tscl.store import atomic_write_bytes
 
 
 def write_all(

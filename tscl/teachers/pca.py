@@ -89,7 +89,7 @@ def load_or_fit(spec: JobSpec, folder: Path | None) -> PCABasis:
     if path is not None:
         import io
 
-        from tscl.store import atomic_write_bytes
+        from tscl.atomic import atomic_write_bytes
 
         buffer = io.BytesIO()
         np.savez(buffer, mean=basis.mean, components=basis.components)
