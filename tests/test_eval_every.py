@@ -13,7 +13,7 @@ import pytest
 from tscl import curriculum
 from tscl.rl.config import StudentConfig
 from tscl.spec import JobSpec
-from tscl.teachers import TEACHER_NAMES, make_teacher
+from tscl.teachers import TEACHERS, make_teacher
 from tscl.teachers.base import History
 
 TWO_TASKS = ("Empty-5x5", "DoorKey-5x5")
@@ -28,7 +28,7 @@ def spec_for(teacher: str, **changes) -> JobSpec:
     return dataclasses.replace(spec, **changes)
 
 
-@pytest.mark.parametrize("teacher", TEACHER_NAMES)
+@pytest.mark.parametrize("teacher", TEACHERS)
 def test_every_teacher_runs_with_steps_left_unevaluated(teacher):
     spec = spec_for(teacher)
     records = [record for _, record in curriculum.run(spec)]

@@ -42,7 +42,7 @@ def test_the_pca_teacher_observes_the_projection_of_the_student(tmp_path):
     state = curriculum.initial_state(SPEC, tmp_path)
     record = curriculum.step(state, SPEC)
     assert record.teacher_observation.shape == (4,)
-    basis = state.teacher.pca
+    basis = state.teacher.pca_basis
     np.testing.assert_allclose(
         state.teacher.observation(state.history()), basis.project(flat_weights(state.student.model))
     )

@@ -35,7 +35,7 @@ from tscl.seeding import int_seeds, numpy_generator, torch_generator
 from tscl.spec import JobSpec, evaluation_tasks, teacher_tasks
 from tscl.teachers import Teacher, make_teacher
 from tscl.teachers.base import History
-from tscl.teachers.pca import flat_weights, load_or_fit
+from tscl.teachers.pca import flat_weights
 
 
 @dataclass
@@ -75,9 +75,7 @@ def initial_state(spec: JobSpec, folder: Path | None = None) -> JobState:
     from its spec (the PCA basis, tscl/teachers/pca.py); None keeps them in memory only."""
     suite = job_suite(spec)
     student = make_student(suite, spec.student, torch_generator(spec.seed, "student-init"))
-    teacher = make_teacher(spec, teacher_tasks(spec))
-    if spec.teacher == "ppo" and spec.observation == "pca":
-        teacher.pca = load_or_fit(spec, folder)
+    teacher = make_teacher(spec, teacher_tasks(spec), folder)
     return JobState(0, student, teacher)
 
 

@@ -26,6 +26,7 @@ from tscl.plan import matches
 from tscl.reports.tables import OBSERVATION_COLUMNS, TASKS, TRANSFERS, ppo_filters
 from tscl.spec import PlannedJob, teacher_tasks
 from tscl.store import connect
+from tscl.teachers.observations import OBSERVATIONS
 
 CURVES = """
 SELECT e.job_id, e.step, any_value(e.total_student_steps) AS total_student_steps, e.task, e.mean_return
@@ -65,7 +66,7 @@ CURVE_FIGURES: dict[str, CurveFigure] = {
         CurveFigure(
             "transfer-learning-curves", "fig:transferMethodLC", "Learning curves per transfer method (best seed)",
             panels=tuple(
-                Panel(block, tuple(Series(h, ppo_filters(o, **flt)) for h, o in (*OBSERVATION_COLUMNS, ("PCA", "pca"))))
+                Panel(block, tuple(Series(h, ppo_filters(o, **flt)) for h, o in (*OBSERVATION_COLUMNS, (OBSERVATIONS["pca"].label, "pca"))))
                 for block, flt in TRANSFERS
             ),
         ),

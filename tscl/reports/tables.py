@@ -18,17 +18,15 @@ from typing import Any
 
 from tscl.envs.football_suite import FOOTBALL_SCENARIOS
 from tscl.envs.minigrid_suite import MINIGRID_TASKS
+from tscl.teachers.observations import OBSERVATIONS
 
 TASKS = tuple(MINIGRID_TASKS)
 FOOTBALL_TASKS = tuple(FOOTBALL_SCENARIOS)
 HARD_TASKS = ("Empty-16x16", "FourRooms", "DoorKey-16x16", "MultiRoom-N2-S4", "KeyCorridor-S3R3")
-OBSERVATION_COLUMNS = (
-    ("RH", "rh"),
-    ("PTR", "ptr"),
-    ("LP", "lp"),
-    ("ALP", "alp"),
-    ("EMA", "ema"),
-    ("FS-EMA", "fs-ema"),
+# The thesis's observation columns: every history observation (the PCA column is added where a
+# table has one).
+OBSERVATION_COLUMNS = tuple(
+    (kind.label, name) for name, kind in OBSERVATIONS.items() if kind.from_history
 )
 BASELINES = (("Uniform", "uniform"), ("LP", "lp"), ("Thompson", "thompson"), ("Window", "window"))
 TRANSFERS = (
@@ -86,7 +84,7 @@ TABLES: dict[str, TableSpec] = {
         ),
         TableSpec(
             "gridworld-transfer", "tab:gridworldTransferMethod", "PPO teacher: transfer methods x observations",
-            columns=(*((h, ppo_filters(o)) for h, o in OBSERVATION_COLUMNS), ("PCA", ppo_filters("pca"))),
+            columns=(*((h, ppo_filters(o)) for h, o in OBSERVATION_COLUMNS), (OBSERVATIONS["pca"].label, ppo_filters("pca"))),
             rows=("total", "solved", *HARD_TASKS),
             blocks=TRANSFERS,
         ),

@@ -1,11 +1,8 @@
 """Teachers: who picks the student's next task (thesis "Teacher Curriculum Markov Decision
 Process" and "Baselines")."""
 
-from tscl.teachers.base import TEACHER_NAMES, Teacher, make_teacher
+from tscl.teachers.base import Choice, History, Teacher
+from tscl.teachers.observations import OBSERVATIONS
+from tscl.teachers.registry import TEACHERS, make_teacher
 
-# Teacher observations (thesis "Teacher Observation") and rewards ("Reward Signal").
-OBSERVATIONS = ("rh", "ptr", "lp", "alp", "ema", "fs-ema", "pca")
-
-TEACHERS = TEACHER_NAMES
-
-__all__ = ["OBSERVATIONS", "TEACHERS", "Teacher", "make_teacher"]
+__all__ = ["OBSERVATIONS", "TEACHERS", "Choice", "History", "Teacher", "make_teacher"]

@@ -1,7 +1,9 @@
 """The teacher protocol: choose a task from the history, learn from the step's results.
 
 A teacher never logs or plots; the job loop (tscl/curriculum.py) records what it did. Its
-state must be checkpointable: `state_dict` / `load_state_dict`.
+state must be checkpointable: `state_dict` / `load_state_dict`. A teacher is constructed as
+`Class(tasks, **parameters)` (tscl/teachers/registry.py): `tasks` is the tuple of task names it
+chooses among (its action i is the i-th), each parameter a key of the job's spec by that name.
 """
 
 from __future__ import annotations
@@ -11,8 +13,6 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-
-from tscl.spec import JobSpec
 
 
 @dataclass(frozen=True)
@@ -62,8 +62,7 @@ class StatelessTeacher:
     """Base of the teachers whose choice is a function of the history alone: nothing to learn,
     nothing to checkpoint."""
 
-    def __init__(self, spec: JobSpec, tasks: tuple[str, ...]):
-        self.spec = spec
+    def __init__(self, tasks: tuple[str, ...]):
         self.num_tasks = len(tasks)
 
     def update(self, history: History, reward: float) -> None:
@@ -79,9 +78,9 @@ class StatelessTeacher:
 class SingleTaskTeacher(StatelessTeacher):
     """`none`: always the job's `task` (the thesis's "None" column: no curriculum)."""
 
-    def __init__(self, spec: JobSpec, tasks: tuple[str, ...]):
-        super().__init__(spec, tasks)
-        self.index = tasks.index(spec.task)
+    def __init__(self, tasks: tuple[str, ...], task: str):
+        super().__init__(tasks)
+        self.index = tasks.index(task)
 
     def choose(self, history: History, rng: np.random.Generator) -> Choice:
         probabilities = np.zeros(self.num_tasks)
@@ -95,30 +94,3 @@ class UniformTeacher(StatelessTeacher):
     def choose(self, history: History, rng: np.random.Generator) -> Choice:
         probabilities = np.full(self.num_tasks, 1.0 / self.num_tasks)
         return Choice(int(rng.integers(self.num_tasks)), probabilities, np.zeros(0))
-
-
-def _registry() -> dict[str, Callable[[JobSpec, tuple[str, ...]], Teacher]]:
-    from tscl.teachers.heuristics import (
-        LearningProgressTeacher,
-        SequenceTeacher,
-        ThompsonTeacher,
-        WindowTeacher,
-    )
-    from tscl.teachers.ppo_teacher import PPOTeacher
-
-    return {
-        "none": SingleTaskTeacher,
-        "uniform": UniformTeacher,
-        "lp": LearningProgressTeacher,
-        "thompson": ThompsonTeacher,
-        "window": WindowTeacher,
-        "sequence": SequenceTeacher,
-        "ppo": PPOTeacher,
-    }
-
-
-TEACHER_NAMES = ("none", "uniform", "lp", "thompson", "window", "sequence", "ppo")
-
-
-def make_teacher(spec: JobSpec, tasks: tuple[str, ...]) -> Teacher:
-    return _registry()[spec.teacher](spec, tasks)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from tscl.spec import JobSpec
 from tscl.teachers.base import Choice, History, StatelessTeacher
 from tscl.teachers.observations import learning_progress
 
@@ -32,9 +31,13 @@ class LearningProgressTeacher(StatelessTeacher):
     Before two evaluations every LP is 0, so the first choices are uniform.
     """
 
+    def __init__(self, tasks: tuple[str, ...], epsilon: float):
+        super().__init__(tasks)
+        self.epsilon = epsilon
+
     def choose(self, history: History, rng: np.random.Generator) -> Choice:
         scores = learning_progress(history.chosen, history.evaluated(), self.num_tasks)
-        return _greedy(scores, self.spec.epsilon, rng)
+        return _greedy(scores, self.epsilon, rng)
 
 
 class WindowTeacher(StatelessTeacher):
@@ -46,13 +49,18 @@ class WindowTeacher(StatelessTeacher):
     broken uniformly; `epsilon` adds Matiisen et al.'s epsilon-greedy exploration (thesis: 0).
     """
 
+    def __init__(self, tasks: tuple[str, ...], window: int, epsilon: float):
+        super().__init__(tasks)
+        self.window = window
+        self.epsilon = epsilon
+
     def choose(self, history: History, rng: np.random.Generator) -> Choice:
-        recent = history.evaluated()[-self.spec.window :]
+        recent = history.evaluated()[-self.window :]
         if len(recent) < 2:
-            return _greedy(np.zeros(self.num_tasks), self.spec.epsilon, rng)
+            return _greedy(np.zeros(self.num_tasks), self.epsilon, rng)
         steps = np.arange(len(recent), dtype=float)
         slopes = np.polyfit(steps, recent, 1)[0]
-        return _greedy(np.abs(slopes), self.spec.epsilon, rng)
+        return _greedy(np.abs(slopes), self.epsilon, rng)
 
 
 class ThompsonTeacher(StatelessTeacher):
@@ -68,9 +76,13 @@ class ThompsonTeacher(StatelessTeacher):
 
     ESTIMATE_DRAWS = 1000
 
+    def __init__(self, tasks: tuple[str, ...], buffer_size: int):
+        super().__init__(tasks)
+        self.buffer_size = buffer_size
+
     def choose(self, history: History, rng: np.random.Generator) -> Choice:
         returns = history.evaluated()
-        progress = np.diff(returns, axis=0)[-self.spec.buffer_size :]  # (K, N)
+        progress = np.diff(returns, axis=0)[-self.buffer_size :]  # (K, N)
         if len(progress) == 0:
             return _greedy(np.zeros(self.num_tasks), 0.0, rng)
         estimator = np.random.default_rng(rng.integers(2**63))
@@ -95,11 +107,20 @@ class SequenceTeacher:
     latest evaluation return on the current task reaches `switch_threshold`
     (`switch_rule = "threshold"`); it stays on the last task."""
 
-    def __init__(self, spec: JobSpec, tasks: tuple[str, ...]):
-        if not spec.sequence:
+    def __init__(
+        self,
+        tasks: tuple[str, ...],
+        sequence: tuple[str, ...],
+        switch_rule: str,
+        switch_every: int,
+        switch_threshold: float,
+    ):
+        if not sequence:
             raise ValueError("teacher 'sequence' needs a non-empty `sequence` of tasks")
-        self.spec = spec
-        self.order = [tasks.index(t) for t in spec.sequence]
+        self.switch_rule = switch_rule
+        self.switch_every = switch_every
+        self.switch_threshold = switch_threshold
+        self.order = [tasks.index(t) for t in sequence]
         self.num_tasks = len(tasks)
         self.position = 0
         self.steps_on_task = 0
@@ -112,15 +133,15 @@ class SequenceTeacher:
 
     def update(self, history: History, reward: float) -> None:
         self.steps_on_task += 1
-        if self.spec.switch_rule == "every":
-            switch = self.steps_on_task >= self.spec.switch_every
+        if self.switch_rule == "every":
+            switch = self.steps_on_task >= self.switch_every
         else:
             returns = history.evaluated()
             current = self.order[self.position]
             switch = (
                 len(returns) > 0
                 and history.last_evaluated_step() == len(history.chosen) - 1
-                and returns[-1][current] >= self.spec.switch_threshold
+                and returns[-1][current] >= self.switch_threshold
             )
         if switch and self.position < len(self.order) - 1:
             self.position += 1

@@ -8,7 +8,8 @@ zeros of its size. The PCA observation needs the student's weights: see tscl/tea
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -70,10 +71,45 @@ def latest(returns: np.ndarray, num_tasks: int) -> np.ndarray:
     return returns[-1].astype(float) if len(returns) else np.zeros(num_tasks)
 
 
+@dataclass(frozen=True)
+class ObservationKind:
+    """One teacher observation: its label in the thesis's tables, its size and how it is
+    computed from the history (None: from the student's weights, the PCA observation)."""
+
+    label: str
+    size: Callable[[int, int], int]  # (num_tasks, pca_components) -> length
+    compute: Callable[[Sequence[int], np.ndarray, int, float, float, float], np.ndarray] | None
+
+    @property
+    def from_history(self) -> bool:
+        return self.compute is not None
+
+
+# Every observation once, in the thesis's column order (tab:gridworldObservations); the DSL,
+# the PPO teacher and the reports' columns read it.
+OBSERVATIONS: dict[str, ObservationKind] = {
+    "rh": ObservationKind(
+        "RH", lambda n, k: 2 * n, lambda c, r, n, a, f, s: reward_history(c, r, n)
+    ),
+    "ptr": ObservationKind(
+        "PTR", lambda n, k: n + 1, lambda c, r, n, a, f, s: previous_task_reward(c, r, n)
+    ),
+    "lp": ObservationKind(
+        "LP", lambda n, k: n, lambda c, r, n, a, f, s: learning_progress(c, r, n)
+    ),
+    "alp": ObservationKind(
+        "ALP", lambda n, k: n, lambda c, r, n, a, f, s: absolute_learning_progress(c, r, n)
+    ),
+    "ema": ObservationKind("EMA", lambda n, k: n, lambda c, r, n, a, f, s: ema(r, a, n)),
+    "fs-ema": ObservationKind(
+        "FS-EMA", lambda n, k: n, lambda c, r, n, a, f, s: fast_slow_ema(r, f, s, n)
+    ),
+    "pca": ObservationKind("PCA", lambda n, k: k, None),
+}
+
+
 def observation_size(name: str, num_tasks: int, pca_components: int) -> int:
-    sizes = {"rh": 2 * num_tasks, "ptr": num_tasks + 1, "lp": num_tasks, "alp": num_tasks,
-             "ema": num_tasks, "fs-ema": num_tasks, "pca": pca_components}  # fmt: skip
-    return sizes[name]
+    return OBSERVATIONS[name].size(num_tasks, pca_components)
 
 
 def observe(
@@ -86,16 +122,7 @@ def observe(
     slow_alpha: float,
 ) -> np.ndarray:
     """The named history observation (everything but "pca")."""
-    if name == "rh":
-        return reward_history(chosen, returns, num_tasks)
-    if name == "ptr":
-        return previous_task_reward(chosen, returns, num_tasks)
-    if name == "lp":
-        return learning_progress(chosen, returns, num_tasks)
-    if name == "alp":
-        return absolute_learning_progress(chosen, returns, num_tasks)
-    if name == "ema":
-        return ema(returns, alpha, num_tasks)
-    if name == "fs-ema":
-        return fast_slow_ema(returns, fast_alpha, slow_alpha, num_tasks)
-    raise ValueError(f"unknown observation {name!r}")
+    kind = OBSERVATIONS.get(name)
+    if kind is None or kind.compute is None:
+        raise ValueError(f"unknown observation {name!r}")
+    return kind.compute(chosen, returns, num_tasks, alpha, fast_alpha, slow_alpha)

@@ -16,24 +16,49 @@ import math
 import numpy as np
 import torch
 
+from tscl.rl.config import TeacherPPOConfig
 from tscl.rl.gae import gae
 from tscl.rl.networks import LSTMActorCritic, make_network
 from tscl.rl.ppo import Batch, make_optimizer, ppo_update
 from tscl.seeding import torch_generator
-from tscl.spec import JobSpec
 from tscl.teachers.base import Choice, History
 from tscl.teachers.observations import observation_size, observe
+from tscl.teachers.pca import PCABasis
 
 LSTM_SIZE = 128  # the thesis's LSTM hidden state
 
 
 class PPOTeacher:
-    def __init__(self, spec: JobSpec, tasks: tuple[str, ...]):
-        self.spec = spec
-        self.config = spec.teacher_ppo
+    """`ppo`. Parameters: the job's `observation` (with `alpha`, `fast_alpha`, `slow_alpha` for
+    the EMAs and `pca_components` for PCA), `teacher_ppo` (tab:teacherPPO), `seed` (its
+    generators' root), `teacher_steps` (the learning-rate schedule's length) and, for the PCA
+    observation, the fitted `pca_basis` (tscl/teachers/pca.py; the registry fits it)."""
+
+    def __init__(
+        self,
+        tasks: tuple[str, ...],
+        *,
+        observation: str,
+        alpha: float,
+        fast_alpha: float,
+        slow_alpha: float,
+        pca_components: int,
+        teacher_ppo: TeacherPPOConfig,
+        seed: int,
+        teacher_steps: int,
+        pca_basis: PCABasis | None = None,
+    ):
+        if observation == "pca" and pca_basis is None:
+            raise ValueError("the PCA observation needs its fitted basis (`pca_basis`)")
+        self.observation_name = observation
+        self.ema_parameters = (alpha, fast_alpha, slow_alpha)
+        self.pca_basis = pca_basis
+        self.config = teacher_ppo
+        self.seed = seed
+        self.teacher_steps = teacher_steps
         self.num_tasks = len(tasks)
-        self.obs_size = observation_size(spec.observation, self.num_tasks, spec.pca_components)
-        generator = torch_generator(spec.seed, "teacher-init")
+        self.obs_size = observation_size(observation, self.num_tasks, pca_components)
+        generator = torch_generator(seed, "teacher-init")
         if self.config.network == "lstm":
             self.model = LSTMActorCritic(
                 self.obs_size, self.num_tasks, self.config.hidden_sizes, LSTM_SIZE, generator
@@ -48,25 +73,19 @@ class PPOTeacher:
         self.transitions: list[tuple[torch.Tensor, int, float, float, float]] = []
         self.pending: tuple[torch.Tensor, int, float, float, torch.Tensor] | None = None
         self.updates = 0
-        self.pca = None  # a tscl.teachers.pca.PCABasis, set by the fold for observation "pca"
 
     # -- observation
     def observation(self, history: History) -> np.ndarray:
-        if self.spec.observation == "pca":
-            if self.pca is None or history.student_weights is None:
-                raise RuntimeError(
-                    "the PCA observation needs the fitted basis and the student's weights"
-                )
-            return self.pca.project(history.student_weights())
-        spec = self.spec
+        if self.pca_basis is not None:
+            if history.student_weights is None:
+                raise RuntimeError("the PCA observation needs the student's weights")
+            return self.pca_basis.project(history.student_weights())
         return observe(
-            spec.observation,
+            self.observation_name,
             history.chosen,
             history.evaluated(),
             self.num_tasks,
-            spec.alpha,
-            spec.fast_alpha,
-            spec.slow_alpha,
+            *self.ema_parameters,
         )
 
     def _input(self, observation: np.ndarray) -> torch.Tensor:
@@ -125,13 +144,13 @@ class PPOTeacher:
             advantages=torch.from_numpy(advantages[:, 0]),
             returns=torch.from_numpy(returns[:, 0]),
         )
-        total_updates = max(1, self.spec.teacher_steps // self.config.unroll_length)
+        total_updates = max(1, self.teacher_steps // self.config.unroll_length)
         learning_rate = self.config.learning_rate
         if self.config.linear_learning_rate_schedule:
             learning_rate *= max(0.0, 1.0 - self.updates / total_updates)
-        self.last_stats = ppo_update(
+        ppo_update(
             self.model, self.optimizer, batch, self.config,
-            torch_generator(self.spec.seed, "teacher-update", self.updates), learning_rate,
+            torch_generator(self.seed, "teacher-update", self.updates), learning_rate,
         )  # fmt: skip
         self.updates += 1
         self.transitions.clear()
