@@ -108,15 +108,16 @@ def test_every_figure_is_written_as_png_and_pdf(store, tmp_path):
 
 @pytest.mark.slow
 def test_all_writes_every_table_and_figure_and_an_index(store, tmp_path):
+    from tscl.reports.catalog import FIGURE, TABLE, Request, reports_of
     from tscl.reports.index import write_all
-    from tscl.reports.tables import TABLES
 
     root, jobs = store
-    index, _ = write_all(jobs, root, "syn", "max", tmp_path / "all", "experiments.toml")
+    index, _, _ = write_all(Request(jobs, root, "syn"), tmp_path / "all")
     text = index.read_text()
+    assert set(reports_of(FIGURE)) == set(FIGURES)
     for name in FIGURES:
         assert f"![{name}]({name}.png)" in text and (tmp_path / "all" / f"{name}.pdf").exists()
-    for name in TABLES:
+    for name in reports_of(TABLE):  # the thesis's, sample-efficiency and the reference tables
         assert (tmp_path / "all" / f"{name}.md").exists()
     assert "cells complete (scale syn)" in text
 

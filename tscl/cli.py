@@ -7,9 +7,10 @@ import json
 import os
 import shlex
 import sys
+from dataclasses import replace
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
@@ -19,6 +20,9 @@ from tscl.cost import CONFIRM_ABOVE_CORE_HOURS, Estimate, estimate, format_core_
 from tscl.errors import UsageError
 from tscl.interrupt import Interrupted, stop_on_signals
 from tscl.terminal import print_table
+
+if TYPE_CHECKING:  # the reports import matplotlib: only the commands that need them do
+    from tscl.reports.catalog import Built, Report, Request
 
 app = typer.Typer(
     help="Teacher-student curriculum learning: declare experiments as TOML grids, run them as "
@@ -629,100 +633,105 @@ def report(
       tscl report --experiment my-curriculum --experiments mine.toml --stat iqm
       tscl report --experiment my-curriculum --figure learning-curves --out curves
     """
-    from tscl.dsl import load_jobs
-    from tscl.plan import job_status
-    from tscl.reports import TABLES, build_table
-    from tscl.reports.figures import FIGURES, make_figure, save
-    from tscl.reports.reference import TITLES as REFERENCE_TITLES
-    from tscl.reports.reference import reference_table, render_reference
-    from tscl.reports.render import RENDERERS, summary
-    from tscl.reports.render import explain as explain_table
+    from tscl.reports.catalog import REPORTS
 
     if list_reports or (
         table is None and figure is None and not all_reports and experiment is None
     ):
-        listing = []
-        for spec in TABLES.values():
-            listing.append((spec.name, "table", spec.label, spec.title))
-        listing.append(
-            ("sample-efficiency", "table", "fig:sampleEfficiency",
-             "Sample-efficiency metrics vs the task alone")
-        )  # fmt: skip
-        for name, title in REFERENCE_TITLES.items():
-            listing.append((name, "table", reference_table(name)["label"], title))
-        for name, (label, title) in FIGURES.items():
-            listing.append((name, "figure", label, title))
+        listing = [(r.name, r.kind, r.label, r.title) for r in REPORTS.values()]
         print_table(["report", "kind", "thesis label", "title"], listing, stdout, whole=["report"])
         return
     try:
-        if compare not in (None, "thesis"):
-            raise UsageError(f"--compare {compare!r}: the only comparison is 'thesis'")
-        if table is not None and table not in (*TABLES, "sample-efficiency", *REFERENCE_TITLES):
-            names = ", ".join((*TABLES, "sample-efficiency", *REFERENCE_TITLES))
-            raise UsageError(f"unknown table {table!r}; tables: {names}")
-        if experiment is not None and (table is not None or all_reports):
-            raise UsageError("--experiment builds its own table: leave out --table and --all")
-        if figure is not None and figure not in FIGURES and experiment is None:
-            raise UsageError(f"unknown figure {figure!r}; figures: {', '.join(FIGURES)}")
-        if (figure is not None or all_reports) and out is None:
-            raise UsageError(
-                "--figure and --all need --out (a file name for a figure, a folder for --all)"
-            )
-        if table in REFERENCE_TITLES:  # the thesis's own numbers: no store needed
-            _emit(render_reference(table, format.value), out)
-            return
-        _require_store(results)
-        scale = _report_scale(results, scale)
-        jobs = load_jobs(experiments, scale or None)
-        table_spec = TABLES.get(table or "")
+        request, chosen = _report_request(
+            table, figure, all_reports, experiment, experiments, results, scale, out, compare
+        )
+        request = replace(
+            request, stat=stat.value, format=format.value, threshold=threshold,
+            experiments_file=str(experiments),
+        )  # fmt: skip
+        built = None
         if experiment is not None:
-            from tscl.reports.experiment import experiment_figure, experiment_table
+            built = _experiment_report(request, experiment, figure)
+        elif all_reports:
+            from tscl.reports.index import write_all
 
-            table_spec = experiment_table(jobs, experiment)
-            if figure is not None:
-                fig, drawn = experiment_figure(figure, jobs, experiment, results, scale)
+            assert out is not None
+            index, empty, incomplete = write_all(request, out)
+            stderr.print(f"wrote {index}")
+            for name in empty:
+                stderr.print(
+                    f"figure {name}: no data (no done job at scale {request.scale or 'none'})"
+                )
+            if strict and incomplete:
+                raise typer.Exit(1)
+            return
+        else:
+            assert chosen is not None
+            built = chosen.build(request)
     except UsageError as error:
         raise _fail(error) from None
-    if all_reports:
-        from tscl.reports.index import write_all
+    if built.figure is not None:
+        from tscl.reports.figures import save
 
-        index, empty = write_all(jobs, results, scale, stat.value, out, str(experiments))
-        stderr.print(f"wrote {index}")
-        for name in empty:
-            stderr.print(f"figure {name}: no data (no done job at scale {scale or 'none'})")
-        if strict and empty:
-            raise typer.Exit(1)
-        return
-    if figure is not None:
-        if experiment is None:
-            fig, drawn = make_figure(figure, jobs, results, scale)
-        for path in save(fig, out):
+        assert out is not None
+        for path in save(built.figure, out):
             stderr.print(f"wrote {path}")
-        if drawn.empty:
-            stderr.print(f"figure {figure}: no data (no done job at scale {scale or 'none'})")
-        for item in drawn.missing:
-            stderr.print(f"missing: {item} (no done job at scale {scale or 'none'})")
-        if strict and (drawn.missing or drawn.empty):
-            raise typer.Exit(1)
-        return
-    if table == "sample-efficiency":
-        from tscl.reports.efficiency import markdown as efficiency_markdown
-        from tscl.reports.efficiency import sample_efficiency
-
-        rows, missing = sample_efficiency(jobs, results, scale, threshold)
-        _emit(efficiency_markdown(rows, missing, scale, threshold), out)
-        if strict and missing:
-            raise typer.Exit(1)
-        return
-    assert table_spec is not None
-    result = build_table(table_spec, jobs, results, scale, stat.value)
-    _emit(RENDERERS[format.value](result, compare == "thesis"), out)
-    if explain:
-        sys.stdout.write(explain_table(result))
-    statuses = {j.job_id: job_status(results, j).status for j in jobs}
-    stderr.print(summary(result, statuses, str(experiments), jobs), highlight=False, end="")
-    if strict and any(c.status in ("missing", "partial", "undeclared") for c in result.cells):
+    else:
+        _emit(built.text, out)
+        if explain and built.explanation:
+            sys.stdout.write(built.explanation)
+    stderr.print(built.notes, highlight=False, end="")
+    if strict and built.incomplete:
         raise typer.Exit(1)
+
+
+def _report_request(
+    table: str | None,
+    figure: str | None,
+    all_reports: bool,
+    experiment: str | None,
+    experiments: Path,
+    results: Path,
+    scale: str | None,
+    out: Path | None,
+    compare: str | None,
+) -> tuple[Request, Report | None]:
+    """The checked options of `tscl report`: (the request, the catalog's report or None)."""
+    from tscl.dsl import load_jobs
+    from tscl.reports.catalog import FIGURE, TABLE, Request, reports_of
+
+    tables, figures = reports_of(TABLE), reports_of(FIGURE)
+    if compare not in (None, "thesis"):
+        raise UsageError(f"--compare {compare!r}: the only comparison is 'thesis'")
+    if table is not None and table not in tables:
+        raise UsageError(f"unknown table {table!r}; tables: {', '.join(tables)}")
+    if experiment is not None and (table is not None or all_reports):
+        raise UsageError("--experiment builds its own table: leave out --table and --all")
+    if figure is not None and figure not in figures and experiment is None:
+        raise UsageError(f"unknown figure {figure!r}; figures: {', '.join(figures)}")
+    if (figure is not None or all_reports) and out is None:
+        raise UsageError(
+            "--figure and --all need --out (a file name for a figure, a folder for --all)"
+        )
+    chosen = tables.get(table or "") or (figures.get(figure or "") if experiment is None else None)
+    if chosen is not None and not chosen.needs_store:  # the thesis's own numbers
+        return Request((), results, ""), chosen
+    _require_store(results)
+    scale = _report_scale(results, scale)
+    request = Request(load_jobs(experiments, scale or None), results, scale)
+    return request, chosen
+
+
+def _experiment_report(request: Request, experiment: str, figure: str | None) -> Built:
+    """`--experiment NAME`: its table, or with --figure its figure."""
+    from tscl.reports.catalog import build_store_table, built_figure
+    from tscl.reports.experiment import experiment_figure, experiment_table
+
+    spec = experiment_table(request.jobs, experiment)
+    if figure is None:
+        return build_store_table(spec, request)
+    drawn = experiment_figure(figure, request.jobs, experiment, request.results, request.scale)
+    return built_figure(*drawn, request.scale, figure)
 
 
 @app.command()

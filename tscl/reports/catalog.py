@@ -1,0 +1,143 @@
+"""Every report tscl makes, in one table: name -> kind, thesis label, title and builder.
+
+`tscl report --table NAME` and `--figure NAME` build one report of this table, `--list` prints
+it and `--all` builds every one of them (tscl/reports/index.py): a report added here is in all
+four. A builder takes a Request (which jobs, which store, how to render) and returns a Built:
+the rendered table or the figure, whether anything is missing (`--strict`), the notes for
+stderr and the provenance of every cell (`--explain`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from tscl.spec import PlannedJob
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from tscl.reports.tables import TableSpec
+
+TABLE, FIGURE = "table", "figure"
+
+
+@dataclass(frozen=True)
+class Request:
+    """What to build from: the planned jobs, the store, the scale, and how to render it."""
+
+    jobs: Sequence[PlannedJob]
+    results: Path
+    scale: str
+    stat: str = "max"
+    format: str = "md"  # md, latex or csv (tables)
+    compare: bool = False  # show the thesis's number beside every cell
+    threshold: float = 0.5  # sample-efficiency: the return of "time to threshold"
+    experiments_file: str = "experiments.toml"
+
+
+@dataclass
+class Built:
+    text: str = ""  # a table, rendered
+    figure: Figure | None = None
+    incomplete: bool = False  # a cell or curve is missing or partial (`--strict` exits 1)
+    empty: bool = False  # a figure with nothing to draw
+    missing: list[str] = field(default_factory=list)  # a figure's curves without a done job
+    notes: str = ""  # for stderr: what is complete, what is missing and how to fill it
+    explanation: str = ""  # the jobs, seeds and rows behind every cell (`--explain`)
+
+
+@dataclass(frozen=True)
+class Report:
+    name: str
+    kind: str  # TABLE or FIGURE
+    label: str  # the thesis's \label
+    title: str
+    build: Callable[[Request], Built] = field(repr=False)
+    needs_store: bool = True  # False: the thesis's own numbers
+
+
+def build_store_table(spec: TableSpec, request: Request) -> Built:
+    """A table whose cells come from the store (a thesis table or an experiment's)."""
+    from tscl.plan import job_status
+    from tscl.reports.build import build_table
+    from tscl.reports.render import RENDERERS, explain, summary
+
+    result = build_table(spec, request.jobs, request.results, request.scale, request.stat)
+    statuses = {j.job_id: job_status(request.results, j).status for j in request.jobs}
+    return Built(
+        text=RENDERERS[request.format](result, request.compare),
+        incomplete=any(c.status in ("missing", "partial", "undeclared") for c in result.cells),
+        notes=summary(result, statuses, request.experiments_file, request.jobs),
+        explanation=explain(result),
+    )
+
+
+def built_figure(figure: Figure, drawn: Any, scale: str, name: str) -> Built:
+    """A drawn figure (tscl.reports.figures.Drawn) with its notes."""
+    notes = []
+    if drawn.empty:
+        notes.append(f"figure {name}: no data (no done job at scale {scale or 'none'})")
+    notes += [f"missing: {item} (no done job at scale {scale or 'none'})" for item in drawn.missing]
+    return Built(
+        figure=figure,
+        incomplete=bool(drawn.missing or drawn.empty),
+        empty=drawn.empty,
+        missing=list(drawn.missing),
+        notes="".join(f"{line}\n" for line in notes),
+    )
+
+
+def _sample_efficiency(request: Request) -> Built:
+    from tscl.reports.efficiency import markdown, sample_efficiency
+
+    rows, missing = sample_efficiency(
+        request.jobs, request.results, request.scale, request.threshold
+    )
+    return Built(
+        text=markdown(rows, missing, request.scale, request.threshold), incomplete=bool(missing)
+    )
+
+
+def _reports() -> dict[tuple[str, str], Report]:
+    from tscl.reports.figures import FIGURES, make_figure
+    from tscl.reports.reference import TITLES, reference_table, render_reference
+    from tscl.reports.tables import TABLES
+
+    def store_table(spec: TableSpec) -> Callable[[Request], Built]:
+        return lambda request: build_store_table(spec, request)
+
+    def reference(name: str) -> Callable[[Request], Built]:
+        return lambda request: Built(text=render_reference(name, request.format))
+
+    def figure(name: str) -> Callable[[Request], Built]:
+        def build(request: Request) -> Built:
+            drawn = make_figure(name, request.jobs, request.results, request.scale)
+            return built_figure(*drawn, request.scale, name)
+
+        return build
+
+    reports = [
+        *(Report(n, TABLE, s.label, s.title, store_table(s)) for n, s in TABLES.items()),
+        Report(
+            "sample-efficiency", TABLE, "fig:sampleEfficiency",
+            "Sample-efficiency metrics vs the task alone", _sample_efficiency,
+        ),
+        *(
+            Report(n, TABLE, reference_table(n)["label"], t, reference(n), needs_store=False)
+            for n, t in TITLES.items()
+        ),
+        *(Report(n, FIGURE, label, t, figure(n)) for n, (label, t) in FIGURES.items()),
+    ]  # fmt: skip
+    return {(r.kind, r.name): r for r in reports}
+
+
+# (kind, name) -> report: a table and a figure may share a name (sample-efficiency).
+REPORTS: dict[tuple[str, str], Report] = _reports()
+
+
+def reports_of(kind: str) -> dict[str, Report]:
+    """name -> report of one kind, in the catalog's order."""
+    return {name: r for (k, name), r in REPORTS.items() if k == kind}
