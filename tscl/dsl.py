@@ -147,7 +147,7 @@ def _suite_defaults(document: Document, name: str, values: dict[str, Any]) -> di
             ("experiment", name, "backend"),
             f"unknown backend {backend!r} of suite {suite!r}; allowed: {', '.join(backends)}",
         )
-    return dict(getattr(get_suite(suite, backend), "job_defaults", {}))
+    return dict(get_suite(suite, backend).job_defaults)
 
 
 def load_jobs(path: Path | str, scale: str | None = None) -> list[PlannedJob]:

@@ -15,6 +15,7 @@ from pathlib import Path
 from tscl import curriculum
 from tscl.fault_injection import fault_point, keep_checkpoint
 from tscl.rl.eval_shards import EvalPool
+from tscl.rl.networks import ActorCritic
 from tscl.rows import DONE, FAILED, RUNNING, JobRowBuilder, as_dicts, final_rows, step_rows
 from tscl.spec import JobSpec
 from tscl.store import JobStore
@@ -35,6 +36,18 @@ def record_crash(
     steps = previous["steps_done"] if previous else 0
     row = JobRowBuilder(spec, experiments, previous).make(FAILED, steps, message[:2000])
     store.write_job_row(row)
+
+
+def finished_models(
+    results: Path | str, spec: JobSpec
+) -> tuple[ActorCritic, ActorCritic | None] | None:
+    """A finished job's final student and, with reward shaping, its frozen v_prev, as networks;
+    None when the job is not done or kept no models (what run_job saves, read back)."""
+    store = JobStore(results, spec.job_id)
+    if (store.job_row() or {}).get("status") != DONE:
+        return None
+    saved = store.load_final()
+    return None if saved is None else curriculum.load_final_models(spec, saved)
 
 
 def _job_logger(store: JobStore) -> logging.Logger:

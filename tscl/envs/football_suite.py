@@ -30,6 +30,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from tscl.envs.suite import SuiteDefaults, episode_cutoff
+
 # Thesis name (tab:footballAcademy) -> engine scenario. "11 vs 11 lazy" is the academy's
 # "11 versus 11 with Lazy Opponents"; easy/medium/hard are the stochastic full games
 # (gfootball's 11_vs_11_stochastic is the medium difficulty).
@@ -289,7 +291,7 @@ def _engine_seed(generator: np.random.Generator) -> int:
     return int(generator.integers(0, 2**31 - 1))
 
 
-class FootballSuite:
+class FootballSuite(SuiteDefaults):
     """The `football` suite: the thesis's 11 scenarios, stacked SMM + previous action, 19 actions."""
 
     name = "football"
@@ -301,7 +303,7 @@ class FootballSuite:
     eval_batch = EVAL_BATCH
     # The football student of tab:FixedHyperparameters and its network; tscl.dsl applies these
     # under [defaults] for every football job (backend "" is the default, envpool).
-    job_defaults: ClassVar[dict[str, Any]] = {
+    job_defaults: ClassVar[dict[str, Any]] = {  # type: ignore[misc]
         "task": "Empty Goal Close",
         "target": "11 vs 11 hard",
         "student.learning_rate": 0.0011879,
@@ -348,4 +350,4 @@ class FootballSuite:
 
         check_task(self, task)
         frames = max_frames(FOOTBALL_SCENARIOS[task])
-        return min(frames, self.episode_limit) if self.episode_limit else frames
+        return episode_cutoff(frames, self.episode_limit)

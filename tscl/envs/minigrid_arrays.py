@@ -47,6 +47,7 @@ from tscl.envs.minigrid_suite import (
     draw_layout,
     make_minigrid_env,
 )
+from tscl.envs.suite import episode_cutoff
 
 BACKEND_NAME = "arrays"
 SUPPORTED_OBJECTS = frozenset((EMPTY, WALL, DOOR, KEY, BALL, GOAL))
@@ -98,8 +99,8 @@ class ArrayMiniGridVecEnv:
         self._carry_color = np.zeros(n, dtype=np.uint8)
         self._steps = np.zeros(n, dtype=np.int64)
         self._max_steps = np.array([env.max_steps for env in self.envs], dtype=np.int64)
-        self._limit = (
-            np.minimum(self._max_steps, episode_limit) if episode_limit else self._max_steps
+        self._limit = np.array(
+            [episode_cutoff(int(m), episode_limit) for m in self._max_steps], dtype=np.int64
         )
         self._ball_ends = np.array([_PICKUP_BALL_ENDS in e for e in env_ids], dtype=bool)
         self._all = np.arange(n)

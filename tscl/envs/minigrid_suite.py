@@ -25,6 +25,8 @@ import minigrid  # noqa: F401  (registers the MiniGrid-* environments)
 import numpy as np
 from minigrid.core.constants import COLOR_TO_IDX, DIR_TO_VEC, OBJECT_TO_IDX
 
+from tscl.envs.suite import SuiteDefaults, episode_cutoff
+
 # Thesis name -> minigrid environment id (tab:miniGridEnvironments).
 # MultiRoom-N4-S5 maps to "-v1": in minigrid >= 2 the "-v0" id is kept for backward compatibility
 # but builds 6 rooms; "-v1" builds the 4 rooms of size <= 5 that the name (and the thesis's
@@ -172,8 +174,8 @@ class MiniGridVecEnv:
             old_x, old_y = env.agent_pos
             direction = env.agent_dir
             _, reward, term, trunc, _ = env.step(action)
-            if self.episode_limit and env.step_count >= self.episode_limit:
-                trunc = True
+            if env.step_count >= episode_cutoff(env.max_steps, self.episode_limit):
+                trunc = True  # minigrid truncates at its own limit itself; this adds the job's
             if term or trunc:
                 rewards[slot], terminated[slot], truncated[slot] = reward, term, trunc
                 if self.autoreset:
@@ -214,7 +216,7 @@ class MiniGridVecEnv:
         """Nothing to release: minigrid environments are plain Python objects."""
 
 
-class MiniGridSuite:
+class MiniGridSuite(SuiteDefaults):
     """The `minigrid` suite: the thesis's 18 tasks, 25x25x3 observations, 6 actions.
 
     backend "arrays" (the default) steps minigrid's levels as arrays (tscl/envs/minigrid_arrays.py);
@@ -259,8 +261,26 @@ class MiniGridSuite:
             )  # type: ignore[return-value]
         return MiniGridVecEnv(env_ids, seeds, self.pad_value, self.episode_limit, autoreset)
 
+    def agent_on_every_cell(
+        self, task: str, seed: int = 0, direction: int = 0
+    ) -> tuple[list[tuple[int, int]], np.ndarray, tuple[int, int]]:
+        """Every state of `task`'s level for `seed` that differs only in where the agent stands:
+        (the free cells (x, y), the observation with the agent on each of them facing
+        `direction` (0 = east), the grid's (width, height)), e.g. to draw a value function."""
+        env = MiniGridVecEnv([self.env_id(task)], [seed], self.pad_value)
+        env.reset()
+        grid = env.envs[0].grid
+        cells = [
+            (x, y) for x in range(grid.width) for y in range(grid.height) if grid.get(x, y) is None
+        ]
+        observations = np.repeat(env._background[0][None], len(cells), axis=0)
+        for k, (x, y) in enumerate(cells):
+            observations[k, x, y] = (_AGENT_OBJ, _AGENT_COLOR, direction)
+        env.close()
+        return cells, observations, (grid.width, grid.height)
+
     def max_steps(self, task: str) -> int:
         if task not in self._max_steps:
             self._max_steps[task] = int(make_minigrid_env(self.env_id(task)).max_steps)
         limit = self._max_steps[task]
-        return min(limit, self.episode_limit) if self.episode_limit else limit
+        return episode_cutoff(limit, self.episode_limit)

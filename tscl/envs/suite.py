@@ -7,7 +7,8 @@ sees `obs_shape`, `num_actions` and batched `VecEnv`s; nothing grid-specific lea
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from types import MappingProxyType
 from typing import Any, Protocol
 
 import numpy as np
@@ -39,15 +40,27 @@ class VecEnv(Protocol):
 
 
 class Suite(Protocol):
-    """Optional attributes, read with getattr by the code that needs them: `job_defaults`
-    (dotted JobSpec keys applied below an experiment's own values, e.g. the suite's student
-    hyperparameters), `eval_batch` (the most environments an evaluation keeps alive at once),
-    `frame_shape` and `extra_inputs` (an observation that is an image plus a vector)."""
+    """What every suite has (the built-in ones derive from SuiteDefaults for the attributes
+    most suites leave at their default):
+
+    name, tasks (in the teacher's order), obs_shape, num_actions: the spaces the student sees.
+    backend: the engine in use; episode_limit: the job's cut-off (0 = each task's own limit).
+    job_defaults: dotted JobSpec keys applied below an experiment's own values (e.g. the suite's
+    student hyperparameters). eval_batch: the most environments an evaluation keeps alive at
+    once (0 = no cap). frame_shape, extra_inputs: for an observation that is an image
+    (frame_shape) followed by a vector of extra_inputs entries (None, 0 for a plain one).
+    """
 
     name: str
     tasks: tuple[str, ...]
     obs_shape: tuple[int, ...]
     num_actions: int
+    backend: str
+    episode_limit: int
+    job_defaults: Mapping[str, Any]
+    eval_batch: int
+    frame_shape: tuple[int, ...] | None
+    extra_inputs: int
 
     def make_vec(
         self, tasks: Sequence[str], seeds: Sequence[int], autoreset: bool = True
@@ -60,6 +73,24 @@ class Suite(Protocol):
     def max_steps(self, task: str) -> int:
         """The episode length limit of `task` (evaluation cost is bounded by it)."""
         ...
+
+
+class SuiteDefaults:
+    """The defaults of a suite's optional attributes (see Suite)."""
+
+    backend: str = ""
+    episode_limit: int = 0
+    job_defaults: Mapping[str, Any] = MappingProxyType({})
+    eval_batch: int = 0
+    frame_shape: tuple[int, ...] | None = None
+    extra_inputs: int = 0
+
+
+def episode_cutoff(own_limit: int, episode_limit: int) -> int:
+    """The step count at which an episode is truncated: the task's own limit, or the job's
+    `episode_limit` where that is set (> 0) and shorter (Gymnasium's TimeLimit, as one rule for
+    every suite and engine)."""
+    return min(own_limit, episode_limit) if episode_limit > 0 else own_limit
 
 
 # name -> (factory(backend, episode_limit), the valid backends; the first is the default)

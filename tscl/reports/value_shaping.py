@@ -15,34 +15,24 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from tscl.curriculum import load_final_models
 from tscl.envs import get_suite
 from tscl.plan import matches
 from tscl.reports.figures import Drawn
 from tscl.reports.tables import PPO
 from tscl.rl.networks import ActorCritic
+from tscl.runner import finished_models
 from tscl.spec import PlannedJob
-from tscl.store import JobStore
 
 TASKS = ("Empty-8x8", "Empty-16x16")
-_AGENT = (10, 0, 0)  # minigrid's agent (object 10, red), facing east
 
 
 def value_map(model: ActorCritic, task: str) -> np.ndarray:
     """(width, height) values with the agent on each free cell; NaN on walls and the goal."""
-    env = get_suite("minigrid", "minigrid").make_vec([task], [0])  # the reference's layout
-    env.reset()
-    background = env._background[0]
-    grid = env.envs[0].grid
-    cells = [
-        (x, y) for x in range(grid.width) for y in range(grid.height) if grid.get(x, y) is None
-    ]
-    batch = np.repeat(background[None], len(cells), axis=0)
-    for k, (x, y) in enumerate(cells):
-        batch[k, x, y] = _AGENT
+    suite = get_suite("minigrid", "minigrid")
+    cells, observations, shape = suite.agent_on_every_cell(task, seed=0)  # the reference's layout
     with torch.no_grad():
-        values = model.value(torch.from_numpy(batch)).numpy()
-    out = np.full((grid.width, grid.height), np.nan)
+        values = model.value(torch.from_numpy(observations)).numpy()
+    out = np.full(shape, np.nan)
     for (x, y), value in zip(cells, values, strict=True):
         out[x, y] = value
     return out
@@ -58,20 +48,16 @@ def value_shaping(
         candidates = [
             j for j in jobs if matches(j, {**PPO, "observation": "ptr", "transfer": transfer})
         ]
-        done = [
-            j
-            for j in candidates
-            if (JobStore(results, j.job_id).job_row() or {}).get("status") == "done"
-            and (
-                JobStore(results, j.job_id).final_path.exists()
-                or JobStore(results, j.job_id).checkpoint_path.exists()
-            )
-        ]
-        if not done:
+        found = (
+            (job, models)
+            for job in sorted(candidates, key=lambda j: j.spec.seed)
+            if (models := finished_models(results, job.spec)) is not None
+        )
+        job, models = next(found, (None, None))
+        if job is None or models is None:
             missing.append(f"{transfer} transfer (PPO, PTR)")
             continue
-        job = min(done, key=lambda j: j.spec.seed)
-        student, previous = load_final_models(job.spec, JobStore(results, job.job_id).load_final())
+        student, previous = models
         model = previous or student
         for row, task in enumerate(TASKS):
             ax = axes[row][column]

@@ -31,7 +31,7 @@ def _start_worker(parent_pid: int) -> None:
 
 
 def _suite_key(suite: Suite) -> tuple[str, str, int]:
-    return (suite.name, getattr(suite, "backend", ""), getattr(suite, "episode_limit", 0))
+    return (suite.name, suite.backend, suite.episode_limit)
 
 
 def _play_shard(

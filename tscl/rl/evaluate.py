@@ -91,7 +91,7 @@ def episode_returns(
 ) -> np.ndarray:
     """The return of every episode of `plan`, in order, running at most `batch_cap` at once
     (default: the suite's `eval_batch`, else all). The cap changes the speed, never a return."""
-    cap = batch_cap or getattr(suite, "eval_batch", None) or len(plan)
+    cap = batch_cap or suite.eval_batch or len(plan)
     returns = np.zeros(len(plan), dtype=np.float64)
     for start in range(0, len(plan), cap):
         returns[start : start + cap] = _play(model, suite, plan[start : start + cap], greedy)

@@ -32,7 +32,7 @@ class Student:
 def suite_student_config(suite: Suite, **overrides) -> StudentConfig:
     """The suite's own student (its `job_defaults`, e.g. tab:FixedHyperparameters for football;
     tab:studentGWPPO where it has none), with `overrides`."""
-    defaults = getattr(suite, "job_defaults", {})
+    defaults = suite.job_defaults
     values = {k.split(".", 1)[1]: v for k, v in defaults.items() if k.startswith("student.")}
     return StudentConfig(**{**values, **overrides})
 
@@ -41,7 +41,7 @@ def make_student(suite: Suite, config: StudentConfig, generator: torch.Generator
     """A freshly initialised student for `suite` (weights drawn from `generator`)."""
     model = make_network(
         config.network, suite.obs_shape, suite.num_actions, config.hidden_sizes, generator,
-        frame_shape=getattr(suite, "frame_shape", None),
+        frame_shape=suite.frame_shape,
     )  # fmt: skip
     return Student(model, make_optimizer(model, config), config)
 

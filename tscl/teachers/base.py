@@ -37,10 +37,28 @@ class History:
     student_weights: Callable[[], np.ndarray] | None = None
 
     def evaluated(self) -> np.ndarray:
-        """(E, num_tasks): the rows of the evaluated steps, oldest first."""
+        """(E, num_tasks): the rows of the evaluated steps, oldest first.
+
+        Every teacher that reads returns reads them here, and each of them (lp, window,
+        thompson, sequence's threshold, the history observations) needs every task's return at
+        every evaluated step: a step that evaluated only some of the teacher's tasks (possible
+        through `curriculum.step(..., eval_tasks=...)`, never in a job, whose evaluation tasks
+        include the teacher's) is refused with a ValueError instead of spreading NaN."""
         if len(self.returns) == 0:
             return self.returns
-        return self.returns[~np.isnan(self.returns).all(axis=1)]
+        rows = ~np.isnan(self.returns).all(axis=1)
+        evaluated = self.returns[rows]
+        partial = np.isnan(evaluated).any(axis=1)
+        if partial.any():
+            step = int(np.flatnonzero(rows)[partial][0])
+            missing = np.flatnonzero(np.isnan(evaluated[partial][0])).tolist()
+            raise ValueError(
+                f"CMDP step {step} evaluated only some of the teacher's tasks (no return for "
+                f"task indices {missing}); this teacher reads every task's return after each "
+                "evaluated step: evaluate all of the teacher's tasks (the default), or use a "
+                "teacher that reads no returns ('none', 'uniform')"
+            )
+        return evaluated
 
     def last_evaluated_step(self) -> int:
         """The index of the last evaluated step, -1 if none."""
