@@ -319,6 +319,6 @@ def test_a_total_needs_every_task_and_solved_counts_the_tasks_present():
     returns = {"Empty-5x5": 0.5, "DoorKey-5x5": 0.0, "FourRooms": 0.25}
     assert _row_value("total", returns, tasks=tuple(returns)) == 0.75
     assert _row_value("total", returns, tasks=(*returns, "Empty-6x6")) is None  # one missing
-    assert _row_value("solved", returns) == pytest.approx(2 / 3)
-    assert _row_value("solved", {}) is None
-    assert _row_value("FourRooms", returns) == 0.25
+    assert _row_value("solved", returns, tuple(returns)) == pytest.approx(2 / 3)
+    assert _row_value("solved", {}, ()) is None
+    assert _row_value("FourRooms", returns, tuple(returns)) == 0.25

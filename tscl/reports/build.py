@@ -13,7 +13,7 @@ import numpy as np
 from tscl.errors import UsageError
 from tscl.plan import matches
 from tscl.reports.stats import STATISTICS, Aggregate
-from tscl.reports.tables import TASKS, TableSpec, generality_filters
+from tscl.reports.tables import TableSpec, generality_filters
 from tscl.spec import PlannedJob
 from tscl.store import connect
 
@@ -88,7 +88,7 @@ def _per_job_returns(results: Path, scale: str, source: str) -> tuple[dict, dict
     return data, counts
 
 
-def _row_value(row: str, returns: dict[str, float], tasks: Sequence[str] = TASKS) -> float | None:
+def _row_value(row: str, returns: dict[str, float], tasks: Sequence[str]) -> float | None:
     if row == "total":
         return float(sum(returns.values())) if set(returns) >= set(tasks) else None
     if row == "solved":
@@ -96,10 +96,12 @@ def _row_value(row: str, returns: dict[str, float], tasks: Sequence[str] = TASKS
     return returns.get(row)
 
 
-def _generality_value(column: str, per_seed: dict[int, dict[str, float]]) -> float:
+def _generality_value(
+    column: str, per_seed: dict[int, dict[str, float]], tasks: Sequence[str]
+) -> float:
     """Median over the evaluation seeds of the total mean return or the fraction solved."""
     row = "total" if column.startswith("Total") else "solved"
-    values = [_row_value(row, returns) for returns in per_seed.values()]
+    values = [_row_value(row, returns, tasks) for returns in per_seed.values()]
     return float(np.median([v for v in values if v is not None]))
 
 
@@ -146,7 +148,10 @@ def build_table(
                     _one_job_per_seed(f"{block or spec.name}/{row}/{column}", used)
                 values: dict[int, float] = {}
                 if spec.source == "final":
-                    values = {j.spec.seed: _generality_value(column, data[j.job_id]) for j in used}
+                    values = {
+                        j.spec.seed: _generality_value(column, data[j.job_id], spec.tasks)
+                        for j in used
+                    }
                 elif (
                     per_task and row == "solved"
                 ):  # None: fraction of tasks each seed's own job solves

@@ -124,10 +124,12 @@ def job_curves(
 def curve_points(
     points: dict[int, tuple[int, dict[str, float]]],
     task: str | None,
-    tasks: Sequence[str] = TASKS,
+    tasks: Sequence[str] = (),
 ) -> tuple[np.ndarray, np.ndarray]:
     """(student steps, return) of each evaluated step: on `task`, or (None) the total over
     `tasks`, at the steps where all of them were evaluated."""
+    if task is None and not tasks:
+        raise ValueError("a total curve needs the tasks it sums")
     xs, ys = [], []
     for step in sorted(points):
         steps, returns = points[step]

@@ -16,12 +16,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from tscl.envs.football_suite import FOOTBALL_SCENARIOS
-from tscl.envs.minigrid_suite import MINIGRID_TASKS
+from tscl.envs.suite import get_suite
 from tscl.teachers.observations import OBSERVATIONS
 
-TASKS = tuple(MINIGRID_TASKS)
-FOOTBALL_TASKS = tuple(FOOTBALL_SCENARIOS)
+TASKS = get_suite("minigrid").tasks
+FOOTBALL_TASKS = get_suite("football").tasks
 HARD_TASKS = ("Empty-16x16", "FourRooms", "DoorKey-16x16", "MultiRoom-N2-S4", "KeyCorridor-S3R3")
 # The thesis's observation columns: every history observation (the PCA column is added where a
 # table has one).
