@@ -1,8 +1,9 @@
 """Transcribe the thesis's published grid-world table numbers into tscl/reports/thesis_numbers.json.
 
-Run once from the repository (the thesis source lies beside it, in ../shared/thesis/thesis.tex):
+Run once from the repository, given the thesis's LaTeX source (the source is not part of the
+repository; the transcribed numbers are):
 
-    .venv/bin/python scripts/transcribe_thesis.py [path/to/thesis.tex]
+    .venv/bin/python scripts/transcribe_thesis.py path/to/thesis.tex
 
 It reads each labelled tabular, strips the markup (bold, math, %), maps the thesis's row, block
 and column names onto the report's cells, and writes value and standard deviation per cell.
@@ -115,12 +116,9 @@ def reference(tex: str, label: str) -> dict:
 
 
 def main() -> None:
-    source = Path(
-        sys.argv[1]
-        if len(sys.argv) > 1
-        else Path(__file__).parents[2] / "shared" / "thesis" / "thesis.tex"
-    )
-    tex = source.read_text()
+    if len(sys.argv) != 2:
+        sys.exit("usage: scripts/transcribe_thesis.py path/to/thesis.tex")
+    tex = Path(sys.argv[1]).read_text()
     data = {
         name: {"label": label, "cells": transcribe(tex, name, label)}
         for name, label in TABLES.items()

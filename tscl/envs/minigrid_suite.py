@@ -8,7 +8,7 @@ minigrid's own 1 - 0.9 * step_count / max_steps on success, unchanged.
 
 Why not FullyObsWrapper itself: minigrid builds the agent's egocentric partial view on every
 step even when nobody reads it, and FullyObsWrapper then encodes the whole grid cell by cell in
-Python; together that is over 95% of a step (../shared/DESIGN.md, "Measured facts"). Here the
+Python; together that is over 95% of a step (docs/design.md, "Measured facts"). Here the
 partial view is skipped and the padded encoding lives in the batch buffer: it is built once per
 episode and afterwards only the cells a step can change are rewritten (the agent's old and new
 cell, and the cell in front of the agent after pickup, drop or toggle, the only actions that

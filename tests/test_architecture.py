@@ -1,0 +1,96 @@
+"""The layer order of docs/architecture.md, kept true: a module imports only modules of its own
+layer or of the layers below it (imports inside functions and under TYPE_CHECKING included),
+and every module of the package is in a layer."""
+
+import ast
+from fnmatch import fnmatch
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parent.parent / "tscl"
+
+# Lowest first: the pipeline's order, TOML -> specs -> one job's fold -> rows -> store -> reports.
+LAYERS = (
+    ("foundation", ("tscl", "tscl.errors", "tscl.seeding", "tscl.atomic", "tscl.terminal",
+                    "tscl.lifetime", "tscl.interrupt", "tscl.fault_injection")),
+    ("environments", ("tscl.envs", "tscl.envs.*")),
+    ("student", ("tscl.rl", "tscl.rl.*")),
+    ("spec", ("tscl.spec",)),
+    ("teachers", ("tscl.teachers", "tscl.teachers.*")),
+    ("parser", ("tscl.dsl",)),
+    ("fold", ("tscl.curriculum",)),
+    ("rows", ("tscl.rows",)),
+    ("store", ("tscl.store",)),
+    ("job", ("tscl.runner",)),
+    ("planning", ("tscl.plan", "tscl.cost", "tscl.progress")),
+    ("executors", ("tscl.executors", "tscl.executors.*")),
+    ("reports", ("tscl.reports", "tscl.reports.*")),
+    ("command line", ("tscl.cli", "tscl.__main__")),
+)  # fmt: skip
+
+
+def modules() -> dict[str, Path]:
+    found = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        found[name] = path
+    return found
+
+
+def layer_of(module: str) -> int:
+    for index, (_, patterns) in enumerate(LAYERS):
+        if any(fnmatch(module, pattern) for pattern in patterns):
+            return index
+    raise AssertionError(f"{module} is in no layer: add it to LAYERS and docs/architecture.md")
+
+
+def imports(path: Path, known: set[str]) -> set[str]:
+    """The package's modules that the file imports (a `from X import name` of a submodule
+    counts as importing the submodule)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            candidates = [node.module, *(f"{node.module}.{a.name}" for a in node.names)]
+        elif isinstance(node, ast.Import):
+            candidates = [a.name for a in node.names]
+        else:
+            continue
+        found.update(c for c in candidates if c in known)
+    return found
+
+
+def test_every_module_is_in_a_layer():
+    for module in modules():
+        layer_of(module)
+
+
+def test_no_module_imports_against_the_layer_order():
+    known = modules()
+    upward = []
+    for module, path in sorted(known.items()):
+        for target in sorted(imports(path, set(known)) - {module}):
+            if layer_of(target) > layer_of(module):
+                upward.append(
+                    f"{module} ({LAYERS[layer_of(module)][0]}) imports {target} "
+                    f"({LAYERS[layer_of(target)][0]})"
+                )
+    assert not upward, "imports against the layer order:\n" + "\n".join(upward)
+
+
+def test_the_check_sees_an_upward_import(tmp_path):
+    """The check itself can fail: a store module importing a report is caught."""
+    planted = tmp_path / "store.py"
+    planted.write_text("def f():\n    from tscl.reports.build import build_table\n")
+    targets = imports(planted, set(modules()))
+    assert targets == {"tscl.reports.build"}
+    assert layer_of("tscl.reports.build") > layer_of("tscl.store")
+
+
+def test_the_architecture_page_names_every_layer_and_module():
+    page = (PACKAGE.parent / "docs" / "architecture.md").read_text()
+    for name, _ in LAYERS:
+        assert f"**{name}**" in page, f"docs/architecture.md lacks the layer {name!r}"
+    for module, path in modules().items():
+        if path.name != "__init__.py" and module != "tscl.__main__":
+            relative = path.relative_to(PACKAGE.parent).as_posix()
+            assert f"`{relative}`" in page, f"docs/architecture.md lacks {relative}"
