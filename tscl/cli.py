@@ -361,7 +361,7 @@ def plan(
       tscl plan experiments.toml --scale mini --format json | jq '.core_hours.total'
     """
     from tscl.plan import STATUSES, job_status
-    from tscl.spec import AXIS_KEYS
+    from tscl.spec import LABEL_KEYS, differing_keys
 
     try:
         _check_results_folder(results)
@@ -393,16 +393,21 @@ def plan(
         document = {"jobs": rows, "counts": counts, "total": len(rows), "core_hours": cost}
         stdout.print_json(json.dumps(document))
         return
-    varying = [k for k in (*AXIS_KEYS, "network") if len({str(r[k]) for r in rows}) > 1]
+    varying = differing_keys([job.spec for job in selected], LABEL_KEYS)
     lines = []
-    for r in rows:
+    for r, job in zip(rows, selected, strict=True):
         progress = (
             f"{r['status']} {r['steps_done']}/{r['teacher_steps']}"
             if r["status"] in ("partial", "running", "failed")
             else r["status"]
         )
         lines.append(
-            [r["job_id"], ",".join(r["experiments"]), *(str(r[k]) for k in varying), progress]
+            [
+                r["job_id"],
+                ",".join(r["experiments"]),
+                *(str(job.spec.flat()[k]) for k in varying),
+                progress,
+            ]
         )
     print_table(["job", "experiment", *varying, "status"], lines, stdout, whole=["job"])
     # the counts and the cost go to stderr, so that stdout in a pipe is the table alone

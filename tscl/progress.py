@@ -23,7 +23,7 @@ from rich.progress import (
 )
 
 from tscl.cost import job_core_seconds
-from tscl.spec import PlannedJob
+from tscl.spec import LABEL_KEYS, PlannedJob, differing_keys
 
 
 class Reporter(Protocol):
@@ -45,8 +45,7 @@ class _Counts:
         self.outcomes: dict[str, str] = {}
         self.start = time.monotonic()
         self.initial_cost = self.remaining_cost()
-        every = [_labels(j) for j in jobs]
-        self.varying = {key for key in every[0] if len({str(v[key]) for v in every}) > 1}
+        self.varying = set(differing_keys([j.spec for j in jobs], LABEL_KEYS))
 
     def remaining_cost(self) -> float:
         """Modelled core-seconds left (jobs of unknown cost count as none)."""
@@ -184,7 +183,8 @@ class PlainReporter:
 
 def _labels(job: PlannedJob) -> dict:
     """The parameters a job is named by (those of `tscl plan`'s columns)."""
-    return job.spec.axis_values() | {"network": job.spec.student.network}
+    flat = job.spec.flat()
+    return {key: flat[key] for key in LABEL_KEYS}
 
 
 def _duration(seconds: float) -> str:

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -155,6 +156,29 @@ class JobSpec:
 
     def axis_values(self) -> dict[str, Any]:
         return {key: getattr(self, key) for key in AXIS_KEYS}
+
+    def flat(self) -> dict[str, Any]:
+        """Every key of the spec, sub-tables as dotted keys (`student.learning_rate`), JSON values."""
+        flat: dict[str, Any] = {}
+        for key, value in self.to_dict().items():
+            if isinstance(value, dict):
+                flat.update({f"{key}.{sub}": v for sub, v in value.items()})
+            else:
+                flat[key] = value
+        return flat
+
+
+# What names a job in `tscl plan`'s columns and the progress lines: its axes and its network.
+LABEL_KEYS = (*AXIS_KEYS, "student.network")
+
+
+def differing_keys(specs: Sequence[JobSpec], among: Sequence[str] | None = None) -> list[str]:
+    """The dotted keys whose values differ between `specs`, in the spec's order (or `among`'s):
+    what tells the jobs apart, for `tscl plan`'s columns, the progress lines, an experiment's
+    report columns and the error about two jobs in one report cell."""
+    flats = [spec.flat() for spec in specs]
+    keys = among if among is not None else (list(flats[0]) if flats else [])
+    return [k for k in keys if len({json.dumps(f.get(k), sort_keys=True) for f in flats}) > 1]
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,8 @@ import contextlib
 import fcntl
 import json
 import shutil
-from collections.abc import Iterator
+import time
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -205,6 +206,14 @@ class JobStore:
         import torch
 
         return torch.load(self.checkpoint_path, weights_only=False)
+
+
+def wait_until_one_is_free(root: Path | str, job_ids: Sequence[str], poll: float) -> None:
+    """Return once any of `job_ids` is no longer held by another process (it finished there, or
+    that process died and the job can be resumed here); at once when there are none. Both
+    executors wait for busy jobs with this."""
+    while job_ids and all(JobStore(root, job_id).is_locked() for job_id in job_ids):
+        time.sleep(poll)
 
 
 def _table_files(job_dir: Path, table: str) -> list[Path]:

@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
-import time
 from collections.abc import Sequence
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
@@ -28,7 +27,7 @@ from tscl.progress import Reporter
 from tscl.rows import FAILED
 from tscl.runner import BUSY, record_crash, run_job
 from tscl.spec import JobSpec, PlannedJob
-from tscl.store import JobStore
+from tscl.store import wait_until_one_is_free
 
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
@@ -184,6 +183,5 @@ def run_local(
         batch = _run_batch(todo, results, workers, reporter)
         outcomes.update(batch)
         todo = [j for j in todo if batch.get(j.job_id) == BUSY]
-        while todo and all(JobStore(results, j.job_id).is_locked() for j in todo):
-            time.sleep(poll)
+        wait_until_one_is_free(results, [j.job_id for j in todo], poll)
     return outcomes

@@ -15,7 +15,6 @@ Guarantees, and what gives them:
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -23,7 +22,7 @@ from tscl.progress import Reporter
 from tscl.rows import DONE, FAILED
 from tscl.runner import BUSY, record_crash, run_job
 from tscl.spec import JobSpec, PlannedJob
-from tscl.store import JobStore
+from tscl.store import JobStore, wait_until_one_is_free
 
 # A worker that dies (killed, out of memory, node lost) is retried this many times.
 MAX_RETRIES = 3
@@ -136,8 +135,7 @@ def run_ray(
                     reporter.finished(job.job_id, status)
                 poller.poll({references[r].job_id for r in pending})
             todo = busy
-            while todo and all(JobStore(results, j.job_id).is_locked() for j in todo):
-                time.sleep(poll)
+            wait_until_one_is_free(results, [j.job_id for j in todo], poll)
     except BaseException:
         # interrupted (tscl/interrupt.py) or failed: end this run's tasks on a cluster that
         # outlives the driver; they resume from their checkpoints next time

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -14,7 +13,7 @@ from tscl.errors import UsageError
 from tscl.plan import matches
 from tscl.reports.stats import STATISTICS, Aggregate
 from tscl.reports.tables import TableSpec, generality_filters
-from tscl.spec import PlannedJob
+from tscl.spec import PlannedJob, differing_keys
 from tscl.store import connect
 
 # The declared queries: per done job of the scale, the per-task mean returns behind its cells.
@@ -113,10 +112,7 @@ def _one_job_per_seed(cell: str, used: Sequence[PlannedJob]) -> None:
         by_seed[job.spec.seed].append(job)
     for seed, same in sorted(by_seed.items()):
         if len(same) > 1:
-            first, second = (json.loads(j.spec.canonical_json()) for j in same[:2])
-            differ = sorted(
-                k for k in first.keys() | second.keys() if first.get(k) != second.get(k)
-            )
+            differ = differing_keys([j.spec for j in same[:2]])
             raise UsageError(
                 f"report cell {cell}: {len(same)} matching jobs have seed {seed} "
                 f"({', '.join(j.job_id for j in same)}), differing in {', '.join(differ)}; "

@@ -14,28 +14,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import matplotlib.pyplot as plt
 
 from tscl.errors import UsageError
 from tscl.reports.figures import CurveFigure, Drawn, Panel, Series, curve_figure, teacher_sampling
 from tscl.reports.tables import TableSpec
-from tscl.spec import PlannedJob, evaluation_tasks
+from tscl.spec import PlannedJob, differing_keys, evaluation_tasks
 
 # Parameters that never make a column: they label or place a job, they do not compare.
 _NOT_COMPARED = {"seed", "scale", "algorithm_version", "backend"}
 EXPERIMENT_FIGURES = ("learning-curves", "teacher-sampling")
-
-
-def _flat(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    flat: dict[str, Any] = {}
-    for key, value in data.items():
-        if isinstance(value, dict):
-            flat.update(_flat(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = value
-    return flat
 
 
 def experiment_jobs(jobs: Sequence[PlannedJob], name: str) -> list[PlannedJob]:
@@ -51,18 +40,13 @@ def experiment_jobs(jobs: Sequence[PlannedJob], name: str) -> list[PlannedJob]:
 def varying(jobs: Sequence[PlannedJob]) -> list[str]:
     """The parameters whose values differ between `jobs` (seed and labels left out), in the
     order of the spec."""
-    flats = [_flat(j.spec.to_dict()) for j in jobs]
-    return [
-        key
-        for key in flats[0]
-        if key not in _NOT_COMPARED and len({repr(f.get(key)) for f in flats}) > 1
-    ]
+    return [k for k in differing_keys([j.spec for j in jobs]) if k not in _NOT_COMPARED]
 
 
 def _columns(jobs: Sequence[PlannedJob], keys: Sequence[str]) -> list[tuple[str, dict]]:
     combos: dict[tuple, dict] = {}
     for job in jobs:
-        flat = _flat(job.spec.to_dict())
+        flat = job.spec.flat()
         combos.setdefault(tuple(repr(flat[k]) for k in keys), {k: flat[k] for k in keys})
     columns = []
     for filters in combos.values():
