@@ -112,6 +112,13 @@ def test_sequence_switches_by_steps_or_by_threshold_and_stays_on_the_last(rule, 
     assert fresh.position == 1 and fresh.steps_on_task == t.steps_on_task
 
 
+def test_a_sequence_teacher_without_a_sequence_says_what_it_needs():
+    with pytest.raises(
+        ValueError, match="teacher 'sequence' needs a non-empty `sequence` of tasks"
+    ):
+        teacher("sequence", sequence=())
+
+
 def test_sequence_threshold_looks_at_the_current_task_after_an_evaluated_step_only():
     t = teacher(
         "sequence",

@@ -61,6 +61,14 @@ def test_observation_sizes(name, size):
     assert observation_size(name, 3, pca_components=7) == size
 
 
+@pytest.mark.parametrize("name", ["rh", "ptr", "lp", "alp", "ema", "fs-ema"])
+def test_observe_by_name_before_any_evaluation_is_zeros_of_the_registered_size(name):
+    from tscl.teachers.observations import observe
+
+    value = observe(name, (), RETURNS[:0], 3, 0.5, 0.9, 0.1)
+    np.testing.assert_array_equal(value, np.zeros(observation_size(name, 3, pca_components=7)))
+
+
 def test_before_any_evaluation_every_observation_is_zeros_of_its_size():
     # no evaluation yet, task 1 chosen once at step 1: RH still records when it was chosen
     empty = RETURNS[:0]

@@ -291,7 +291,10 @@ def test_two_matching_jobs_with_one_seed_are_refused_not_overwritten(tmp_path):
     with pytest.raises(UsageError) as error:
         build_table(TABLES["gridworld-transfer-baselines"], jobs, tmp_path, "syn")
     message = str(error.value)
-    assert "2 matching jobs have seed 1" in message and "differing in student.learning_rate;" in message
+    assert (
+        "2 matching jobs have seed 1" in message
+        and "differing in student.learning_rate;" in message
+    )
     assert all(j.job_id in message for j in jobs) and "--only" in message
     # narrowed to one of them, the table builds
     build_table(TABLES["gridworld-transfer-baselines"], jobs[:1], tmp_path, "syn")
