@@ -131,6 +131,10 @@ class FootballVecEnv:
         self._seeds = [int(s) % 2**31 for s in seeds]
         self._buffer = _StackedObservations(self.num_envs)
         self._frames = np.zeros(self.num_envs, dtype=np.int64)  # frames of the running episode
+        # the engine ends an episode at the scenario's own limit; this adds the job's cut-off
+        self._cutoff = np.array(
+            [episode_cutoff(max_frames(s), episode_limit) for s in scenarios], dtype=np.int64
+        )
 
     def reset(self) -> np.ndarray:
         ids = np.arange(self.num_envs)
@@ -149,8 +153,8 @@ class FootballVecEnv:
         ended = terminated | truncated
         firsts = np.empty((len(ids), *SMM_SHAPE), dtype=np.uint8)
         firsts[ended] = first
-        if self.episode_limit:
-            over = ~ended & (self._frames[ids] >= self.episode_limit)
+        if self.episode_limit:  # without one, the engine's own end is the only end
+            over = ~ended & (self._frames[ids] >= self._cutoff[ids])
             if over.any():
                 truncated = truncated | over
                 firsts[over] = self._restart(ids[over])
