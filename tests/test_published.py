@@ -41,3 +41,44 @@ def test_docs_results_is_what_the_script_makes_of_the_published_store():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     assert (ROOT / "docs" / "results.md").read_text() == module.page(PUBLISHED.resolve())
+
+
+def _tscl(*args):
+    import subprocess
+    import sys
+
+    command = [str(Path(sys.executable).parent / "tscl"), *args]
+    return subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True)
+
+
+@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+def test_the_none_columns_percent_solved_counts_tasks_solved_by_their_best_seed():
+    """The thesis's definition (its 50% is 9 of 18 best-seed None values above 0), checked
+    against SQL written here on the real published rows, not against the report's own code."""
+    db = connect(PUBLISHED)
+    best = db.execute(
+        "SELECT j.task, max(e.mean_return) FROM evals e JOIN jobs j USING (job_id) "
+        "WHERE j.teacher = 'none' AND e.step = j.teacher_steps - 1 AND e.task = j.task "
+        "GROUP BY j.task"
+    ).fetchall()
+    jobs = db.execute("SELECT count(*) FROM jobs WHERE teacher = 'none'").fetchone()[0]
+    assert len(best) == 18
+    solved = sum(value > 0 for _, value in best)
+    table = _tscl("report", "--table", "gridworld-best", "--results", "results/published",
+                  "--compare", "thesis").stdout  # fmt: skip
+    row = next(line for line in table.splitlines() if line.startswith("| % environments solved"))
+    none_cell = row.split("|")[2].strip()
+    assert none_cell.startswith(f"{round(100 * solved / 18)}% ({jobs}/54 jobs)"), none_cell
+    assert "(thesis 50%" in none_cell  # --compare thesis shows the published number
+
+
+@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+def test_explain_goes_to_stderr_so_csv_stays_valid():
+    import csv
+    import io
+
+    result = _tscl("report", "--table", "gridworld-best", "--results", "results/published",
+                   "--format", "csv", "--explain")  # fmt: skip
+    rows = list(csv.reader(io.StringIO(result.stdout)))
+    assert len({len(r) for r in rows}) == 1  # every line a row of the table
+    assert "provenance of gridworld-best" in result.stderr

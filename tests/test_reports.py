@@ -7,7 +7,7 @@ import pytest
 
 from tscl.dsl import Document, expand
 from tscl.reports import TABLES, build_table
-from tscl.reports.render import csv_text, explain, latex, markdown, summary
+from tscl.reports.render import cell_text, csv_text, explain, latex, markdown, summary
 from tscl.reports.tables import TASKS
 from tscl.rows import JobRowBuilder
 from tscl.store import JobStore
@@ -136,7 +136,27 @@ def test_best_results_none_column_uses_each_tasks_own_job(store):
     assert result.cell("", "Empty-5x5", "None").aggregate.value == pytest.approx(0.03)
     assert result.cell("", "DoorKey-5x5", "None").aggregate.value == 0.0
     assert result.cell("", "FourRooms", "None").status == "undeclared"
-    assert result.cell("", "solved", "None").aggregate.value == pytest.approx(0.5)
+    # % solved, like the total, needs every task: this grid declares None jobs for two of 18
+    solved = result.cell("", "solved", "None")
+    assert solved.aggregate is None and cell_text(solved, "max").startswith("needs every task")
+
+
+def test_the_none_columns_percent_solved_is_each_tasks_best_seed_not_seeds_paired():
+    """Tasks A, B, C: A solved by its seed 2 only, B by none, C by its one seed. By best seed:
+    2 of 3 tasks. Pairing seeds by number (the old rule) would give seed 1: C alone solved
+    (1/3) and seed 2: A alone (of A, B: 1/2), max 1/2: a number that describes no curriculum."""
+    from types import SimpleNamespace
+
+    from tscl.reports.build import _solved_by_best_seed
+
+    def job(task, seed):
+        return SimpleNamespace(job_id=f"{task}{seed}", spec=SimpleNamespace(task=task, seed=seed))
+
+    returns = {("A", 1): 0.0, ("A", 2): 0.5, ("B", 1): 0.0, ("B", 2): 0.0, ("C", 1): 0.2}
+    used = [job(task, seed) for task, seed in returns]
+    data = {f"{task}{seed}": {task: value} for (task, seed), value in returns.items()}
+    assert _solved_by_best_seed(used, data, ("A", "B", "C")).value == pytest.approx(2 / 3)
+    assert _solved_by_best_seed(used, data, ("A", "B", "C", "D")) is None  # D has no job
 
 
 def test_generality_uses_the_median_over_evaluation_seeds(store):
@@ -316,12 +336,15 @@ def test_every_cell_of_a_table_is_there_and_the_none_total_is_not_applicable(sto
     assert result.cell("", "total", "Uniform").status == "complete"  # the next column is built
 
 
-def test_a_total_needs_every_task_and_solved_counts_the_tasks_present():
+def test_total_and_solved_both_need_every_task():
     from tscl.reports.build import _row_value
 
     returns = {"Empty-5x5": 0.5, "DoorKey-5x5": 0.0, "FourRooms": 0.25}
-    assert _row_value("total", returns, tasks=tuple(returns)) == 0.75
-    assert _row_value("total", returns, tasks=(*returns, "Empty-6x6")) is None  # one missing
-    assert _row_value("solved", returns, tuple(returns)) == pytest.approx(2 / 3)
+    tasks = tuple(returns)
+    assert _row_value("total", returns, tasks) == 0.75
+    assert _row_value("solved", returns, tasks) == pytest.approx(2 / 3)  # 0.0 is not solved
+    for row in ("total", "solved"):  # one task missing: no value, for either row
+        assert _row_value(row, returns, (*tasks, "Empty-6x6")) is None
     assert _row_value("solved", {}, ()) is None
-    assert _row_value("FourRooms", returns, tuple(returns)) == 0.25
+    assert _row_value("FourRooms", returns, tasks) == 0.25
+    assert _row_value("Empty-6x6", returns, tasks) is None

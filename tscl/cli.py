@@ -586,7 +586,7 @@ def report(
         bool, typer.Option("--strict", help="Exit 1 when any cell is missing or partial.")
     ] = False,
     explain: Annotated[
-        bool, typer.Option("--explain", help="List the jobs, seeds and rows behind every cell.")
+        bool, typer.Option("--explain", help="List the jobs, seeds and rows behind every cell (on stderr).")
     ] = False,
     experiments: Annotated[
         Path,
@@ -651,7 +651,7 @@ def report(
             table, figure, all_reports, experiment, experiments, results, scale, out, compare
         )
         request = replace(
-            request, stat=stat.value, format=format.value, threshold=threshold,
+            request, stat=stat.value, format=format.value, threshold=threshold, compare=compare == "thesis",
             experiments_file=str(experiments),
         )  # fmt: skip
         built = None
@@ -683,8 +683,8 @@ def report(
             stderr.print(f"wrote {path}")
     else:
         _emit(built.text, out)
-        if explain and built.explanation:
-            sys.stdout.write(built.explanation)
+        if explain and built.explanation:  # stderr: stdout stays the table alone (valid CSV)
+            sys.stderr.write(built.explanation)
     stderr.print(built.notes, highlight=False, end="")
     if strict and built.incomplete:
         raise typer.Exit(1)

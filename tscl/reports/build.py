@@ -40,6 +40,7 @@ class Cell:
     seeds: tuple[int, ...]
     store_rows: int
     applicable: bool = True  # False: the thesis leaves this cell empty ("-")
+    counted: str = "seeds"  # what `needed` counts: one job per seed, or per (task, seed) for None
 
     @property
     def status(self) -> str:
@@ -88,11 +89,32 @@ def _per_job_returns(results: Path, scale: str, source: str) -> tuple[dict, dict
 
 
 def _row_value(row: str, returns: dict[str, float], tasks: Sequence[str]) -> float | None:
-    if row == "total":
-        return float(sum(returns.values())) if set(returns) >= set(tasks) else None
-    if row == "solved":
-        return float(np.mean([v > 0 for v in returns.values()])) if returns else None
+    """A job's value in `row`: "total" (sum of the tasks' mean returns) and "solved" (the
+    fraction of the tasks with mean return > 0) need every one of `tasks`; a task row its own."""
+    if row in ("total", "solved"):
+        if not tasks or not set(returns) >= set(tasks):
+            return None
+        scores = [returns[t] for t in tasks]
+        return float(sum(scores)) if row == "total" else float(np.mean([v > 0 for v in scores]))
     return returns.get(row)
+
+
+def _solved_by_best_seed(
+    used: Sequence[PlannedJob], data: dict, tasks: Sequence[str]
+) -> Aggregate | None:
+    """The None column's "% environments solved": the fraction of `tasks` whose best seed
+    solves them (mean return > 0). This is the thesis's number: its 50% is 9 of the 18 best-seed
+    None values of tab:gridworldBestResults above zero. Single-task jobs of different tasks that
+    share a seed number have nothing to do with each other, so seeds are not paired. Like
+    "total", it needs every task (at least one done seed each); None otherwise."""
+    best: dict[str, float] = {}
+    for job in used:
+        value = data[job.job_id].get(job.spec.task)
+        if value is not None:
+            best[job.spec.task] = max(best.get(job.spec.task, value), value)
+    if not tasks or not set(best) >= set(tasks):
+        return None
+    return Aggregate(float(np.mean([best[t] > 0 for t in tasks])))
 
 
 def _generality_value(
@@ -143,18 +165,15 @@ def build_table(
                 if not (per_task and row == "solved"):  # there, one job per task and seed
                     _one_job_per_seed(f"{block or spec.name}/{row}/{column}", used)
                 values: dict[int, float] = {}
+                result: Aggregate | None = None
                 if spec.source == "final":
                     values = {
                         j.spec.seed: _generality_value(column, data[j.job_id], spec.tasks)
                         for j in used
                     }
-                elif (
-                    per_task and row == "solved"
-                ):  # None: fraction of tasks each seed's own job solves
-                    by_seed: dict[int, list[bool]] = defaultdict(list)
-                    for j in used:
-                        by_seed[j.spec.seed].append(data[j.job_id].get(j.spec.task, 0.0) > 0)
-                    values = {seed: float(np.mean(v)) for seed, v in by_seed.items()}
+                elif per_task and row == "solved":
+                    result = _solved_by_best_seed(used, data, spec.tasks)
+                    values = {j.spec.seed: 0.0 for j in used}  # the seeds that went in
                 else:
                     for j in used:
                         value = _row_value(
@@ -162,12 +181,14 @@ def build_table(
                         )
                         if value is not None:
                             values[j.spec.seed] = value
-                result = aggregate(np.array(list(values.values()))) if values else None
+                if result is None and not (per_task and row == "solved") and values:
+                    result = aggregate(np.array(list(values.values())))
                 cells.append(
                     Cell(
                         block, row, column, result,
                         tuple(j.job_id for j in needed), tuple(j.job_id for j in used),
                         tuple(sorted(values)), sum(counts[j.job_id] for j in used),
+                        counted="jobs" if per_task and row == "solved" else "seeds",
                     )
                 )  # fmt: skip
     return TableResult(spec, scale, stat, tuple(cells))

@@ -34,11 +34,14 @@ def _with_thesis(text: str, cell: Cell, thesis: tuple[float | None, float | None
 
 
 def cell_text(cell: Cell, stat: str) -> str:
-    """'4.44 ± 0.33', '55%', '4.4 [4.1, 4.7]'; 'missing (0/3)', '... (2/3 seeds)', 'not declared'."""
+    """'4.44 ± 0.33', '55%', '4.4 [4.1, 4.7]'; 'missing (0/3)', '... (2/3 seeds)', 'needs every
+    task (20/54 jobs)', 'not declared'."""
     if cell.status == "n/a":
         return "–"
     if cell.status == "undeclared":
         return "not declared"
+    if cell.aggregate is None and cell.used:  # a total or % solved still lacks a task
+        return f"needs every task ({len(cell.used)}/{len(cell.needed)} {cell.counted})"
     if cell.aggregate is None:
         return f"missing (0/{len(cell.needed)})"
     a = cell.aggregate
@@ -56,7 +59,7 @@ def cell_text(cell: Cell, stat: str) -> str:
     else:
         text = f"{number(a.value)} [{number(a.low)}, {number(a.high)}]"
     if cell.status == "partial":
-        text += f" ({len(cell.used)}/{len(cell.needed)} seeds)"
+        text += f" ({len(cell.used)}/{len(cell.needed)} {cell.counted})"
     return text
 
 
