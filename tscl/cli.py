@@ -521,6 +521,10 @@ class Statistic(StrEnum):
     max = "max"
     mean = "mean"
     iqm = "iqm"
+    iqm_runs = "iqm-runs"
+    mean_runs = "mean-runs"
+    median_runs = "median-runs"
+    optimality_gap = "optimality-gap"
 
 
 def _emit(text: str, out: Path | None) -> None:
@@ -570,7 +574,9 @@ def report(
         Statistic,
         typer.Option(
             "--stat",
-            help="Over seeds: max (± std, the thesis's), mean or iqm (with 95% bootstrap CIs).",
+            help="Over a cell's seeds: max (± std, the thesis's), mean or iqm (95% bootstrap CIs). "
+            "Over a column's runs x tasks with stratified-bootstrap CIs (Agarwal et al. 2021): "
+            "iqm-runs, mean-runs, median-runs, optimality-gap (docs/reports.md).",
         ),
     ] = Statistic.max,
     out: Annotated[
@@ -586,7 +592,10 @@ def report(
         bool, typer.Option("--strict", help="Exit 1 when any cell is missing or partial.")
     ] = False,
     explain: Annotated[
-        bool, typer.Option("--explain", help="List the jobs, seeds and rows behind every cell (on stderr).")
+        bool,
+        typer.Option(
+            "--explain", help="List the jobs, seeds and rows behind every cell (on stderr)."
+        ),
     ] = False,
     experiments: Annotated[
         Path,

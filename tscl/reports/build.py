@@ -11,6 +11,7 @@ import numpy as np
 
 from tscl.errors import UsageError
 from tscl.plan import matches
+from tscl.reports.runs import RUN_STATISTICS, estimate, fraction_above
 from tscl.reports.stats import STATISTICS, Aggregate
 from tscl.reports.tables import TableSpec, generality_filters
 from tscl.spec import PlannedJob, differing_keys
@@ -99,6 +100,37 @@ def _row_value(row: str, returns: dict[str, float], tasks: Sequence[str]) -> flo
     return returns.get(row)
 
 
+def _run_scores(
+    used: Sequence[PlannedJob], data: dict, tasks: Sequence[str], per_task: bool
+) -> dict[str, list[float]]:
+    """{task: its runs' scores} of a column: every job's score on every task, or (the None
+    column, `per_task`) each task's own single-task jobs."""
+    return {
+        task: [
+            data[j.job_id][task]
+            for j in used
+            if task in data[j.job_id] and (not per_task or j.spec.task == task)
+        ]
+        for task in tasks
+    }
+
+
+def _by_runs(row: str, stat: str, scores: dict[str, list[float]]) -> Aggregate | None:
+    """A cell under a runs x tasks statistic (tscl/reports/runs.py): "total" the statistic over
+    every task's runs, "solved" the fraction of runs x tasks above 0, a task row the statistic
+    over that task's runs. Like the per-seed cells, the first two need every task."""
+    if row in ("total", "solved"):
+        if not scores or any(not runs for runs in scores.values()):
+            return None
+        statistic = RUN_STATISTICS[stat] if row == "total" else fraction_above(0.0)
+        found = estimate(scores, statistic)
+    else:
+        if not scores.get(row):
+            return None
+        found = estimate({row: scores[row]}, RUN_STATISTICS[stat])
+    return Aggregate(found.value, low=found.low, high=found.high)
+
+
 def _solved_by_best_seed(
     used: Sequence[PlannedJob], data: dict, tasks: Sequence[str]
 ) -> Aggregate | None:
@@ -145,7 +177,13 @@ def _one_job_per_seed(cell: str, used: Sequence[PlannedJob]) -> None:
 def build_table(
     spec: TableSpec, jobs: Sequence[PlannedJob], results: Path | str, scale: str, stat: str = "max"
 ) -> TableResult:
-    aggregate = STATISTICS[stat]
+    by_runs = stat in RUN_STATISTICS
+    if by_runs and spec.source == "final":
+        raise UsageError(
+            f"--stat {stat}: {spec.name}'s cells are medians over evaluation seeds, not runs x "
+            f"tasks scores; use {', '.join(STATISTICS)}"
+        )
+    aggregate = STATISTICS.get(stat)
     data, counts = _per_job_returns(Path(results), scale, spec.source)
     cells = []
     for block, block_filters in spec.blocks:
@@ -155,14 +193,14 @@ def build_table(
                 if spec.source == "final":
                     filters = {**filters, **generality_filters(row)}
                 per_task = column in spec.per_task_columns
-                if per_task and row == "total":
+                if per_task and row == "total" and not by_runs:  # the runs x tasks have one
                     cells.append(Cell(block, row, column, None, (), (), (), 0, applicable=False))
                     continue
-                if per_task and row != "solved":
+                if per_task and row not in ("solved", "total"):
                     filters = {**filters, "task": row}
                 needed = [j for j in jobs if matches(j, filters)]
                 used = [j for j in needed if j.job_id in data]
-                if not (per_task and row == "solved"):  # there, one job per task and seed
+                if not (per_task and row in ("solved", "total")):  # one job per task and seed
                     _one_job_per_seed(f"{block or spec.name}/{row}/{column}", used)
                 values: dict[int, float] = {}
                 result: Aggregate | None = None
@@ -181,14 +219,17 @@ def build_table(
                         )
                         if value is not None:
                             values[j.spec.seed] = value
-                if result is None and not (per_task and row == "solved") and values:
+                if by_runs:
+                    result = _by_runs(row, stat, _run_scores(used, data, spec.tasks, per_task))
+                elif result is None and not (per_task and row == "solved") and values:
+                    assert aggregate is not None
                     result = aggregate(np.array(list(values.values())))
                 cells.append(
                     Cell(
                         block, row, column, result,
                         tuple(j.job_id for j in needed), tuple(j.job_id for j in used),
                         tuple(sorted(values)), sum(counts[j.job_id] for j in used),
-                        counted="jobs" if per_task and row == "solved" else "seeds",
+                        counted="jobs" if per_task and row in ("solved", "total") else "seeds",
                     )
                 )  # fmt: skip
     return TableResult(spec, scale, stat, tuple(cells))

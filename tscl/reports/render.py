@@ -13,6 +13,22 @@ from tscl.reports.thesis import thesis_cells
 from tscl.spec import PlannedJob
 
 ROW_LABELS = {"total": "Total mean return", "solved": "% environments solved"}
+# Under a runs x tasks statistic (tscl/reports/runs.py) the aggregate rows mean something else.
+RUN_ROW_LABELS = {
+    "iqm-runs": "IQM over runs x tasks",
+    "mean-runs": "Mean over runs x tasks",
+    "median-runs": "Median over tasks",
+    "optimality-gap": "Optimality gap (lower is better)",
+}
+
+
+def row_label(row: str, stat: str) -> str:
+    if stat in RUN_ROW_LABELS:
+        if row == "total":
+            return RUN_ROW_LABELS[stat]
+        if row == "solved":
+            return "% runs x tasks solved"
+    return ROW_LABELS.get(row, row)
 
 
 def _is_percent(cell: Cell) -> bool:
@@ -63,12 +79,12 @@ def cell_text(cell: Cell, stat: str) -> str:
     return text
 
 
-def _best(cells: list[Cell]) -> set[int]:
+def _best(cells: list[Cell], lower_is_better: bool = False) -> set[int]:
     values = [c.aggregate.value if c.aggregate is not None else None for c in cells]
     present = [v for v in values if v is not None]
     if len(present) < 2 or min(present) == max(present):
         return set()  # nothing to single out (the thesis does not bold rows of equal values)
-    top = max(present)
+    top = min(present) if lower_is_better else max(present)
     return {i for i, v in enumerate(values) if v is not None and v == top}
 
 
@@ -93,20 +109,24 @@ def _table(
     ) + ["Environment / Metric", *(c for c, _ in result.spec.columns)]
     lines = []
     for block, row, cells in _grid(result):
-        best = _best(cells)
+        best = _best(cells, lower_is_better=result.stat == "optimality-gap")
         texts = [
             bold(escape(cell_text(c, result.stat)))
             if i in best
             else escape(cell_text(c, result.stat))
             for i, c in enumerate(cells)
         ]
-        if compare:
+        # a runs x tasks aggregate is not the thesis's total or % solved, a gap not a return
+        comparable = result.stat not in RUN_ROW_LABELS or (
+            row not in ROW_LABELS and result.stat != "optimality-gap"
+        )
+        if compare and comparable:
             texts = [
                 escape(_with_thesis(t, c, thesis.get((c.block, c.row, c.column), (None, None))))
                 for t, c in zip(texts, cells, strict=True)
             ]
         lines.append(
-            ([block] if result.spec.blocks[0][0] else []) + [ROW_LABELS.get(row, row), *texts]
+            ([block] if result.spec.blocks[0][0] else []) + [row_label(row, result.stat), *texts]
         )
     return header, lines
 
@@ -151,8 +171,9 @@ def csv_text(result: TableResult, compare: bool = False) -> str:
             "std",
             "ci_low",
             "ci_high",
+            "jobs_done",
+            "jobs_needed",
             "seeds_done",
-            "seeds_needed",
             "status",
             "thesis_value",
             "thesis_std",
@@ -164,7 +185,7 @@ def csv_text(result: TableResult, compare: bool = False) -> str:
             result.spec.name, result.scale, result.stat, cell.block, cell.row, cell.column,
             "" if a is None else a.value, "" if a is None or a.spread is None else a.spread,
             "" if a is None or a.low is None else a.low, "" if a is None or a.high is None else a.high,
-            len(cell.used), len(cell.needed), cell.status,
+            len(cell.used), len(cell.needed), len(cell.seeds), cell.status,
             *("" if x is None else x for x in thesis.get((cell.block, cell.row, cell.column), (None, None))),
         ])  # fmt: skip
     return buffer.getvalue()
@@ -227,7 +248,7 @@ def explain(result: TableResult) -> str:
         if cell.status == "n/a":
             continue
         where = " / ".join(
-            x for x in (cell.block, ROW_LABELS.get(cell.row, cell.row), cell.column) if x
+            x for x in (cell.block, row_label(cell.row, result.stat), cell.column) if x
         )
         lines.append(
             f"- {where}: {cell.status}; seeds {list(cell.seeds)}; {cell.store_rows} store rows; "

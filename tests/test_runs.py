@@ -1,0 +1,117 @@
+"""Aggregates over runs x tasks with stratified-bootstrap intervals (tscl/reports/runs.py),
+against their published definitions: hand computations, properties only stratification has,
+and rliable's own outputs.
+
+The rliable reference numbers below were computed once with rliable 1.2.0 (arch 6.3.0,
+numpy 1.26) in a separate virtual environment, since rliable is not a tscl dependency:
+`rly.get_interval_estimates({"X": X}, lambda s: np.array([metrics.aggregate_iqm(s)]),
+reps=50000)` after `np.random.seed(0)`, and likewise for aggregate_mean, aggregate_median,
+aggregate_optimality_gap, probability_of_improvement(X, Y) and
+create_performance_profile({"X": X}, [0.25, 0.5, 0.75]). Point estimates must agree exactly;
+interval ends are Monte Carlo estimates from different generators, so they agree within 0.015.
+"""
+
+import numpy as np
+import pytest
+
+from tscl.reports import runs
+
+X = np.array(
+    [
+        [0.625, 0.897, 0.776, 0.225],
+        [0.3, 0.874, 0.005, 0.821],
+        [0.797, 0.468, 0.303, 0.278],
+        [0.255, 0.445, 0.505, 0.553],
+        [0.996, 0.793, 0.622, 0.989],
+    ]
+)  # 5 runs x 4 tasks
+Y = np.array([[0.181, 0.42, 0.112, 0.347], [0.554, 0.385, 0.112, 0.835], [0.391, 0.611, 0.495, 0.222],
+              [0.6, 0.281, 0.17, 0.345], [0.231, 0.405, 0.478, 0.802]])  # fmt: skip
+RLIABLE = {  # statistic: (point, (low, high)) from rliable 1.2.0
+    "iqm-runs": (0.5887, (0.41959750000000007, 0.7444999999999999)),
+    "mean-runs": (0.57635, (0.46030000000000004, 0.6920512500000001)),
+    "median-runs": (0.5839000000000001, (0.43979750000000006, 0.7203999999999999)),
+    "optimality-gap": (0.4236500000000001, (0.3079487499999999, 0.5397)),
+}
+RLIABLE_POI = (0.7400000000000001, (0.5700000000000001, 0.8899999999999999))
+RLIABLE_PROFILE = ([0.9, 0.6, 0.4], [0.75, 0.4, 0.2], [1.0, 0.8, 0.6])
+
+
+def by_task(matrix):
+    return {f"task{t}": matrix[:, t] for t in range(matrix.shape[1])}
+
+
+@pytest.mark.parametrize("name", list(RLIABLE))
+def test_aggregates_agree_with_rliable(name):
+    point, (low, high) = RLIABLE[name]
+    found = runs.estimate(by_task(X), runs.RUN_STATISTICS[name], reps=20000)
+    assert found.value == pytest.approx(point, abs=1e-12)
+    assert found.low == pytest.approx(low, abs=0.015) and found.high == pytest.approx(
+        high, abs=0.015
+    )
+
+
+def test_probability_of_improvement_and_profile_agree_with_rliable():
+    found = runs.probability_of_improvement(by_task(X), by_task(Y), reps=20000)
+    point, (low, high) = RLIABLE_POI
+    assert found.value == pytest.approx(point, abs=1e-12)
+    assert found.low == pytest.approx(low, abs=0.015) and found.high == pytest.approx(
+        high, abs=0.015
+    )
+    value, low, high = runs.performance_profile(by_task(X), np.array([0.25, 0.5, 0.75]), reps=20000)
+    np.testing.assert_allclose(value, RLIABLE_PROFILE[0], atol=1e-12)
+    np.testing.assert_allclose(
+        low, RLIABLE_PROFILE[1], atol=0.051
+    )  # fractions of 20: steps of 0.05
+    np.testing.assert_allclose(high, RLIABLE_PROFILE[2], atol=0.051)
+
+
+def test_the_point_estimates_by_hand():
+    scores = {"a": [0.0, 0.2, 0.4, 1.0], "b": [0.1, 0.3, 0.6, 0.8]}
+    # IQM: the 8 scores sorted 0 .1 .2 .3 .4 .6 .8 1; trim 2 per side -> mean(.2 .3 .4 .6) = .375
+    assert runs.estimate(scores, runs.iqm).value == pytest.approx(0.375)
+    assert runs.estimate(scores, runs.mean).value == pytest.approx(3.4 / 8)
+    # median over tasks of the task means (0.4, 0.45): with two tasks, their mean
+    assert runs.estimate(scores, runs.median).value == pytest.approx(0.425)
+    # gap: 1 - mean(min(score, 1)) = 1 - 3.4 / 8
+    assert runs.estimate(scores, runs.optimality_gap).value == pytest.approx(1 - 3.4 / 8)
+    assert runs.estimate(scores, runs.fraction_above(0.5)).value == pytest.approx(3 / 8)
+
+
+def test_the_bootstrap_resamples_within_each_task_never_across():
+    """Task a's runs all score 0, task b's all 1: every stratified resample has mean 0.5, so the
+    interval is the point. A bootstrap that pooled the runs would draw means from 0 to 1."""
+    found = runs.estimate({"a": [0.0, 0.0, 0.0], "b": [1.0, 1.0, 1.0]}, runs.mean)
+    assert (found.value, found.low, found.high) == (0.5, 0.5, 0.5)
+
+
+def test_the_bootstrap_distribution_matches_exhaustive_enumeration():
+    """Two tasks of two runs: a task's resample mean is a, (a + b) / 2 or b with probability
+    1/4, 1/2, 1/4; the 9 combinations give the exact distribution of the mean of means. Its
+    2.5% and 97.5% quantiles are the smallest and largest values (each has probability 1/16)."""
+    scores = {"a": [0.0, 0.4], "b": [0.2, 1.0]}
+    exact = {}
+    for ma, pa in ((0.0, 0.25), (0.2, 0.5), (0.4, 0.25)):
+        for mb, pb in ((0.2, 0.25), (0.6, 0.5), (1.0, 0.25)):
+            exact[(ma + mb) / 2] = exact.get((ma + mb) / 2, 0.0) + pa * pb
+    found = runs.estimate(scores, runs.mean, reps=20000)
+    assert found.low == pytest.approx(min(exact)) and found.high == pytest.approx(max(exact))
+    # and its mean is the point estimate: the exact distribution's mean
+    assert sum(v * p for v, p in exact.items()) == pytest.approx(found.value)
+
+
+def test_probability_of_improvement_by_hand():
+    # per task P(X > Y) + P(X = Y) / 2 over the 2 x 2 run pairs, averaged over the tasks
+    x = {"a": [1.0, 0.0], "b": [0.5, 0.5]}
+    y = {"a": [0.0, 0.0], "b": [0.5, 1.0]}
+    # a: pairs (1,0) (1,0) (0,0) (0,0) -> 2 wins + 2 ties -> (2 + 1) / 4; b: 2 ties, 2 losses -> 1/4
+    assert runs.probability_of_improvement(x, y).value == pytest.approx((3 / 4 + 1 / 4) / 2)
+    better = runs.probability_of_improvement({"a": [1.0, 0.9]}, {"a": [0.1, 0.2]})
+    assert (better.value, better.low, better.high) == (1.0, 1.0, 1.0)
+
+
+def test_tasks_may_have_different_numbers_of_runs_and_need_at_least_one():
+    found = runs.estimate({"a": [0.0, 1.0, 1.0], "b": [0.5]}, runs.mean)
+    assert found.value == pytest.approx(2.5 / 4)
+    with pytest.raises(ValueError, match="every task needs at least one run"):
+        runs.estimate({"a": [0.5], "b": []}, runs.mean)

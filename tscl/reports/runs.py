@@ -1,0 +1,158 @@
+"""Aggregates over the runs x tasks scores of a report column, with stratified-bootstrap
+confidence intervals (Agarwal et al. 2021, "Deep Reinforcement Learning at the Edge of the
+Statistical Precipice", the methods of the rliable library, computed here with numpy).
+
+A column's scores are, per task, the scores of its runs (seeds): after the last CMDP step, each
+run's mean evaluation return on the task. MiniGrid returns are already normalised (1 is the
+best possible, 0 a failure), so they are used as they are. Runs of different tasks need not be
+related (the None column's are separate single-task jobs) and tasks may have different numbers
+of runs: the stratified bootstrap resamples runs with replacement within each task, never across
+tasks, which is what makes it right for both.
+
+    iqm-runs        interquartile mean of all runs x tasks scores (trims 25% at each end)
+    mean-runs       mean of all scores
+    median-runs     median over tasks of each task's mean score
+    optimality-gap  gamma - mean(min(score, gamma)), gamma = 1: how far below perfect (lower is better)
+
+Intervals are 95% percentile intervals of `REPS` stratified-bootstrap resamples from a fixed
+generator, so a report is reproducible. `probability_of_improvement` is the Mann-Whitney
+estimate P(X > Y) + P(X = Y) / 2 per task, averaged over tasks, with an interval from resampling
+both columns' runs within each task.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+REPS = 2000
+CONFIDENCE = 0.95
+GAMMA = 1.0  # the optimality gap's target score
+
+# scores: per task, an array of shape (reps, runs of that task); -> (reps,) values
+Statistic = Callable[[Sequence[np.ndarray]], np.ndarray]
+
+
+def _flat(scores: Sequence[np.ndarray]) -> np.ndarray:
+    return np.concatenate(scores, axis=-1)
+
+
+def iqm(scores: Sequence[np.ndarray]) -> np.ndarray:
+    return stats.trim_mean(_flat(scores), 0.25, axis=-1)
+
+
+def mean(scores: Sequence[np.ndarray]) -> np.ndarray:
+    return _flat(scores).mean(axis=-1)
+
+
+def median(scores: Sequence[np.ndarray]) -> np.ndarray:
+    return np.median(np.stack([s.mean(axis=-1) for s in scores], axis=-1), axis=-1)
+
+
+def optimality_gap(scores: Sequence[np.ndarray]) -> np.ndarray:
+    return GAMMA - np.minimum(_flat(scores), GAMMA).mean(axis=-1)
+
+
+def fraction_above(threshold: float) -> Statistic:
+    """The performance profile at `threshold`: the fraction of runs x tasks scoring above it."""
+    return lambda scores: (_flat(scores) > threshold).mean(axis=-1)
+
+
+RUN_STATISTICS: dict[str, Statistic] = {
+    "iqm-runs": iqm,
+    "mean-runs": mean,
+    "median-runs": median,
+    "optimality-gap": optimality_gap,
+}
+
+
+@dataclass(frozen=True)
+class Estimate:
+    value: float
+    low: float
+    high: float
+
+
+def _resample(runs: np.ndarray, reps: int, rng: np.random.Generator) -> np.ndarray:
+    """(reps, n) resamples of one task's n runs, with replacement."""
+    return runs[rng.integers(len(runs), size=(reps, len(runs)))]
+
+
+def _interval(values: np.ndarray) -> tuple[float, float]:
+    tail = (1 - CONFIDENCE) / 2 * 100
+    low, high = np.percentile(values, [tail, 100 - tail])
+    return float(low), float(high)
+
+
+def _as_runs(scores: Mapping[str, Sequence[float]]) -> list[np.ndarray]:
+    runs = [np.asarray(v, dtype=float) for v in scores.values()]
+    if not runs or any(len(r) == 0 for r in runs):
+        raise ValueError("every task needs at least one run")
+    return runs
+
+
+def estimate(
+    scores: Mapping[str, Sequence[float]],
+    statistic: Statistic,
+    reps: int = REPS,
+    seed: int = 0,
+) -> Estimate:
+    """`statistic` of the runs x tasks `scores` ({task: runs' scores}) with its 95%
+    stratified-bootstrap interval."""
+    runs = _as_runs(scores)
+    value = float(statistic([r[None] for r in runs])[0])
+    rng = np.random.default_rng(seed)
+    resampled = [_resample(r, reps, rng) for r in runs]
+    return Estimate(value, *_interval(statistic(resampled)))
+
+
+def _improvement(x: Sequence[np.ndarray], y: Sequence[np.ndarray]) -> np.ndarray:
+    """(reps,) average over tasks of P(X > Y) + P(X = Y) / 2 from each task's (reps, n) runs."""
+    per_task = []
+    for a, b in zip(x, y, strict=True):
+        greater = (a[:, :, None] > b[:, None, :]).mean(axis=(1, 2))
+        ties = (a[:, :, None] == b[:, None, :]).mean(axis=(1, 2))
+        per_task.append(greater + 0.5 * ties)
+    return np.mean(per_task, axis=0)
+
+
+def probability_of_improvement(
+    x: Mapping[str, Sequence[float]],
+    y: Mapping[str, Sequence[float]],
+    reps: int = REPS,
+    seed: int = 0,
+) -> Estimate:
+    """P(X > Y): the probability that a run of X beats a run of Y on a task drawn uniformly,
+    over the tasks both have, with its 95% stratified-bootstrap interval (the runs of X and of
+    Y resampled within each task, independently)."""
+    tasks = [t for t in x if t in y]
+    if not tasks:
+        raise ValueError("the two columns share no task")
+    xs, ys = _as_runs({t: x[t] for t in tasks}), _as_runs({t: y[t] for t in tasks})
+    value = float(_improvement([a[None] for a in xs], [b[None] for b in ys])[0])
+    rng = np.random.default_rng(seed)
+    resampled_x = [_resample(a, reps, rng) for a in xs]
+    resampled_y = [_resample(b, reps, rng) for b in ys]
+    return Estimate(value, *_interval(_improvement(resampled_x, resampled_y)))
+
+
+def performance_profile(
+    scores: Mapping[str, Sequence[float]],
+    thresholds: np.ndarray,
+    reps: int = REPS,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(fraction above each threshold, its 95% interval's low, high): the score distribution
+    of the runs x tasks, one bootstrap resample shared by every threshold."""
+    runs = _as_runs(scores)
+    flat = _flat([r[None] for r in runs])[0]
+    value = (flat[None, :] > thresholds[:, None]).mean(axis=1)
+    rng = np.random.default_rng(seed)
+    resampled = _flat([_resample(r, reps, rng) for r in runs])  # (reps, runs x tasks)
+    above = (resampled[:, None, :] > thresholds[None, :, None]).mean(axis=2)  # (reps, T)
+    tail = (1 - CONFIDENCE) / 2 * 100
+    low, high = np.percentile(above, [tail, 100 - tail], axis=0)
+    return value, low, high
