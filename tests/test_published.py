@@ -82,3 +82,37 @@ def test_explain_goes_to_stderr_so_csv_stays_valid():
     rows = list(csv.reader(io.StringIO(result.stdout)))
     assert len({len(r) for r in rows}) == 1  # every line a row of the table
     assert "provenance of gridworld-best" in result.stderr
+
+
+@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+def test_probability_of_improvement_of_two_teachers_on_the_published_rows():
+    """LP over Uniform, one seed each: per task 1 if LP's return is higher, 1/2 if equal, 0
+    otherwise, averaged over the 18 tasks; computed here in SQL from the rows."""
+    db = connect(PUBLISHED)
+    last = (
+        "SELECT e.task, e.mean_return FROM evals e JOIN jobs j USING (job_id) WHERE j.teacher = ? "
+        "AND j.transfer = 'policy' AND j.seed = 1 AND e.step = j.teacher_steps - 1"
+    )
+    lp, uniform = (dict(db.execute(last, [t]).fetchall()) for t in ("lp", "uniform"))
+    assert len(lp) == len(uniform) == 18
+    expected = (
+        sum(1.0 if lp[t] > uniform[t] else 0.5 if lp[t] == uniform[t] else 0.0 for t in lp) / 18
+    )
+    text = _tscl("report", "--table", "gridworld-best", "--results", "results/published",
+                 "--compare-columns", "LP,Uniform", "--format", "csv").stdout  # fmt: skip
+    import csv
+    import io
+
+    (row,) = list(csv.DictReader(io.StringIO(text)))
+    assert (row["x"], row["y"], row["tasks"]) == ("LP", "Uniform", "18")
+    assert float(row["p_x_better"]) == pytest.approx(expected)
+    # one run per task: every resample is the sample itself
+    assert float(row["ci_low"]) == float(row["ci_high"]) == pytest.approx(expected)
+
+
+@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+def test_performance_profiles_of_the_published_rows(tmp_path):
+    _tscl("report", "--table", "gridworld-best", "--results", "results/published",
+                   "--profile", "--out", str(tmp_path / "profiles"))  # fmt: skip
+    assert (tmp_path / "profiles.png").stat().st_size > 10_000
+    assert (tmp_path / "profiles.pdf").exists()

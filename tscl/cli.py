@@ -630,6 +630,23 @@ def report(
             "with --figure learning-curves|teacher-sampling its figure.",
         ),
     ] = None,
+    compare_columns: Annotated[
+        str | None,
+        typer.Option(
+            "--compare-columns",
+            metavar="A,B[,C...]",
+            help="With --table or --experiment: the probability that each column beats each "
+            "later one (runs x tasks, stratified-bootstrap 95% CI) instead of the table.",
+        ),
+    ] = None,
+    profile: Annotated[
+        bool,
+        typer.Option(
+            "--profile",
+            help="With --table or --experiment and --out FILE: performance profiles (fraction of "
+            "runs x tasks above each score) per column, with 95% bands.",
+        ),
+    ] = False,
     results: ResultsOpt = Path("results"),
 ) -> None:
     """Regenerate a thesis table or figure from the store, saying exactly which cells are missing.
@@ -646,6 +663,9 @@ def report(
       tscl report --all --out reports/
       tscl report --experiment my-curriculum --experiments mine.toml --stat iqm
       tscl report --experiment my-curriculum --figure learning-curves --out curves
+      tscl report --table gridworld-best --stat iqm-runs
+      tscl report --table gridworld-best --compare-columns CMDP,LP,Uniform
+      tscl report --table gridworld-best --profile --out figures/profiles
     """
     from tscl.reports.catalog import REPORTS
 
@@ -664,7 +684,9 @@ def report(
             experiments_file=str(experiments),
         )  # fmt: skip
         built = None
-        if experiment is not None:
+        if compare_columns is not None or profile:
+            built = _run_comparison(request, table, experiment, compare_columns, profile, out)
+        elif experiment is not None:
             built = _experiment_report(request, experiment, figure)
         elif all_reports:
             from tscl.reports.index import write_all
@@ -688,7 +710,11 @@ def report(
         from tscl.reports.figures import save
 
         assert out is not None
-        for path in save(built.figure, out):
+        try:
+            written = save(built.figure, out)
+        except OSError as error:
+            raise _fail(UsageError(f"cannot write {out}: {error.strerror}")) from None
+        for path in written:
             stderr.print(f"wrote {path}")
     else:
         _emit(built.text, out)
@@ -734,6 +760,46 @@ def _report_request(
     scale = _report_scale(results, scale)
     request = Request(load_jobs(experiments, scale or None), results, scale)
     return request, chosen
+
+
+def _run_comparison(
+    request: Request,
+    table: str | None,
+    experiment: str | None,
+    compare_columns: str | None,
+    profile: bool,
+    out: Path | None,
+) -> Built:
+    """--compare-columns (a probability-of-improvement table) or --profile (a figure) of a
+    thesis table or an experiment's table."""
+    from tscl.reports.catalog import Built
+    from tscl.reports.comparisons import improvement_table, profile_figure
+    from tscl.reports.tables import TABLES
+
+    if compare_columns is not None and profile:
+        raise UsageError("--compare-columns and --profile: one at a time")
+    if experiment is not None:
+        from tscl.reports.experiment import experiment_table
+
+        spec = experiment_table(request.jobs, experiment)
+    elif table in TABLES:
+        spec = TABLES[table]
+    else:
+        option = "--profile" if profile else "--compare-columns"
+        raise UsageError(f"{option} needs --table (one of {', '.join(TABLES)}) or --experiment")
+    if profile:
+        if out is None:
+            raise UsageError("--profile needs --out FILE (written as .png and .pdf)")
+        fig, left_out = profile_figure(spec, request.jobs, request.results, request.scale)
+        notes = "".join(f"left out: {c} (a task without done runs)\n" for c in left_out)
+        return Built(figure=fig, incomplete=bool(left_out), notes=notes)
+    assert compare_columns is not None
+    names = [c.strip() for c in compare_columns.split(",") if c.strip()]
+    text = improvement_table(
+        spec, request.jobs, request.results, request.scale, names,
+        "csv" if request.format == "csv" else "md",
+    )  # fmt: skip
+    return Built(text=text)
 
 
 def _experiment_report(request: Request, experiment: str, figure: str | None) -> Built:

@@ -100,6 +100,24 @@ def _row_value(row: str, returns: dict[str, float], tasks: Sequence[str]) -> flo
     return returns.get(row)
 
 
+def column_run_scores(
+    spec: TableSpec, jobs: Sequence[PlannedJob], results: Path | str, scale: str
+) -> dict[tuple[str, str], dict[str, list[float]]]:
+    """{(block, column): {task: its runs' scores}}: what the runs x tasks statistics, the
+    probability of improvement and the performance profiles of a table are computed from."""
+    if spec.source == "final":
+        raise UsageError(f"{spec.name}'s cells are medians over evaluation seeds, not runs x tasks")
+    data, _ = _per_job_returns(Path(results), scale, spec.source)
+    found = {}
+    for block, block_filters in spec.blocks:
+        for column, column_filters in spec.columns:
+            filters = {**spec.base, **block_filters, **column_filters}
+            used = [j for j in jobs if matches(j, filters) and j.job_id in data]
+            per_task = column in spec.per_task_columns
+            found[(block, column)] = _run_scores(used, data, spec.tasks, per_task)
+    return found
+
+
 def _run_scores(
     used: Sequence[PlannedJob], data: dict, tasks: Sequence[str], per_task: bool
 ) -> dict[str, list[float]]:

@@ -1,0 +1,125 @@
+"""Reports over a table's runs x tasks (tscl/reports/runs.py): the probability that one column
+improves on another (`tscl report --table NAME --compare-columns A,B`) and performance profiles
+(`tscl report --table NAME --profile --out FILE`), Agarwal et al. 2021's tools for telling
+teachers apart.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Sequence
+from itertools import combinations
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from tscl.errors import UsageError
+from tscl.reports.build import column_run_scores
+from tscl.reports.runs import REPS, performance_profile, probability_of_improvement
+from tscl.reports.tables import TableSpec
+from tscl.spec import PlannedJob
+
+THRESHOLDS = np.linspace(0.0, 1.0, 101)
+
+
+def _checked_columns(spec: TableSpec, names: Sequence[str]) -> list[str]:
+    known = [c for c, _ in spec.columns]
+    unknown = [n for n in names if n not in known]
+    if unknown or len(names) < 2:
+        raise UsageError(
+            f"--compare-columns needs two or more of {spec.name}'s columns ({', '.join(known)}); "
+            f"found {', '.join(names) or 'none'}"
+            + (f" (unknown: {', '.join(unknown)})" if unknown else "")
+        )
+    return list(names)
+
+
+def improvement_table(
+    spec: TableSpec,
+    jobs: Sequence[PlannedJob],
+    results: Path | str,
+    scale: str,
+    columns: Sequence[str],
+    fmt: str = "md",
+) -> str:
+    """P(X > Y) with its 95% stratified-bootstrap interval for every pair of `columns` (in
+    the order given), per block; a pair without a task both have runs for says so."""
+    names = _checked_columns(spec, columns)
+    scores = column_run_scores(spec, jobs, results, scale)
+    rows = []
+    for block, _ in spec.blocks:
+        for x, y in combinations(names, 2):
+            sx = {t: v for t, v in scores[(block, x)].items() if v}
+            sy = {t: v for t, v in scores[(block, y)].items() if v}
+            shared = [t for t in sx if t in sy]
+            runs_x = sum(len(sx[t]) for t in shared)
+            runs_y = sum(len(sy[t]) for t in shared)
+            if not shared:
+                rows.append((block, x, y, None, len(shared), runs_x, runs_y))
+                continue
+            found = probability_of_improvement(sx, sy)
+            rows.append((block, x, y, found, len(shared), runs_x, runs_y))
+    if fmt == "csv":
+        buffer = io.StringIO()
+        writer = csv.writer(buffer)
+        writer.writerow(["table", "scale", "block", "x", "y", "p_x_better", "ci_low", "ci_high",
+                         "tasks", "runs_x", "runs_y"])  # fmt: skip
+        for block, x, y, found, tasks, rx, ry in rows:
+            values = ("", "", "") if found is None else (found.value, found.low, found.high)
+            writer.writerow([spec.name, scale, block, x, y, *values, tasks, rx, ry])
+        return buffer.getvalue()
+    blocks = spec.blocks[0][0] != ""
+    out = [
+        f"### Probability of improvement: {spec.title} ({spec.label}, scale {scale})", "",
+        f"P(X > Y): the chance that a run of X scores higher than a run of Y on a task drawn "
+        f"uniformly (ties count half), with a 95% stratified-bootstrap interval ({REPS} "
+        "resamples). An interval above 0.5 says X is better; one containing 0.5 says the runs "
+        "cannot tell them apart.", "",
+        "| " + ("block | " if blocks else "") + "X | Y | P(X > Y) | 95% CI | tasks | runs X | runs Y |",
+        "|" + "---|" * (8 if blocks else 7),
+    ]  # fmt: skip
+    for block, x, y, found, tasks, rx, ry in rows:
+        shown = (
+            ("no shared task", "") if found is None
+            else (f"{found.value:.2f}", f"[{found.low:.2f}, {found.high:.2f}]")
+        )  # fmt: skip
+        cells = [*([block] if blocks else []), x, y, *shown, str(tasks), str(rx), str(ry)]
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def profile_figure(
+    spec: TableSpec, jobs: Sequence[PlannedJob], results: Path | str, scale: str
+) -> tuple[plt.Figure, list[str]]:
+    """Performance profiles: per block, a line per column with runs for every task, the fraction
+    of runs x tasks whose score exceeds each threshold in [0, 1], with its 95% band. Returns the
+    figure and the columns left out (a task without runs)."""
+    scores = column_run_scores(spec, jobs, results, scale)
+    blocks = [b for b, _ in spec.blocks]
+    fig, axes = plt.subplots(
+        1, len(blocks), figsize=(max(7.0, 5.5 * len(blocks)), 4.5), squeeze=False
+    )
+    left_out = []
+    for ax, block in zip(axes[0], blocks, strict=True):
+        for column, _ in spec.columns:
+            column_scores = scores[(block, column)]
+            if not column_scores or any(not v for v in column_scores.values()):
+                left_out.append(f"{block + ' / ' if block else ''}{column}")
+                continue
+            value, low, high = performance_profile(column_scores, THRESHOLDS)
+            (line,) = ax.plot(THRESHOLDS, value, label=column)
+            ax.fill_between(THRESHOLDS, low, high, color=line.get_color(), alpha=0.2)
+        ax.set_xlabel("score threshold (mean evaluation return)")
+        ax.set_ylabel("fraction of runs x tasks above")
+        ax.set_title(block or spec.title)
+        ax.set_ylim(0, 1)
+        if ax.lines:
+            ax.legend(fontsize="small")
+    fig.suptitle(f"Performance profiles ({spec.name}, {spec.label}, scale {scale})")
+    fig.tight_layout()
+    return fig, left_out
