@@ -116,3 +116,16 @@ def test_performance_profiles_of_the_published_rows(tmp_path):
                    "--profile", "--out", str(tmp_path / "profiles"))  # fmt: skip
     assert (tmp_path / "profiles.png").stat().st_size > 10_000
     assert (tmp_path / "profiles.pdf").exists()
+
+
+@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+def test_power_of_the_thesiss_closest_pair_from_its_own_spread():
+    """PTR (4.44 ± 0.33) vs EMA (4.35 ± 0.42), the thesis's best two observations with policy
+    transfer: the published store has one seed of neither, so sigma is the thesis's, pooled."""
+    from tscl.reports.power import seeds_needed
+
+    text = _tscl("report", "--table", "gridworld-transfer", "--power", "--results",
+                 "results/published").stdout  # fmt: skip
+    row = next(line for line in text.splitlines() if line.startswith("| Policy | PTR | EMA |"))
+    sigma = ((0.33**2 + 0.42**2) / 2) ** 0.5
+    assert f"| +0.09 | {sigma:.2f} (thesis) | {seeds_needed(0.09, sigma)} | 3 (too few) |" in row

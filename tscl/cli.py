@@ -639,6 +639,14 @@ def report(
             "later one (runs x tasks, stratified-bootstrap 95% CI) instead of the table.",
         ),
     ] = None,
+    power: Annotated[
+        bool,
+        typer.Option(
+            "--power",
+            help="With --table: how many seeds per column a t-test needs to separate each pair "
+            "of neighbouring columns at the thesis's difference with 80% power.",
+        ),
+    ] = False,
     profile: Annotated[
         bool,
         typer.Option(
@@ -666,6 +674,7 @@ def report(
       tscl report --table gridworld-best --stat iqm-runs
       tscl report --table gridworld-best --compare-columns CMDP,LP,Uniform
       tscl report --table gridworld-best --profile --out figures/profiles
+      tscl report --table gridworld-transfer --power
     """
     from tscl.reports.catalog import REPORTS
 
@@ -684,7 +693,9 @@ def report(
             experiments_file=str(experiments),
         )  # fmt: skip
         built = None
-        if compare_columns is not None or profile:
+        if power:
+            built = _power_report(request, table)
+        elif compare_columns is not None or profile:
             built = _run_comparison(request, table, experiment, compare_columns, profile, out)
         elif experiment is not None:
             built = _experiment_report(request, experiment, figure)
@@ -760,6 +771,22 @@ def _report_request(
     scale = _report_scale(results, scale)
     request = Request(load_jobs(experiments, scale or None), results, scale)
     return request, chosen
+
+
+def _power_report(request: Request, table: str | None) -> Built:
+    from tscl.reports.catalog import Built
+    from tscl.reports.power import markdown, power_rows
+    from tscl.reports.tables import TABLES
+
+    if table not in TABLES:
+        raise UsageError(f"--power needs --table, one of {', '.join(TABLES)}")
+    spec = TABLES[table]
+    rows = power_rows(spec, request.jobs, request.results, request.scale)
+    short = [r for r in rows if r.seeds is not None and r.seeds > r.seeds_declared]
+    notes = (
+        f"{len(short)} of {len(rows)} column pairs need more seeds than declared\n" if short else ""
+    )
+    return Built(text=markdown(spec, request.scale, rows), notes=notes)
 
 
 def _run_comparison(

@@ -73,7 +73,7 @@ class TableResult:
         return list(seen)
 
 
-def _per_job_returns(results: Path, scale: str, source: str) -> tuple[dict, dict[str, int]]:
+def per_job_returns(results: Path, scale: str, source: str) -> tuple[dict, dict[str, int]]:
     connection = connect(results)
     counts: dict[str, int] = defaultdict(int)
     if source == "last":
@@ -107,7 +107,7 @@ def column_run_scores(
     probability of improvement and the performance profiles of a table are computed from."""
     if spec.source == "final":
         raise UsageError(f"{spec.name}'s cells are medians over evaluation seeds, not runs x tasks")
-    data, _ = _per_job_returns(Path(results), scale, spec.source)
+    data, _ = per_job_returns(Path(results), scale, spec.source)
     found = {}
     for block, block_filters in spec.blocks:
         for column, column_filters in spec.columns:
@@ -202,7 +202,7 @@ def build_table(
             f"tasks scores; use {', '.join(STATISTICS)}"
         )
     aggregate = STATISTICS.get(stat)
-    data, counts = _per_job_returns(Path(results), scale, spec.source)
+    data, counts = per_job_returns(Path(results), scale, spec.source)
     cells = []
     for block, block_filters in spec.blocks:
         for row in spec.rows:

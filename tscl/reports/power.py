@@ -1,0 +1,145 @@
+"""How many seeds it takes to tell two columns of a table apart (`tscl report --power`).
+
+The test: a two-sided two-sample t-test on the per-seed total mean returns of two columns
+(equal seeds per column, equal variances), at significance `ALPHA` = 0.05. Its power with n
+seeds per column is P(|T| > t_crit) for T noncentral-t with 2n - 2 degrees of freedom and
+noncentrality d * sqrt(n / 2), where d = difference / sigma (Cohen's d); `seeds_needed` is the
+smallest n reaching the target power (80% by default). The textbook values are d = 0.8 -> 26,
+d = 0.5 -> 64, d = 0.2 -> 394 seeds per column (Cohen 1988, table 2.4.1).
+
+The difference is the thesis's between the two columns' totals (the effect size it reports);
+sigma is the per-seed standard deviation of the total, pooled over the two columns, from the
+store where each column has two or more seeds there, else from the thesis's own "± std".
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from itertools import pairwise
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from tscl.reports.build import build_table, per_job_returns
+from tscl.reports.tables import TableSpec
+from tscl.reports.thesis import thesis_cells
+from tscl.spec import PlannedJob
+
+ALPHA = 0.05
+POWER = 0.8
+MAX_SEEDS = 10_000
+
+
+def power(effect: float, sigma: float, seeds: int, alpha: float = ALPHA) -> float:
+    """The power of the two-sided two-sample t-test with `seeds` per column."""
+    if seeds < 2:
+        return 0.0
+    if sigma == 0:
+        return 1.0 if effect != 0 else 0.0
+    df = 2 * seeds - 2
+    noncentrality = abs(effect) / sigma * math.sqrt(seeds / 2)
+    critical = stats.t.ppf(1 - alpha / 2, df)
+    return float(
+        stats.nct.sf(critical, df, noncentrality) + stats.nct.cdf(-critical, df, noncentrality)
+    )
+
+
+def seeds_needed(
+    effect: float, sigma: float, target: float = POWER, alpha: float = ALPHA
+) -> int | None:
+    """The fewest seeds per column for the test to reach `target` power; None past MAX_SEEDS
+    (no difference, or one far below the noise)."""
+    if effect == 0:
+        return None
+    low, high = 2, 2
+    while power(effect, sigma, high, alpha) < target:  # bracket, then bisect: power grows with n
+        if high >= MAX_SEEDS:
+            return None
+        low, high = high, min(2 * high, MAX_SEEDS)
+    while low < high:
+        middle = (low + high) // 2
+        if power(effect, sigma, middle, alpha) >= target:
+            high = middle
+        else:
+            low = middle + 1
+    return high
+
+
+@dataclass(frozen=True)
+class PowerRow:
+    block: str
+    x: str
+    y: str
+    difference: float  # the thesis's total of x minus y
+    sigma: float | None
+    sigma_source: str  # "store (n seeds)", "thesis" or "none"
+    seeds: int | None  # needed per column
+    seeds_declared: int  # what the experiments file runs per column
+
+
+def _spread(values: Sequence[float]) -> float | None:
+    return float(np.std(values, ddof=1)) if len(values) >= 2 else None
+
+
+def power_rows(
+    spec: TableSpec, jobs: Sequence[PlannedJob], results: Path | str, scale: str
+) -> list[PowerRow]:
+    """Per block, each column against the next one in the thesis's order of total (the
+    closest pairs, the hardest to separate)."""
+    thesis = thesis_cells(spec.name)
+    table = build_table(spec, jobs, results, scale, "max")
+    data, _ = per_job_returns(Path(results), scale, spec.source)
+    rows = []
+    for block, _ in spec.blocks:
+        totals = [
+            (column, thesis[(block, "total", column)])
+            for column, _ in spec.columns
+            if thesis.get((block, "total", column), (None, None))[0] is not None
+        ]
+        totals.sort(key=lambda item: -item[1][0])
+        for (x, (vx, sx)), (y, (vy, sy)) in pairwise(totals):
+            cx, cy = table.cell(block, "total", x), table.cell(block, "total", y)
+            store = [_spread(_per_seed_totals(c.used, data, spec.tasks)) for c in (cx, cy)]
+            if all(s is not None for s in store):
+                sigma = math.sqrt((store[0] ** 2 + store[1] ** 2) / 2)  # type: ignore[operator]
+                source = f"store ({min(len(cx.seeds), len(cy.seeds))}+ seeds)"
+            elif sx is not None and sy is not None:
+                sigma, source = math.sqrt((sx**2 + sy**2) / 2), "thesis"
+            else:
+                sigma, source = None, "none"
+            needed = None if sigma is None else seeds_needed(vx - vy, sigma)
+            declared = min(len(cx.needed), len(cy.needed))
+            rows.append(PowerRow(block, x, y, vx - vy, sigma, source, needed, declared))
+    return rows
+
+
+def _per_seed_totals(job_ids: Sequence[str], data: dict, tasks: Sequence[str]) -> list[float]:
+    """The per-seed totals behind a total cell (its jobs' sums over the table's tasks)."""
+    return [float(sum(data[j][t] for t in tasks)) for j in job_ids if set(data[j]) >= set(tasks)]
+
+
+def markdown(spec: TableSpec, scale: str, rows: Sequence[PowerRow]) -> str:
+    blocks = spec.blocks[0][0] != ""
+    out = [
+        f"### Seeds needed to tell columns apart: {spec.title} ({spec.label}, scale {scale})", "",
+        f"Two-sided two-sample t-test on per-seed totals, alpha {ALPHA}, power {POWER:.0%}; "
+        "difference: the thesis's totals; sigma: the per-seed std of the total (pooled), from the "
+        "store where both columns have 2+ seeds, else the thesis's ± std.", "",
+        "| " + ("block | " if blocks else "") + "X | Y | thesis difference | sigma (from) | seeds needed per column | declared |",
+        "|" + "---|" * (7 if blocks else 6),
+    ]  # fmt: skip
+    for r in rows:
+        sigma = "–" if r.sigma is None else f"{r.sigma:.2f} ({r.sigma_source})"
+        needed = (
+            "no spread known" if r.sigma is None
+            else "more than 10,000" if r.seeds is None
+            else str(r.seeds)
+        )  # fmt: skip
+        warn = " (too few)" if r.seeds is not None and r.seeds > r.seeds_declared else ""
+        cells = [*([r.block] if blocks else []), r.x, r.y, f"{r.difference:+.2f}", sigma, needed,
+                 f"{r.seeds_declared}{warn}"]  # fmt: skip
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
