@@ -30,3 +30,23 @@ def test_edge_cases():
     assert seeds_needed(1e-4, 1.0) is None  # beyond 10,000 seeds
     assert power(1.0, 0.0, 2) == 1.0 and power(0.5, 1.0, 1) == 0.0
     assert math.isclose(power(-0.5, 1.0, 64), power(0.5, 1.0, 64))
+
+
+def test_plan_warns_when_an_experiments_seeds_cannot_separate_its_columns(tmp_path):
+    """gridworld-transfer declares 3 seeds per column; at the thesis's differences and spreads
+    only ALP vs RH (+1.01, sigma 0.29: 3 seeds) can be told apart (docs/reports.md)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    result = subprocess.run(
+        [str(Path(sys.executable).parent / "tscl"), "plan", "experiments.toml", "--scale", "thesis",
+         "--only", "experiment=gridworld-transfer", "--results", str(tmp_path / "none")],
+        cwd=root, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    assert (
+        "warning: gridworld-transfer: 17 of 18 neighbouring column pairs cannot be told apart "
+        "with 3 seeds per column" in result.stderr
+    )
+    assert "gridworld-teacher-reward" not in result.stderr  # only the experiment asked for

@@ -422,6 +422,39 @@ def plan(
             stderr.print(
                 f"  {name}  {_cost_text(entry['core_hours'], entry['unknown'])}", highlight=False
             )
+    chosen = parse_only(only or []).get("experiment")
+    for warning in _power_warnings(file, scale, selected, results, chosen):
+        stderr.print(warning, highlight=False)
+
+
+def _power_warnings(
+    file: Path, scale: str | None, selected: list, results: Path, chosen: set[str] | None
+) -> list[str]:
+    """For each thesis table named like a selected experiment (those of `--only experiment=`
+    when given): how many of its neighbouring column pairs the declared seeds cannot tell apart
+    at the thesis's differences (80% power, tscl/reports/power.py)."""
+    from tscl.dsl import load_jobs
+    from tscl.reports.power import power_rows
+    from tscl.reports.tables import TABLES
+
+    experiments = {e for job in selected for e in job.experiments}
+    names = sorted((experiments & chosen if chosen else experiments) & set(TABLES))
+    if not names:
+        return []
+    jobs = load_jobs(file, scale)
+    label = jobs[0].spec.scale if jobs else ""
+    warnings = []
+    for name in names:
+        rows = [r for r in power_rows(TABLES[name], jobs, results, label) if r.sigma is not None]
+        short = [r for r in rows if r.seeds is None or r.seeds > r.seeds_declared]
+        if short:
+            declared = sorted({r.seeds_declared for r in short})
+            warnings.append(
+                f"warning: {name}: {len(short)} of {len(rows)} neighbouring column pairs cannot be "
+                f"told apart with {'/'.join(map(str, declared))} seeds per column at the "
+                f"thesis's differences (80% power; tscl report --table {name} --power)"
+            )
+    return warnings
 
 
 def _cost_by_experiment(rows: list[dict], chosen: set[str] | None) -> dict:
