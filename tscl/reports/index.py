@@ -7,6 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from tscl.atomic import atomic_write_bytes
+from tscl.errors import UsageError
 from tscl.reports.catalog import FIGURE, REPORTS, Request
 from tscl.reports.figures import save
 
@@ -19,7 +20,11 @@ def write_all(request: Request, out: Path) -> tuple[Path, list[str], bool]:
     parts = [f"# tscl reports (scale {request.scale}, stat {request.stat})", ""]
     empty, incomplete = [], False
     for report in REPORTS.values():
-        built = report.build(request)
+        try:
+            built = report.build(request)
+        except UsageError as error:  # e.g. a runs x tasks --stat on the generality table
+            parts += [f"### {report.title} ({report.label})", "", f"Not built: {error}", ""]
+            continue
         incomplete |= built.incomplete
         if report.kind == FIGURE:
             assert built.figure is not None
