@@ -115,3 +115,26 @@ def test_tasks_may_have_different_numbers_of_runs_and_need_at_least_one():
     assert found.value == pytest.approx(2.5 / 4)
     with pytest.raises(ValueError, match="every task needs at least one run"):
         runs.estimate({"a": [0.5], "b": []}, runs.mean)
+
+
+def test_compare_columns_reads_names_that_contain_commas():
+    from tscl.errors import UsageError
+    from tscl.reports.comparisons import split_columns
+    from tscl.reports.tables import TableSpec
+
+    spec = TableSpec(
+        "t",
+        "tab:t",
+        "T",
+        columns=(("teacher=lp, transfer=policy", {}), ("A", {}), ("B", {})),
+        rows=("total",),
+    )
+    assert split_columns(spec, "teacher=lp, transfer=policy,B") == [
+        "teacher=lp, transfer=policy",
+        "B",
+    ]
+    assert split_columns(spec, "A,B") == ["A", "B"]
+    with pytest.raises(UsageError, match="unknown: 'C'"):
+        split_columns(spec, "A,C")
+    with pytest.raises(UsageError, match="two or more"):
+        split_columns(spec, "A")

@@ -854,9 +854,8 @@ def _run_comparison(
         notes = "".join(f"left out: {c} (a task without done runs)\n" for c in left_out)
         return Built(figure=fig, incomplete=bool(left_out), notes=notes)
     assert compare_columns is not None
-    names = [c.strip() for c in compare_columns.split(",") if c.strip()]
     text = improvement_table(
-        spec, request.jobs, request.results, request.scale, names,
+        spec, request.jobs, request.results, request.scale, compare_columns,
         "csv" if request.format == "csv" else "md",
     )  # fmt: skip
     return Built(text=text)

@@ -27,16 +27,23 @@ from tscl.spec import PlannedJob
 THRESHOLDS = np.linspace(0.0, 1.0, 101)
 
 
-def _checked_columns(spec: TableSpec, names: Sequence[str]) -> list[str]:
+def split_columns(spec: TableSpec, text: str) -> list[str]:
+    """`--compare-columns`'s comma-separated column names, read against the table's own names
+    (an experiment's columns contain commas: "teacher=lp, transfer=policy")."""
     known = [c for c, _ in spec.columns]
-    unknown = [n for n in names if n not in known]
-    if unknown or len(names) < 2:
+    names, current = [], ""
+    for part in text.split(","):
+        current = f"{current},{part}" if current else part
+        if current.strip() in known:
+            names.append(current.strip())
+            current = ""
+    if current.strip() or len(names) < 2:
         raise UsageError(
-            f"--compare-columns needs two or more of {spec.name}'s columns ({', '.join(known)}); "
-            f"found {', '.join(names) or 'none'}"
-            + (f" (unknown: {', '.join(unknown)})" if unknown else "")
+            f"--compare-columns needs two or more of {spec.name}'s columns, comma-separated "
+            f"({'; '.join(known)}); found {text!r}"
+            + (f" (unknown: {current.strip()!r})" if current.strip() else "")
         )
-    return list(names)
+    return names
 
 
 def improvement_table(
@@ -44,12 +51,12 @@ def improvement_table(
     jobs: Sequence[PlannedJob],
     results: Path | str,
     scale: str,
-    columns: Sequence[str],
+    columns: str,
     fmt: str = "md",
 ) -> str:
     """P(X > Y) with its 95% stratified-bootstrap interval for every pair of `columns` (in
     the order given), per block; a pair without a task both have runs for says so."""
-    names = _checked_columns(spec, columns)
+    names = split_columns(spec, columns)
     scores = column_run_scores(spec, jobs, results, scale)
     rows = []
     for block, _ in spec.blocks:
