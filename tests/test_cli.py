@@ -24,7 +24,7 @@ def test_bad_input_exits_2_with_the_location_and_writes_nothing(tmp_path):
     for command in ("run", "plan"):
         done = tscl(command, str(bad), "--results", str(results))
         assert done.returncode == 2
-        assert f"{bad}:2: experiment.a.teacher: unknown value 'ppo2'" in done.stderr
+        assert f"{bad}:2: experiment.a.teacher: unknown teacher 'ppo2'" in done.stderr
         assert done.stdout == ""
     assert not results.exists()
     grid = write_grid(tmp_path)

@@ -34,7 +34,7 @@ from tscl.rl.student import Student, TrainStats, make_student, suite_student_con
 from tscl.seeding import int_seeds, numpy_generator, torch_generator
 from tscl.spec import JobSpec, evaluation_tasks, teacher_tasks
 from tscl.teachers import Teacher, make_teacher
-from tscl.teachers.base import History
+from tscl.teachers.base import Choice, History
 from tscl.teachers.pca import flat_weights
 
 
@@ -115,6 +115,7 @@ def step(
     t = state.step
     choice = state.teacher.choose(state.history(), numpy_generator(spec.seed, "teacher", t))
     tasks = teacher_tasks(spec)
+    _check_choice(spec, choice, len(tasks))
     task = tasks[choice.task_index]
     if spec.transfer == "reward" and state.chosen and choice.task_index != state.chosen[-1]:
         state.student = make_student(
@@ -154,6 +155,23 @@ def step(
         t, task, choice.task_index, reward, choice.observation, choice.probabilities,
         state.total_student_steps, stats, evals,
     )  # fmt: skip
+
+
+def _check_choice(spec: JobSpec, choice: Choice, num_tasks: int) -> None:
+    """A teacher's (a plugin's, above all) choice is a task index and a distribution over the
+    tasks; anything else fails the job with this message instead of a confusing one later."""
+    index = choice.task_index
+    if isinstance(index, bool) or not isinstance(index, int | np.integer):
+        raise ValueError(f"teacher {spec.teacher!r} chose {index!r}, not a task index")
+    if not 0 <= index < num_tasks:
+        raise ValueError(
+            f"teacher {spec.teacher!r} chose task index {index}; valid: 0 to {num_tasks - 1}"
+        )
+    if np.shape(choice.probabilities) != (num_tasks,):
+        raise ValueError(
+            f"teacher {spec.teacher!r} gave probabilities of shape "
+            f"{np.shape(choice.probabilities)}; expected ({num_tasks},), one per task"
+        )
 
 
 def eval_seed(spec: JobSpec, step: int) -> int:

@@ -31,10 +31,14 @@ from tscl.spec import (
     evaluation_tasks,
     teacher_tasks,
 )
-from tscl.teachers import OBSERVATIONS, TEACHERS
+from tscl.teachers import OBSERVATIONS
+from tscl.teachers.registry import PluginError, check_plugin, is_builtin
 
 SUBTABLES: dict[str, type] = {"student": StudentConfig, "teacher_ppo": TeacherPPOConfig}
-_RESERVED = {"scale", "algorithm_version", *SUBTABLES}
+# not plain keys: `teacher_params` is a free-form table (a plugin's), `teacher_version` is read
+# from the plugin's class
+_RESERVED = {"scale", "algorithm_version", "teacher_params", "teacher_version", *SUBTABLES}
+PLUGIN_PARAMS = "teacher_params"
 _SPEC_TYPES = {k: v for k, v in typing.get_type_hints(JobSpec).items() if k not in _RESERVED}
 # `resources` reads like a sub-table but is not part of the spec (tscl.spec.Resources).
 _SUB_TYPES = {
@@ -247,9 +251,14 @@ def _flatten(
     document: Document, where: tuple[str, ...], table: Mapping[str, Any]
 ) -> Iterable[tuple[str, Any]]:
     """(dotted key, value) for every parameter; rejects unknown keys and sub-tables."""
-    allowed_top = [*_SPEC_TYPES, *_SUB_TYPES]
+    allowed_top = [*_SPEC_TYPES, *_SUB_TYPES, PLUGIN_PARAMS]
     for key, value in table.items():
-        if key in _SUB_TYPES:
+        if key == PLUGIN_PARAMS:  # a plugin teacher's own keys, checked against its class later
+            if not isinstance(value, dict):
+                raise document.error((*where, key), f"expected a table, found {_describe(value)}")
+            for sub_key, sub_value in value.items():
+                yield f"{key}.{sub_key}", sub_value
+        elif key in _SUB_TYPES:
             if not isinstance(value, dict):
                 raise document.error((*where, key), f"expected a table, found {_describe(value)}")
             for sub_key, sub_value in value.items():
@@ -294,6 +303,13 @@ def _is_set_of_tasks(key: str, value: list) -> bool:
 
 def _check(document: Document, where: tuple[str, ...], key: str, value: Any) -> Any:
     """The value converted to the parameter's type, or a DSLError saying expected vs found."""
+    if key.startswith(PLUGIN_PARAMS + "."):  # any TOML scalar; the plugin's class checks names
+        if isinstance(value, str | int | float | bool):
+            return value
+        where = where if where[-1] == key.split(".")[-1] else (*where, *key.split("."))
+        raise document.error(
+            where, f"expected a string, number or boolean, found {_describe(value)}"
+        )
     expected = _expected_type(key)
     if expected is bool:
         ok = isinstance(value, bool)
@@ -331,7 +347,6 @@ _NON_NEGATIVE = (
     "teacher_ppo.micro_batch",
 )
 _CHOICES: dict[str, Any] = {
-    "teacher": lambda: sorted(TEACHERS),
     "observation": lambda: OBSERVATIONS,
     "reward": lambda: REWARDS,
     "transfer": lambda: TRANSFERS,
@@ -373,6 +388,28 @@ def _build_spec(
     def fail(key: str, message: str) -> DSLError:
         return document.error((*where, *key.split(".")), message)
 
+    plugin_params = {
+        k.split(".", 1)[1]: v for k, v in values.items() if k.startswith(PLUGIN_PARAMS + ".")
+    }
+    values = {k: v for k, v in values.items() if not k.startswith(PLUGIN_PARAMS + ".")}
+    teacher = values.get("teacher", JobSpec.teacher)
+    version = ""
+    if is_builtin(teacher):
+        # teacher_params are a plugin's: a built-in teacher in the same grid (a baseline beside
+        # the plugin) leaves them out, unless one names a key of the spec (a likely mistake)
+        for key in plugin_params:
+            if key in _SPEC_TYPES or key in SUBTABLES:
+                raise fail(
+                    f"{PLUGIN_PARAMS}.{key}",
+                    f"teacher_params is for plugin teachers; built-in {teacher!r} takes {key!r} "
+                    "as a key of the experiment itself (docs/teachers.md)",
+                )
+        plugin_params = {}
+    else:
+        try:
+            _, version = check_plugin(teacher, plugin_params)
+        except PluginError as error:
+            raise fail("teacher", str(error)) from None
     for key, value in values.items():
         if key in _CHOICES and value not in (choices := tuple(_CHOICES[key]())):
             raise fail(key, f"unknown value {value!r}; allowed: {', '.join(choices)}")
@@ -385,6 +422,8 @@ def _build_spec(
         if key in _NON_NEGATIVE and value < 0:
             raise fail(key, f"expected an integer >= 0, found {value}")
     top = {k: v for k, v in values.items() if "." not in k}
+    top["teacher_params"] = tuple(sorted(plugin_params.items()))
+    top["teacher_version"] = version
     subs = {
         t: {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith(t + ".")}
         for t in SUBTABLES

@@ -42,6 +42,9 @@ def _value(job: PlannedJob, key: str) -> set[str]:
         return set(job.experiments)
     if key == "job":
         return {job.job_id}
+    if key.startswith("teacher_params."):  # a plugin's parameter; None where it has none
+        node = dict(job.spec.teacher_params).get(key.split(".", 1)[1])
+        return {str(node)}
     node = _spec_dict(job.spec)
     for part in key.split("."):
         node = node[part]

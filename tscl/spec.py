@@ -46,7 +46,7 @@ class Resources:
 # Keys added after the version-2 job ids were first published: at their default they are left
 # out of the id, so adding them did not change the id of any job that does not use them.
 _OMITTED_AT_DEFAULT = {
-    "": ("tasks", "eval_tasks"),  # top-level keys
+    "": ("tasks", "eval_tasks", "teacher_params", "teacher_version"),  # top-level keys
     "student": ("micro_batch",),
     "teacher_ppo": ("micro_batch",),
 }
@@ -73,6 +73,10 @@ class JobSpec:
     0 (the thesis) keeps each task's own limit. The smoke scale sets it so that CPU tests need
     not play football's 3,000-frame full games.
 
+    teacher: a built-in teacher's name, an installed plugin's entry-point name (group
+    `tscl.teachers`) or a plugin class as "package.module:ClassName"; teacher_params: the
+    plugin's constructor parameters; teacher_version: its class's `version`.
+
     Teacher parameters (docs/teachers.md): alpha (EMA observation), fast_alpha and slow_alpha
     (FS-EMA), pca_components and pca_rounds (PCA observation and its weight dataset), window
     (`window` teacher), buffer_size (`thompson`), epsilon (exploration of `lp` and `window`),
@@ -82,6 +86,10 @@ class JobSpec:
     suite: str = "minigrid"
     backend: str = ""
     teacher: str = "none"
+    # a plugin teacher's constructor parameters, sorted (key, value) pairs, and the version its
+    # class declares (tscl/teachers/registry.py): both in the job id
+    teacher_params: tuple[tuple[str, Any], ...] = ()
+    teacher_version: str = ""
     observation: str = "ptr"
     reward: str = "source"
     transfer: str = "policy"
@@ -150,6 +158,8 @@ class JobSpec:
         for key in ("sequence", "tasks", "eval_tasks"):
             if key in data:
                 data[key] = tuple(data[key])
+        if "teacher_params" in data:
+            data["teacher_params"] = tuple((k, v) for k, v in data["teacher_params"])
         return cls(
             student=StudentConfig(**student), teacher_ppo=TeacherPPOConfig(**teacher), **data
         )
@@ -158,10 +168,13 @@ class JobSpec:
         return {key: getattr(self, key) for key in AXIS_KEYS}
 
     def flat(self) -> dict[str, Any]:
-        """Every key of the spec, sub-tables as dotted keys (`student.learning_rate`), JSON values."""
+        """Every key of the spec, sub-tables and a plugin's teacher_params as dotted keys
+        (`student.learning_rate`, `teacher_params.explore`), JSON values."""
         flat: dict[str, Any] = {}
         for key, value in self.to_dict().items():
-            if isinstance(value, dict):
+            if key == "teacher_params":  # a plugin's: one dotted key per parameter
+                flat.update({f"{key}.{name}": v for name, v in value})
+            elif isinstance(value, dict):
                 flat.update({f"{key}.{sub}": v for sub, v in value.items()})
             else:
                 flat[key] = value
@@ -177,7 +190,7 @@ def differing_keys(specs: Sequence[JobSpec], among: Sequence[str] | None = None)
     what tells the jobs apart, for `tscl plan`'s columns, the progress lines, an experiment's
     report columns and the error about two jobs in one report cell."""
     flats = [spec.flat() for spec in specs]
-    keys = among if among is not None else (list(flats[0]) if flats else [])
+    keys = among if among is not None else list(dict.fromkeys(k for f in flats for k in f))
     return [k for k in keys if len({json.dumps(f.get(k), sort_keys=True) for f in flats}) > 1]
 
 

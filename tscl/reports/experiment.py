@@ -23,7 +23,7 @@ from tscl.reports.tables import TableSpec
 from tscl.spec import PlannedJob, differing_keys, evaluation_tasks
 
 # Parameters that never make a column: they label or place a job, they do not compare.
-_NOT_COMPARED = {"seed", "scale", "algorithm_version", "backend"}
+_NOT_COMPARED = {"seed", "scale", "algorithm_version", "backend", "teacher_version"}
 EXPERIMENT_FIGURES = ("learning-curves", "teacher-sampling")
 
 
@@ -47,7 +47,7 @@ def _columns(jobs: Sequence[PlannedJob], keys: Sequence[str]) -> list[tuple[str,
     combos: dict[tuple, dict] = {}
     for job in jobs:
         flat = job.spec.flat()
-        combos.setdefault(tuple(repr(flat[k]) for k in keys), {k: flat[k] for k in keys})
+        combos.setdefault(tuple(repr(flat.get(k)) for k in keys), {k: flat.get(k) for k in keys})
     columns = []
     for filters in combos.values():
         if len(keys) == 1:

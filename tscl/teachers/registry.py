@@ -1,9 +1,11 @@
 """The teachers by name, each listed once, and how a job's spec becomes a teacher.
 
 A teacher class is constructed as `Class(tasks, **parameters)`: `tasks` is the tuple of task
-names it chooses among, and each further constructor parameter is read from the job's spec by
-its name (`epsilon`, `window`, `teacher_ppo`, ...), so a teacher sees its own parameters and
-nothing else of the job. One parameter is built here instead: `pca_basis`, the PCA
+names it chooses among. A built-in teacher's further constructor parameters are read from the
+job's spec by their names (`epsilon`, `window`, `teacher_ppo`, ...), so a teacher sees its own
+parameters and nothing else of the job. A plugin teacher (`teacher = "package.module:Class"`
+or an installed package's entry point in the group `tscl.teachers`) gets the experiment's
+`teacher_params` table instead, checked against its constructor when the file is read. One parameter is built here instead: `pca_basis`, the PCA
 observation's basis (tscl/teachers/pca.py), fitted from the spec (or read back from the job's
 folder) when the job observes "pca".
 """
@@ -33,9 +35,89 @@ TEACHERS: dict[str, str] = {
 _BUILT_HERE = ("pca_basis",)
 
 
+PROTOCOL = ("choose", "update", "state_dict", "load_state_dict")
+ENTRY_POINT_GROUP = "tscl.teachers"
+
+
+class PluginError(ValueError):
+    """A plugin teacher that cannot be used: its import, methods, parameters or version."""
+
+
+def is_builtin(name: str) -> bool:
+    return name in TEACHERS
+
+
+def installed_plugins() -> dict[str, str]:
+    """Entry points of installed packages, group `tscl.teachers`: {name: "module:Class"}."""
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def teacher_path(name: str) -> str:
+    """ "module:Class" of a built-in name, an installed plugin's name or a path as given."""
+    if name in TEACHERS:
+        return TEACHERS[name]
+    plugins = installed_plugins() if ":" not in name else {}
+    if name in plugins:
+        return plugins[name]
+    if ":" not in name:
+        installed = f"; installed: {', '.join(plugins)}" if plugins else ""
+        raise PluginError(
+            f"unknown teacher {name!r}; built-in: {', '.join(TEACHERS)}{installed}; or a class "
+            'of your own as "package.module:ClassName"'
+        )
+    return name
+
+
 def teacher_class(name: str) -> type:
-    module, _, attribute = TEACHERS[name].partition(":")
-    return getattr(importlib.import_module(module), attribute)
+    module, _, attribute = teacher_path(name).partition(":")
+    try:
+        found = getattr(importlib.import_module(module), attribute)
+    except ImportError as error:
+        raise PluginError(f"teacher {name!r}: cannot import {module!r}: {error}") from None
+    except AttributeError:
+        raise PluginError(f"teacher {name!r}: module {module!r} has no {attribute!r}") from None
+    if not isinstance(found, type):
+        raise PluginError(f"teacher {name!r}: {attribute!r} is not a class")
+    return found
+
+
+def check_plugin(name: str, params: dict[str, Any]) -> tuple[type, str]:
+    """The plugin's class and its declared version, once its methods and its constructor's
+    parameters are checked against `params`; a PluginError says what is wrong."""
+    cls = teacher_class(name)
+    missing = [m for m in PROTOCOL if not callable(getattr(cls, m, None))]
+    if missing:
+        raise PluginError(
+            f"teacher {name!r} lacks the teacher protocol's {', '.join(missing)} "
+            "(tscl/teachers/base.py, docs/teachers.md)"
+        )
+    version = getattr(cls, "version", None)
+    if not isinstance(version, str | int) or isinstance(version, bool) or version == "":
+        raise PluginError(
+            f'teacher {name!r} declares no version: give the class `version = "1"` and change '
+            "it whenever its choices change, so results of different versions never mix"
+        )
+    signature = inspect.signature(cls)
+    names = list(signature.parameters)
+    if not names or names[0] != "tasks":
+        raise PluginError(f"teacher {name!r}: the constructor's first parameter must be `tasks`")
+    accepted = signature.parameters
+    takes_any = any(p.kind is p.VAR_KEYWORD for p in accepted.values())
+    for key in params:
+        if key not in accepted and not takes_any:
+            raise PluginError(
+                f"teacher {name!r} takes no parameter {key!r}; its parameters: "
+                + (", ".join(n for n in names[1:]) or "none")
+            )
+    required = [
+        n for n, p in list(accepted.items())[1:]
+        if p.default is p.empty and p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)
+    ]  # fmt: skip
+    if absent := [n for n in required if n not in params]:
+        raise PluginError(f"teacher {name!r} needs teacher_params {', '.join(absent)} (no default)")
+    return cls, str(version)
 
 
 def teacher_parameters(cls: type) -> tuple[str, ...]:
@@ -50,6 +132,8 @@ def make_teacher(spec: JobSpec, tasks: tuple[str, ...], folder: Path | None = No
     """The teacher of `spec` over `tasks`. `folder`: where the job keeps files it derives from
     its spec (the PCA basis); None keeps them in memory only."""
     cls = teacher_class(spec.teacher)
+    if not is_builtin(spec.teacher):  # a plugin: the experiment's teacher_params, nothing else
+        return cls(tasks, **dict(spec.teacher_params))
     fields = {f.name for f in dataclasses.fields(JobSpec)}
     parameters: dict[str, Any] = {}
     for name in teacher_parameters(cls):

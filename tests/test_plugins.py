@@ -1,0 +1,153 @@
+"""Teachers of your own (docs/teachers.md, "Write your own teacher"): the example plugin through
+`tscl run` and `tscl report`, its identity, and the clear errors of a plugin that cannot work."""
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from tscl.dsl import Document, expand
+from tscl.errors import DSLError
+from tscl.runner import run_job
+from tscl.store import JobStore, connect
+
+ROOT = Path(__file__).resolve().parent.parent
+TSCL = str(Path(sys.executable).parent / "tscl")
+
+GOOD = """
+import numpy as np
+from tscl.teachers import Choice, History
+
+class First:
+    version = "1"
+    def __init__(self, tasks, index=0):
+        self.num_tasks, self.index = len(tasks), index
+    def choose(self, history, rng):
+        p = np.zeros(self.num_tasks); p[self.index % self.num_tasks] = 1.0
+        return Choice(self.index, p, np.zeros(0))
+    def update(self, history, reward): pass
+    def state_dict(self): return {}
+    def load_state_dict(self, state): pass
+
+class NoVersion(First):
+    version = None
+
+class NoUpdate:
+    version = "1"
+    def __init__(self, tasks): pass
+    def choose(self, history, rng): pass
+    def state_dict(self): return {}
+    def load_state_dict(self, state): pass
+
+class Needs(First):
+    def __init__(self, tasks, width):
+        super().__init__(tasks)
+"""
+
+
+@pytest.fixture
+def plugin(tmp_path, monkeypatch):
+    (tmp_path / "my_teachers.py").write_text(GOOD)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return tmp_path
+
+
+def grid(teacher, params=""):
+    return textwrap.dedent(f"""
+        [experiment.mine]
+        teacher = "{teacher}"
+        tasks = ["Empty-5x5", "DoorKey-5x5"]
+        teacher_steps = 2
+        student_steps = 32
+        eval_episodes = 1
+        final_eval_seeds = 0
+        student = {{number_of_actors = 2, unroll_length = 16, hidden_sizes = [[8]]}}
+        {params}
+    """)
+
+
+def test_the_example_plugin_runs_through_tscl_run_and_report(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "examples")}
+    args = ["examples/weakest_task.toml", "--scale", "smoke", "--results", str(tmp_path)]
+    run = subprocess.run(
+        [TSCL, "run", *args, "--yes"], cwd=ROOT, env=env, capture_output=True, text=True
+    )
+    assert run.returncode == 0, run.stderr
+    db = connect(tmp_path)
+    teachers = dict(
+        db.execute(
+            "SELECT teacher, count(*) FROM jobs WHERE status = 'done' GROUP BY ALL"
+        ).fetchall()
+    )
+    assert teachers == {"weakest_task_teacher:WeakestTask": 2, "uniform": 2}
+    steps = db.execute(
+        "SELECT count(*) FROM steps s JOIN jobs j USING (job_id) WHERE j.teacher <> 'uniform'"
+    ).fetchone()
+    assert steps == (6,)  # 2 seeds x 3 CMDP steps
+    report = subprocess.run(
+        [TSCL, "report", "--experiment", "weakest-task", "--experiments", "examples/weakest_task.toml", *args[1:]],
+        cwd=ROOT, env=env, capture_output=True, text=True,
+    )  # fmt: skip
+    assert report.returncode == 0, report.stderr
+    assert "teacher=weakest_task_teacher:WeakestTask, teacher_params.explore=0.2" in report.stdout
+
+
+def test_the_job_id_covers_the_path_the_parameters_and_the_version(plugin, monkeypatch):
+    ids = {
+        expand(Document.parse(grid(teacher, params)))[0].job_id
+        for teacher, params in [
+            ("my_teachers:First", ""),
+            ("my_teachers:First", "teacher_params = {index = 1}"),
+            ("my_teachers:Needs", "teacher_params = {width = 1}"),
+        ]
+    }
+    assert len(ids) == 3
+    first = expand(Document.parse(grid("my_teachers:First")))[0]
+    assert first.spec.teacher_version == "1"
+    import my_teachers
+
+    monkeypatch.setattr(my_teachers.First, "version", "2")
+    assert expand(Document.parse(grid("my_teachers:First")))[0].job_id != first.job_id
+
+
+@pytest.mark.parametrize(
+    ("teacher", "params", "message"),
+    [
+        ("nowhere:Teacher", "", "cannot import 'nowhere'"),
+        ("my_teachers:Missing", "", "module 'my_teachers' has no 'Missing'"),
+        ("my_teachers:NoUpdate", "", "lacks the teacher protocol's update"),
+        ("my_teachers:NoVersion", "", "declares no version"),
+        ("my_teachers:First", "teacher_params = {depth = 2}", "takes no parameter 'depth'; its parameters: index"),
+        ("my_teachers:Needs", "", "needs teacher_params width"),
+        ("bandit", "", "unknown teacher 'bandit'; built-in: none, uniform"),
+    ],
+)  # fmt: skip
+def test_a_plugin_that_cannot_work_is_a_clear_error_at_plan_time(plugin, teacher, params, message):
+    with pytest.raises(DSLError, match=message) as error:
+        expand(Document.parse(grid(teacher, params)))
+    assert error.value.key == "experiment.mine.teacher" and error.value.line == 3
+
+
+def test_a_built_in_teacher_refuses_its_own_key_in_teacher_params():
+    with pytest.raises(DSLError, match="built-in 'lp' takes 'epsilon' as a key of the experiment"):
+        expand(Document.parse(grid("lp", "teacher_params = {epsilon = 0.1}")))
+
+
+def test_an_invalid_task_index_is_a_recorded_job_failure(plugin, tmp_path):
+    (job,) = expand(Document.parse(grid("my_teachers:First", "teacher_params = {index = 5}")))
+    assert run_job(job.spec, tmp_path / "store") == "failed"
+    error = JobStore(tmp_path / "store", job.job_id).job_row()["error"]
+    assert "chose task index 5; valid: 0 to 1" in error
+
+
+def test_an_installed_package_names_its_teacher_through_an_entry_point(plugin, monkeypatch):
+    from tscl.teachers import registry
+
+    monkeypatch.setattr(registry, "installed_plugins", lambda: {"first": "my_teachers:First"})
+    (job,) = expand(Document.parse(grid("first")))
+    assert (job.spec.teacher, job.spec.teacher_version) == ("first", "1")
+    with pytest.raises(DSLError, match="installed: first"):
+        expand(Document.parse(grid("second")))
