@@ -72,6 +72,7 @@ def page(results: Path) -> str:
             f"| {host} | {version} |"
         )
     lines += differences(db, results)
+    lines += curricula(db)
     versions = [
         json.loads(v) for (v,) in db.execute("SELECT DISTINCT versions FROM jobs").fetchall()
     ]
@@ -134,6 +135,85 @@ def differences(db, results: Path) -> list[str]:
                          f"{'-' if theirs is None else f'{theirs:.3f}'} |")  # fmt: skip
     return lines + EXPLANATION
 
+
+_CHOICES = """
+SELECT j.teacher, j.seed, s.task, count(*) AS n,
+       min(s.step) FILTER (WHERE list_max(s.action_probabilities) > 0.95) AS collapsed_at
+FROM steps s JOIN jobs j USING (job_id)
+WHERE j.teacher <> 'none' AND j.transfer = 'policy'
+GROUP BY ALL ORDER BY j.teacher, j.seed, n DESC
+"""
+
+
+def curricula(db) -> list[str]:
+    """Per curriculum job: its total against the thesis's, and how it spread its CMDP steps over
+    the tasks (the most chosen task's share, and the first step whose distribution put more than
+    95% on one task)."""
+    from tscl.reports.thesis import thesis_cells
+
+    thesis = {column: value for (_, row, column), (value, _) in thesis_cells("gridworld-best").items()
+              if row == "total" and value is not None}  # fmt: skip
+    header = {
+        "uniform": "Uniform",
+        "lp": "LP",
+        "thompson": "Thompson",
+        "window": "Window",
+        "ppo": "CMDP",
+    }
+    totals = dict(
+        ((teacher, seed), total)
+        for teacher, seed, total in db.execute(
+            "SELECT j.teacher, j.seed, sum(e.mean_return) FROM evals e JOIN jobs j USING (job_id) "
+            "WHERE j.teacher <> 'none' AND e.step = j.teacher_steps - 1 GROUP BY ALL"
+        ).fetchall()
+    )
+    by_job: dict = {}
+    for teacher, seed, task, n, collapsed in db.execute(_CHOICES).fetchall():
+        entry = by_job.setdefault(
+            (teacher, seed), {"top": (task, n), "steps": 0, "collapsed": None}
+        )
+        entry["steps"] += n
+        if collapsed is not None:
+            first = entry["collapsed"]
+            entry["collapsed"] = collapsed if first is None else min(first, collapsed)
+    lines = [
+        "", "## The curriculum columns against the thesis", "",
+        "Per job (policy transfer): the total mean return after the last CMDP step beside the "
+        "thesis's best of 3 seeds, the task it chose most and in how many of its CMDP steps, and "
+        "the first CMDP step whose task distribution put more than 95% on one task.", "",
+        "| teacher | seed | total | thesis | Δ | most chosen task | its steps | > 95% on one task from step |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]  # fmt: skip
+    for (teacher, seed), entry in sorted(by_job.items()):
+        column = header.get(teacher, teacher)
+        total, reference = totals.get((teacher, seed)), thesis.get(column)
+        delta = "" if total is None or reference is None else f"{total - reference:+.2f}"
+        task, n = entry["top"]
+        collapsed = "never" if entry["collapsed"] is None else str(entry["collapsed"])
+        lines.append(
+            f"| {column} | {seed} | {'' if total is None else f'{total:.2f}'} | "
+            f"{'' if reference is None else f'{reference:.2f}'} | {delta} | {task} | "
+            f"{n} of {entry['steps']} | {collapsed} |"
+        )
+    return lines + CURRICULA_EXPLANATION
+
+
+# What the measurements above say (written by hand from them; update it with them).
+CURRICULA_EXPLANATION = [
+    "",
+    "**What they say (seed 1 only).** The four heuristic teachers end 1.36 to 1.94 above the",
+    "thesis's best of three seeds; why is not investigated yet (LP, Thompson and Window are",
+    "greedy: their distribution is on their current best task at nearly every step by design,",
+    "while the task itself changes). The PPO teacher (PTR, source",
+    "reward, tab:teacherPPO) is far below the thesis (0.60 against 4.44): its task distribution",
+    "put more than 95% on one task (KeyCorridor-S3R2) from CMDP step 16, after 4 of its PPO",
+    "updates (4 transitions each, 4 epochs, learning rate 0.03), and it chose that task in 987",
+    "of its 1,000 steps, so the student trained on one hard task. The thesis's 4.44 ± 0.33 says",
+    "its three seeds did not collapse like this. Not yet known: whether one seed of tscl's teacher",
+    "is unlucky (seeds 2 and 3 will tell) or tscl's PPO teacher differs from the thesis's (its",
+    "implementation's advantage normalisation over 4 transitions, entropy bonus or learning-rate",
+    "schedule are the first places to look).",
+]
 
 # What the measurements above say (written by hand from them; update it with them).
 EXPLANATION = [
