@@ -141,7 +141,7 @@ SELECT j.teacher, j.seed, s.task, count(*) AS n,
        min(s.step) FILTER (WHERE list_max(s.action_probabilities) > 0.95) AS collapsed_at
 FROM steps s JOIN jobs j USING (job_id)
 WHERE j.teacher <> 'none' AND j.transfer = 'policy'
-GROUP BY ALL ORDER BY j.teacher, j.seed, n DESC
+GROUP BY ALL ORDER BY j.teacher, j.seed, n DESC, s.task
 """
 
 
