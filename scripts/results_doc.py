@@ -209,10 +209,14 @@ CURRICULA_EXPLANATION = [
     "put more than 95% on one task (KeyCorridor-S3R2) from CMDP step 16, after 4 of its PPO",
     "updates (4 transitions each, 4 epochs, learning rate 0.03), and it chose that task in 987",
     "of its 1,000 steps, so the student trained on one hard task. The thesis's 4.44 ± 0.33 says",
-    "its three seeds did not collapse like this. Not yet known: whether one seed of tscl's teacher",
-    "is unlucky (seeds 2 and 3 will tell) or tscl's PPO teacher differs from the thesis's (its",
-    "implementation's advantage normalisation over 4 transitions, entropy bonus or learning-rate",
-    "schedule are the first places to look).",
+    "its three seeds did not collapse like this. The collapse needs no signal at all: fed rewards",
+    "that carry none (every task's return uniform in [0, 0.3]), the teacher with tab:teacherPPO's",
+    "settings puts more than 95% on one task within 4 to 13 CMDP steps for each of 5 seeds, with",
+    "or without advantage normalisation, and with a learning rate of 0.003 none of the 5 does",
+    "within 40 steps (`scripts/teacher_collapse.py`). So it is Adam at the table's learning rate",
+    "of 0.03 on 4-transition batches, as tscl implements tab:teacherPPO. What the thesis's",
+    "implementation did differently (its optimizer's settings, network initialisation or",
+    "learning-rate schedule) is not known; seeds 2 and 3 will show whether seed 1 is typical.",
 ]
 
 # What the measurements above say (written by hand from them; update it with them).
