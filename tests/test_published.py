@@ -129,3 +129,20 @@ def test_power_of_the_thesiss_closest_pair_from_its_own_spread():
     row = next(line for line in text.splitlines() if line.startswith("| Policy | PTR | EMA |"))
     sigma = ((0.33**2 + 0.42**2) / 2) ** 0.5
     assert f"| +0.09 | {sigma:.2f} (thesis) | {seeds_needed(0.09, sigma)} | 3 (too few) |" in row
+
+
+@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+def test_under_the_optimality_gap_the_lowest_gap_and_the_most_solved_are_bold():
+    text = _tscl("report", "--table", "gridworld-best", "--results", "results/published",
+                 "--stat", "optimality-gap").stdout  # fmt: skip
+    rows = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in text.splitlines()
+            if line.startswith("| ")}  # fmt: skip
+
+    def bold_is(row, pick):
+        values = {i: float(c.strip(" *").split()[0].rstrip("%")) for i, c in enumerate(rows[row])
+                  if c.strip()[0].isdigit() or c.strip().startswith("**")}  # fmt: skip
+        bold = {i for i, c in enumerate(rows[row]) if "**" in c}
+        return bold == {i for i, v in values.items() if v == pick(values.values())}
+
+    assert bold_is("Optimality gap (lower is better)", min)
+    assert bold_is("% runs x tasks solved", max)

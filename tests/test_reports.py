@@ -337,14 +337,14 @@ def test_every_cell_of_a_table_is_there_and_the_none_total_is_not_applicable(sto
 
 
 def test_total_and_solved_both_need_every_task():
-    from tscl.reports.build import _row_value
+    from tscl.reports.build import row_value
 
     returns = {"Empty-5x5": 0.5, "DoorKey-5x5": 0.0, "FourRooms": 0.25}
     tasks = tuple(returns)
-    assert _row_value("total", returns, tasks) == 0.75
-    assert _row_value("solved", returns, tasks) == pytest.approx(2 / 3)  # 0.0 is not solved
+    assert row_value("total", returns, tasks) == 0.75
+    assert row_value("solved", returns, tasks) == pytest.approx(2 / 3)  # 0.0 is not solved
     for row in ("total", "solved"):  # one task missing: no value, for either row
-        assert _row_value(row, returns, (*tasks, "Empty-6x6")) is None
-    assert _row_value("solved", {}, ()) is None
-    assert _row_value("FourRooms", returns, tasks) == 0.25
-    assert _row_value("Empty-6x6", returns, tasks) is None
+        assert row_value(row, returns, (*tasks, "Empty-6x6")) is None
+    assert row_value("solved", {}, ()) is None
+    assert row_value("FourRooms", returns, tasks) == 0.25
+    assert row_value("Empty-6x6", returns, tasks) is None

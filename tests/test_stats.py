@@ -53,6 +53,12 @@ def test_iqm_drops_a_quarter_at_each_end():
 
 def test_every_statistic_is_registered_by_its_cli_name():
     assert {"max": maximum, "mean": mean, "iqm": interquartile_mean} == STATISTICS
+    from tscl.cli import Statistic
+    from tscl.reports.runs import RUN_LABELS, RUN_STATISTICS
+
+    # the CLI lists its --stat choices without importing scipy; they must be the registries'
+    assert [s.value for s in Statistic] == [*STATISTICS, *RUN_STATISTICS]
+    assert set(RUN_LABELS) == set(RUN_STATISTICS)
 
 
 def test_the_mean_interval_is_the_percentile_bootstrap_by_enumeration():

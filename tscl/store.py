@@ -274,12 +274,11 @@ def connect(root: Path | str = "results") -> duckdb.DuckDBPyConnection:
         if files:
             paths = ", ".join("'" + str(f).replace("'", "''") + "'" for f in files)
             source = f"read_parquet([{paths}], union_by_name = true)"
-            columns = [
-                row[0] for row in connection.execute(f"DESCRIBE SELECT * FROM {source}").fetchall()
-            ]
-            connection.execute(
-                f"CREATE VIEW {table} AS SELECT {_select_list(table, columns)} FROM {source}"
-            )
+            selected = "*"
+            if table in RENAMED_COLUMNS:  # only these can hold old names: read the footers once
+                described = connection.execute(f"DESCRIBE SELECT * FROM {source}").fetchall()
+                selected = _select_list(table, [row[0] for row in described])
+            connection.execute(f"CREATE VIEW {table} AS SELECT {selected} FROM {source}")
         else:
             connection.register(f"_empty_{table}", SCHEMAS[table].empty_table())
             connection.execute(f"CREATE VIEW {table} AS SELECT * FROM _empty_{table}")

@@ -89,7 +89,7 @@ def per_job_returns(results: Path, scale: str, source: str) -> tuple[dict, dict[
     return data, counts
 
 
-def _row_value(row: str, returns: dict[str, float], tasks: Sequence[str]) -> float | None:
+def row_value(row: str, returns: dict[str, float], tasks: Sequence[str]) -> float | None:
     """A job's value in `row`: "total" (sum of the tasks' mean returns) and "solved" (the
     fraction of the tasks with mean return > 0) need every one of `tasks`; a task row its own."""
     if row in ("total", "solved"):
@@ -172,7 +172,7 @@ def _generality_value(
 ) -> float:
     """Median over the evaluation seeds of the total mean return or the fraction solved."""
     row = "total" if column.startswith("Total") else "solved"
-    values = [_row_value(row, returns, tasks) for returns in per_seed.values()]
+    values = [row_value(row, returns, tasks) for returns in per_seed.values()]
     return float(np.median([v for v in values if v is not None]))
 
 
@@ -220,8 +220,9 @@ def build_table(
                 used = [j for j in needed if j.job_id in data]
                 if not (per_task and row in ("solved", "total")):  # one job per task and seed
                     _one_job_per_seed(f"{block or spec.name}/{row}/{column}", used)
-                values: dict[int, float] = {}
+                values: dict[int, float] = {}  # per seed, what the per-seed statistic takes
                 result: Aggregate | None = None
+                seeds: set[int] | None = None  # the seeds that went in, where not `values`'s
                 if spec.source == "final":
                     values = {
                         j.spec.seed: _generality_value(column, data[j.job_id], spec.tasks)
@@ -229,24 +230,25 @@ def build_table(
                     }
                 elif per_task and row == "solved":
                     result = _solved_by_best_seed(used, data, spec.tasks)
-                    values = {j.spec.seed: 0.0 for j in used}  # the seeds that went in
+                    seeds = {j.spec.seed for j in used}
                 else:
                     for j in used:
-                        value = _row_value(
+                        value = row_value(
                             row if not per_task else j.spec.task, data[j.job_id], spec.tasks
                         )
                         if value is not None:
                             values[j.spec.seed] = value
                 if by_runs:
                     result = _by_runs(row, stat, _run_scores(used, data, spec.tasks, per_task))
-                elif result is None and not (per_task and row == "solved") and values:
+                elif seeds is None and values:
                     assert aggregate is not None
                     result = aggregate(np.array(list(values.values())))
                 cells.append(
                     Cell(
                         block, row, column, result,
                         tuple(j.job_id for j in needed), tuple(j.job_id for j in used),
-                        tuple(sorted(values)), sum(counts[j.job_id] for j in used),
+                        tuple(sorted(values if seeds is None else seeds)),
+                        sum(counts[j.job_id] for j in used),
                         counted="jobs" if per_task and row in ("solved", "total") else "seeds",
                     )
                 )  # fmt: skip

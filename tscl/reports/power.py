@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from tscl.reports.build import build_table, per_job_returns
+from tscl.reports.build import build_table, per_job_returns, row_value
 from tscl.reports.tables import TableSpec
 from tscl.reports.thesis import thesis_cells
 from tscl.spec import PlannedJob
@@ -118,7 +118,8 @@ def power_rows(
 
 def _per_seed_totals(job_ids: Sequence[str], data: dict, tasks: Sequence[str]) -> list[float]:
     """The per-seed totals behind a total cell (its jobs' sums over the table's tasks)."""
-    return [float(sum(data[j][t] for t in tasks)) for j in job_ids if set(data[j]) >= set(tasks)]
+    totals = (row_value("total", data[job_id], tasks) for job_id in job_ids)
+    return [t for t in totals if t is not None]
 
 
 def markdown(spec: TableSpec, scale: str, rows: Sequence[PowerRow]) -> str:

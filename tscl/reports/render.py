@@ -9,23 +9,19 @@ from collections.abc import Callable, Sequence
 
 from tscl.plan import shortest_selection
 from tscl.reports.build import Cell, TableResult
+from tscl.reports.runs import LOWER_IS_BETTER, RUN_LABELS
 from tscl.reports.thesis import thesis_cells
 from tscl.spec import PlannedJob
 
 ROW_LABELS = {"total": "Total mean return", "solved": "% environments solved"}
-# Under a runs x tasks statistic (tscl/reports/runs.py) the aggregate rows mean something else.
-RUN_ROW_LABELS = {
-    "iqm-runs": "IQM over runs x tasks",
-    "mean-runs": "Mean over runs x tasks",
-    "median-runs": "Median over tasks",
-    "optimality-gap": "Optimality gap (lower is better)",
-}
 
 
 def row_label(row: str, stat: str) -> str:
-    if stat in RUN_ROW_LABELS:
+    """Under a runs x tasks statistic (tscl/reports/runs.py) the aggregate rows mean something
+    else, and say so."""
+    if stat in RUN_LABELS:
         if row == "total":
-            return RUN_ROW_LABELS[stat]
+            return RUN_LABELS[stat]
         if row == "solved":
             return "% runs x tasks solved"
     return ROW_LABELS.get(row, row)
@@ -109,7 +105,8 @@ def _table(
     ) + ["Environment / Metric", *(c for c, _ in result.spec.columns)]
     lines = []
     for block, row, cells in _grid(result):
-        best = _best(cells, lower_is_better=result.stat == "optimality-gap")
+        # a gap is better low; the fraction solved stays better high under any statistic
+        best = _best(cells, lower_is_better=result.stat in LOWER_IS_BETTER and row != "solved")
         texts = [
             bold(escape(cell_text(c, result.stat)))
             if i in best
@@ -117,8 +114,8 @@ def _table(
             for i, c in enumerate(cells)
         ]
         # a runs x tasks aggregate is not the thesis's total or % solved, a gap not a return
-        comparable = result.stat not in RUN_ROW_LABELS or (
-            row not in ROW_LABELS and result.stat != "optimality-gap"
+        comparable = result.stat not in RUN_LABELS or (
+            row not in ROW_LABELS and result.stat not in LOWER_IS_BETTER
         )
         if compare and comparable:
             texts = [

@@ -67,6 +67,14 @@ RUN_STATISTICS: dict[str, Statistic] = {
     "median-runs": median,
     "optimality-gap": optimality_gap,
 }
+# What a table's aggregate row is called under each (tscl/reports/render.py).
+RUN_LABELS: dict[str, str] = {
+    "iqm-runs": "IQM over runs x tasks",
+    "mean-runs": "Mean over runs x tasks",
+    "median-runs": "Median over tasks",
+    "optimality-gap": "Optimality gap (lower is better)",
+}
+LOWER_IS_BETTER = {"optimality-gap"}
 
 
 @dataclass(frozen=True)
