@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import math
 import subprocess
 import sys
 import tarfile
@@ -54,6 +55,7 @@ from tscl.rl.evaluate import evaluate
 suite = get_suite("minigrid")
 model = make_student(suite, StudentConfig(), torch.Generator().manual_seed(0)).model
 model.load_state_dict(torch.load(sys.argv[1]))
+evaluate(model, suite, suite.tasks, 1, seed=1)  # warm up: imports, compiled code, caches
 best = float("inf")
 for _ in range(int(sys.argv[2])):
     start = time.perf_counter()
@@ -113,16 +115,25 @@ def evaluation_row(label: str, model, args, pool: EvalPool) -> dict[str, float]:
     # warm up: the environment pools and the shard workers, as in a running job
     evaluate(model, arrays_suite, tasks, EPISODES, seed=1)
     evaluate(model, arrays_suite, tasks, EPISODES, seed=1, pool=pool)
-    row = {"before": before_seconds(model, args.before, args.repeats) or float("nan")}
-    row["minigrid"], _ = best_of(
-        args.repeats, lambda: evaluate(model, reference_suite, tasks, EPISODES, seed=0)
-    )
-    row["arrays"], results = best_of(
-        args.repeats, lambda: evaluate(model, arrays_suite, tasks, EPISODES, seed=0)
-    )
-    row["arrays x2"], sharded = best_of(
-        args.repeats, lambda: evaluate(model, arrays_suite, tasks, EPISODES, seed=0, pool=pool)
-    )
+    # Round-robin over the columns, best of `repeats` each: this VM's speed drifts by a third
+    # from minute to minute, and interleaving lets every column see the same drift.
+    columns = {
+        "before": lambda: before_seconds(model, args.before, 1),
+        "minigrid": lambda: evaluate(model, reference_suite, tasks, EPISODES, seed=0),
+        "arrays": lambda: evaluate(model, arrays_suite, tasks, EPISODES, seed=0),
+        "arrays x2": lambda: evaluate(model, arrays_suite, tasks, EPISODES, seed=0, pool=pool),
+    }
+    row = dict.fromkeys(columns, float("inf"))
+    outputs = {}
+    for _ in range(args.repeats):
+        for name, run in columns.items():
+            start = time.perf_counter()
+            outputs[name] = run()
+            seconds = time.perf_counter() - start
+            if name == "before":  # timed inside its subprocess (None: unknown commit)
+                seconds = outputs[name] if outputs[name] is not None else float("nan")
+            row[name] = seconds if math.isnan(seconds) else min(row[name], seconds)
+    results, sharded = outputs["arrays"], outputs["arrays x2"]
     assert sharded == results, "sharded evaluation must give the same rows"
     before = row["before"]
     print(

@@ -129,3 +129,81 @@ def test_networks_other_than_the_mlp_use_fixed_chunks():
     whole = policy.logits(np.arange(9), obs)
     assert np.array_equal(policy.logits(np.arange(3), obs[:3]), whole[:3])
     assert isinstance(row_policy(_model(), 4), IncrementalMLPPolicy)
+
+
+def _turning_observations():
+    """DoorKey-5x5 seen while the agent turns left eight times: every observation after the
+    fourth repeats one the episode has already seen (the agent's direction is its only change)."""
+    env = SUITE.make_vec(["DoorKey-5x5"], int_seeds(4, "turns", count=1))
+    observations, cells = [env.reset().copy()], []
+    for _ in range(8):
+        obs, *_ = env.step(np.array([0]))
+        observations.append(obs.copy())
+        cells.append(env.changed_cells.copy())
+    return observations, cells
+
+
+def test_the_memo_recalls_seen_observations_instead_of_recomputing_them():
+    observations, cells = _turning_observations()
+    slots = np.arange(1)
+    with_memo = IncrementalMLPPolicy(_model(), 1)
+    without = IncrementalMLPPolicy(_model(), 1, memo_entries=0)
+    tail_rows = []
+    plain_tail = with_memo._tail
+    with_memo._tail = lambda rows: tail_rows.append(rows.shape[0]) or plain_tail(rows)
+    with_memo.start(slots, observations[0])
+    without.start(slots, observations[0])
+    for obs, changed in zip(observations[1:], cells, strict=True):
+        assert np.array_equal(
+            with_memo.logits(slots, obs, changed), without.logits(slots, obs, changed)
+        )
+    # four directions: the start and three turns run the network, the next five are recalled
+    assert len(tail_rows) == 4
+
+
+def test_fingerprints_updated_from_changes_equal_the_fingerprint_of_the_whole_observation():
+    observations, cells = _turning_observations()
+    slots = np.arange(1)
+    policy = IncrementalMLPPolicy(_model(), 1)
+    policy.start(slots, observations[0])
+    for obs, changed in zip(observations[1:], cells, strict=True):
+        policy.logits(slots, obs, changed)
+        fresh = IncrementalMLPPolicy(_model(), 1)
+        fresh.start(slots, obs)
+        assert np.array_equal(policy.fingerprint, fresh.fingerprint)
+    # the four directions: four different fingerprints
+    firsts = []
+    for obs in observations[:4]:
+        fresh = IncrementalMLPPolicy(_model(), 1)
+        fresh.start(slots, obs)
+        firsts.append(tuple(fresh.fingerprint[0]))
+    assert len(set(firsts)) == 4
+
+
+def test_a_restarted_slot_forgets_its_memo():
+    observations, cells = _turning_observations()
+    policy = IncrementalMLPPolicy(_model(), 1)
+    policy.start(np.arange(1), observations[0])
+    for obs, changed in zip(observations[1:4], cells[:3], strict=True):
+        policy.logits(np.arange(1), obs, changed)
+    assert policy.memo_filled.sum() == 4
+    # a new episode in the slot: only its own first observation is remembered
+    policy.start(np.arange(1), observations[1])
+    assert policy.memo_filled.sum() == 1
+
+
+def test_memo_entries_must_be_a_power_of_two():
+    with pytest.raises(ValueError, match="power of two"):
+        IncrementalMLPPolicy(_model(), 1, memo_entries=24)
+
+
+def test_evaluation_returns_are_the_same_with_and_without_the_memo(monkeypatch):
+    from tscl.rl import evaluate as evaluation
+
+    model = _model()
+    plan = evaluation.episode_plan(SUITE, ["DoorKey-6x6", "FourRooms", "KeyCorridor-S3R1"], 8, 3)
+    with_memo = evaluation.episode_returns(model, SUITE, plan)
+    monkeypatch.setattr(
+        evaluation, "row_policy", lambda m, slots: IncrementalMLPPolicy(m, slots, memo_entries=0)
+    )
+    assert np.array_equal(evaluation.episode_returns(model, SUITE, plan), with_memo)

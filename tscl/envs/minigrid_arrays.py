@@ -51,6 +51,7 @@ from tscl.envs.suite import episode_cutoff
 
 BACKEND_NAME = "arrays"
 SUPPORTED_OBJECTS = frozenset((EMPTY, WALL, DOOR, KEY, BALL, GOAL))
+_SUPPORTED = np.isin(np.arange(256), list(SUPPORTED_OBJECTS))  # by object index
 # KeyCorridor tasks end with success when the agent picks up the ball (minigrid's
 # KeyCorridorEnv.step compares the carried object with the level's one ball).
 _PICKUP_BALL_ENDS = "KeyCorridor"
@@ -121,8 +122,9 @@ class ArrayMiniGridVecEnv:
             raise ValueError(f"{self.env_ids[i]}: levels that start carrying are not supported")
         layout = self._grid[i]
         draw_layout(grid, self._pad, layout)
-        found = set(np.unique(layout[: grid.width, : grid.height, 0]).tolist())
-        if not found <= SUPPORTED_OBJECTS:
+        objects = layout[: grid.width, : grid.height, 0]
+        if not _SUPPORTED[objects].all():
+            found = set(np.unique(objects).tolist())
             names = sorted(IDX_TO_OBJECT[t] for t in found - SUPPORTED_OBJECTS)
             raise ValueError(f"{self.env_ids[i]}: objects {names} are not supported")
         self._x[i], self._y[i] = env.agent_pos

@@ -19,6 +19,7 @@ FullyObsWrapper plus padding element for element on every task.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import chain
 
 import gymnasium as gym
 import minigrid  # noqa: F401  (registers the MiniGrid-* environments)
@@ -79,12 +80,12 @@ def _skip_partial_view() -> None:
 def draw_layout(grid, pad: np.ndarray, layout: np.ndarray) -> None:
     """Write minigrid `grid`'s encoding (FullyObsWrapper's image without the agent) into the
     (25, 25, 3) `layout`, padded with `pad` beyond the grid."""
+    width, height = grid.width, grid.height
+    # one list of codes and one array write: half the cost of a numpy write per object
+    codes = [_EMPTY if obj is None else obj.encode() for obj in grid.grid]
+    cells = np.fromiter(chain.from_iterable(codes), np.uint8, 3 * width * height)
     layout[:, :] = pad
-    layout[: grid.width, : grid.height] = _EMPTY
-    width = grid.width
-    for k, obj in enumerate(grid.grid):
-        if obj is not None:
-            layout[k % width, k // width] = obj.encode()
+    layout[:width, :height] = cells.reshape(height, width, 3).transpose(1, 0, 2)
 
 
 def make_minigrid_env(env_id: str) -> gym.Env:

@@ -111,22 +111,61 @@ def fixed_point_shift(weight: torch.Tensor, inputs: int) -> int:
     return weight_bits - math.ceil(math.log2(largest))
 
 
+# Each slot remembers the logits of its last MEMO_ENTRIES distinct observations (direct-mapped
+# by fingerprint): an untrained student turns and steps back and forth, and in the thesis's
+# evaluation 52% of the rows whose input changed had an observation their episode had already
+# seen (measured: 391,353 rows recomputed, 187,083 with 32 entries, 137,085 with unlimited ones).
+MEMO_ENTRIES = 32
+_FINGERPRINT_STREAMS = 2  # two 64-bit Zobrist fingerprints: 128 bits per observation
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _zobrist(index, value, stream):
+    """splitmix64 of (input index, input value, stream): the Zobrist key of one input value.
+    A fixed function, so a fingerprint depends on nothing but the observation."""
+    z = np.uint64(index) * np.uint64(256) + np.uint64(value)
+    z += np.uint64(0x9E3779B97F4A7C15) * (np.uint64(stream) + np.uint64(1))
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
 @numba.njit(cache=True, nogil=True)
-def _apply_changes(slots, flat, rows, inputs, previous, weight, pre_activation, moved):
-    """For each k: the inputs inputs[k] of observation flat[rows[k]] that differ from slot
-    slots[k]'s previous values add (new - old) * their weight rows to its pre-activation, one
-    input at a time (an input named twice is then seen unchanged the second time). Writes the
-    slots that changed to `moved`; returns how many. Exact: integer-valued float64 sums."""
+def _fingerprints(flat, slots, fingerprint):
+    """The full fingerprint of each observation flat[k] into fingerprint[slots[k]]."""
+    for k in range(slots.shape[0]):
+        for stream in range(fingerprint.shape[1]):
+            value = np.uint64(0)
+            for index in range(flat.shape[1]):
+                value ^= _zobrist(index, flat[k, index], stream)
+            fingerprint[slots[k], stream] = value
+
+
+@numba.njit(cache=True, nogil=True)
+def _apply_changes(
+    slots, flat, rows, cells, channels, previous, weight, pre_activation, fingerprint, moved
+):
+    """For each k: the inputs of observation flat[rows[k]] in cells[k] (all inputs if `cells`
+    is empty) that differ from slot slots[k]'s previous values add (new - old) * their weight
+    rows to its pre-activation and update its fingerprint, one input at a time (an input named
+    twice is then seen unchanged the second time). Writes the slots that changed to `moved`;
+    returns how many. Exact: integer-valued float64 sums."""
     count = 0
+    every_input = cells.shape[0] == 0
+    named = previous.shape[1] if every_input else cells.shape[1] * channels
     for k in range(slots.shape[0]):
         slot, row, changed = slots[k], rows[k], False
-        for j in range(inputs.shape[1]):
-            index = inputs[k, j]
+        for j in range(named):
+            index = j if every_input else cells[k, j // channels] * channels + j % channels
             new, old = flat[row, index], previous[slot, index]
             if new != old:
                 delta = np.float64(new) - np.float64(old)
                 for h in range(weight.shape[1]):
                     pre_activation[slot, h] += delta * weight[index, h]
+                for stream in range(fingerprint.shape[1]):
+                    fingerprint[slot, stream] ^= _zobrist(index, old, stream) ^ _zobrist(
+                        index, new, stream
+                    )
                 previous[slot, index] = new
                 changed = True
         if changed:
@@ -135,10 +174,60 @@ def _apply_changes(slots, flat, rows, inputs, previous, weight, pre_activation, 
     return count
 
 
-class IncrementalMLPPolicy:
-    """The MLP with an exact fixed-point first layer updated from the changed inputs only."""
+@numba.njit(cache=True, nogil=True)
+def _recall(moved, fingerprint, memo_keys, memo_filled, memo_logits, cached, missing):
+    """Slots in `moved` whose fingerprint is in their memo get the remembered logits in
+    `cached`; the others are written to `missing`. Returns how many are missing."""
+    count = 0
+    entries = memo_keys.shape[1]
+    for k in range(moved.shape[0]):
+        slot = moved[k]
+        entry = fingerprint[slot, 0] & np.uint64(entries - 1)
+        hit = memo_filled[slot, entry]
+        for stream in range(fingerprint.shape[1]):
+            hit = hit and memo_keys[slot, entry, stream] == fingerprint[slot, stream]
+        if hit:
+            cached[slot] = memo_logits[slot, entry]
+        else:
+            missing[count] = slot
+            count += 1
+    return count
 
-    def __init__(self, model: MLPActorCritic, slots: int):
+
+@numba.njit(cache=True, nogil=True)
+def _remember(slots, fingerprint, memo_keys, memo_filled, memo_logits, cached):
+    entries = memo_keys.shape[1]
+    for k in range(slots.shape[0]):
+        slot = slots[k]
+        entry = fingerprint[slot, 0] & np.uint64(entries - 1)
+        memo_filled[slot, entry] = True
+        memo_keys[slot, entry] = fingerprint[slot]
+        memo_logits[slot, entry] = cached[slot]
+
+
+@numba.njit(cache=True, nogil=True)
+def _hidden_rows(slots, pre_activation, scale, bias, out, padded):
+    """The first layer's float32 output for `slots` into out[:len(slots)], zeros up to
+    `padded`: a
+    power-of-two scale is exact, then float32 rounding and the float32 bias, as the elementwise
+    float32 ops of any library round them."""
+    for k in range(slots.shape[0]):
+        for h in range(out.shape[1]):
+            out[k, h] = np.float32(pre_activation[slots[k], h] * scale) + bias[h]
+    out[slots.shape[0] : padded] = 0
+
+
+class IncrementalMLPPolicy:
+    """The MLP with an exact fixed-point first layer updated from the changed inputs only, and
+    a per-slot memo of the logits of observations the slot has already seen.
+
+    The memo is keyed by a 128-bit Zobrist fingerprint of the whole observation, updated from
+    the changed inputs like the pre-activation. A remembered row is exactly what recomputing it
+    gives (row-independence), unless two different observations of one episode share all 128
+    bits (probability 2**-128 per lookup for the fixed hash); `memo_entries = 0` turns it off.
+    """
+
+    def __init__(self, model: MLPActorCritic, slots: int, memo_entries: int = MEMO_ENTRIES):
         layers = [m for m in model.torso if isinstance(m, nn.Linear)]
         first = layers[0]
         weight = first.weight.detach()
@@ -153,29 +242,53 @@ class IncrementalMLPPolicy:
         # modules (nn.Linear is F.linear), without the module call overhead per chunk.
         self.hidden = [(m.weight.detach(), m.bias.detach()) for m in layers[1:]]
         self.head = (model.policy_head.weight.detach(), model.policy_head.bias.detach())
+        actions = self.head[0].shape[0]
         self.previous = np.zeros((slots, self.inputs), dtype=np.uint8)
         self.pre_activation = np.zeros((slots, weight.shape[0]), dtype=np.float64)
         self._moved = np.zeros(slots, dtype=np.int64)
+        self._missing = np.zeros(slots, dtype=np.int64)
         # Each slot's last logits: a step that changes no input (a turn-less no-op: pickup with
         # nothing in front, forward into a wall) leaves them as they were, so only the slots
         # whose input changed run the network again. Row-independence makes the cached row
         # exactly what recomputing it would give.
-        self.cached = np.zeros((slots, self.head[0].shape[0]), dtype=np.float32)
+        self.cached = np.zeros((slots, actions), dtype=np.float32)
+        if memo_entries & (memo_entries - 1):
+            raise ValueError(f"memo_entries must be 0 or a power of two, not {memo_entries}")
+        self.memo = memo_entries > 0
+        entries = max(memo_entries, 1)
+        self.fingerprint = np.zeros((slots, _FINGERPRINT_STREAMS if self.memo else 0), np.uint64)
+        self.memo_keys = np.zeros((slots, entries, _FINGERPRINT_STREAMS), dtype=np.uint64)
+        self.memo_filled = np.zeros((slots, entries), dtype=bool)
+        self.memo_logits = np.zeros((slots, entries, actions), dtype=np.float32)
+        # the padded float32 input of the layers after the first, reused by every step
+        padded = math.ceil(slots / CHUNK_ROWS) * CHUNK_ROWS
+        self._rows = np.zeros((padded, weight.shape[0]), dtype=np.float32)
+        self._no_cells = np.zeros((0, 0), dtype=np.int64)
 
     def start(self, slots: np.ndarray, obs: np.ndarray) -> None:
         flat = obs.reshape(len(slots), -1)
         self.previous[slots] = flat
         # integer-valued float64 products and sums: exact, whatever BLAS does
         self.pre_activation[slots] = flat.astype(np.float64) @ self.weight
-        self._recompute(slots)
+        self.memo_filled[slots] = False
+        if self.memo:
+            _fingerprints(flat, np.asarray(slots, dtype=np.int64), self.fingerprint)
+        self._recompute(np.asarray(slots, dtype=np.int64))
 
     def _recompute(self, slots: np.ndarray) -> None:
-        if slots.size:
-            # a power-of-two scale is exact; then float32 rounding and the float32 bias, as the
-            # elementwise float32 ops of any library round them
-            hidden = (self.pre_activation[slots] * self.scale).astype(np.float32) + self.bias
-            with torch.no_grad():
-                self.cached[slots] = chunked(self._tail, torch.from_numpy(hidden)).numpy()
+        if not slots.size:
+            return
+        padded = math.ceil(slots.size / CHUNK_ROWS) * CHUNK_ROWS
+        _hidden_rows(slots, self.pre_activation, self.scale, self.bias, self._rows, padded)
+        rows = torch.from_numpy(self._rows[:padded])
+        with torch.no_grad():  # exactly CHUNK_ROWS rows per call: see `chunked`
+            logits = [self._tail(rows[s : s + CHUNK_ROWS]) for s in range(0, padded, CHUNK_ROWS)]
+        self.cached[slots] = torch.cat(logits)[: slots.size].numpy()
+        if self.memo:
+            _remember(
+                slots, self.fingerprint, self.memo_keys, self.memo_filled, self.memo_logits,
+                self.cached,
+            )  # fmt: skip
 
     def logits(
         self,
@@ -185,19 +298,21 @@ class IncrementalMLPPolicy:
         by_slot: bool = False,
     ) -> np.ndarray:
         flat = obs.reshape(len(obs), -1)
+        slots = np.asarray(slots, dtype=np.int64)
         rows = slots if by_slot else np.arange(len(slots))
-        if changed_cells is None:
-            inputs = np.broadcast_to(np.arange(self.inputs), (len(slots), self.inputs))
-        else:
-            channels = obs.shape[-1]
-            inputs = (changed_cells[:, :, None] * channels + np.arange(channels)).reshape(
-                len(slots), -1
-            )
+        cells = self._no_cells if changed_cells is None else changed_cells
         count = _apply_changes(
-            slots, flat, rows, np.ascontiguousarray(inputs), self.previous, self.weight,
-            self.pre_activation, self._moved,
+            slots, flat, rows, np.ascontiguousarray(cells, dtype=np.int64), obs.shape[-1],
+            self.previous, self.weight, self.pre_activation, self.fingerprint, self._moved,
         )  # fmt: skip
-        self._recompute(self._moved[:count].copy())
+        moved = self._moved[:count]
+        if self.memo:
+            count = _recall(
+                moved, self.fingerprint, self.memo_keys, self.memo_filled, self.memo_logits,
+                self.cached, self._missing,
+            )  # fmt: skip
+            moved = self._missing[:count]
+        self._recompute(moved.copy())
         return self.cached[slots]
 
     def _tail(self, h: torch.Tensor) -> torch.Tensor:
