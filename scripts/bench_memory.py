@@ -4,20 +4,31 @@
   with the full rollout buffer of 40 actors x 512 steps of stacked Super Mini Map frames held in
   memory, for several `student.micro_batch` values (0 = the whole minibatch at once);
 - minigrid: one thesis-scale CMDP step (training 10,240 steps, evaluation 100 x 18) of the MLP
-  and of the appendix CNN student.
+  and of the appendix CNN student;
+- with --football-job: a whole football job of one CMDP step at tab:FixedHyperparameters
+  (40 actors x 512, one PPO update of 20,480 steps, the football default micro_batch = 128),
+  then one evaluation episode per scenario, run by `tscl run` exactly as a user runs it. Its
+  process tree (the `tscl run` coordinator, the job's worker, the engine's server processes) is
+  sampled twice a second; the peak of the summed proportional set size (PSS: shared pages
+  counted once) is the job's memory, and each process's own peak RSS is shown beside it.
 
     .venv/bin/python scripts/bench_memory.py [--micro-batches 0 256 128] [--skip-minigrid]
+        [--football-job]
 
-The football engine's own server process (about 2.8 GB for 40 environments, measured before)
-is not included: the numbers are the job's worker process.
+Without --football-job the numbers are the worker process alone, not the football engine's
+server process.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import subprocess
 import sys
+import tempfile
+import time
+from pathlib import Path
 
 _FOOTBALL = """
 import json, resource, sys, time, numpy as np, torch
@@ -66,12 +77,86 @@ def measure(code: str, *args: str) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+_FOOTBALL_JOB = """
+[scale.memory]
+teacher_steps = 1
+student_steps = 10000     # one PPO update of 40 x 512 = 20,480 steps, as at the thesis's scale
+eval_episodes = 1
+final_eval_seeds = 0
+
+[experiment.memory]
+suite = "football"
+teacher = "uniform"
+"""
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for task in Path(f"/proc/{pid}/task").glob("*/children"):
+        found += [int(child) for child in task.read_text().split()]
+    return found
+
+
+def _tree(pid: int) -> list[int]:
+    pids, queue = [], [pid]
+    while queue:
+        current = queue.pop()
+        pids.append(current)
+        with contextlib.suppress(OSError):  # ended between the listing and the read
+            queue += _children(current)
+    return pids
+
+
+def _memory_kb(pid: int) -> tuple[int, int, str]:
+    """(RSS, PSS) in kB and the command line of `pid`, from /proc (Linux)."""
+    rollup = Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines()
+    fields = {line.split()[0]: int(line.split()[1]) for line in rollup[1:] if line.split()}
+    command = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()[:60]
+    return fields.get("Rss:", 0), fields.get("Pss:", 0), command
+
+
+def football_job() -> None:
+    """One whole football job through `tscl run`, its process tree sampled for memory."""
+    with tempfile.TemporaryDirectory() as folder:
+        grid = Path(folder) / "experiments.toml"
+        grid.write_text(_FOOTBALL_JOB)
+        command = [
+            sys.executable, "-m", "tscl", "run", str(grid), "--scale", "memory", "--yes",
+            "--results", str(Path(folder) / "results"), "--jobs", "1",
+        ]  # fmt: skip
+        start = time.perf_counter()
+        job = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        peak_pss, peak_rss = 0, {}
+        while job.poll() is None:
+            total = 0
+            for pid in _tree(job.pid):
+                try:
+                    rss, pss, name = _memory_kb(pid)
+                except OSError:
+                    continue
+                total += pss
+                peak_rss[pid] = max(peak_rss.get(pid, (0, name))[0], rss), name
+            peak_pss = max(peak_pss, total)
+            time.sleep(0.5)
+        seconds = time.perf_counter() - start
+        if job.returncode != 0:
+            raise SystemExit(f"the football job failed:\n{job.stderr.read().decode()}")
+    print(
+        f"football job, one CMDP step at tab:FixedHyperparameters ({seconds:.0f} s): "
+        f"peak {peak_pss / 2**20:.2f} GB in all (summed PSS of its processes)"
+    )
+    for rss, name in sorted(peak_rss.values(), reverse=True):
+        if rss > 50 * 2**10:
+            print(f"  {rss / 2**20:5.2f} GB peak RSS  {name}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--micro-batches", type=int, nargs="*", default=[0, 256, 128])
     parser.add_argument("--skip-minigrid", action="store_true")
+    parser.add_argument("--football-job", action="store_true", help="a whole football job too")
     args = parser.parse_args()
     print("peak resident memory of the worker process (GB = 2**30 bytes)")
     for micro in args.micro_batches:
@@ -85,6 +170,8 @@ def main() -> None:
         for network in ("mlp", "cnn"):
             found = measure(_MINIGRID, network)
             print(f"minigrid thesis-scale CMDP step, {network} student: {found['peak_gb']:5.2f} GB")
+    if args.football_job:
+        football_job()
 
 
 if __name__ == "__main__":

@@ -125,6 +125,21 @@ def test_inverse_cdf_sampling_follows_the_softmax():
     assert np.bincount(draws, minlength=3) / 20000 == pytest.approx([0.2, 0.6, 0.2], abs=0.01)
 
 
+def test_sampling_equals_the_numpy_inverse_cdf_on_every_row():
+    """The compiled running sums are numpy's cumsum, sum for sum: 100,000 random rows (and
+    uniforms at the edges) pick the same actions as the plain numpy formula."""
+    rng = np.random.default_rng(1)
+    logits = (rng.standard_normal((100_000, 6)) * rng.uniform(0.1, 20, (100_000, 1))).astype(
+        np.float32
+    )
+    u = rng.random(100_000)
+    u[:3] = [0.0, 1 - 2**-53, 0.5]
+    shifted = logits.astype(np.float64) - logits.max(axis=1, keepdims=True)
+    cumulative = np.cumsum(np.exp(shifted), axis=1)
+    expected = np.minimum((cumulative <= u[:, None] * cumulative[:, -1:]).sum(axis=1), 5)
+    assert np.array_equal(sample_from_uniforms(logits, u), expected)
+
+
 def test_summary_metrics_follow_the_evaluation_protocol():
     results = [
         TaskEval("a", 0.5, 0.1, 10),

@@ -17,6 +17,7 @@ from contextlib import closing
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 import torch
 
@@ -79,9 +80,29 @@ def sample_from_uniforms(logits: np.ndarray, uniforms: np.ndarray) -> np.ndarray
     """Inverse-CDF sampling, row by row: the action a with cdf(a-1) <= u < cdf(a) of
     softmax(logits), computed in float64 so each row is independent of the others."""
     shifted = logits.astype(np.float64) - logits.max(axis=1, keepdims=True)
-    cumulative = np.cumsum(np.exp(shifted), axis=1)
-    below = (cumulative <= uniforms[:, None] * cumulative[:, -1:]).sum(axis=1)
-    return np.minimum(below, logits.shape[1] - 1)
+    # numpy's exp, the rest compiled: the sums and comparisons are the same in either, but an
+    # exp's last bit can differ between libraries
+    return _invert_cdf(np.exp(shifted), uniforms)
+
+
+@numba.njit(cache=True, nogil=True)
+def _invert_cdf(weights, uniforms):
+    """Per row: how many of the running sums of `weights` are <= u * their total (at most the
+    last action), the running sums accumulated left to right as numpy's cumsum does."""
+    rows, actions = weights.shape
+    chosen = np.empty(rows, dtype=np.int64)
+    cumulative = np.empty(actions, dtype=np.float64)
+    for i in range(rows):
+        total = 0.0
+        for a in range(actions):
+            total += weights[i, a]
+            cumulative[a] = total
+        threshold = uniforms[i] * total
+        below = 0
+        for a in range(actions):
+            below += cumulative[a] <= threshold
+        chosen[i] = min(below, actions - 1)
+    return chosen
 
 
 @torch.no_grad()
