@@ -79,7 +79,8 @@ def test_micro_batches_give_the_same_update_up_to_float_rounding():
     batch = Batch(
         obs=torch.randint(0, 11, (n, 25, 25, 3), generator=generator, dtype=torch.uint8),
         actions=torch.randint(0, 6, (n,), generator=generator),
-        log_probs=torch.full((n,), -1.79),
+        # around log(1/6), so that some ratios fall outside the clip range and some inside
+        log_probs=-1.79 + 0.4 * torch.randn(n, generator=generator),
         values=torch.randn(n, generator=generator),
         advantages=torch.randn(n, generator=generator),
         returns=torch.randn(n, generator=generator),
@@ -97,6 +98,7 @@ def test_micro_batches_give_the_same_update_up_to_float_rounding():
     weights, stats = results[10]  # 10 does not divide the minibatch of 48: a short last part
     assert not torch.equal(weights, whole_weights)  # different rounding, so really parts
     assert torch.allclose(weights, whole_weights, atol=1e-6)
+    assert 0 < whole_stats["clip_fraction"] < 1  # the parts' clip fractions add up
     for key, value in whole_stats.items():
         assert stats[key] == pytest.approx(value, rel=1e-4, abs=1e-6), key
 
@@ -181,3 +183,88 @@ def test_explained_variance_by_hand():
     assert explained_variance(returns.clone(), returns) == 1.0
     assert explained_variance(torch.full((4,), 7.0), returns) == pytest.approx(0.0, abs=1e-7)
     assert math.isnan(explained_variance(returns, torch.full((4,), 2.0)))
+
+
+def test_the_optimizer_is_adam_with_the_configured_learning_rate():
+    model = make_network("mlp", (5, 5, 3), 4, (16,), torch.Generator().manual_seed(0))
+    optimizer = make_optimizer(model, PPOConfig(learning_rate=0.0123))
+    assert isinstance(optimizer, torch.optim.Adam)
+    assert optimizer.param_groups[0]["lr"] == 0.0123
+    assert optimizer.param_groups[0]["eps"] == 1e-5
+    with pytest.raises(ValueError, match="unknown optimizer 'sgd'; valid optimizers: adam"):
+        make_optimizer(model, PPOConfig(optimizer="sgd"))
+
+
+def _recording_losses(monkeypatch):
+    """Wrap ppo._minibatch_losses: every call's advantages and returned parts, in order."""
+    from tscl.rl import ppo
+
+    calls = []
+    real = ppo._minibatch_losses
+
+    def record(model, batch, idx, advantages, config):
+        parts = real(model, batch, idx, advantages, config)
+        calls.append((idx.clone(), advantages.clone(), parts))
+        return parts
+
+    monkeypatch.setattr(ppo, "_minibatch_losses", record)
+    return calls
+
+
+def test_advantages_are_normalised_within_each_minibatch(monkeypatch):
+    """Advantages (1, 3) in one minibatch: mean 2, sample standard deviation sqrt(2), so
+    (-1/sqrt(2), +1/sqrt(2)) (up to the 1e-8 in the denominator); off, they pass unchanged;
+    a minibatch of one sample is left as it is (its standard deviation is undefined)."""
+    model = make_network("mlp", (5, 5, 3), 4, (16,), torch.Generator().manual_seed(0))
+    batch = make_batch(model, size=2, advantages=torch.tensor([1.0, 3.0]))
+    for normalize, expected in ((True, [-(0.5**0.5), 0.5**0.5]), (False, [1.0, 3.0])):
+        calls = _recording_losses(monkeypatch)
+        config = PPOConfig(epochs=1, minibatches=1, normalize_advantage=normalize)
+        ppo_update(model, make_optimizer(model, config), batch, config, torch.Generator(), 0.0)
+        (idx, advantages, _), *_ = calls
+        by_sample = dict(zip(idx.tolist(), advantages.tolist(), strict=True))
+        assert [by_sample[0], by_sample[1]] == pytest.approx(expected, abs=1e-6)
+    calls = _recording_losses(monkeypatch)
+    config = PPOConfig(epochs=1, minibatches=2, normalize_advantage=True)
+    ppo_update(model, make_optimizer(model, config), batch, config, torch.Generator(), 0.0)
+    assert sorted(float(a) for _, a, _ in calls) == [1.0, 3.0]
+
+
+def test_reported_statistics_are_means_over_every_minibatch_update(monkeypatch):
+    """2 epochs x 3 minibatches: six updates, and each reported number is the mean of the six
+    (the train table's loss, entropy, KL, clip fraction and gradient norm)."""
+    calls = _recording_losses(monkeypatch)
+    norms = []
+    real_clip = torch.nn.utils.clip_grad_norm_
+
+    def clip(parameters, max_norm):
+        norms.append(float(real_clip(parameters, max_norm)))
+        return torch.tensor(norms[-1])
+
+    monkeypatch.setattr(torch.nn.utils, "clip_grad_norm_", clip)
+    model = make_network("mlp", (5, 5, 3), 4, (16,), torch.Generator().manual_seed(0))
+    config = PPOConfig(epochs=2, minibatches=3, learning_rate=1e-2)
+    batch = make_batch(model, size=30)
+    stats = ppo_update(model, make_optimizer(model, config), batch, config, torch.Generator(), 1e-2)
+    assert len(calls) == len(norms) == 6
+    for key in ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction"):
+        assert stats[key] == pytest.approx(sum(float(p[key]) for *_, p in calls) / 6, rel=1e-12)
+    assert stats["grad_norm"] == pytest.approx(sum(norms) / 6, rel=1e-12)
+    assert len({float(p["value_loss"]) for *_, p in calls}) == 6  # six different updates
+
+
+def test_a_non_finite_first_micro_batch_fails_the_update():
+    """A NaN return in a sample of the first micro-batch only: the whole minibatch's loss is NaN
+    and the update raises, though the later parts are finite."""
+    model = make_network("mlp", (5, 5, 3), 4, (16,), torch.Generator().manual_seed(0))
+    config = PPOConfig(epochs=1, minibatches=1, micro_batch=8, normalize_advantage=False)
+    batch = make_batch(model, size=32)
+    first = int(torch.randperm(32, generator=torch.Generator().manual_seed(5))[0])
+    returns = batch.returns.clone()
+    returns[first] = float("nan")
+    batch = batch._replace(returns=returns)
+    with pytest.raises(NonFiniteLossError, match="PPO loss is nan"):
+        ppo_update(
+            model, make_optimizer(model, config), batch, config,
+            torch.Generator().manual_seed(5), 1e-3,
+        )  # fmt: skip

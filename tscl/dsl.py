@@ -494,6 +494,14 @@ def _build_spec(
                 f"{key}.minibatches",
                 f"{config.minibatches} minibatches exceed the batch of {config.batch_size} samples",
             )
+        if config.batch_size % config.minibatches:
+            # PPO takes batch // minibatches samples per minibatch: a remainder would mean more
+            # (and smaller) minibatch updates than asked for, and samples left out of every epoch
+            raise fail(
+                f"{key}.minibatches",
+                f"expected a divisor of the batch of {config.batch_size} samples "
+                f"(unroll_length x number_of_actors), found {config.minibatches}",
+            )
     if is_builtin(spec.teacher) and takes_teacher_params(spec.teacher):
         # tscl's own table-parametrised teachers are cheap to build: building one checks the
         # ranges of its parameters here, at plan time, instead of failing the job later

@@ -113,8 +113,9 @@ def fixed_point_shift(weight: torch.Tensor, inputs: int) -> int:
 
 # Each slot remembers the logits of its last MEMO_ENTRIES distinct observations (direct-mapped
 # by fingerprint): an untrained student turns and steps back and forth, and in the thesis's
-# evaluation 52% of the rows whose input changed had an observation their episode had already
-# seen (measured: 391,353 rows recomputed, 187,083 with 32 entries, 137,085 with unlimited ones).
+# evaluation of one, 65% of the rows whose input changed had an observation their episode had
+# already seen (measured: 391,353 rows with a changed input, 186,831 not in a 32-entry memo,
+# 137,085 new to their episode).
 MEMO_ENTRIES = 32
 _FINGERPRINT_STREAMS = 2  # two 64-bit Zobrist fingerprints: 128 bits per observation
 
