@@ -7,7 +7,10 @@
   and of the appendix CNN student;
 - with --football-job: a whole football job of one CMDP step at tab:FixedHyperparameters
   (40 actors x 512, one PPO update of 20,480 steps, the football default micro_batch = 128),
-  then one evaluation episode per scenario, run by `tscl run` exactly as a user runs it. Its
+  then an evaluation of 8 episodes per scenario (two shards of 40 live engines, as at the
+  thesis's scale), episodes cut at 200 frames so that it takes minutes, not hours (the rollout
+  buffer and the engines are the same size for any episode length), run by `tscl run` exactly
+  as a user runs it, with the job's two cores (`--jobs 1` on a 2-core machine). Its
   process tree (the `tscl run` coordinator, the job's worker, the engine's server processes) is
   sampled twice a second; the peak of the summed proportional set size (PSS: shared pages
   counted once) is the job's memory, and each process's own peak RSS is shown beside it.
@@ -81,8 +84,9 @@ _FOOTBALL_JOB = """
 [scale.memory]
 teacher_steps = 1
 student_steps = 10000     # one PPO update of 40 x 512 = 20,480 steps, as at the thesis's scale
-eval_episodes = 1
+eval_episodes = 8         # 88 episodes: two shards of 40 live engines, as at the thesis's scale
 final_eval_seeds = 0
+episode_limit = 200       # frames: short games, the same buffers (memory does not grow with them)
 
 [experiment.memory]
 suite = "football"
@@ -140,7 +144,8 @@ def football_job() -> None:
             time.sleep(0.5)
         seconds = time.perf_counter() - start
         if job.returncode != 0:
-            raise SystemExit(f"the football job failed:\n{job.stderr.read().decode()}")
+            logs = "".join(p.read_text() for p in Path(folder).glob("results/jobs/*/log.txt"))
+            raise SystemExit(f"the football job failed:\n{job.stderr.read().decode()}\n{logs}")
     print(
         f"football job, one CMDP step at tab:FixedHyperparameters ({seconds:.0f} s): "
         f"peak {peak_pss / 2**20:.2f} GB in all (summed PSS of its processes)"
