@@ -19,7 +19,9 @@ Two mechanisms make each row's logits a function of that row alone:
   weight, far below float32's own rounding; tests/test_eval_policy.py bounds the difference of
   the logits from the plain float32 forward pass.
 
-Both are used by every backend of a suite, so the same job gives the same rows on each.
+Both are used by every backend of a suite, so the same job gives the same rows on each. On top
+of them, each MLP episode remembers the logits of the observations it has already seen
+(`MEMO_ENTRIES`): row-independence makes a remembered row exactly what recomputing it gives.
 """
 
 from __future__ import annotations
