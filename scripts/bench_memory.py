@@ -10,13 +10,15 @@
   then an evaluation of 8 episodes per scenario (two shards of 40 live engines, as at the
   thesis's scale), episodes cut at 200 frames so that it takes minutes, not hours (the rollout
   buffer and the engines are the same size for any episode length), run by `tscl run` exactly
-  as a user runs it, with the job's two cores (`--jobs 1` on a 2-core machine). Its
+  as a user runs it: `--football-job one` gives the job one core (one evaluation process, as
+  under `tscl run --jobs N` with N the machine's cores), `--football-job all` every core of
+  the machine (`--jobs 1`: one evaluation shard per core, each with its own engines). Its
   process tree (the `tscl run` coordinator, the job's worker, the engine's server processes) is
   sampled twice a second; the peak of the summed proportional set size (PSS: shared pages
   counted once) is the job's memory, and each process's own peak RSS is shown beside it.
 
     .venv/bin/python scripts/bench_memory.py [--micro-batches 0 256 128] [--skip-minigrid]
-        [--football-job]
+        [--football-job {one,all}]
 
 Without --football-job the numbers are the worker process alone, not the football engine's
 server process.
@@ -27,6 +29,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -119,14 +122,16 @@ def _memory_kb(pid: int) -> tuple[int, int, str]:
     return fields.get("Rss:", 0), fields.get("Pss:", 0), command
 
 
-def football_job() -> None:
-    """One whole football job through `tscl run`, its process tree sampled for memory."""
+def football_job(cores: str) -> None:
+    """One whole football job through `tscl run`, its process tree sampled for memory; on one
+    core ("one") or on every core of the machine ("all")."""
+    workers = str(os.cpu_count() or 1) if cores == "one" else "1"
     with tempfile.TemporaryDirectory() as folder:
         grid = Path(folder) / "experiments.toml"
         grid.write_text(_FOOTBALL_JOB)
         command = [
             sys.executable, "-m", "tscl", "run", str(grid), "--scale", "memory", "--yes",
-            "--results", str(Path(folder) / "results"), "--jobs", "1",
+            "--results", str(Path(folder) / "results"), "--jobs", workers,
         ]  # fmt: skip
         start = time.perf_counter()
         job = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -147,7 +152,8 @@ def football_job() -> None:
             logs = "".join(p.read_text() for p in Path(folder).glob("results/jobs/*/log.txt"))
             raise SystemExit(f"the football job failed:\n{job.stderr.read().decode()}\n{logs}")
     print(
-        f"football job, one CMDP step at tab:FixedHyperparameters ({seconds:.0f} s): "
+        f"football job, one CMDP step at tab:FixedHyperparameters, {cores} core(s) "
+        f"({seconds:.0f} s): "
         f"peak {peak_pss / 2**20:.2f} GB in all (summed PSS of its processes)"
     )
     for rss, name in sorted(peak_rss.values(), reverse=True):
@@ -161,7 +167,11 @@ def main() -> None:
     )
     parser.add_argument("--micro-batches", type=int, nargs="*", default=[0, 256, 128])
     parser.add_argument("--skip-minigrid", action="store_true")
-    parser.add_argument("--football-job", action="store_true", help="a whole football job too")
+    parser.add_argument(
+        "--football-job",
+        choices=("one", "all"),
+        help="a whole football job too, on one core or all",
+    )
     args = parser.parse_args()
     print("peak resident memory of the worker process (GB = 2**30 bytes)")
     for micro in args.micro_batches:
@@ -176,7 +186,7 @@ def main() -> None:
             found = measure(_MINIGRID, network)
             print(f"minigrid thesis-scale CMDP step, {network} student: {found['peak_gb']:5.2f} GB")
     if args.football_job:
-        football_job()
+        football_job(args.football_job)
 
 
 if __name__ == "__main__":

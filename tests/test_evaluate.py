@@ -149,3 +149,30 @@ def test_summary_metrics_follow_the_evaluation_protocol():
     assert total_mean_return(results) == pytest.approx(0.75)
     assert fraction_solved(results) == pytest.approx(2 / 3)
     assert [r.solved for r in results] == [True, False, True]
+
+
+def test_episode_seeds_follow_the_documented_derivation():
+    """docs/evaluation.md: episode e of task k (its index in the suite) plays level
+    int_seeds(seed, "episode", k)[e] with actions from int_seeds(seed, "actions", k)[e]; so a
+    task's episodes are its own whichever tasks are evaluated with it."""
+    suite = get_suite("minigrid")
+    plan = episode_plan(suite, ["DoorKey-5x5", "Empty-6x6"], 3, seed=7)
+    for task, episodes in (("DoorKey-5x5", plan[:3]), ("Empty-6x6", plan[3:])):
+        k = suite.tasks.index(task)
+        assert [e.task for e in episodes] == [task] * 3
+        assert [e.level_seed for e in episodes] == list(int_seeds(7, "episode", k, count=3))
+        assert [e.action_seed for e in episodes] == list(int_seeds(7, "actions", k, count=3))
+    assert episode_plan(suite, ["Empty-6x6"], 3, seed=7) == plan[3:]
+    assert {e.level_seed for e in plan[:3]}.isdisjoint(e.level_seed for e in plan[3:])
+
+
+def test_one_episode_per_task_is_an_evaluation_and_none_is_refused(model):
+    suite = get_suite("minigrid")
+    (result,) = evaluate(model, suite, ["Empty-5x5"], 1, seed=0)
+    assert result.episodes == 1 and result.std_return == 0.0
+    with pytest.raises(ValueError, match="episodes must be >= 1"):
+        evaluate(model, suite, ["Empty-5x5"], 0, seed=0)
+
+
+def test_the_fraction_solved_of_no_tasks_is_undefined():
+    assert np.isnan(fraction_solved([]))
