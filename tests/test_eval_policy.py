@@ -63,6 +63,9 @@ def test_chunked_rows_do_not_depend_on_their_companions():
 def test_fixed_point_weights_keep_every_sum_exact_in_float64():
     weight = torch.tensor([[0.75, -0.001], [3.0, 2.0**-30]])
     shift = fixed_point_shift(weight, inputs=1875)
+    # by hand: headroom ceil(log2(256)) + ceil(log2(2 * 1875 + 1)) = 8 + 12 bits, so weights get
+    # 53 - 20 = 33 bits; the largest weight 3.0 needs ceil(log2(3)) = 2 of them: shift 31
+    assert shift == 31
     # 2 (largest weight <= 2**2) ... the sum of 1875 + 9 products of 255 stays below 2**53
     assert 2.0 ** (shift + 2) * 255 * (2 * 1875 + 1) <= 2.0**53
     assert 2.0 ** (shift + 3) * 255 * (2 * 1875 + 1) > 2.0**53 / 2  # and uses the room
