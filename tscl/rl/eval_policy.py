@@ -199,6 +199,7 @@ def _recall(moved, fingerprint, memo_keys, memo_filled, memo_logits, cached, mis
 
 @numba.njit(cache=True, nogil=True)
 def _remember(slots, fingerprint, memo_keys, memo_filled, memo_logits, cached):
+    """Each slot's current logits (`cached`) into its memo, under its current fingerprint."""
     entries = memo_keys.shape[1]
     for k in range(slots.shape[0]):
         slot = slots[k]
@@ -211,9 +212,8 @@ def _remember(slots, fingerprint, memo_keys, memo_filled, memo_logits, cached):
 @numba.njit(cache=True, nogil=True)
 def _hidden_rows(slots, pre_activation, scale, bias, out, padded):
     """The first layer's float32 output for `slots` into out[:len(slots)], zeros up to
-    `padded`: a
-    power-of-two scale is exact, then float32 rounding and the float32 bias, as the elementwise
-    float32 ops of any library round them."""
+    `padded`: a power-of-two scale is exact, then float32 rounding and the float32 bias, as the
+    elementwise float32 ops of any library round them."""
     for k in range(slots.shape[0]):
         for h in range(out.shape[1]):
             out[k, h] = np.float32(pre_activation[slots[k], h] * scale) + bias[h]
