@@ -113,8 +113,8 @@ def fixed_point_shift(weight: torch.Tensor, inputs: int) -> int:
     return weight_bits - math.ceil(math.log2(largest))
 
 
-# Each slot remembers the logits of its last MEMO_ENTRIES distinct observations (direct-mapped
-# by fingerprint): an untrained student turns and steps back and forth, and in the thesis's
+# Each slot remembers the logits of up to MEMO_ENTRIES of its observations (a table indexed by
+# fingerprint; a new observation takes over its entry): an untrained student turns and steps back and forth, and in the thesis's
 # evaluation of one, 65% of the rows whose input changed had an observation their episode had
 # already seen (measured: 391,353 rows with a changed input, 186,831 not in a 32-entry memo,
 # 137,085 new to their episode).
