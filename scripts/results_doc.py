@@ -201,10 +201,12 @@ def curricula(db) -> list[str]:
 # What the measurements above say (written by hand from them; update it with them).
 CURRICULA_EXPLANATION = [
     "",
-    "**What they say (seeds 1 and 2 of every teacher).** Every heuristic job ends above the",
-    "thesis's best of three seeds: by +1.36 to +1.94 for seed 1 and by +0.69 to +1.72 for seed 2.",
-    "The seeds agree within 0.17 for LP (4.26, 4.43) and Thompson (4.19, 4.33) and differ by 0.89",
-    "for Uniform (3.33, 2.44) and 0.93 for Window (4.21, 3.28). Why they are above the thesis is",
+    "**What they say (seeds 1 and 2 of every teacher, seed 3 of Uniform and LP).** Every",
+    "heuristic job ends above the thesis's best of three seeds: by +1.36 to +1.94 for seed 1, by",
+    "+0.69 to +1.72 for seed 2 and by +1.03 (LP) and +1.08 (Uniform) for seed 3. LP's three seeds",
+    "end at 4.26, 4.43 and 3.74, Uniform's at 3.33, 2.44 and 2.83, so the cells of these two are",
+    "now the same statistic as the thesis's (the best of three). Thompson's two seeds agree within",
+    "0.14 (4.19, 4.33); Window's differ by 0.93 (4.21, 3.28). Why they are above the thesis is",
     "not investigated yet (LP, Thompson and Window are greedy: their distribution is on their",
     "current best task at nearly every step by design, while the task itself changes). The PPO",
     "teacher (PTR, source reward, tab:teacherPPO) is far below the thesis in both seeds (0.60 and",
