@@ -46,15 +46,25 @@ _MAX_INPUT = 255
 _FLOAT64_EXACT_BITS = 53
 
 
+def padded_size(count: int, chunk: int = CHUNK_ROWS) -> int:
+    """`count` rounded up to whole chunks."""
+    return math.ceil(count / chunk) * chunk
+
+
+def _in_chunks(function, padded: torch.Tensor, chunk: int = CHUNK_ROWS) -> torch.Tensor:
+    """`function` applied to `padded` (whole chunks of rows) one chunk of exactly `chunk` rows
+    at a time, so the kernel and its summation order never change."""
+    return torch.cat([function(padded[s : s + chunk]) for s in range(0, padded.shape[0], chunk)])
+
+
 def chunked(function, rows: torch.Tensor, chunk: int = CHUNK_ROWS) -> torch.Tensor:
     """`function` applied to `rows` in chunks of exactly `chunk` rows (zero-padded), so that
     each output row depends only on its input row."""
     count = rows.shape[0]
-    padded = math.ceil(count / chunk) * chunk
+    padded = padded_size(count, chunk)
     if padded != count:
         rows = torch.cat([rows, rows.new_zeros((padded - count, *rows.shape[1:]))])
-    outputs = [function(rows[start : start + chunk]) for start in range(0, padded, chunk)]
-    return torch.cat(outputs)[:count]
+    return _in_chunks(function, rows, chunk)[:count]
 
 
 class RowPolicy(Protocol):
@@ -264,8 +274,7 @@ class IncrementalMLPPolicy:
         self.memo_filled = np.zeros((slots, entries), dtype=bool)
         self.memo_logits = np.zeros((slots, entries, actions), dtype=np.float32)
         # the padded float32 input of the layers after the first, reused by every step
-        padded = math.ceil(slots / CHUNK_ROWS) * CHUNK_ROWS
-        self._rows = np.zeros((padded, weight.shape[0]), dtype=np.float32)
+        self._rows = np.zeros((padded_size(slots), weight.shape[0]), dtype=np.float32)
         self._no_cells = np.zeros((0, 0), dtype=np.int64)
 
     def start(self, slots: np.ndarray, obs: np.ndarray) -> None:
@@ -281,12 +290,11 @@ class IncrementalMLPPolicy:
     def _recompute(self, slots: np.ndarray) -> None:
         if not slots.size:
             return
-        padded = math.ceil(slots.size / CHUNK_ROWS) * CHUNK_ROWS
+        padded = padded_size(slots.size)
         _hidden_rows(slots, self.pre_activation, self.scale, self.bias, self._rows, padded)
-        rows = torch.from_numpy(self._rows[:padded])
-        with torch.no_grad():  # exactly CHUNK_ROWS rows per call: see `chunked`
-            logits = [self._tail(rows[s : s + CHUNK_ROWS]) for s in range(0, padded, CHUNK_ROWS)]
-        self.cached[slots] = torch.cat(logits)[: slots.size].numpy()
+        with torch.no_grad():
+            logits = _in_chunks(self._tail, torch.from_numpy(self._rows[:padded]))
+        self.cached[slots] = logits[: slots.size].numpy()
         if self.memo:
             _remember(
                 slots, self.fingerprint, self.memo_keys, self.memo_filled, self.memo_logits,
