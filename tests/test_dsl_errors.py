@@ -23,3 +23,11 @@ def test_malformed_file_gives_its_message(path):
     message = str(caught.value)
     assert message.startswith(str(path)), message
     assert expected in message, message
+
+
+@pytest.mark.parametrize("name", ["missing.toml", "a_folder"])
+def test_a_file_that_cannot_be_read_is_a_dsl_error_naming_it(tmp_path, name):
+    (tmp_path / "a_folder").mkdir()
+    with pytest.raises(DSLError, match="cannot read") as caught:
+        Document.load(tmp_path / name)
+    assert str(caught.value).startswith(str(tmp_path / name))

@@ -4,9 +4,11 @@
 import os
 import subprocess
 import sys
+import re
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tscl.dsl import Document, expand
@@ -162,6 +164,46 @@ def test_an_invalid_task_index_is_a_recorded_job_failure(plugin, tmp_path):
     assert run_job(job.spec, tmp_path / "store") == "failed"
     error = JobStore(tmp_path / "store", job.job_id).job_row()["error"]
     assert "chose task index 5; valid: 0 to 1" in error
+
+
+@pytest.mark.parametrize(
+    ("index", "probabilities", "message"),
+    [
+        (1.0, [0.0, 1.0], "chose 1.0, not a task index"),
+        (True, [0.0, 1.0], "chose True, not a task index"),  # a bool is an int to Python
+        (-1, [1.0, 0.0], "chose task index -1; valid: 0 to 1"),
+        (2, [0.0, 1.0], "chose task index 2; valid: 0 to 1"),
+        (0, [1.0, 0.0, 0.0], "probabilities of shape (3,); expected (2,), one per task"),
+        (0, [[1.0, 0.0]], "probabilities of shape (1, 2); expected (2,), one per task"),
+    ],
+)
+def test_a_choice_that_is_not_a_task_index_and_a_distribution_is_refused(
+    index, probabilities, message
+):
+    from tscl.curriculum import _check_choice
+    from tscl.teachers import Choice
+
+    (job,) = expand(Document.parse(grid("uniform")))
+    choice = Choice(index, np.array(probabilities), np.zeros(0))
+    with pytest.raises(ValueError, match=re.escape(message)):
+        _check_choice(job.spec, choice, num_tasks=2)
+
+
+@pytest.mark.parametrize("index", [0, 1, np.int64(1), np.int32(0)])
+def test_a_numpy_integer_index_inside_the_tasks_is_a_valid_choice(index):
+    from tscl.curriculum import _check_choice
+    from tscl.teachers import Choice
+
+    (job,) = expand(Document.parse(grid("uniform")))
+    _check_choice(job.spec, Choice(index, np.array([0.5, 0.5]), np.zeros(0)), num_tasks=2)
+
+
+def test_a_thesis_teacher_beside_a_parametrised_one_leaves_the_teacher_params_out():
+    text = grid("plr", "teacher_params = {temperature = 0.3}")
+    jobs = expand(Document.parse(text.replace('"plr"', '["uniform", "plr"]')))
+    params = {job.spec.teacher: dict(job.spec.teacher_params) for job in jobs}
+    assert params["uniform"] == {}
+    assert params["plr"]["temperature"] == 0.3
 
 
 def test_an_installed_package_names_its_teacher_through_an_entry_point(plugin, monkeypatch):
