@@ -2,9 +2,9 @@
 `tscl run` and `tscl report`, its identity, and the clear errors of a plugin that cannot work."""
 
 import os
+import re
 import subprocess
 import sys
-import re
 import textwrap
 from pathlib import Path
 
