@@ -12,6 +12,15 @@ checked) and every surviving mutant; `--show` prints each survivor's diff.
     .venv/bin/python scripts/mutation.py --show       # ... with the diff of every survivor
     .venv/bin/python scripts/mutation.py --recheck    # after adding tests: re-run the survivors
     .venv/bin/python scripts/mutation.py --recheck 'tscl.dsl.*'   # ... of one module
+    .venv/bin/python scripts/mutation.py --confirm    # re-run each survivor against every test
+
+mutmut runs a mutant only against the tests that called the mutated function during its first,
+recording run. A module-scoped fixture calls it once, while setting up the module's first test,
+so the module's later tests (the ones that check what the fixture built) are never run against
+that function's mutants, and the mutants survive although a test would catch them. `--confirm`
+(on by default after a run; `--no-confirm` skips it) runs each survivor against the whole test
+selection in mutants/, stopping at the first failure, and counts those a test kills as
+"killed by another test". The report's survivors are what is left.
 
 A full run is about 2,900 mutants; mutmut keeps its results in mutants/ and re-checks only the
 functions that changed since. It also keeps its first run's map of which tests call which
@@ -26,6 +35,7 @@ import json
 import os
 import subprocess
 import sys
+import tomllib
 from collections import Counter
 from fnmatch import fnmatch
 from pathlib import Path
@@ -38,19 +48,36 @@ KILLED = {1, 3, 37}  # a test failed (or pytest errored, or the type check caugh
 SURVIVED = {0}
 TIMEOUT = {36, -24, 24, 152, 255}  # counts as killed: the mutant made a test hang
 NOT_RUN = {None, 5, 33, 34}  # not checked, or no test calls the function
+# exit codes of the survivors re-run against the whole test selection (--confirm)
+CONFIRMED = "confirmed.json"
+
+
+def confirmations(mutants: Path) -> dict[str, int]:
+    path = mutants / CONFIRMED
+    return json.loads(path.read_text()) if path.exists() else {}
 
 
 def outcomes(mutants: Path) -> dict[str, dict[str, int | None]]:
-    """{module path: {mutant name: exit code}} from mutmut's .meta files."""
+    """{module path: {mutant name: exit code}} from mutmut's .meta files, with the survivors
+    that the whole selection kills (`--confirm`) marked by their new exit code, negated into
+    its own class (see `outcome`)."""
+    confirmed = confirmations(mutants)
     found = {}
     for meta in sorted(mutants.rglob("*.py.meta")):
         module = str(meta.relative_to(mutants)).removesuffix(".meta")
-        found[module] = json.loads(meta.read_text())["exit_code_by_key"]
+        codes = json.loads(meta.read_text())["exit_code_by_key"]
+        for name, code in codes.items():
+            if code in SURVIVED and confirmed.get(name, 0) != 0:
+                codes[name] = KILLED_BY_ANOTHER_TEST
+        found[module] = codes
     return found
 
 
+KILLED_BY_ANOTHER_TEST = -1000  # not a mutmut code: a survivor that --confirm killed
+
+
 def outcome(code: int | None) -> str:
-    if code in KILLED:
+    if code in KILLED or code == KILLED_BY_ANOTHER_TEST:
         return "killed"
     if code in TIMEOUT:
         return "timeout"
@@ -96,6 +123,31 @@ def report(mutants: Path, show: bool) -> int:
     return len(survivors)
 
 
+def confirm(mutants: Path) -> None:
+    """Re-run every unconfirmed survivor against the whole test selection (see the module
+    docstring), in mutants/, where mutmut's copy of the code reads MUTANT_UNDER_TEST."""
+    settings = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]
+    command = [
+        sys.executable, "-m", "pytest", "-x", "-p", "no:xdist",
+        *settings.get("pytest_add_cli_args", []),
+        *settings.get("pytest_add_cli_args_test_selection", []),
+    ]  # fmt: skip
+    confirmed = confirmations(mutants)
+    survivors = [
+        name
+        for codes in outcomes(mutants).values()
+        for name, code in codes.items()
+        if outcome(code) == "survived" and name not in confirmed
+    ]
+    for number, name in enumerate(survivors, 1):
+        environment = {**os.environ, "MUTANT_UNDER_TEST": name, "PYTHONPATH": str(mutants)}
+        run = subprocess.run(command, cwd=mutants, env=environment, capture_output=True)
+        confirmed[name] = run.returncode
+        verdict = "survives every test" if run.returncode == 0 else "killed by another test"
+        print(f"confirm {number}/{len(survivors)} {name}: {verdict}", file=sys.stderr)
+        (mutants / CONFIRMED).write_text(json.dumps(confirmed, indent=1))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawTextHelpFormatter
@@ -110,11 +162,19 @@ def main() -> None:
         help="re-run the last run's survivors and untested mutants (those whose name matches "
         "PATTERN, e.g. 'tscl.dsl.*'; default all)",
     )
+    parser.add_argument(
+        "--confirm",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="re-run each survivor against the whole test selection (default: after a run)",
+    )
     parser.add_argument("--max-children", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args()
     if not MUTMUT.exists():
         sys.exit("mutmut is not installed: .venv/bin/pip install -e '.[dev]'")
-    if not args.report:
+    ran = not args.report and not (args.confirm and not args.recheck)
+    if ran:
+        (ROOT / "mutants" / CONFIRMED).unlink(missing_ok=True)  # the tests may have changed
         names: list[str] = []
         if args.recheck:  # mutmut keeps a mutant's result unless it is named again
             names = [
@@ -131,6 +191,8 @@ def main() -> None:
         )
         if run.returncode not in (0, 1):
             sys.exit(run.returncode)
+    if args.confirm or (ran and args.confirm is None):
+        confirm(ROOT / "mutants")
     report(ROOT / "mutants", args.show)
 
 

@@ -2,7 +2,8 @@
 
 import pytest
 
-from tscl.dsl import Document, expand
+from tscl.dsl import Document, expand, locate
+from tscl.errors import DSLError
 from tscl.spec import JobSpec
 
 
@@ -238,3 +239,90 @@ def test_task_lists_of_the_suite_are_kept_in_order():
     assert job.spec.tasks == ("DoorKey-5x5", "Empty-5x5", "FourRooms")
     assert job.spec.eval_tasks == ("FourRooms", "Empty-5x5", "DoorKey-5x5", "Empty-6x6")
     assert job.spec.sequence == ("Empty-5x5", "DoorKey-5x5", "Empty-5x5")  # repeats allowed
+
+
+def test_one_sample_per_minibatch_is_the_largest_number_of_minibatches_accepted():
+    """A batch of 2 actors x 4 steps = 8 samples splits into at most 8 minibatches of one."""
+    student = "student = {number_of_actors = 2, unroll_length = 4, minibatches = %d}"
+    (job,) = jobs_of(f'[experiment.a]\nteacher = "uniform"\n{student % 8}\n')
+    assert job.spec.student.minibatches == job.spec.student.batch_size == 8
+    with pytest.raises(DSLError, match="9 minibatches exceed the batch of 8 samples"):
+        jobs_of(f'[experiment.a]\nteacher = "uniform"\n{student % 9}\n')
+
+
+def test_an_integer_where_a_number_is_expected_is_the_same_job_as_its_float():
+    """`alpha = 1` and `alpha = 1.0` mean the same: the value is stored as a float, so the
+    job id (a hash of the spec's JSON, where 1 and 1.0 differ) is the same."""
+    (written_int,) = jobs_of('[experiment.a]\nteacher = "uniform"\nalpha = 1\n')
+    (written_float,) = jobs_of('[experiment.a]\nteacher = "uniform"\nalpha = 1.0\n')
+    assert type(written_int.spec.alpha) is float
+    assert written_int.job_id == written_float.job_id
+
+
+def test_a_curriculum_over_a_subset_need_not_contain_the_single_task_default():
+    """`task` only matters to `none` jobs: a curriculum over tasks that leave out the default
+    task (JobSpec.task) is valid."""
+    assert JobSpec.task not in ("DoorKey-5x5", "FourRooms")
+    (job,) = jobs_of('[experiment.a]\nteacher = "uniform"\ntasks = ["DoorKey-5x5", "FourRooms"]\n')
+    assert job.spec.tasks == ("DoorKey-5x5", "FourRooms")
+
+
+def test_every_scale_is_checked_even_when_another_one_runs():
+    """A typo in [scale.thesis] is reported while running at no scale or another scale,
+    before anyone starts the thesis-scale run it would break."""
+    text = '[scale.quick]\nseed = 1\n[scale.thesis]\nstep = 3\n[experiment.a]\nteacher = "none"\n'
+    for scale in (None, "quick"):
+        with pytest.raises(DSLError) as caught:
+            jobs_of(text, scale)
+        assert (caught.value.line, caught.value.key) == (4, "scale.thesis.step")
+
+
+def test_a_text_without_a_path_is_reported_as_experiments_toml():
+    with pytest.raises(DSLError) as caught:
+        expand(Document.parse("[experiment.a]\nseed = true\n"))
+    assert str(caught.value).startswith("experiments.toml:2: experiment.a.seed:")
+
+
+def test_unknown_keys_list_what_is_allowed_where_they_are():
+    """An experiment also takes description, exclude and include; [defaults] does not."""
+    with pytest.raises(DSLError) as in_experiment:
+        jobs_of("[experiment.a]\nsed = 1\n")
+    with pytest.raises(DSLError) as in_defaults:
+        jobs_of("[defaults]\nsed = 1\n[experiment.a]\nseed = 1\n")
+    allowed = in_experiment.value.message.removeprefix("unknown key; allowed: ").split(", ")
+    assert allowed[:2] == ["suite", "backend"]
+    assert {"description", "exclude", "include", "resources", "student"} <= set(allowed)
+    in_defaults_allowed = in_defaults.value.message.removeprefix("unknown key; allowed: ")
+    assert in_defaults_allowed.split(", ") == [
+        key for key in allowed if key not in ("description", "exclude", "include")
+    ]
+
+
+LOCATED = """\
+[experiment.a]
+seed = [1, 2]
+student = {minibatches = 3}
+
+[experiment.b.student]
+learning_rate = 0.1
+[[experiment.a.include]]
+seed = 3
+[[experiment.a.include]]
+seed = 4
+"""
+
+
+@pytest.mark.parametrize(
+    ("path", "line"),
+    [
+        (("experiment", "a", "seed"), 2),  # a key: its assignment
+        (("experiment", "a", "student", "minibatches"), 3),  # inside an inline table
+        (("experiment", "b", "student", "learning_rate"), 6),
+        (("experiment", "a", "teacher"), 1),  # not written: its table's header, not a later one
+        (("experiment", "a", "include"), 7),  # the first of the entries
+        (("defaults", "seed"), None),  # nothing encloses it: no line
+    ],
+)
+def test_an_error_is_located_on_the_line_that_defines_its_key(path, line):
+    """Lines counted by hand in LOCATED."""
+    assert locate(LOCATED, path) == line
