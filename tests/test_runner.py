@@ -183,15 +183,17 @@ def test_a_job_evaluated_on_two_processes_writes_the_same_rows(tmp_path):
 
 @pytest.mark.parametrize("transfer", ["policy", "both"])
 def test_the_final_models_round_trip_from_a_state_and_from_a_full_checkpoint(transfer):
-    """What a finished job keeps (`final_models`) and what `tscl prune` derives from an older
-    store's checkpoint load back as the same student and v_prev (None without shaping)."""
+    """What a finished job keeps (`final_models`), what `tscl prune` derives from an older
+    store's checkpoint, and that checkpoint itself load back as the same student and v_prev
+    (None without shaping)."""
     spec = small_spec(teacher_steps=2, transfer=transfer, final_eval_seeds=0)
     state = curriculum.initial_state(spec)
     for _ in curriculum.run(spec, state):
         pass
     saved = curriculum.final_models(state)
-    from_checkpoint = curriculum.final_models_of_checkpoint(curriculum.state_dict(state))
-    for models in (saved, from_checkpoint):
+    checkpoint = curriculum.state_dict(state)  # the student's entry holds its optimizer too
+    from_checkpoint = curriculum.final_models_of_checkpoint(checkpoint)
+    for models in (saved, from_checkpoint, checkpoint):
         student, previous = curriculum.load_final_models(spec, models)
         assert_same_state(student.state_dict(), state.student.model.state_dict())
         if transfer == "policy":
@@ -216,3 +218,53 @@ def test_learning_curve_evaluates_every_interval_on_the_asked_tasks():
     assert all([e.task for e in p.evals] == ["Empty-6x6"] for p in curve)
     assert all(e.episodes == 2 for p in curve for e in p.evals)
     assert progress == [(0, 2), (1, 2), (2, 2)]
+
+
+def test_the_final_evaluation_uses_each_evaluation_seeds_documented_seed():
+    """Evaluation seed k of the final evaluation evaluates with
+    int_seeds(spec.seed, "final-eval", k)[0] (docs/evaluation.md): recomputed here with
+    `evaluate` directly, and the two seeds' episodes differ."""
+    from tscl.envs.suite import job_suite
+    from tscl.rl.evaluate import evaluate
+    from tscl.seeding import int_seeds
+    from tscl.spec import evaluation_tasks
+
+    spec = small_spec(teacher_steps=1, final_eval_seeds=2, eval_episodes=4, seed=5)
+    state = curriculum.initial_state(spec)
+    for _ in curriculum.run(spec, state):
+        pass
+    final = curriculum.final_evaluation(state, spec)
+    expected = [
+        (k, result)
+        for k in range(2)
+        for result in evaluate(
+            state.student.model, job_suite(spec), evaluation_tasks(spec), 4,
+            int_seeds(5, "final-eval", k, count=1)[0],
+        )
+    ]  # fmt: skip
+    assert [(k, r.task, (r.mean_return, r.std_return)) for k, r in final] == [
+        (k, r.task, (r.mean_return, r.std_return)) for k, r in expected
+    ]
+    by_seed = [[(r.mean_return, r.std_return) for k, r in final if k == seed] for seed in (0, 1)]
+    assert by_seed[0] != by_seed[1]
+
+
+def test_a_learning_curve_is_the_single_task_job_of_its_arguments():
+    """learning_curve(task, steps, interval, seed=...) evaluates what the `none` job with
+    those settings would: the same returns at the same step counts."""
+    student = small_spec()
+    curve = list(
+        curriculum.learning_curve(
+            "DoorKey-5x5", 64, 64, eval_episodes=2, seed=7, student=student, tasks=["Empty-5x5"]
+        )
+    )
+    spec = JobSpec(
+        teacher="none", task="DoorKey-5x5", seed=7, eval_episodes=2, teacher_steps=1,
+        student_steps=64, student=student.student, final_eval_seeds=0,
+    )  # fmt: skip
+    (record,) = [record for _, record in curriculum.run(spec, eval_tasks=["Empty-5x5"])]
+    (point,) = curve
+    assert point.total_student_steps == record.total_student_steps == 64
+    assert [(e.mean_return, e.std_return) for e in point.evals] == [
+        (e.mean_return, e.std_return) for e in record.evals
+    ]
