@@ -10,9 +10,9 @@ checked) and every surviving mutant; `--show` prints each survivor's diff.
     .venv/bin/python scripts/mutation.py              # run (resumes an interrupted run) + report
     .venv/bin/python scripts/mutation.py --report     # the report of the last run only
     .venv/bin/python scripts/mutation.py --show       # ... with the diff of every survivor
-    .venv/bin/python scripts/mutation.py --recheck    # after adding tests: re-run the survivors
+    .venv/bin/python scripts/mutation.py --recheck    # re-run mutmut on the survivors
     .venv/bin/python scripts/mutation.py --recheck 'tscl.dsl.*'   # ... of one module
-    .venv/bin/python scripts/mutation.py --confirm    # re-run each survivor against every test
+    .venv/bin/python scripts/mutation.py --confirm    # after adding tests: survivors vs every test
 
 mutmut runs a mutant only against the tests that called the mutated function during its first,
 recording run. A module-scoped fixture calls it once, while setting up the module's first test,
@@ -20,7 +20,9 @@ so the module's later tests (the ones that check what the fixture built) are nev
 that function's mutants, and the mutants survive although a test would catch them. `--confirm`
 (on by default after a run; `--no-confirm` skips it) runs each survivor against the whole test
 selection in mutants/, stopping at the first failure, and counts those a test kills as
-"killed by another test". The report's survivors are what is left.
+"killed by another test". The report's survivors are what is left. After adding tests,
+`--confirm` alone re-runs the remaining survivors against them (mutmut's own map would not
+run the new tests).
 
 A full run is about 2,900 mutants; mutmut keeps its results in mutants/ and re-checks only the
 functions that changed since. It also keeps its first run's map of which tests call which
@@ -33,6 +35,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -127,17 +130,23 @@ def confirm(mutants: Path) -> None:
     """Re-run every unconfirmed survivor against the whole test selection (see the module
     docstring), in mutants/, where mutmut's copy of the code reads MUTANT_UNDER_TEST."""
     settings = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]
+    for name in settings.get("also_copy", []):  # the tests as they are now, not as first copied
+        source, copy = ROOT / name, mutants / name
+        if source.is_dir():
+            shutil.copytree(source, copy, dirs_exist_ok=True)
+        else:
+            shutil.copy2(source, copy)
     command = [
         sys.executable, "-m", "pytest", "-x", "-p", "no:xdist",
         *settings.get("pytest_add_cli_args", []),
         *settings.get("pytest_add_cli_args_test_selection", []),
     ]  # fmt: skip
     confirmed = confirmations(mutants)
-    survivors = [
+    survivors = [  # again those that survived the last confirmation: tests may have been added
         name
         for codes in outcomes(mutants).values()
         for name, code in codes.items()
-        if outcome(code) == "survived" and name not in confirmed
+        if outcome(code) == "survived"
     ]
     for number, name in enumerate(survivors, 1):
         environment = {**os.environ, "MUTANT_UNDER_TEST": name, "PYTHONPATH": str(mutants)}
