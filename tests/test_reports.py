@@ -348,3 +348,79 @@ def test_total_and_solved_both_need_every_task():
     assert row_value("solved", {}, ()) is None
     assert row_value("FourRooms", returns, tasks) == 0.25
     assert row_value("Empty-6x6", returns, tasks) is None
+
+
+def test_runs_x_tasks_cells_match_hand_computed_values(store):
+    """Under a runs x tasks statistic a cell pools every (seed, task) score of its column.
+    Uniform with policy transfer: seed s scores 0.01 * s on the first s of the 18 tasks, so
+    the 54 scores are 0.01; 0.02, 0.02; 0.03, 0.03, 0.03 and 48 zeros (sum 0.14)."""
+    root, jobs, _ = store
+    spec = TABLES["gridworld-transfer-baselines"]
+
+    def cell(stat, row, block="Policy", column="Uniform"):
+        return build_table(spec, jobs, root, "syn", stat).cell(block, row, column).aggregate
+
+    assert cell("mean-runs", "total").value == pytest.approx(0.14 / 54)
+    assert cell("optimality-gap", "total").value == pytest.approx(1 - 0.14 / 54)
+    assert cell("median-runs", "total").value == 0.0  # 15 of the 18 task means are 0
+    assert cell("iqm-runs", "total").value == 0.0  # the middle half of 54 is all zeros
+    assert cell("mean-runs", "solved").value == pytest.approx(6 / 54)  # scores above 0
+    # a task row is that task's runs alone: Empty-16x16 is the 4th task, no seed scores there
+    assert TASKS.index("Empty-16x16") == 3 and cell("mean-runs", "Empty-16x16").value == 0.0
+    assert cell("mean-runs", "total", "Policy", "LP").value == pytest.approx(0.28 / 54)
+    # window with reward transfer lacks seed 2: 36 scores, 0.01 and 0.03 x 3 (sum 0.10)
+    assert cell("mean-runs", "total", "Reward", "Window").value == pytest.approx(0.10 / 36)
+    found = cell("mean-runs", "total")
+    assert found.low <= found.value <= found.high
+
+
+def test_column_run_scores_are_each_tasks_runs_of_the_column(store):
+    from tscl.errors import UsageError
+    from tscl.reports.build import column_run_scores
+
+    root, jobs, _ = store
+    scores = column_run_scores(TABLES["gridworld-transfer-baselines"], jobs, root, "syn")
+    assert set(scores) == {
+        (block, column) for block in ("Policy", "Reward", "Both")
+        for column in ("Uniform", "LP", "Thompson", "Window")
+    }  # fmt: skip
+    assert scores[("Policy", "Uniform")][TASKS[0]] == pytest.approx([0.01, 0.02, 0.03])
+    assert scores[("Policy", "LP")][TASKS[2]] == pytest.approx([0.0, 0.0, 0.06])
+    assert scores[("Reward", "Window")][TASKS[0]] == pytest.approx([0.01, 0.03])  # no seed 2
+    with pytest.raises(UsageError, match="medians over evaluation seeds"):
+        column_run_scores(TABLES["generality"], jobs, root, "syn")
+
+
+def test_power_rows_pair_each_column_with_the_next_by_thesis_total(store):
+    """Policy block, thesis totals LP 2.71 > Window 2.28 > Thompson 1.94 > Uniform 1.75: the
+    pairs are the neighbours in that order, each sigma pooled from the two columns' per-seed
+    totals in the store (Uniform and Window 0.01, 0.04, 0.09; LP twice that; Thompson 0)."""
+    from tscl.reports.power import markdown, power_rows, seeds_needed
+
+    root, jobs, _ = store
+    spec = TABLES["gridworld-transfer-baselines"]
+    rows = power_rows(spec, jobs, root, "syn")
+    policy = [r for r in rows if r.block == "Policy"]
+    assert [(r.x, r.y) for r in policy] == [("LP", "Window"), ("Window", "Thompson"),
+                                            ("Thompson", "Uniform")]  # fmt: skip
+    base, zero = np.std([0.01, 0.04, 0.09], ddof=1), 0.0
+    lp_window = policy[0]
+    assert lp_window.difference == pytest.approx(2.71 - 2.28)
+    assert lp_window.sigma == pytest.approx(np.sqrt(((2 * base) ** 2 + base**2) / 2))
+    assert lp_window.sigma_source == "store (3+ seeds)"
+    assert lp_window.seeds == seeds_needed(2.71 - 2.28, lp_window.sigma)
+    assert lp_window.seeds_declared == 3
+    assert policy[1].sigma == pytest.approx(np.sqrt((base**2 + zero**2) / 2))
+    # Reward: Thompson 2.83 > Uniform 0.80 > LP 0.51 > Window 0.45; Window has seeds 1 and 3
+    reward = [r for r in rows if r.block == "Reward"]
+    assert [(r.x, r.y) for r in reward][-1] == ("LP", "Window")
+    assert reward[-1].sigma_source == "store (2+ seeds)"
+    assert reward[-1].sigma == pytest.approx(
+        np.sqrt(((2 * base) ** 2 + np.std([0.01, 0.09], ddof=1) ** 2) / 2)
+    )
+    assert reward[-1].seeds_declared == 3  # what the file declares, not what has run
+    text = markdown(spec, "syn", rows)
+    line = f"| Policy | LP | Window | +0.43 | {lp_window.sigma:.2f} (store (3+ seeds)) |"
+    assert line in text
+    warn = " (too few)" if lp_window.seeds > 3 else ""
+    assert text.splitlines()[6].endswith(f"| {lp_window.seeds} | 3{warn} |")
