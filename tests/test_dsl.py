@@ -284,11 +284,15 @@ def test_a_text_without_a_path_is_reported_as_experiments_toml():
 
 
 def test_unknown_keys_list_what_is_allowed_where_they_are():
-    """An experiment also takes description, exclude and include; [defaults] does not."""
+    """An experiment also takes description, exclude and include; [defaults] and
+    [scale.NAME] do not."""
     with pytest.raises(DSLError) as in_experiment:
         jobs_of("[experiment.a]\nsed = 1\n")
     with pytest.raises(DSLError) as in_defaults:
         jobs_of("[defaults]\nsed = 1\n[experiment.a]\nseed = 1\n")
+    with pytest.raises(DSLError) as in_a_scale:
+        jobs_of("[scale.quick]\nsed = 1\n[experiment.a]\nseed = 1\n")
+    assert in_a_scale.value.message == in_defaults.value.message
     allowed = in_experiment.value.message.removeprefix("unknown key; allowed: ").split(", ")
     assert allowed[:2] == ["suite", "backend"]
     assert {"description", "exclude", "include", "resources", "student"} <= set(allowed)
