@@ -136,7 +136,8 @@ def test_a_plugin_that_cannot_work_is_a_clear_error_at_plan_time(plugin, teacher
 
 def test_a_parameter_the_plugin_does_not_take_is_an_error_at_its_key(plugin):
     with pytest.raises(
-        DSLError, match="takes no parameter 'depth'; its parameters: index"
+        DSLError,
+        match="teacher 'my_teachers:First' takes no parameter 'depth'; its parameters: index",
     ) as error:
         expand(Document.parse(grid("my_teachers:First", "teacher_params = {depth = 2}")))
     assert error.value.key == "experiment.mine.teacher_params.depth" and error.value.line == 10
