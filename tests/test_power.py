@@ -16,9 +16,16 @@ def test_seeds_needed_are_the_textbook_sample_sizes(d, n):
     assert power(d * 0.3, 0.3, n) >= 0.8 > power(d * 0.3, 0.3, n - 1)
 
 
-def test_the_power_is_the_rejection_rate_of_the_t_test_in_simulation():
+@pytest.mark.parametrize(
+    ("n", "effect", "sigma"),
+    [
+        (10, 0.5, 0.4),
+        (3, 1.5, 1.0),  # few seeds: the degrees of freedom (2n - 2 = 4) matter most here
+        (3, 0.1, 1.0),  # almost no effect: half the rejections are in the lower tail
+    ],
+)
+def test_the_power_is_the_rejection_rate_of_the_t_test_in_simulation(n, effect, sigma):
     rng = np.random.default_rng(0)
-    n, effect, sigma = 10, 0.5, 0.4
     x = rng.normal(effect, sigma, size=(20000, n))
     y = rng.normal(0.0, sigma, size=(20000, n))
     rejected = stats.ttest_ind(x, y, axis=1).pvalue < 0.05
@@ -29,6 +36,9 @@ def test_edge_cases():
     assert seeds_needed(0.0, 1.0) is None  # no difference: no number of seeds
     assert seeds_needed(1e-4, 1.0) is None  # beyond 10,000 seeds
     assert power(1.0, 0.0, 2) == 1.0 and power(0.5, 1.0, 1) == 0.0
+    assert power(0.0, 0.0, 5) == 0.0  # no difference and no noise: nothing to detect
+    assert seeds_needed(10.0, 1.0) == 2  # the fewest a t-test can use
+    assert seeds_needed(1.0, 1.0) == 17  # d = 1: Cohen's table, alpha 0.05, power 0.8
     assert math.isclose(power(-0.5, 1.0, 64), power(0.5, 1.0, 64))
 
 
@@ -50,3 +60,16 @@ def test_plan_warns_when_an_experiments_seeds_cannot_separate_its_columns(tmp_pa
         "with 3 seeds per column" in result.stderr
     )
     assert "gridworld-teacher-reward" not in result.stderr  # only the experiment asked for
+
+
+def test_a_stricter_alpha_is_passed_through_and_needs_more_seeds():
+    """At alpha 0.01, d = 0.8 needs more than the 26 seeds of alpha 0.05 (the noncentral t
+    gives 39), and the answer is the first n whose power at alpha 0.01 reaches 80%."""
+    n = seeds_needed(effect=0.8 * 0.3, sigma=0.3, alpha=0.01)
+    assert n == 39
+    assert power(0.24, 0.3, n, alpha=0.01) >= 0.8 > power(0.24, 0.3, n - 1, alpha=0.01)
+    rng = np.random.default_rng(1)
+    x = rng.normal(0.24, 0.3, size=(20000, n))
+    y = rng.normal(0.0, 0.3, size=(20000, n))
+    rejected = stats.ttest_ind(x, y, axis=1).pvalue < 0.01
+    assert rejected.mean() == pytest.approx(power(0.24, 0.3, n, alpha=0.01), abs=0.01)

@@ -138,3 +138,46 @@ def test_compare_columns_reads_names_that_contain_commas():
         split_columns(spec, "A,C")
     with pytest.raises(UsageError, match="two or more"):
         split_columns(spec, "A")
+
+
+def _bootstrap_by_hand(tasks_runs, reps, seed, statistic):
+    """The documented procedure (docs/reports.md): one generator seeded with `seed`; per task,
+    in order, `reps` resamples of its n runs drawn as n indices with replacement; the
+    statistic of each resample; the 2.5th and 97.5th percentiles."""
+    rng = np.random.default_rng(seed)
+    resampled = []
+    for task_runs in tasks_runs:
+        task_runs = np.asarray(task_runs, dtype=float)
+        resampled.append(task_runs[rng.integers(len(task_runs), size=(reps, len(task_runs)))])
+    return tuple(np.percentile(statistic(resampled), [2.5, 97.5]))
+
+
+def test_the_interval_is_the_95_percent_percentile_interval_of_the_seeded_bootstrap():
+    scores = by_task(X)
+    for name, statistic in runs.RUN_STATISTICS.items():
+        found = runs.estimate(scores, statistic, reps=500)
+        expected = _bootstrap_by_hand(scores.values(), 500, 0, statistic)
+        assert (found.low, found.high) == pytest.approx(expected, abs=1e-12), name
+    seeded = runs.estimate(scores, runs.mean, reps=500, seed=7)
+    assert (seeded.low, seeded.high) == pytest.approx(
+        _bootstrap_by_hand(scores.values(), 500, 7, runs.mean), abs=1e-12
+    )
+
+
+def test_the_improvement_interval_resamples_x_then_y_from_one_generator():
+    """X's tasks first, then Y's, from the same seeded generator; ties count one half in
+    every resample (Y's runs tie X's often here: both are 0 or 1)."""
+    x = {"a": [1.0, 0.0, 1.0], "b": [0.0, 1.0, 1.0]}
+    y = {"a": [1.0, 0.0, 0.0], "b": [1.0, 1.0, 0.0]}
+    found = runs.probability_of_improvement(x, y, reps=400, seed=3)
+    rng = np.random.default_rng(3)
+    draws = [np.asarray(v)[rng.integers(3, size=(400, 3))] for v in (*x.values(), *y.values())]
+    per_task = [
+        (a[:, :, None] > b[:, None, :]).mean(axis=(1, 2))
+        + 0.5 * (a[:, :, None] == b[:, None, :]).mean(axis=(1, 2))
+        for a, b in zip(draws[:2], draws[2:], strict=True)
+    ]
+    expected = np.percentile(np.mean(per_task, axis=0), [2.5, 97.5])
+    assert (found.low, found.high) == pytest.approx(tuple(expected), abs=1e-12)
+    with pytest.raises(ValueError, match="the two columns share no task"):
+        runs.probability_of_improvement({"a": [1.0]}, {"b": [1.0]})
