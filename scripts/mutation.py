@@ -13,12 +13,13 @@ checked) and every surviving mutant; `--show` prints each survivor's diff.
     .venv/bin/python scripts/mutation.py --recheck    # re-run mutmut on the survivors
     .venv/bin/python scripts/mutation.py --recheck 'tscl.dsl.*'   # ... of one module
     .venv/bin/python scripts/mutation.py --confirm    # after adding tests: survivors vs every test
+    .venv/bin/python scripts/mutation.py --confirm 'tscl.dsl.x__check*'   # ... some of them
 
 mutmut runs a mutant only against the tests that called the mutated function during its first,
 recording run. A module-scoped fixture calls it once, while setting up the module's first test,
 so the module's later tests (the ones that check what the fixture built) are never run against
 that function's mutants, and the mutants survive although a test would catch them. `--confirm`
-(on by default after a run; `--no-confirm` skips it) runs each survivor against the whole test
+(done after every run; `--no-confirm` skips it) runs each survivor against the whole test
 selection in mutants/, stopping at the first failure, and counts those a test kills as
 "killed by another test". The report's survivors are what is left. After adding tests,
 `--confirm` alone re-runs the remaining survivors against them (mutmut's own map would not
@@ -126,9 +127,10 @@ def report(mutants: Path, show: bool) -> int:
     return len(survivors)
 
 
-def confirm(mutants: Path) -> None:
-    """Re-run every unconfirmed survivor against the whole test selection (see the module
-    docstring), in mutants/, where mutmut's copy of the code reads MUTANT_UNDER_TEST."""
+def confirm(mutants: Path, pattern: str = "*") -> None:
+    """Re-run every survivor whose name matches `pattern` against the whole test selection
+    (see the module docstring), in mutants/, where mutmut's copy of the code reads
+    MUTANT_UNDER_TEST."""
     settings = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]
     for name in settings.get("also_copy", []):  # the tests as they are now, not as first copied
         source, copy = ROOT / name, mutants / name
@@ -146,7 +148,7 @@ def confirm(mutants: Path) -> None:
         name
         for codes in outcomes(mutants).values()
         for name, code in codes.items()
-        if outcome(code) == "survived"
+        if outcome(code) == "survived" and fnmatch(name, pattern)
     ]
     for number, name in enumerate(survivors, 1):
         environment = {**os.environ, "MUTANT_UNDER_TEST": name, "PYTHONPATH": str(mutants)}
@@ -173,10 +175,13 @@ def main() -> None:
     )
     parser.add_argument(
         "--confirm",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="re-run each survivor against the whole test selection (default: after a run)",
+        nargs="?",
+        const="*",
+        metavar="PATTERN",
+        help="re-run each survivor (whose name matches PATTERN; default all) against the whole "
+        "test selection; done after every run unless --no-confirm",
     )
+    parser.add_argument("--no-confirm", action="store_true", help="skip it after a run")
     parser.add_argument("--max-children", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args()
     if not MUTMUT.exists():
@@ -200,8 +205,9 @@ def main() -> None:
         )
         if run.returncode not in (0, 1):
             sys.exit(run.returncode)
-    if args.confirm or (ran and args.confirm is None):
-        confirm(ROOT / "mutants")
+    pattern = args.confirm or ("*" if ran and not args.no_confirm else None)
+    if pattern:
+        confirm(ROOT / "mutants", pattern)
     report(ROOT / "mutants", args.show)
 
 
