@@ -19,9 +19,9 @@ mutmut runs a mutant only against the tests that called the mutated function dur
 recording run. A module-scoped fixture calls it once, while setting up the module's first test,
 so the module's later tests (the ones that check what the fixture built) are never run against
 that function's mutants, and the mutants survive although a test would catch them. `--confirm`
-(done after every run; `--no-confirm` skips it) runs each survivor against the whole test
-selection in mutants/, stopping at the first failure, and counts those a test kills as
-"killed by another test". The report's survivors are what is left. After adding tests,
+(done after every run; `--no-confirm` skips it) runs each survivor in mutants/ against every
+test file of the selection that has a test calling its module (and the files added since),
+stopping at the first failure, and counts those a test kills as "killed by another test". The report's survivors are what is left. After adding tests,
 `--confirm` alone re-runs the remaining survivors against them (mutmut's own map would not
 run the new tests).
 
@@ -127,6 +127,26 @@ def report(mutants: Path, show: bool) -> int:
     return len(survivors)
 
 
+def test_files_by_module(mutants: Path, selection: list[str]) -> dict[str | None, list[str]]:
+    """{module: the test files a survivor of it is re-run against}: every file of the selection
+    with a test that called any function of the module in mutmut's recording run (a file, so
+    that the tests beside a module fixture's first one are in), and every selected file that
+    run did not see (added since). Key None: the whole selection, for a module not recorded."""
+    stats = json.loads((mutants / "mutmut-stats.json").read_text())
+    by_function = stats["tests_by_mangled_function_name"]
+    recorded = {test.split("::")[0] for tests in by_function.values() for test in tests}
+    selected = [str(path) for name in selection for path in sorted(Path(mutants).glob(name))]
+    selected = [str(Path(path).relative_to(mutants)) for path in selected]
+    unseen = [path for path in selected if path not in recorded]
+    found: dict[str, set[str]] = {}
+    for function, tests in by_function.items():
+        module = function.rsplit(".", 1)[0]  # mangled names (x_f, xǁClassǁf) have no dots
+        found.setdefault(module, set()).update(test.split("::")[0] for test in tests)
+    files: dict[str | None, list[str]] = {None: selection}
+    files.update({module: sorted(paths) + unseen for module, paths in found.items()})
+    return files
+
+
 def confirm(mutants: Path, pattern: str = "*") -> None:
     """Re-run every survivor whose name matches `pattern` against the whole test selection
     (see the module docstring), in mutants/, where mutmut's copy of the code reads
@@ -138,11 +158,9 @@ def confirm(mutants: Path, pattern: str = "*") -> None:
             shutil.copytree(source, copy, dirs_exist_ok=True)
         else:
             shutil.copy2(source, copy)
-    command = [
-        sys.executable, "-m", "pytest", "-x", "-p", "no:xdist",
-        *settings.get("pytest_add_cli_args", []),
-        *settings.get("pytest_add_cli_args_test_selection", []),
-    ]  # fmt: skip
+    command = [sys.executable, "-m", "pytest", "-x", "-p", "no:xdist"]
+    command += settings.get("pytest_add_cli_args", [])
+    files = test_files_by_module(mutants, settings.get("pytest_add_cli_args_test_selection", []))
     confirmed = confirmations(mutants)
     survivors = [  # again those that survived the last confirmation: tests may have been added
         name
@@ -152,7 +170,11 @@ def confirm(mutants: Path, pattern: str = "*") -> None:
     ]
     for number, name in enumerate(survivors, 1):
         environment = {**os.environ, "MUTANT_UNDER_TEST": name, "PYTHONPATH": str(mutants)}
-        run = subprocess.run(command, cwd=mutants, env=environment, capture_output=True)
+        module = name.rsplit(".", 1)[0]
+        run = subprocess.run(
+            [*command, *files.get(module, files[None])],
+            cwd=mutants, env=environment, capture_output=True,
+        )  # fmt: skip
         confirmed[name] = run.returncode
         verdict = "survives every test" if run.returncode == 0 else "killed by another test"
         print(f"confirm {number}/{len(survivors)} {name}: {verdict}", file=sys.stderr)
