@@ -18,17 +18,17 @@ checked) and every surviving mutant; `--show` prints each survivor's diff.
 mutmut runs a mutant only against the tests that called the mutated function during its first,
 recording run. A module-scoped fixture calls it once, while setting up the module's first test,
 so the module's later tests (the ones that check what the fixture built) are never run against
-that function's mutants, and the mutants survive although a test would catch them. `--confirm`
-(done after every run; `--no-confirm` skips it) runs each survivor in mutants/ against every
-test file of the selection that has a test calling its module (and the files added since),
-stopping at the first failure, and counts those a test kills as "killed by another test". The report's survivors are what is left. After adding tests,
-`--confirm` alone re-runs the remaining survivors against them (mutmut's own map would not
-run the new tests).
+that function's mutants, and they survive although a test would catch them. Nor does mutmut
+run tests written since. `--confirm` (done after every run; `--no-confirm` skips it) runs each
+survivor in mutants/ against every test file of the selection that has a test calling its
+module, and the files added since, stopping at the first failure; a failure counts as a kill
+("killed by another test"). The report's survivors are what is left. After adding tests, run
+`--confirm` alone.
 
 A full run is about 2,900 mutants; mutmut keeps its results in mutants/ and re-checks only the
-functions that changed since. It also keeps its first run's map of which tests call which
-function, so `--recheck` after new tests for a "no test" function changes nothing: delete
-mutants/ and run again. Not in CI: it takes far longer than the suite.
+functions that changed since. A function that no test called in the first run stays "no test"
+even after a new test calls it: delete mutants/ and run again. Not in CI: it takes far longer
+than the suite.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ KILLED = {1, 3, 37}  # a test failed (or pytest errored, or the type check caugh
 SURVIVED = {0}
 TIMEOUT = {36, -24, 24, 152, 255}  # counts as killed: the mutant made a test hang
 NOT_RUN = {None, 5, 33, 34}  # not checked, or no test calls the function
-# exit codes of the survivors re-run against the whole test selection (--confirm)
+# {mutant: exit code} of the survivors re-run by --confirm, in mutants/
 CONFIRMED = "confirmed.json"
 
 
@@ -63,8 +63,7 @@ def confirmations(mutants: Path) -> dict[str, int]:
 
 def outcomes(mutants: Path) -> dict[str, dict[str, int | None]]:
     """{module path: {mutant name: exit code}} from mutmut's .meta files, with the survivors
-    that the whole selection kills (`--confirm`) marked by their new exit code, negated into
-    its own class (see `outcome`)."""
+    that `--confirm` killed marked KILLED_BY_ANOTHER_TEST."""
     confirmed = confirmations(mutants)
     found = {}
     for meta in sorted(mutants.rglob("*.py.meta")):
@@ -162,7 +161,7 @@ def confirm(mutants: Path, pattern: str = "*") -> None:
     command += settings.get("pytest_add_cli_args", [])
     files = test_files_by_module(mutants, settings.get("pytest_add_cli_args_test_selection", []))
     confirmed = confirmations(mutants)
-    survivors = [  # again those that survived the last confirmation: tests may have been added
+    survivors = [  # those that survived an earlier confirmation too: tests may have been added
         name
         for codes in outcomes(mutants).values()
         for name, code in codes.items()
