@@ -96,3 +96,13 @@ def test_last_evaluated_step_is_minus_one_before_any_evaluation():
     assert History((0, 1), np.array([NAN, NAN])).last_evaluated_step() == -1
     assert History((0, 1), np.array([[0.0, 0.0], NAN])).last_evaluated_step() == 0
     assert len(History((0,), np.array([NAN])).evaluated()) == 0
+
+
+@pytest.mark.parametrize(
+    ("eval_every", "steps", "evaluated"),
+    [(1, 3, [0, 1, 2]), (2, 5, [1, 3, 4]), (3, 8, [2, 5, 7]), (4, 4, [3]), (10, 3, [2])],
+)
+def test_a_step_is_evaluated_every_eval_every_steps_and_at_the_end(eval_every, steps, evaluated):
+    """Steps t with (t + 1) divisible by eval_every, and always the last (listed by hand)."""
+    spec = dataclasses.replace(JobSpec(), eval_every=eval_every, teacher_steps=steps)
+    assert [t for t in range(steps) if curriculum.is_evaluated(spec, t)] == evaluated

@@ -268,3 +268,83 @@ def test_a_learning_curve_is_the_single_task_job_of_its_arguments():
     assert [(e.mean_return, e.std_return) for e in point.evals] == [
         (e.mean_return, e.std_return) for e in record.evals
     ]
+
+
+@pytest.mark.parametrize(
+    ("teacher", "params"),
+    [("lp", ()), ("plr", ()), ("plr", (("score", "value_l1"),)), ("learnability", ())],
+)
+def test_a_cmdp_step_is_its_documented_parts_with_their_documented_seeds(teacher, params):
+    """One CMDP step rebuilt here from docs/architecture.md's recipe: the teacher chooses with
+    numpy_generator(seed, "teacher", t); the student trains on that task's environments
+    seeded int_seeds(seed, "train-env", t) with torch_generator(seed, "train", t); it is
+    evaluated with int_seeds(seed, "eval", t)[0]; the teacher is updated with the history
+    (returns and success rates per task) and this step's Training. LP reads the returns, PLR
+    the Training's advantages (positive or absolute), learnability the success rates."""
+    from contextlib import closing
+
+    from tscl.envs.suite import job_suite
+    from tscl.rl.evaluate import evaluate
+    from tscl.rl.student import train
+    from tscl.seeding import int_seeds, numpy_generator, torch_generator
+    from tscl.spec import evaluation_tasks, teacher_tasks
+    from tscl.teachers.base import Training
+
+    spec = small_spec(teacher=teacher, teacher_params=params, tasks=("Empty-5x5", "DoorKey-5x5"),
+                      eval_episodes=3, seed=11, teacher_steps=2)  # fmt: skip
+    state, by_hand = curriculum.initial_state(spec), curriculum.initial_state(spec)
+    suite, tasks = job_suite(spec), teacher_tasks(spec)
+    for t in range(2):
+        record = curriculum.step(state, spec)
+        choice = by_hand.teacher.choose(by_hand.history(), numpy_generator(11, "teacher", t))
+        seeds = int_seeds(11, "train-env", t, count=spec.student.number_of_actors)
+        with closing(suite.make_vec([tasks[choice.task_index]] * len(seeds), seeds)) as env:
+            stats = train(by_hand.student, env, 64, torch_generator(11, "train", t))
+        evals = evaluate(by_hand.student.model, suite, evaluation_tasks(spec), 3,
+                         int_seeds(11, "eval", t, count=1)[0])  # fmt: skip
+        by_task = {e.task: e for e in evals}
+        by_hand.chosen.append(choice.task_index)
+        by_hand.returns.append(np.array([by_task[task].mean_return for task in tasks]))
+        by_hand.success_rates.append(np.array([by_task[task].success_rate for task in tasks]))
+        training = Training(choice.task_index, stats.env_steps, stats.mean_positive_advantage,
+                            stats.mean_absolute_advantage)  # fmt: skip
+        by_hand.teacher.update(by_hand.history(training), sum(e.mean_return for e in evals))
+
+        assert (record.step, record.task_index, record.task) == (
+            t, choice.task_index, tasks[choice.task_index]
+        )  # fmt: skip
+        assert record.teacher_reward == sum(e.mean_return for e in evals)
+        assert [(e.task, e.mean_return, e.success_rate) for e in record.evals] == [
+            (e.task, e.mean_return, e.success_rate) for e in evals
+        ]
+        np.testing.assert_array_equal(state.returns[-1], by_hand.returns[-1])
+        np.testing.assert_array_equal(state.success_rates[-1], by_hand.success_rates[-1])
+        assert_same_state(state.student.state_dict(), by_hand.student.state_dict())
+        assert_same_state(state.teacher.state_dict(), by_hand.teacher.state_dict())
+
+
+def test_the_history_before_any_step_is_empty_and_reads_the_students_weights():
+    from tscl.teachers.pca import flat_weights
+
+    state = curriculum.initial_state(small_spec())
+    history = state.history()
+    assert history.chosen == () and history.training is None
+    assert history.returns.shape == history.success_rates.shape == (0, 0)
+    np.testing.assert_array_equal(history.student_weights(), flat_weights(state.student.model))
+
+
+def test_a_checkpoint_keeps_the_success_rates_and_an_older_one_reads_as_nan():
+    """A checkpoint round-trips the success rates the learnability teacher reads; one written
+    before they were kept (no "success_rates" entry) loads them as NaN, like unevaluated steps."""
+    spec = small_spec(teacher_steps=2)
+    state = curriculum.initial_state(spec)
+    for _ in curriculum.run(spec, state):
+        pass
+    saved = curriculum.state_dict(state)
+    loaded = curriculum.load_state(spec, saved)
+    np.testing.assert_array_equal(np.array(loaded.success_rates), np.array(state.success_rates))
+    assert not np.isnan(np.array(state.success_rates)).all()
+    older = {k: v for k, v in saved.items() if k != "success_rates"}
+    old = curriculum.load_state(spec, older)
+    assert np.isnan(np.array(old.success_rates)).all()
+    assert np.array(old.success_rates).shape == np.array(state.success_rates).shape
