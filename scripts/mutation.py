@@ -70,7 +70,7 @@ def outcomes(mutants: Path) -> dict[str, dict[str, int | None]]:
         module = str(meta.relative_to(mutants)).removesuffix(".meta")
         codes = json.loads(meta.read_text())["exit_code_by_key"]
         for name, code in codes.items():
-            if code in SURVIVED and confirmed.get(name, 0) != 0:
+            if code in SURVIVED and confirmed.get(name) == 1:  # pytest: a test failed
                 codes[name] = KILLED_BY_ANOTHER_TEST
         found[module] = codes
     return found
@@ -174,6 +174,10 @@ def confirm(mutants: Path, pattern: str = "*") -> None:
             [*command, *files.get(module, files[None])],
             cwd=mutants, env=environment, capture_output=True,
         )  # fmt: skip
+        if run.returncode not in (0, 1):  # interrupted, a usage error, a signal: no verdict
+            print(f"confirm {number}/{len(survivors)} {name}: pytest ended with "
+                  f"{run.returncode}, not recorded", file=sys.stderr)  # fmt: skip
+            continue
         confirmed[name] = run.returncode
         verdict = "survives every test" if run.returncode == 0 else "killed by another test"
         print(f"confirm {number}/{len(survivors)} {name}: {verdict}", file=sys.stderr)
