@@ -348,3 +348,19 @@ def test_a_checkpoint_keeps_the_success_rates_and_an_older_one_reads_as_nan():
     old = curriculum.load_state(spec, older)
     assert np.isnan(np.array(old.success_rates)).all()
     assert np.array(old.success_rates).shape == np.array(state.success_rates).shape
+
+
+@pytest.mark.slow  # one rollout of the thesis-size student: several seconds
+def test_a_learning_curve_without_a_student_uses_the_suites_own():
+    """MiniGrid's student (tab:FixedHyperparameters): 40 actors x 256 steps = 10,240 samples
+    per rollout, so a curve of one 10,240-step interval is one point after one rollout."""
+    from tscl.envs.suite import get_suite
+    from tscl.rl.student import suite_student_config
+
+    config = suite_student_config(get_suite("minigrid"))
+    batch = config.number_of_actors * config.unroll_length
+    assert batch == 10240
+    (point,) = curriculum.learning_curve(
+        "Empty-5x5", batch, batch, eval_episodes=1, tasks=["Empty-5x5"]
+    )
+    assert point.total_student_steps == batch
