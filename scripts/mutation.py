@@ -54,6 +54,7 @@ TIMEOUT = {36, -24, 24, 152, 255}  # counts as killed: the mutant made a test ha
 NOT_RUN = {None, 5, 33, 34}  # not checked, or no test calls the function
 # {mutant: exit code} of the survivors re-run by --confirm, in mutants/
 CONFIRMED = "confirmed.json"
+KILLED_BY_ANOTHER_TEST = -1000  # not a mutmut code: a survivor that --confirm killed
 
 
 def confirmations(mutants: Path) -> dict[str, int]:
@@ -74,9 +75,6 @@ def outcomes(mutants: Path) -> dict[str, dict[str, int | None]]:
                 codes[name] = KILLED_BY_ANOTHER_TEST
         found[module] = codes
     return found
-
-
-KILLED_BY_ANOTHER_TEST = -1000  # not a mutmut code: a survivor that --confirm killed
 
 
 def outcome(code: int | None) -> str:
@@ -132,24 +130,23 @@ def test_files_by_module(mutants: Path, selection: list[str]) -> dict[str | None
     that the tests beside a module fixture's first one are in), and every selected file that
     run did not see (added since). Key None: the whole selection, for a module not recorded."""
     stats = json.loads((mutants / "mutmut-stats.json").read_text())
-    by_function = stats["tests_by_mangled_function_name"]
-    recorded = {test.split("::")[0] for tests in by_function.values() for test in tests}
-    selected = [str(path) for name in selection for path in sorted(Path(mutants).glob(name))]
-    selected = [str(Path(path).relative_to(mutants)) for path in selected]
-    unseen = [path for path in selected if path not in recorded]
-    found: dict[str, set[str]] = {}
-    for function, tests in by_function.items():
+    found: dict[str, set[str]] = {}  # {module: files of the tests that called it}
+    for function, tests in stats["tests_by_mangled_function_name"].items():
         module = function.rsplit(".", 1)[0]  # mangled names (x_f, xǁClassǁf) have no dots
         found.setdefault(module, set()).update(test.split("::")[0] for test in tests)
+    recorded = set().union(*found.values())
+    selected = [str(path.relative_to(mutants)) for name in selection
+                for path in sorted(mutants.glob(name))]  # fmt: skip
+    unseen = [path for path in selected if path not in recorded]
     files: dict[str | None, list[str]] = {None: selection}
     files.update({module: sorted(paths) + unseen for module, paths in found.items()})
     return files
 
 
 def confirm(mutants: Path, pattern: str = "*") -> None:
-    """Re-run every survivor whose name matches `pattern` against the whole test selection
-    (see the module docstring), in mutants/, where mutmut's copy of the code reads
-    MUTANT_UNDER_TEST."""
+    """Re-run every survivor whose name matches `pattern` against the test files that call its
+    module (`test_files_by_module`, the module docstring), in mutants/, where mutmut's copy of
+    the code reads MUTANT_UNDER_TEST."""
     settings = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]
     for name in settings.get("also_copy", []):  # the tests as they are now, not as first copied
         source, copy = ROOT / name, mutants / name
@@ -203,8 +200,8 @@ def main() -> None:
         nargs="?",
         const="*",
         metavar="PATTERN",
-        help="re-run each survivor (whose name matches PATTERN; default all) against the whole "
-        "test selection; done after every run unless --no-confirm",
+        help="re-run each survivor (whose name matches PATTERN; default all) against the test "
+        "files that call its module; done after every run unless --no-confirm",
     )
     parser.add_argument("--no-confirm", action="store_true", help="skip it after a run")
     parser.add_argument("--max-children", type=int, default=os.cpu_count() or 1)
