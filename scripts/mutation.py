@@ -22,8 +22,8 @@ that function's mutants, and they survive although a test would catch them. Nor 
 run tests written since. `--confirm` (done after every run; `--no-confirm` skips it) runs each
 survivor in mutants/ against every test file of the selection that has a test calling its
 module, and the files added since, stopping at the first failure; a failure counts as a kill
-("killed by another test"). The report's survivors are what is left. After adding tests, run
-`--confirm` alone.
+("killed by another test"); a survivor an earlier confirmation killed is not re-run. The
+report's survivors are what is left. After adding tests, run `--confirm` alone.
 
 A full run is about 2,900 mutants; mutmut keeps its results in mutants/ and re-checks only the
 functions that changed since. A function that no test called in the first run stays "no test"
@@ -41,6 +41,7 @@ import subprocess
 import sys
 import tomllib
 from collections import Counter
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from fnmatch import fnmatch
 from pathlib import Path
 
@@ -143,10 +144,23 @@ def test_files_by_module(mutants: Path, selection: list[str]) -> dict[str | None
     return files
 
 
-def confirm(mutants: Path, pattern: str = "*") -> None:
-    """Re-run every survivor whose name matches `pattern` against the test files that call its
-    module (`test_files_by_module`, the module docstring), in mutants/, where mutmut's copy of
-    the code reads MUTANT_UNDER_TEST."""
+def to_confirm(mutants: Path, pattern: str = "*") -> list[str]:
+    """The survivors `--confirm` re-runs: those whose name matches `pattern`, less those an
+    earlier confirmation already killed (a test that failed on a mutant still fails on it; a
+    new mutmut run forgets every confirmation, since the tests may have changed)."""
+    confirmed = confirmations(mutants)
+    return [
+        name
+        for codes in outcomes(mutants).values()
+        for name, code in codes.items()
+        if outcome(code) == "survived" and fnmatch(name, pattern) and confirmed.get(name) != 1
+    ]
+
+
+def confirm(mutants: Path, pattern: str = "*", workers: int = 1) -> None:
+    """Re-run every survivor `to_confirm` names against the test files that call its module
+    (`test_files_by_module`, the module docstring), `workers` at a time, in mutants/, where
+    mutmut's copy of the code reads MUTANT_UNDER_TEST."""
     settings = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]
     for name in settings.get("also_copy", []):  # the tests as they are now, not as first copied
         source, copy = ROOT / name, mutants / name
@@ -158,27 +172,29 @@ def confirm(mutants: Path, pattern: str = "*") -> None:
     command += settings.get("pytest_add_cli_args", [])
     files = test_files_by_module(mutants, settings.get("pytest_add_cli_args_test_selection", []))
     confirmed = confirmations(mutants)
-    survivors = [  # those that survived an earlier confirmation too: tests may have been added
-        name
-        for codes in outcomes(mutants).values()
-        for name, code in codes.items()
-        if outcome(code) == "survived" and fnmatch(name, pattern)
-    ]
-    for number, name in enumerate(survivors, 1):
+    survivors = to_confirm(mutants, pattern)
+
+    def rerun(name: str) -> int:
         environment = {**os.environ, "MUTANT_UNDER_TEST": name, "PYTHONPATH": str(mutants)}
         module = name.rsplit(".", 1)[0]
         run = subprocess.run(
             [*command, *files.get(module, files[None])],
             cwd=mutants, env=environment, capture_output=True,
         )  # fmt: skip
-        if run.returncode not in (0, 1):  # interrupted, a usage error, a signal: no verdict
-            print(f"confirm {number}/{len(survivors)} {name}: pytest ended with "
-                  f"{run.returncode}, not recorded", file=sys.stderr)  # fmt: skip
-            continue
-        confirmed[name] = run.returncode
-        verdict = "survives every test" if run.returncode == 0 else "killed by another test"
-        print(f"confirm {number}/{len(survivors)} {name}: {verdict}", file=sys.stderr)
-        (mutants / CONFIRMED).write_text(json.dumps(confirmed, indent=1))
+        return run.returncode
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:  # each worker waits on one pytest
+        runs = {pool.submit(rerun, name): name for name in survivors}
+        for number, done in enumerate(as_completed(runs), 1):
+            name, code = runs[done], done.result()
+            if code not in (0, 1):  # interrupted, a usage error, a signal: no verdict
+                print(f"confirm {number}/{len(survivors)} {name}: pytest ended with "
+                      f"{code}, not recorded", file=sys.stderr)  # fmt: skip
+                continue
+            confirmed[name] = code
+            verdict = "survives every test" if code == 0 else "killed by another test"
+            print(f"confirm {number}/{len(survivors)} {name}: {verdict}", file=sys.stderr)
+            (mutants / CONFIRMED).write_text(json.dumps(confirmed, indent=1))
 
 
 def main() -> None:
@@ -204,7 +220,12 @@ def main() -> None:
         "files that call its module; done after every run unless --no-confirm",
     )
     parser.add_argument("--no-confirm", action="store_true", help="skip it after a run")
-    parser.add_argument("--max-children", type=int, default=os.cpu_count() or 1)
+    parser.add_argument(
+        "--max-children",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="mutants tested at once, by mutmut and by the confirmation (default: every core)",
+    )
     args = parser.parse_args()
     if not MUTMUT.exists():
         sys.exit("mutmut is not installed: .venv/bin/pip install -e '.[dev]'")
@@ -229,7 +250,7 @@ def main() -> None:
             sys.exit(run.returncode)
     pattern = args.confirm or ("*" if ran and not args.no_confirm else None)
     if pattern:
-        confirm(ROOT / "mutants", pattern)
+        confirm(ROOT / "mutants", pattern, args.max_children)
     report(ROOT / "mutants", args.show)
 
 

@@ -56,3 +56,16 @@ def test_a_survivor_is_rerun_against_the_files_whose_tests_call_its_module(tmp_p
     assert files["tscl.dsl"] == ["tests/test_a.py", "tests/test_b.py", "tests/test_new.py"]
     assert files["tscl.reports.build"] == ["tests/test_c.py", "tests/test_new.py"]
     assert files[None] == ["tests/test_*.py"]  # a module nothing recorded: the selection
+
+
+def test_confirmation_reruns_the_matching_survivors_an_earlier_one_did_not_kill(tmp_path):
+    mutation = load_script()
+    codes = {"tscl.dsl.x_a__mutmut_1": 0, "tscl.dsl.x_a__mutmut_2": 0,
+             "tscl.dsl.x_a__mutmut_3": 0, "tscl.dsl.x_b__mutmut_1": 0,
+             "tscl.dsl.x_b__mutmut_2": 1, "tscl.dsl.x_b__mutmut_3": 33}  # fmt: skip
+    # _1 killed by an earlier confirmation, _2 survived it (a test added since may kill it)
+    write_mutants(tmp_path, codes, {"tscl.dsl.x_a__mutmut_1": 1, "tscl.dsl.x_a__mutmut_2": 0})
+    assert mutation.to_confirm(tmp_path) == [
+        "tscl.dsl.x_a__mutmut_2", "tscl.dsl.x_a__mutmut_3", "tscl.dsl.x_b__mutmut_1",
+    ]  # fmt: skip
+    assert mutation.to_confirm(tmp_path, "tscl.dsl.x_b*") == ["tscl.dsl.x_b__mutmut_1"]
