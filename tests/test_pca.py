@@ -36,10 +36,15 @@ def test_the_dataset_holds_weights_at_every_task_and_stage_and_is_deterministic(
     assert (tmp_path / "pca.npz").exists()
     again = load_or_fit(SPEC, tmp_path)  # read back, not refitted
     np.testing.assert_array_equal(basis.components, again.components)
+    np.savez(tmp_path / "pca.npz", mean=basis.mean + 1, components=basis.components[::-1])
+    planted = load_or_fit(SPEC, tmp_path)  # what the folder holds wins over a refit
+    np.testing.assert_array_equal(planted.mean, basis.mean + 1)
+    np.testing.assert_array_equal(planted.components, basis.components[::-1])
 
 
 def test_the_pca_teacher_observes_the_projection_of_the_student(tmp_path):
     state = curriculum.initial_state(SPEC, tmp_path)
+    assert (tmp_path / "pca.npz").exists()  # kept in the job's folder, for a resumed job
     record = curriculum.step(state, SPEC)
     assert record.teacher_observation.shape == (4,)
     basis = state.teacher.pca_basis

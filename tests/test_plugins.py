@@ -47,6 +47,55 @@ class NoUpdate:
 class Needs(First):
     def __init__(self, tasks, width):
         super().__init__(tasks)
+
+class NeedsTwo(First):
+    def __init__(self, tasks, width, height, depth=1):
+        super().__init__(tasks)
+
+class Bare(First):
+    def __init__(self, tasks):
+        super().__init__(tasks)
+
+class Typed(First):
+    def __init__(self, tasks, name="a", greedy=False, weights=(1, 2)):
+        super().__init__(tasks)
+
+class OnlyChoose:
+    version = "1"
+    def __init__(self, tasks): pass
+    def choose(self, history, rng): pass
+    def load_state_dict(self, state): pass
+
+class EmptyVersion(First):
+    version = ""
+
+class BoolVersion(First):
+    version = True
+
+class IntVersion(First):
+    version = 3
+
+class Unversioned:  # no `version` attribute at all
+    def __init__(self, tasks): pass
+    choose = update = state_dict = load_state_dict = First.choose
+
+class NoTasks(First):
+    def __init__(self, goals, index=0):
+        super().__init__(goals)
+
+class Anything(First):  # **options: takes any parameter, records it as given
+    def __init__(self, tasks, scale=1.0, **options):
+        super().__init__(tasks)
+
+class Starred(First):  # a keyword-only parameter after *rest keeps its default in the id
+    def __init__(self, tasks, *rest, depth=2, label=None):
+        super().__init__(tasks)
+
+class ListDefault(First):
+    def __init__(self, tasks, weights=[1, 2]):
+        super().__init__(tasks)
+
+not_a_class = First(("Empty-5x5",))
 """
 
 
@@ -117,21 +166,59 @@ def test_the_job_id_covers_the_path_the_parameters_and_the_version(plugin, monke
     assert expand(Document.parse(grid("my_teachers:First")))[0].job_id != first.job_id
 
 
+BUILT_IN = "none, uniform, lp, thompson, window, sequence, ppo, plr, exp3, exp3s, learnability"
+NO_VERSION = (
+    'declares no version: give the class `version = "1"` and change it whenever its choices '
+    "change, so results of different versions never mix"
+)
+
+
+# The whole message, as `tscl plan` prints it after "file:line: key: ": what a user reads is
+# what is pinned, not a fragment of it.
 @pytest.mark.parametrize(
     ("teacher", "params", "message"),
     [
-        ("nowhere:Teacher", "", "cannot import 'nowhere'"),
-        ("my_teachers:Missing", "", "module 'my_teachers' has no 'Missing'"),
-        ("my_teachers:NoUpdate", "", "lacks the teacher protocol's update"),
-        ("my_teachers:NoVersion", "", "declares no version"),
-        ("my_teachers:Needs", "", "needs teacher_params width"),
-        ("bandit", "", "unknown teacher 'bandit'; built-in: none, uniform"),
+        ("nowhere:Teacher", "", "teacher 'nowhere:Teacher': cannot import 'nowhere': No module named 'nowhere'"),
+        ("my_teachers:Missing", "", "teacher 'my_teachers:Missing': module 'my_teachers' has no 'Missing'"),
+        ("my_teachers:not_a_class", "", "teacher 'my_teachers:not_a_class': 'not_a_class' is not a class"),
+        ("my_teachers:NoUpdate", "", "teacher 'my_teachers:NoUpdate' lacks the teacher protocol's update (tscl/teachers/base.py, docs/teachers.md)"),
+        ("my_teachers:NoVersion", "", f"teacher 'my_teachers:NoVersion' {NO_VERSION}"),
+        ("my_teachers:EmptyVersion", "", f"teacher 'my_teachers:EmptyVersion' {NO_VERSION}"),
+        ("my_teachers:BoolVersion", "", f"teacher 'my_teachers:BoolVersion' {NO_VERSION}"),
+        ("my_teachers:Unversioned", "", f"teacher 'my_teachers:Unversioned' {NO_VERSION}"),
+        ("my_teachers:OnlyChoose", "", "teacher 'my_teachers:OnlyChoose' lacks the teacher protocol's update, state_dict (tscl/teachers/base.py, docs/teachers.md)"),
+        ("my_teachers:Needs", "", "teacher 'my_teachers:Needs' needs teacher_params width (no default)"),
+        ("my_teachers:NeedsTwo", "", "teacher 'my_teachers:NeedsTwo' needs teacher_params width, height (no default)"),
+        ("my_teachers:NoTasks", "", "teacher 'my_teachers:NoTasks': the constructor's first parameter must be `tasks`"),
+        ("my_teachers:ListDefault", "", "teacher 'my_teachers:ListDefault': the default of 'weights' must be a number, string, boolean or None, so that the job id can record it"),
+        ("bandit", "", f'unknown teacher \'bandit\'; built-in: {BUILT_IN}; or a class of your own as "package.module:ClassName"'),
     ],
 )  # fmt: skip
 def test_a_plugin_that_cannot_work_is_a_clear_error_at_plan_time(plugin, teacher, params, message):
-    with pytest.raises(DSLError, match=message) as error:
+    with pytest.raises(DSLError) as error:
         expand(Document.parse(grid(teacher, params)))
+    assert error.value.message == message
     assert error.value.key == "experiment.mine.teacher" and error.value.line == 3
+
+
+def test_an_integer_version_is_recorded_as_text(plugin):
+    (job,) = expand(Document.parse(grid("my_teachers:IntVersion")))
+    assert job.spec.teacher_version == "3"
+
+
+def test_a_constructor_taking_any_keyword_records_every_parameter_given(plugin):
+    (job,) = expand(
+        Document.parse(grid("my_teachers:Anything", 'teacher_params = {depth = 2, mode = "a"}'))
+    )
+    # `scale` at its default (an integer written for it would become 1.0), the rest as given
+    assert dict(job.spec.teacher_params) == {"scale": 1.0, "depth": 2, "mode": "a"}
+
+
+def test_keyword_only_parameters_after_a_star_argument_are_recorded_at_their_defaults(plugin):
+    (job,) = expand(Document.parse(grid("my_teachers:Starred")))
+    assert dict(job.spec.teacher_params) == {"depth": 2, "label": None}
+    (deeper,) = expand(Document.parse(grid("my_teachers:Starred", "teacher_params = {depth = 3}")))
+    assert dict(deeper.spec.teacher_params) == {"depth": 3, "label": None}
 
 
 def test_a_parameter_the_plugin_does_not_take_is_an_error_at_its_key(plugin):
@@ -141,6 +228,24 @@ def test_a_parameter_the_plugin_does_not_take_is_an_error_at_its_key(plugin):
     ) as error:
         expand(Document.parse(grid("my_teachers:First", "teacher_params = {depth = 2}")))
     assert error.value.key == "experiment.mine.teacher_params.depth" and error.value.line == 10
+
+
+@pytest.mark.parametrize(
+    ("teacher", "params", "message"),
+    [
+        ("my_teachers:Bare", "teacher_params = {depth = 2}", "teacher 'my_teachers:Bare' takes no parameter 'depth'; its parameters: none"),
+        ("my_teachers:Typed", "teacher_params = {name = true}", "teacher 'my_teachers:Typed': expected a string (as its default 'a'), found True"),
+        ("my_teachers:Typed", 'teacher_params = {greedy = "yes"}', "teacher 'my_teachers:Typed': expected a boolean (as its default False), found 'yes'"),
+        ("my_teachers:Typed", "teacher_params = {greedy = 1}", "teacher 'my_teachers:Typed': expected a boolean (as its default False), found 1"),
+        ("my_teachers:Typed", "teacher_params = {weights = 3}", "teacher 'my_teachers:Typed': expected a tuple (as its default (1, 2)), found 3"),
+    ],
+)  # fmt: skip
+def test_each_kind_of_parameter_error_names_what_was_expected_and_found(
+    plugin, teacher, params, message
+):
+    with pytest.raises(DSLError) as error:
+        expand(Document.parse(grid(teacher, params)))
+    assert error.value.message == message
 
 
 def test_a_parameter_of_the_wrong_type_is_an_error_and_a_default_written_out_is_the_same_job(
@@ -207,11 +312,48 @@ def test_a_thesis_teacher_beside_a_parametrised_one_leaves_the_teacher_params_ou
     assert params["plr"]["temperature"] == 0.3
 
 
-def test_an_installed_package_names_its_teacher_through_an_entry_point(plugin, monkeypatch):
+def test_an_installed_package_names_its_teacher_through_an_entry_point(plugin):
+    # What `pip install` leaves for a package declaring `[project.entry-points."tscl.teachers"]`:
+    # a .dist-info folder with entry_points.txt, found on sys.path by importlib.metadata. Its
+    # console script, in another group, is not a teacher.
+    info = plugin / "my_teachers-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-teachers\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(
+        "[tscl.teachers]\nfirst = my_teachers:First\nbare = my_teachers:Bare\n\n"
+        "[console_scripts]\nmy-tool = my_teachers:NoUpdate\n"
+    )
     from tscl.teachers import registry
 
-    monkeypatch.setattr(registry, "installed_plugins", lambda: {"first": "my_teachers:First"})
+    assert registry.installed_plugins() == {
+        "first": "my_teachers:First",
+        "bare": "my_teachers:Bare",
+    }
     (job,) = expand(Document.parse(grid("first")))
     assert (job.spec.teacher, job.spec.teacher_version) == ("first", "1")
-    with pytest.raises(DSLError, match="installed: first"):
+    with pytest.raises(DSLError) as error:
         expand(Document.parse(grid("second")))
+    assert error.value.message == (
+        f"unknown teacher 'second'; built-in: {BUILT_IN}; installed: first, bare; or a class of "
+        'your own as "package.module:ClassName"'
+    )
+
+
+def test_a_built_in_teacher_whose_constructor_breaks_the_convention_is_a_clear_type_error(
+    plugin, monkeypatch
+):
+    # A built-in teacher reads its parameters from the spec's keys by name: a developer who
+    # adds one with a parameter that is no key, or without `tasks` first, is told so.
+    from tscl.spec import JobSpec
+    from tscl.teachers import registry
+
+    monkeypatch.setitem(registry.TEACHERS, "uniform", "my_teachers:Needs")
+    with pytest.raises(TypeError) as error:
+        registry.make_teacher(JobSpec(teacher="uniform"), ("Empty-5x5",))
+    assert str(error.value) == (
+        "Needs takes 'width', which is neither a key of the job's spec nor one of ('pca_basis',)"
+    )
+    monkeypatch.setitem(registry.TEACHERS, "uniform", "my_teachers:NoTasks")
+    with pytest.raises(TypeError) as error:
+        registry.make_teacher(JobSpec(teacher="uniform"), ("Empty-5x5",))
+    assert str(error.value) == "NoTasks's first constructor parameter must be `tasks`"
