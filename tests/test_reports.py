@@ -34,13 +34,13 @@ def synthetic_return(job, task_index: int) -> float:
     return {"uniform": base, "lp": 2 * base, "thompson": 0.0, "window": base}.get(s.teacher, base)
 
 
-def write_job(root, job, final=False):
+def write_job(root, job, final=False, value=synthetic_return):
     store = JobStore(root, job.job_id)
     last = job.spec.teacher_steps - 1
     rows = [
         {"job_id": job.job_id, "step": last, "total_student_steps": 100, "task": task,
-         "mean_return": synthetic_return(job, i), "std_return": 0.0, "episodes": 10,
-         "solved": synthetic_return(job, i) > 0}
+         "mean_return": value(job, i), "std_return": 0.0, "episodes": 10,
+         "solved": value(job, i) > 0}
         for i, task in enumerate(TASKS)
     ]  # fmt: skip
     store.write_part("evals", last, rows)
@@ -293,8 +293,9 @@ def test_the_football_table_of_tab_gfootball_results(tmp_path):
 
 
 def test_two_matching_jobs_with_one_seed_are_refused_not_overwritten(tmp_path):
-    """A grid whose uniform jobs also vary the learning rate, which gridworld-transfer-baselines does not
-    pin: each of its cells matches two jobs per seed. Keeping either would be a silent choice."""
+    """A grid whose uniform jobs also vary the learning rate and the entropy coefficient, which
+    gridworld-transfer-baselines does not pin: its cells match three jobs with seed 1. Keeping
+    any one would be a silent choice. The message names every key that tells them apart."""
     from tscl.errors import UsageError
 
     grid = """
@@ -304,20 +305,39 @@ def test_two_matching_jobs_with_one_seed_are_refused_not_overwritten(tmp_path):
     teacher = "uniform"
     student.learning_rate = [1e-3, 3e-4]
     seed = 1
+    [experiment.entropy]
+    teacher = "uniform"
+    student.learning_rate = 1e-3
+    student.entropy_loss_coefficient = 0.02
+    seed = 1
     """
     jobs = expand(Document.parse(grid), "syn")
     for job in jobs:
         write_job(tmp_path, job)
     with pytest.raises(UsageError) as error:
         build_table(TABLES["gridworld-transfer-baselines"], jobs, tmp_path, "syn")
-    message = str(error.value)
-    assert (
-        "2 matching jobs have seed 1" in message
-        and "differing in student.learning_rate;" in message
+    ids = ", ".join(j.job_id for j in jobs)
+    assert str(error.value) == (
+        f"report cell Policy/total/Uniform: 3 matching jobs have seed 1 ({ids}), differing in "
+        "student.learning_rate, student.entropy_loss_coefficient; keep one with --only KEY=VALUE"
     )
-    assert all(j.job_id in message for j in jobs) and "--only" in message
+    # a table without blocks names the cell by the table's name
+    with pytest.raises(UsageError, match=r"^report cell gridworld-best/total/Uniform: 3 "):
+        build_table(TABLES["gridworld-best"], jobs, tmp_path, "syn")
     # narrowed to one of them, the table builds
     build_table(TABLES["gridworld-transfer-baselines"], jobs[:1], tmp_path, "syn")
+
+
+def test_a_runs_statistic_on_a_table_of_final_evaluations_is_refused(store):
+    from tscl.errors import UsageError
+
+    root, jobs, _ = store
+    with pytest.raises(UsageError) as error:
+        build_table(TABLES["generality"], jobs, root, "syn", "mean-runs")
+    assert str(error.value) == (
+        "--stat mean-runs: generality's cells are medians over evaluation seeds, not runs x "
+        "tasks scores; use max, mean, iqm"
+    )
 
 
 def test_every_cell_of_a_table_is_there_and_the_none_total_is_not_applicable(store):
@@ -424,3 +444,116 @@ def test_power_rows_pair_each_column_with_the_next_by_thesis_total(store):
     assert line in text
     warn = " (too few)" if lp_window.seeds > 3 else ""
     assert text.splitlines()[6].endswith(f"| {lp_window.seeds} | 3{warn} |")
+
+
+def none_return(job, task_index: int) -> float:
+    """A made-up mean return for single-task jobs where the later seed is not the better one:
+    seed 1 scores 0.5 on the even task indices, seed 2 0.25 on the multiples of 3."""
+    if job.spec.seed == 1:
+        return 0.5 if task_index % 2 == 0 else 0.0
+    return 0.25 if task_index % 3 == 0 else 0.0
+
+
+def test_the_none_column_takes_each_task_from_its_own_single_task_jobs(tmp_path):
+    """Every job evaluates on all 18 tasks, but the None column's task t reads only the jobs
+    trained on t. Solved: t is solved when its best seed scores above 0 (t even, or a multiple
+    of 3: 9 + 3 of 18), not its last seed (6 of 18)."""
+    from tscl.reports.build import column_run_scores
+
+    grid = f"""
+    [scale.syn]
+    teacher_steps = 2
+    [experiment.none]
+    teacher = "none"
+    task = {list(TASKS)!r}
+    seed = [1, 2]
+    """.replace("'", '"')
+    jobs = expand(Document.parse(grid), "syn")
+    for job in jobs:
+        write_job(tmp_path, job, value=none_return)
+    spec = TABLES["gridworld-best"]
+    result = build_table(spec, jobs, tmp_path, "syn")
+    solved = result.cell("", "solved", "None")
+    assert solved.aggregate.value == pytest.approx(12 / 18)
+    assert (solved.seeds, solved.counted, len(solved.needed)) == ((1, 2), "jobs", 36)
+    assert result.cell("", "total", "None").status == "n/a"  # the thesis leaves it empty
+    first = result.cell("", TASKS[0], "None")  # its own two jobs: 0.5 and 0.25
+    assert (first.aggregate.value, first.seeds, first.counted) == (0.5, (1, 2), "seeds")
+    assert result.cell("", TASKS[3], "None").aggregate.value == 0.25
+    scores = column_run_scores(spec, jobs, tmp_path, "syn")[("", "None")]
+    assert [scores[TASKS[t]] for t in (0, 1, 3)] == [[0.5, 0.25], [0.0, 0.0], [0.0, 0.25]]
+    # runs x tasks: the total over all 36 runs x tasks, (9 * 0.5 + 6 * 0.25) / 36
+    runs = build_table(spec, jobs, tmp_path, "syn", "mean-runs").cell("", "total", "None")
+    assert runs.aggregate.value == pytest.approx(1 / 6)
+    assert (runs.seeds, runs.counted, len(runs.needed)) == ((1, 2), "jobs", 36)
+    # ... and needs every task: without the last task's jobs it is missing
+    some = [j for j in jobs if j.spec.task != TASKS[-1]]
+    assert (
+        build_table(spec, some, tmp_path, "syn", "mean-runs").cell("", "total", "None").aggregate
+        is None
+    )
+
+
+def test_power_rows_fall_back_to_the_thesis_spread_then_to_none(store):
+    """With one seed per column the store has no spread: the thesis's "± std" is pooled
+    instead; gridworld-best's thesis totals have none, so no number of seeds is given. Its
+    pairs follow the thesis's totals, CMDP 4.44 > Thompson 2.83 > LP 2.71 > Window 2.27 >
+    Uniform 1.75 (None has no total)."""
+    from tscl.reports.power import power_rows, seeds_needed
+    from tscl.reports.thesis import thesis_cells
+
+    root, jobs, _ = store
+    one = [j for j in jobs if j.spec.seed == 1]
+    rows = power_rows(TABLES["gridworld-transfer-baselines"], one, root, "syn")
+    thesis = thesis_cells("gridworld-transfer-baselines")
+    (vx, sx), (vy, sy) = thesis[("Policy", "total", "LP")], thesis[("Policy", "total", "Window")]
+    first = rows[0]
+    assert (first.block, first.x, first.y, first.sigma_source) == (
+        "Policy",
+        "LP",
+        "Window",
+        "thesis",
+    )
+    assert first.sigma == pytest.approx(np.sqrt((sx**2 + sy**2) / 2))
+    assert first.difference == pytest.approx(vx - vy)
+    assert first.seeds == seeds_needed(vx - vy, first.sigma) and first.seeds > 1
+    assert first.seeds_declared == 1
+    best = power_rows(TABLES["gridworld-best"], one, root, "syn")
+    assert [(r.x, r.y) for r in best] == [("CMDP", "Thompson"), ("Thompson", "LP"),
+                                          ("LP", "Window"), ("Window", "Uniform")]  # fmt: skip
+    assert {(r.sigma, r.sigma_source, r.seeds) for r in best} == {(None, "none", None)}
+    assert [r.difference for r in best] == pytest.approx([1.61, 0.12, 0.44, 0.52])
+
+
+def test_the_power_table_in_full():
+    from tscl.reports.power import PowerRow, markdown
+
+    rows = [
+        PowerRow("Policy", "LP", "Window", 0.43, 0.325, "thesis", 11, 3),
+        PowerRow("Policy", "Window", "LP", -0.1, 0.2, "store (3+ seeds)", 3, 3),
+        PowerRow("Reward", "LP", "Uniform", 0.0, 0.1, "thesis", None, 3),
+        PowerRow("Both", "LP", "Uniform", 0.2, None, "none", None, 0),
+    ]
+    assert markdown(TABLES["gridworld-transfer-baselines"], "syn", rows) == (
+        "### Seeds needed to tell columns apart: Baselines: transfer methods "
+        "(tab:gridworldTransferBaseline, scale syn)\n"
+        "\n"
+        "Two-sided two-sample t-test on per-seed totals, alpha 0.05, power 80%; difference: the "
+        "thesis's totals; sigma: the per-seed std of the total (pooled), from the store where "
+        "both columns have 2+ seeds, else the thesis's ± std.\n"
+        "\n"
+        "| block | X | Y | thesis difference | sigma (from) | seeds needed per column | declared |\n"
+        "|---|---|---|---|---|---|---|\n"
+        "| Policy | LP | Window | +0.43 | 0.33 (thesis) | 11 | 3 (too few) |\n"
+        "| Policy | Window | LP | -0.10 | 0.20 (store (3+ seeds)) | 3 | 3 |\n"
+        "| Reward | LP | Uniform | +0.00 | 0.10 (thesis) | more than 10,000 | 3 |\n"
+        "| Both | LP | Uniform | +0.20 | – | no spread known | 0 |\n"
+    )
+    unblocked = markdown(
+        TABLES["gridworld-best"], "syn", [PowerRow("", "LP", "Window", 0.44, None, "none", None, 1)]
+    )
+    assert unblocked.splitlines()[4:] == [
+        "| X | Y | thesis difference | sigma (from) | seeds needed per column | declared |",
+        "|---|---|---|---|---|---|",
+        "| LP | Window | +0.44 | – | no spread known | 1 |",
+    ]

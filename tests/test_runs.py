@@ -113,7 +113,7 @@ def test_probability_of_improvement_by_hand():
 def test_tasks_may_have_different_numbers_of_runs_and_need_at_least_one():
     found = runs.estimate({"a": [0.0, 1.0, 1.0], "b": [0.5]}, runs.mean)
     assert found.value == pytest.approx(2.5 / 4)
-    with pytest.raises(ValueError, match="every task needs at least one run"):
+    with pytest.raises(ValueError, match=r"^every task needs at least one run$"):
         runs.estimate({"a": [0.5], "b": []}, runs.mean)
 
 
@@ -179,5 +179,28 @@ def test_the_improvement_interval_resamples_x_then_y_from_one_generator():
     ]
     expected = np.percentile(np.mean(per_task, axis=0), [2.5, 97.5])
     assert (found.low, found.high) == pytest.approx(tuple(expected), abs=1e-12)
-    with pytest.raises(ValueError, match="the two columns share no task"):
+    with pytest.raises(ValueError, match=r"^the two columns share no task$"):
         runs.probability_of_improvement({"a": [1.0]}, {"b": [1.0]})
+    # without a seed: generator seed 0, so that a report is reproducible
+    unseeded = runs.probability_of_improvement(x, y, reps=400)
+    assert unseeded == runs.probability_of_improvement(x, y, reps=400, seed=0)
+    assert unseeded != found  # the seed does change the interval
+
+
+def test_the_profile_counts_scores_strictly_above_each_threshold_with_a_seeded_interval():
+    """The fraction of runs x tasks scoring above tau (a score equal to tau is not above it, as
+    in rliable), its interval the 2.5 and 97.5 percentiles over one stratified resample shared
+    by every threshold, from generator seed 0 unless another is given."""
+    scores = {"a": [0.0, 0.5, 1.0], "b": [0.5, 0.25]}
+    thresholds = np.array([0.25, 0.5])
+    value, low, high = runs.performance_profile(scores, thresholds, reps=300)
+    np.testing.assert_array_equal(value, [3 / 5, 1 / 5])  # above 0.25: 0.5, 1.0, 0.5
+    rng = np.random.default_rng(0)
+    draws = np.concatenate(
+        [np.asarray(v)[rng.integers(len(v), size=(300, len(v)))] for v in scores.values()], axis=1
+    )
+    above = (draws[:, None, :] > thresholds[None, :, None]).mean(axis=2)
+    np.testing.assert_allclose(low, np.percentile(above, 2.5, axis=0), atol=1e-12)
+    np.testing.assert_allclose(high, np.percentile(above, 97.5, axis=0), atol=1e-12)
+    again = runs.performance_profile(scores, thresholds, reps=300, seed=0)
+    np.testing.assert_array_equal(np.stack(again), np.stack((value, low, high)))

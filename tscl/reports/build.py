@@ -184,7 +184,7 @@ def _one_job_per_seed(cell: str, used: Sequence[PlannedJob]) -> None:
         by_seed[job.spec.seed].append(job)
     for seed, same in sorted(by_seed.items()):
         if len(same) > 1:
-            differ = differing_keys([j.spec for j in same[:2]])
+            differ = differing_keys([j.spec for j in same])
             raise UsageError(
                 f"report cell {cell}: {len(same)} matching jobs have seed {seed} "
                 f"({', '.join(j.job_id for j in same)}), differing in {', '.join(differ)}; "

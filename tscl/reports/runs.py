@@ -89,10 +89,16 @@ def _resample(runs: np.ndarray, reps: int, rng: np.random.Generator) -> np.ndarr
     return runs[rng.integers(len(runs), size=(reps, len(runs)))]
 
 
-def _interval(values: np.ndarray) -> tuple[float, float]:
+def _interval(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The `CONFIDENCE` percentile interval over the resamples (axis 0 of `values`)."""
     tail = (1 - CONFIDENCE) / 2 * 100
-    low, high = np.percentile(values, [tail, 100 - tail])
-    return float(low), float(high)
+    low, high = np.percentile(values, [tail, 100 - tail], axis=0)
+    return low, high
+
+
+def _estimate(value: float, resampled: np.ndarray) -> Estimate:
+    low, high = _interval(resampled)
+    return Estimate(value, float(low), float(high))
 
 
 def _as_runs(scores: Mapping[str, Sequence[float]]) -> list[np.ndarray]:
@@ -114,7 +120,7 @@ def estimate(
     value = float(statistic([r[None] for r in runs])[0])
     rng = np.random.default_rng(seed)
     resampled = [_resample(r, reps, rng) for r in runs]
-    return Estimate(value, *_interval(statistic(resampled)))
+    return _estimate(value, statistic(resampled))
 
 
 def _improvement(x: Sequence[np.ndarray], y: Sequence[np.ndarray]) -> np.ndarray:
@@ -144,7 +150,7 @@ def probability_of_improvement(
     rng = np.random.default_rng(seed)
     resampled_x = [_resample(a, reps, rng) for a in xs]
     resampled_y = [_resample(b, reps, rng) for b in ys]
-    return Estimate(value, *_interval(_improvement(resampled_x, resampled_y)))
+    return _estimate(value, _improvement(resampled_x, resampled_y))
 
 
 def performance_profile(
@@ -161,6 +167,5 @@ def performance_profile(
     rng = np.random.default_rng(seed)
     resampled = _flat([_resample(r, reps, rng) for r in runs])  # (reps, runs x tasks)
     above = (resampled[:, None, :] > thresholds[None, :, None]).mean(axis=2)  # (reps, T)
-    tail = (1 - CONFIDENCE) / 2 * 100
-    low, high = np.percentile(above, [tail, 100 - tail], axis=0)
+    low, high = _interval(above)
     return value, low, high
