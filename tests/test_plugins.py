@@ -96,6 +96,11 @@ class ListDefault(First):
         super().__init__(tasks)
 
 not_a_class = First(("Empty-5x5",))
+
+class Recording(First):  # keeps what every update was given
+    updates = []
+    def update(self, history, reward):
+        Recording.updates.append((history, reward))
 """
 
 
@@ -263,6 +268,35 @@ def test_a_parameter_of_the_wrong_type_is_an_error_and_a_default_written_out_is_
 def test_a_built_in_teacher_refuses_its_own_key_in_teacher_params():
     with pytest.raises(DSLError, match="not for 'lp', which takes 'epsilon' as a key of the"):
         expand(Document.parse(grid("lp", "teacher_params = {epsilon = 0.1}")))
+
+
+def test_a_teacher_is_updated_with_the_steps_training_returns_and_reward(plugin):
+    """What docs/teachers.md promises a teacher's `update`: the history up to this step,
+    with the step's `Training` (its task, the student's environment steps, the advantages)
+    and the success rates, and the teacher reward (the sum of the evaluation returns)."""
+    from tscl import curriculum
+
+    (job,) = expand(Document.parse(grid("my_teachers:Recording", "teacher_params = {index = 1}")))
+    import my_teachers
+
+    my_teachers.Recording.updates.clear()
+    state = curriculum.initial_state(job.spec)
+    records = [curriculum.step(state, job.spec) for _ in range(2)]
+    for t, (record, (history, reward)) in enumerate(
+        zip(records, my_teachers.Recording.updates, strict=True)
+    ):
+        training = history.training
+        assert (training.task_index, training.env_steps) == (1, record.train.env_steps)
+        assert training.mean_positive_advantage == record.train.mean_positive_advantage
+        assert training.mean_absolute_advantage == record.train.mean_absolute_advantage
+        assert history.chosen == (1,) * (t + 1)
+        found = {e.task: e for e in record.evals}
+        tasks = ("Empty-5x5", "DoorKey-5x5")
+        np.testing.assert_array_equal(history.returns[t], [found[k].mean_return for k in tasks])
+        np.testing.assert_array_equal(
+            history.success_rates[t], [found[k].success_rate for k in tasks]
+        )
+        assert reward == record.teacher_reward == sum(e.mean_return for e in record.evals)
 
 
 def test_an_invalid_task_index_is_a_recorded_job_failure(plugin, tmp_path):

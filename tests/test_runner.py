@@ -275,7 +275,8 @@ def test_a_learning_curve_is_the_single_task_job_of_its_arguments():
     [("lp", ()), ("plr", ()), ("plr", (("score", "value_l1"),)), ("learnability", ())],
 )
 def test_a_cmdp_step_is_its_documented_parts_with_their_documented_seeds(teacher, params):
-    """One CMDP step rebuilt here from docs/architecture.md's recipe: the teacher chooses with
+    """One CMDP step rebuilt here from docs/architecture.md's recipe: the student starts from
+    make_student(suite, spec.student, torch_generator(seed, "student-init")); the teacher chooses with
     numpy_generator(seed, "teacher", t); the student trains on that task's environments
     seeded int_seeds(seed, "train-env", t) with torch_generator(seed, "train", t); it is
     evaluated with int_seeds(seed, "eval", t)[0]; the teacher is updated with the history
@@ -285,7 +286,7 @@ def test_a_cmdp_step_is_its_documented_parts_with_their_documented_seeds(teacher
 
     from tscl.envs.suite import job_suite
     from tscl.rl.evaluate import evaluate
-    from tscl.rl.student import train
+    from tscl.rl.student import make_student, train
     from tscl.seeding import int_seeds, numpy_generator, torch_generator
     from tscl.spec import evaluation_tasks, teacher_tasks
     from tscl.teachers.base import Training
@@ -294,6 +295,7 @@ def test_a_cmdp_step_is_its_documented_parts_with_their_documented_seeds(teacher
                       eval_episodes=3, seed=11, teacher_steps=2)  # fmt: skip
     state, by_hand = curriculum.initial_state(spec), curriculum.initial_state(spec)
     suite, tasks = job_suite(spec), teacher_tasks(spec)
+    by_hand.student = make_student(suite, spec.student, torch_generator(11, "student-init"))
     for t in range(2):
         record = curriculum.step(state, spec)
         choice = by_hand.teacher.choose(by_hand.history(), numpy_generator(11, "teacher", t))

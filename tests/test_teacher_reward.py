@@ -4,7 +4,6 @@ CMDP step: `source` is the sum over the evaluated tasks, `target` the return on 
 import pytest
 
 from tscl import curriculum
-from tscl.envs import get_suite
 from tscl.rl.config import StudentConfig
 from tscl.rl.evaluate import TaskEval
 from tscl.spec import JobSpec
@@ -18,13 +17,13 @@ EVALS = [
 
 def test_source_is_the_sum_of_the_mean_returns():
     spec = JobSpec(reward="source")
-    assert curriculum.teacher_reward(spec, get_suite("minigrid"), EVALS) == 0.75 + 0.125 + 0.5
+    assert curriculum.teacher_reward(spec, EVALS) == 0.75 + 0.125 + 0.5
 
 
 @pytest.mark.parametrize(("target", "expected"), [("DoorKey-5x5", 0.125), ("FourRooms", 0.5)])
 def test_target_is_the_mean_return_on_the_target_task_alone(target, expected):
     spec = JobSpec(reward="target", target=target)
-    assert curriculum.teacher_reward(spec, get_suite("minigrid"), EVALS) == expected
+    assert curriculum.teacher_reward(spec, EVALS) == expected
 
 
 @pytest.mark.parametrize("reward", ["source", "target"])

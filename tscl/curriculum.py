@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tscl.envs.suite import Suite, get_suite, job_suite
+from tscl.envs.suite import get_suite, job_suite
 from tscl.rl.eval_shards import EvalPool
 from tscl.rl.evaluate import TaskEval, evaluate
 from tscl.rl.networks import ActorCritic
@@ -94,7 +94,7 @@ def frozen_copy(model: ActorCritic) -> ActorCritic:
     return copy
 
 
-def teacher_reward(spec: JobSpec, suite: Suite, evals: list[TaskEval]) -> float:
+def teacher_reward(spec: JobSpec, evals: list[TaskEval]) -> float:
     """Thesis "Reward Signal": `source` = sum over the evaluated tasks (all of the suite's in
     the thesis) of the mean evaluation return;
     `target` = the mean evaluation return on `spec.target`."""
@@ -157,7 +157,7 @@ def step(
             if result.task in tasks:
                 returns[tasks.index(result.task)] = result.mean_return
                 successes[tasks.index(result.task)] = result.success_rate
-        reward = teacher_reward(spec, suite, evals)
+        reward = teacher_reward(spec, evals)
     state.chosen.append(choice.task_index)
     state.returns.append(returns)
     state.success_rates.append(successes)
