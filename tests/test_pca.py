@@ -51,3 +51,13 @@ def test_the_pca_teacher_observes_the_projection_of_the_student(tmp_path):
     np.testing.assert_allclose(
         state.teacher.observation(state.history()), basis.project(flat_weights(state.student.model))
     )
+
+
+def test_a_resumed_job_reads_the_basis_back_from_its_folder(tmp_path):
+    """Fitting the basis trains students on every task (weight_dataset): a job resumed from its
+    checkpoint reads the basis its folder holds instead of fitting it again."""
+    state = curriculum.initial_state(SPEC, tmp_path)
+    basis = state.teacher.pca_basis
+    np.savez(tmp_path / "pca.npz", mean=basis.mean + 1, components=basis.components)
+    resumed = curriculum.load_state(SPEC, curriculum.state_dict(state), tmp_path)
+    np.testing.assert_array_equal(resumed.teacher.pca_basis.mean, basis.mean + 1)
