@@ -350,6 +350,10 @@ def test_a_checkpoint_keeps_the_success_rates_and_an_older_one_reads_as_nan():
     old = curriculum.load_state(spec, older)
     assert np.isnan(np.array(old.success_rates)).all()
     assert np.array(old.success_rates).shape == np.array(state.success_rates).shape
+    # before the rename (tscl.rows.RENAMED_COLUMNS) the step count was "student_steps"
+    renamed = {("student_steps" if k == "total_student_steps" else k): v for k, v in saved.items()}
+    assert curriculum.load_state(spec, renamed).total_student_steps == state.total_student_steps
+    assert state.total_student_steps == 2 * 64  # two steps of 64 student steps
 
 
 @pytest.mark.slow  # one rollout of the thesis-size student: several seconds

@@ -239,8 +239,10 @@ def load_state(spec: JobSpec, saved: dict, folder: Path | None = None) -> JobSta
         np.array(r, dtype=np.float64)
         for r in saved.get("success_rates", [np.full(len(r), np.nan) for r in saved["returns"]])
     ]
-    # checkpoints written before the rename (tscl.rows.RENAMED_COLUMNS) call it student_steps
-    state.total_student_steps = saved.get("total_student_steps", saved.get("student_steps", 0))
+    # checkpoints written before the rename (tscl.rows.RENAMED_COLUMNS) call it student_steps;
+    # every checkpoint has one of the two
+    renamed = "total_student_steps" if "total_student_steps" in saved else "student_steps"
+    state.total_student_steps = saved[renamed]
     if saved["previous_value"] is not None:
         state.previous_value = frozen_copy(state.student.model)
         state.previous_value.load_state_dict(saved["previous_value"])
