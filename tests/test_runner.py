@@ -251,23 +251,35 @@ def test_the_final_evaluation_uses_each_evaluation_seeds_documented_seed():
 
 def test_a_learning_curve_is_the_single_task_job_of_its_arguments():
     """learning_curve(task, steps, interval, seed=...) evaluates what the `none` job with
-    those settings would: the same returns at the same step counts."""
-    student = small_spec()
-    curve = list(
-        curriculum.learning_curve(
-            "DoorKey-5x5", 64, 64, eval_episodes=2, seed=7, student=student, tasks=["Empty-5x5"]
-        )
+    those settings would: the same returns at the same step counts. A learning rate of 0.05
+    makes one update change the policy, so the task trained on shows in the returns (training
+    on Empty-5x5 instead evaluates differently); without arguments, 100 episodes and seed 0."""
+    base = small_spec()
+    student = dataclasses.replace(
+        base, student=dataclasses.replace(base.student, learning_rate=0.05)
     )
+
+    def curve(task, **arguments):
+        return list(
+            curriculum.learning_curve(
+                task, 64, 64, student=student, tasks=["Empty-5x5"], **arguments
+            )
+        )
+
+    (point,) = curve("DoorKey-5x5", eval_episodes=2, seed=8)
     spec = JobSpec(
-        teacher="none", task="DoorKey-5x5", seed=7, eval_episodes=2, teacher_steps=1,
+        teacher="none", task="DoorKey-5x5", seed=8, eval_episodes=2, teacher_steps=1,
         student_steps=64, student=student.student, final_eval_seeds=0,
     )  # fmt: skip
     (record,) = [record for _, record in curriculum.run(spec, eval_tasks=["Empty-5x5"])]
-    (point,) = curve
     assert point.total_student_steps == record.total_student_steps == 64
-    assert [(e.mean_return, e.std_return) for e in point.evals] == [
-        (e.mean_return, e.std_return) for e in record.evals
-    ]
+    returns = [(e.mean_return, e.std_return) for e in point.evals]
+    assert returns == [(e.mean_return, e.std_return) for e in record.evals]
+    (other,) = curve("Empty-5x5", eval_episodes=2, seed=8)
+    assert [(e.mean_return, e.std_return) for e in other.evals] != returns
+    (default,) = curve("DoorKey-5x5")
+    assert default.evals[0].episodes == 100
+    assert default.evals == curve("DoorKey-5x5", eval_episodes=100, seed=0)[0].evals
 
 
 @pytest.mark.parametrize(
@@ -356,7 +368,6 @@ def test_a_checkpoint_keeps_the_success_rates_and_an_older_one_reads_as_nan():
     assert state.total_student_steps == 2 * 64  # two steps of 64 student steps
 
 
-@pytest.mark.slow  # one rollout of the thesis-size student: several seconds
 def test_a_learning_curve_without_a_student_uses_the_suites_own():
     """MiniGrid's student (tab:FixedHyperparameters): 40 actors x 256 steps = 10,240 samples
     per rollout, so a curve of one 10,240-step interval is one point after one rollout."""
