@@ -277,7 +277,9 @@ def test_a_learning_curve_is_the_single_task_job_of_its_arguments():
     assert returns == [(e.mean_return, e.std_return) for e in record.evals]
     (other,) = curve("Empty-5x5", eval_episodes=2, seed=8)
     assert [(e.mean_return, e.std_return) for e in other.evals] != returns
-    (default,) = curve("DoorKey-5x5")
+    calls = []
+    (default,) = curve("DoorKey-5x5", progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(0, 1), (1, 1)] and all(type(n) is int for call in calls for n in call)
     assert default.evals[0].episodes == 100
     assert default.evals == curve("DoorKey-5x5", eval_episodes=100, seed=0)[0].evals
 
