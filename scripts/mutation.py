@@ -25,10 +25,11 @@ module, and the files added since, stopping at the first failure; a failure coun
 ("killed by another test"); a survivor an earlier confirmation killed is not re-run. The
 report's survivors are what is left. After adding tests, run `--confirm` alone.
 
-A full run is about 2,900 mutants; mutmut keeps its results in mutants/ and re-checks only the
-functions that changed since. A function that no test called in the first run stays "no test"
-even after a new test calls it: delete mutants/ and run again. Not in CI: it takes far longer
-than the suite.
+A full run is about 3,900 mutants (docs/testing.md's scoped runs, one per part of the core,
+add up to 3,889); mutmut keeps its results in mutants/ and re-checks only the functions that
+changed since. A function that no test called in the first run stays "no test" even after a
+new test calls it: delete mutants/ and run again. Not in CI: it takes far longer than the
+suite.
 """
 
 from __future__ import annotations
