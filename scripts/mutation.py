@@ -21,7 +21,8 @@ so the module's later tests (the ones that check what the fixture built) are nev
 that function's mutants, and they survive although a test would catch them. Nor does mutmut
 run tests written since. `--confirm` (done after every run; `--no-confirm` skips it) runs each
 survivor in mutants/ against every test file of the selection that has a test calling its
-module, and the files added since, stopping at the first failure; a failure counts as a kill
+module, and the files added since (the files calling its own function first), stopping at the
+first failure; a failure counts as a kill
 ("killed by another test"); a survivor an earlier confirmation killed is not re-run. The
 report's survivors are what is left. After adding tests, run `--confirm` alone.
 
@@ -158,6 +159,17 @@ def to_confirm(mutants: Path, pattern: str = "*") -> list[str]:
     ]
 
 
+def callers_first(mutants: Path, name: str, files: list[str]) -> list[str]:
+    """`files` with those whose tests called the mutant's own function in the recording run
+    first: they are the likeliest to fail, and pytest -x stops at the first failure."""
+    stats = json.loads((mutants / "mutmut-stats.json").read_text())
+    function = name.rsplit("__mutmut_", 1)[0]
+    calling = {
+        test.split("::")[0] for test in stats["tests_by_mangled_function_name"].get(function, [])
+    }
+    return sorted(files, key=lambda path: path not in calling)  # stable: the rest keep their order
+
+
 def confirm(mutants: Path, pattern: str = "*", workers: int = 1) -> None:
     """Re-run every survivor `to_confirm` names against the test files that call its module
     (`test_files_by_module`, the module docstring), `workers` at a time, in mutants/, where
@@ -179,7 +191,7 @@ def confirm(mutants: Path, pattern: str = "*", workers: int = 1) -> None:
         environment = {**os.environ, "MUTANT_UNDER_TEST": name, "PYTHONPATH": str(mutants)}
         module = name.rsplit(".", 1)[0]
         run = subprocess.run(
-            [*command, *files.get(module, files[None])],
+            [*command, *callers_first(mutants, name, files.get(module, files[None]))],
             cwd=mutants, env=environment, capture_output=True,
         )  # fmt: skip
         return run.returncode

@@ -69,3 +69,16 @@ def test_confirmation_reruns_the_matching_survivors_an_earlier_one_did_not_kill(
         "tscl.dsl.x_a__mutmut_2", "tscl.dsl.x_a__mutmut_3", "tscl.dsl.x_b__mutmut_1",
     ]  # fmt: skip
     assert mutation.to_confirm(tmp_path, "tscl.dsl.x_b*") == ["tscl.dsl.x_b__mutmut_1"]
+
+
+def test_a_survivor_is_rerun_first_against_the_files_that_called_its_function(tmp_path):
+    mutation = load_script()
+    stats = {"tests_by_mangled_function_name": {
+        "tscl.dsl.x_expand": ["tests/test_c.py::test_one", "tests/test_b.py::test_two"],
+    }}  # fmt: skip
+    (tmp_path / "mutmut-stats.json").write_text(json.dumps(stats))
+    files = ["tests/test_a.py", "tests/test_b.py", "tests/test_c.py", "tests/test_d.py"]
+    assert mutation.callers_first(tmp_path, "tscl.dsl.x_expand__mutmut_3", files) == [
+        "tests/test_b.py", "tests/test_c.py", "tests/test_a.py", "tests/test_d.py",
+    ]  # fmt: skip
+    assert mutation.callers_first(tmp_path, "tscl.dsl.x_other__mutmut_1", files) == files
