@@ -18,13 +18,13 @@ checked) and every surviving mutant; `--show` prints each survivor's diff.
 mutmut runs a mutant only against the tests that called the mutated function during its first,
 recording run. A module-scoped fixture calls it once, while setting up the module's first test,
 so the module's later tests (the ones that check what the fixture built) are never run against
-that function's mutants, and they survive although a test would catch them. Nor does mutmut
-run tests written since. `--confirm` (done after every run; `--no-confirm` skips it) runs each
+that function's mutants, and they survive although a test would catch them. Nor does mutmut run
+tests written since. `--confirm` (done after every run; `--no-confirm` skips it) runs each
 survivor in mutants/ against every test file of the selection that has a test calling its
 module, and the files added since (the files calling its own function first), stopping at the
-first failure; a failure counts as a kill
-("killed by another test"); a survivor an earlier confirmation killed is not re-run. The
-report's survivors are what is left. After adding tests, run `--confirm` alone.
+first failure; a failure counts as a kill ("killed by another test"); a survivor an earlier
+confirmation killed is not re-run. The report's survivors are what is left. After adding tests,
+run `--confirm` alone.
 
 A full run is about 3,900 mutants (docs/testing.md's scoped runs, one per part of the core,
 add up to 3,889); mutmut keeps its results in mutants/ and re-checks only the functions that
