@@ -324,6 +324,8 @@ def test_two_matching_jobs_with_one_seed_are_refused_not_overwritten(tmp_path):
     # a table without blocks names the cell by the table's name
     with pytest.raises(UsageError, match=r"^report cell gridworld-best/total/Uniform: 3 "):
         build_table(TABLES["gridworld-best"], jobs, tmp_path, "syn")
+    with pytest.raises(UsageError, match=r": 2 matching jobs have seed 1 .*learning_rate;"):
+        build_table(TABLES["gridworld-transfer-baselines"], jobs[:2], tmp_path, "syn")
     # narrowed to one of them, the table builds
     build_table(TABLES["gridworld-transfer-baselines"], jobs[:1], tmp_path, "syn")
 
