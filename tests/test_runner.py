@@ -277,11 +277,35 @@ def test_a_learning_curve_is_the_single_task_job_of_its_arguments():
     assert returns == [(e.mean_return, e.std_return) for e in record.evals]
     (other,) = curve("Empty-5x5", eval_episodes=2, seed=8)
     assert [(e.mean_return, e.std_return) for e in other.evals] != returns
-    calls = []
-    (default,) = curve("DoorKey-5x5", progress=lambda done, total: calls.append((done, total)))
-    assert calls == [(0, 1), (1, 1)] and all(type(n) is int for call in calls for n in call)
+    (default,) = curve("DoorKey-5x5")
     assert default.evals[0].episodes == 100
     assert default.evals == curve("DoorKey-5x5", eval_episodes=100, seed=0)[0].evals
+
+
+def test_a_learning_curve_runs_the_none_job_of_its_suite(monkeypatch):
+    """The job a curve runs, whatever the suite: `none` on the task, teacher_steps whole
+    intervals, no final evaluation; progress counts whole points."""
+    ran = []
+
+    def run(spec, eval_tasks=None):
+        ran.append((spec, eval_tasks))
+        return iter(())
+
+    monkeypatch.setattr(curriculum, "run", run)
+    student = small_spec()
+    calls = []
+    points = curriculum.learning_curve(
+        "academy_empty_goal", 256, 64, suite="football", eval_episodes=3, seed=4,
+        student=student, tasks=["academy_empty_goal"], progress=lambda *call: calls.append(call),
+    )  # fmt: skip
+    assert list(points) == []
+    assert ran == [(
+        JobSpec(suite="football", teacher="none", task="academy_empty_goal", seed=4,
+                eval_episodes=3, teacher_steps=4, student_steps=64, student=student.student,
+                final_eval_seeds=0),
+        ["academy_empty_goal"],
+    )]  # fmt: skip
+    assert calls == [(0, 4)] and type(calls[0][1]) is int
 
 
 @pytest.mark.parametrize(
