@@ -379,8 +379,12 @@ def test_runs_x_tasks_cells_match_hand_computed_values(store):
     root, jobs, _ = store
     spec = TABLES["gridworld-transfer-baselines"]
 
+    tables = {}  # each statistic's table built once: every cell bootstraps 2,000 resamples
+
     def cell(stat, row, block="Policy", column="Uniform"):
-        return build_table(spec, jobs, root, "syn", stat).cell(block, row, column).aggregate
+        if stat not in tables:
+            tables[stat] = build_table(spec, jobs, root, "syn", stat)
+        return tables[stat].cell(block, row, column).aggregate
 
     assert cell("mean-runs", "total").value == pytest.approx(0.14 / 54)
     assert cell("optimality-gap", "total").value == pytest.approx(1 - 0.14 / 54)
