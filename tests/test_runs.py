@@ -181,10 +181,12 @@ def test_the_improvement_interval_resamples_x_then_y_from_one_generator():
     assert (found.low, found.high) == pytest.approx(tuple(expected), abs=1e-12)
     with pytest.raises(ValueError, match=r"^the two columns share no task$"):
         runs.probability_of_improvement({"a": [1.0]}, {"b": [1.0]})
-    # without a seed: generator seed 0, so that a report is reproducible
+    # without a seed: generator seed 0, so that a report is reproducible (scores with many
+    # distinct values, so that another seed gives another interval)
+    x, y = by_task(X), by_task(Y)
     unseeded = runs.probability_of_improvement(x, y, reps=400)
     assert unseeded == runs.probability_of_improvement(x, y, reps=400, seed=0)
-    assert unseeded != found  # the seed does change the interval
+    assert unseeded != runs.probability_of_improvement(x, y, reps=400, seed=1)
 
 
 def test_the_profile_counts_scores_strictly_above_each_threshold_with_a_seeded_interval():
@@ -204,3 +206,11 @@ def test_the_profile_counts_scores_strictly_above_each_threshold_with_a_seeded_i
     np.testing.assert_allclose(high, np.percentile(above, 97.5, axis=0), atol=1e-12)
     again = runs.performance_profile(scores, thresholds, reps=300, seed=0)
     np.testing.assert_array_equal(np.stack(again), np.stack((value, low, high)))
+    many, levels = by_task(X), np.array([0.25, 0.5, 0.75])
+    unseeded = np.stack(runs.performance_profile(many, levels, reps=300))
+    np.testing.assert_array_equal(
+        unseeded, np.stack(runs.performance_profile(many, levels, reps=300, seed=0))
+    )
+    assert not np.array_equal(
+        unseeded, np.stack(runs.performance_profile(many, levels, reps=300, seed=1))
+    )
