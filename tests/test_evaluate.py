@@ -26,6 +26,7 @@ def model():
     ).model
 
 
+@pytest.mark.slow  # every task's evaluation, twice: 6.7 s in CI
 def test_evaluation_is_deterministic_per_seed_and_reports_every_task(model):
     suite = get_suite("minigrid")
     tasks = ["Empty-5x5", "MultiRoom-N2-S4", "FourRooms"]

@@ -125,6 +125,7 @@ def grid(teacher, params=""):
     """)
 
 
+@pytest.mark.slow  # tscl run and tscl report as subprocesses: 12.5 s in CI
 def test_the_example_plugin_runs_through_tscl_run_and_report(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT / "examples")}
     args = ["examples/weakest_task.toml", "--scale", "smoke", "--results", str(tmp_path)]
