@@ -132,9 +132,8 @@ def test_files_by_module(mutants: Path, selection: list[str]) -> dict[str | None
     with a test that called any function of the module in mutmut's recording run (a file, so
     that the tests beside a module fixture's first one are in), and every selected file that
     run did not see (added since). Key None: the whole selection, for a module not recorded."""
-    stats = json.loads((mutants / "mutmut-stats.json").read_text())
     found: dict[str, set[str]] = {}  # {module: files of the tests that called it}
-    for function, tests in stats["tests_by_mangled_function_name"].items():
+    for function, tests in recorded_tests(mutants).items():
         module = function.rsplit(".", 1)[0]  # mangled names (x_f, xǁClassǁf) have no dots
         found.setdefault(module, set()).update(test.split("::")[0] for test in tests)
     recorded = set().union(*found.values())
@@ -159,14 +158,18 @@ def to_confirm(mutants: Path, pattern: str = "*") -> list[str]:
     ]
 
 
-def callers_first(mutants: Path, name: str, files: list[str]) -> list[str]:
+def recorded_tests(mutants: Path) -> dict[str, list[str]]:
+    """{mangled function: the tests that called it} from mutmut's recording run."""
+    return json.loads((mutants / "mutmut-stats.json").read_text())["tests_by_mangled_function_name"]
+
+
+def callers_first(
+    tests_by_function: dict[str, list[str]], name: str, files: list[str]
+) -> list[str]:
     """`files` with those whose tests called the mutant's own function in the recording run
     first: they are the likeliest to fail, and pytest -x stops at the first failure."""
-    stats = json.loads((mutants / "mutmut-stats.json").read_text())
     function = name.rsplit("__mutmut_", 1)[0]
-    calling = {
-        test.split("::")[0] for test in stats["tests_by_mangled_function_name"].get(function, [])
-    }
+    calling = {test.split("::")[0] for test in tests_by_function.get(function, [])}
     return sorted(files, key=lambda path: path not in calling)  # stable: the rest keep their order
 
 
@@ -184,6 +187,7 @@ def confirm(mutants: Path, pattern: str = "*", workers: int = 1) -> None:
     command = [sys.executable, "-m", "pytest", "-x", "-p", "no:xdist"]
     command += settings.get("pytest_add_cli_args", [])
     files = test_files_by_module(mutants, settings.get("pytest_add_cli_args_test_selection", []))
+    tests_by_function = recorded_tests(mutants)
     confirmed = confirmations(mutants)
     survivors = to_confirm(mutants, pattern)
 
@@ -191,7 +195,7 @@ def confirm(mutants: Path, pattern: str = "*", workers: int = 1) -> None:
         environment = {**os.environ, "MUTANT_UNDER_TEST": name, "PYTHONPATH": str(mutants)}
         module = name.rsplit(".", 1)[0]
         run = subprocess.run(
-            [*command, *callers_first(mutants, name, files.get(module, files[None]))],
+            [*command, *callers_first(tests_by_function, name, files.get(module, files[None]))],
             cwd=mutants, env=environment, capture_output=True,
         )  # fmt: skip
         return run.returncode

@@ -77,8 +77,9 @@ def test_a_survivor_is_rerun_first_against_the_files_that_called_its_function(tm
         "tscl.dsl.x_expand": ["tests/test_c.py::test_one", "tests/test_b.py::test_two"],
     }}  # fmt: skip
     (tmp_path / "mutmut-stats.json").write_text(json.dumps(stats))
+    recorded = mutation.recorded_tests(tmp_path)
     files = ["tests/test_a.py", "tests/test_b.py", "tests/test_c.py", "tests/test_d.py"]
-    assert mutation.callers_first(tmp_path, "tscl.dsl.x_expand__mutmut_3", files) == [
+    assert mutation.callers_first(recorded, "tscl.dsl.x_expand__mutmut_3", files) == [
         "tests/test_b.py", "tests/test_c.py", "tests/test_a.py", "tests/test_d.py",
     ]  # fmt: skip
-    assert mutation.callers_first(tmp_path, "tscl.dsl.x_other__mutmut_1", files) == files
+    assert mutation.callers_first(recorded, "tscl.dsl.x_other__mutmut_1", files) == files
