@@ -122,14 +122,15 @@ def test_policy_loss_is_the_clipped_surrogate_by_hand():
     (1.5, +1): max(-1.5, -1.2) = -1.2    (1.5, -1): max(1.5, 1.2) = 1.5
     (0.5, +1): max(-0.5, -0.8) = -0.5    (0.5, -1): max(0.5, 0.8) = 0.8
     mean 0.15 (the unclipped surrogate would give 0). Every ratio is outside [0.8, 1.2]: clip
-    fraction 1. Values equal returns - 2: value loss 0.5 * 2^2 = 2."""
+    fraction 1. Values equal returns - 2: value loss (V - V_target)^2 = 2^2 = 4 (the thesis's
+    c1 (V - V_target)^2, section "Proximal Policy Optimization"; not half of it)."""
     model = make_network("mlp", (5, 5, 3), 4, (16,), torch.Generator().manual_seed(0))
     config = PPOConfig(epochs=1, minibatches=1, normalize_advantage=False, clipping_range=0.2)
     batch, logits = _ratio_batch(model, [1.5, 1.5, 0.5, 0.5], [1.0, -1.0, 1.0, -1.0], 2.0)
     stats = ppo_update(model, make_optimizer(model, config), batch, config, torch.Generator(), 0.0)
     assert stats["policy_loss"] == pytest.approx(0.15, abs=1e-6)
     assert stats["clip_fraction"] == 1.0
-    assert stats["value_loss"] == pytest.approx(2.0, rel=1e-6)
+    assert stats["value_loss"] == pytest.approx(4.0, rel=1e-6)
     probabilities = torch.softmax(logits, -1)
     entropy = float(-(probabilities * probabilities.log()).sum(-1).mean())
     assert stats["entropy"] == pytest.approx(entropy, rel=1e-6)
@@ -154,9 +155,37 @@ def test_loss_weights_the_value_and_entropy_terms_by_their_coefficients():
     logits, values = model(batch.obs)
     log_p = torch.log_softmax(logits, -1)
     entropy = -(log_p.exp() * log_p).sum(-1).mean()
-    (0.7 * 0.5 * (values - batch.returns).pow(2).mean() - 0.3 * entropy).backward()
+    (0.7 * (values - batch.returns).pow(2).mean() - 0.3 * entropy).backward()
     for a, b in zip(got, (p.grad for p in model.parameters()), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-7)
+
+
+def test_half_the_coefficient_is_the_halved_loss_of_algorithm_version_2_bit_for_bit():
+    """Before ALGORITHM_VERSION 3 the value term was c1 x 0.5 x mse (OpenAI baselines'
+    convention). Scaling by a power of two is exact in floating point, so c1 / 2 under the
+    thesis's loss is that update bit for bit: the old student stays one parameter away."""
+    model = make_network("mlp", (5, 5, 3), 4, (16,), torch.Generator().manual_seed(0))
+    config = PPOConfig(
+        epochs=1, minibatches=1, normalize_advantage=False, value_loss_coefficient=0.25,
+        entropy_loss_coefficient=0.3, gradient_norm_clip=1e9,
+    )  # fmt: skip
+    batch, _ = _ratio_batch(model, [1.1, 0.9, 1.0, 1.3], [0.5, -1.0, 2.0, 0.1], 1.5)
+    ppo_update(model, make_optimizer(model, config), batch, config, torch.Generator(), 0.0)
+    got = [p.grad.clone() for p in model.parameters()]
+    model.zero_grad()
+    order = torch.randperm(4, generator=torch.Generator())  # the update's minibatch order
+    logits, values = model(batch.obs[order])
+    log_p = torch.log_softmax(logits, -1)
+    log_prob = log_p.gather(1, batch.actions[order, None]).squeeze(1)
+    ratio = (log_prob - batch.log_probs[order]).exp()
+    clipped = ratio.clamp(0.8, 1.2)
+    advantages = batch.advantages[order]
+    policy = torch.max(-advantages * ratio, -advantages * clipped).mean()
+    entropy = -(log_p.exp() * log_p).sum(-1).mean()
+    old_value_loss = 0.5 * (values - batch.returns[order]).pow(2).mean()  # version 2's line
+    (policy + 0.5 * old_value_loss - 0.3 * entropy).backward()
+    for a, b in zip(got, (p.grad for p in model.parameters()), strict=True):
+        assert torch.equal(a, b)
 
 
 def test_gradients_are_clipped_to_the_configured_norm():

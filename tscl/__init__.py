@@ -7,4 +7,6 @@ __version__ = "0.1.0"
 # 2: each evaluation episode draws its actions from its own stream, and the logits come from
 #    a row-independent forward pass (fixed chunks of 64 rows, an exact fixed-point first layer
 #    for the MLP): docs/evaluation.md.
-ALGORITHM_VERSION = 2
+# 3: the value loss is c1 x mean squared error, as the thesis writes it (section "Proximal
+#    Policy Optimization"), not c1 x half of it (OpenAI baselines' convention): docs/ppo.md.
+ALGORITHM_VERSION = 3

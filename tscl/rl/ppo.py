@@ -1,6 +1,12 @@
 """The PPO update (Schulman et al. 2017, "Proximal Policy Optimization Algorithms", eq. 7 and 9):
 clipped surrogate objective, squared-error value loss, entropy bonus, advantage normalisation
-and gradient-norm clipping, in one function of (model, optimizer, batch, config)."""
+and gradient-norm clipping, in one function of (model, optimizer, batch, config).
+
+The objective is the thesis's (section "Proximal Policy Optimization"):
+J^CLIP - c1 (V(s) - V_target(s))^2 + c2 H, as means over the minibatch, so the value term is
+`value_loss_coefficient` x the mean squared error, as in Stable-Baselines3. OpenAI baselines
+and CleanRL halve the squared error first (0.5 x mse x c1); tscl did too before
+ALGORITHM_VERSION 3. That update is `value_loss_coefficient` / 2 here, exactly (docs/ppo.md)."""
 
 from __future__ import annotations
 
@@ -109,7 +115,7 @@ def _minibatch_losses(
         ratio = log_ratio.exp()
         clipped = ratio.clamp(1.0 - config.clipping_range, 1.0 + config.clipping_range)
         policy_loss = mean(torch.max(-part_advantages * ratio, -part_advantages * clipped))
-        value_loss = 0.5 * mean((values - batch.returns[part]).pow(2))
+        value_loss = mean((values - batch.returns[part]).pow(2))  # (V - V_target)^2
         loss = (
             policy_loss
             + config.value_loss_coefficient * value_loss
