@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# The thesis-scale jobs of the published store (docs/results.md), in the order that gives the
+# first full answer soonest: seed 1 of every job, then seeds 2 and 3. Each `tscl run` skips
+# finished jobs and resumes unfinished ones from their last checkpoint, so this script can be
+# started again at any time (the checkpoints stay in RESULTS, on this machine).
+#
+#   nohup nice -n 19 scripts/published_queue.sh results/thesis > results/queue.log 2>&1 &
+#
+# Publish what finished with scripts/publish_rows.py RESULTS results/published, then
+# scripts/results_doc.py. One job at a time: on a 2-core machine that is one per free core but
+# one (a job evaluates on the cores it finds idle).
+set -uo pipefail
+cd "$(dirname "$0")/.."
+RESULTS=${1:-results/thesis}
+TSCL=${TSCL:-.venv/bin/tscl}
+run() { "$TSCL" run experiments.toml --scale thesis --results "$RESULTS" --jobs 1 --yes "$@"; }
+NONE=(--only experiment=gridworld-none --only student.network=mlp)
+CURRICULA=(--only experiment=gridworld-best --only experiment=teacher-zoo)
+
+# the None cells furthest from the thesis first (the student-fidelity issue's gaps)
+run "${NONE[@]}" --only seed=1 --only task=DoorKey-6x6 --only task=FourRooms \
+    --only task=MultiRoom-N2-S4 --only task=KeyCorridor-S3R1
+run "${NONE[@]}" --only seed=1
+run "${CURRICULA[@]}" --only seed=1
+for seed in 2 3; do
+    run "${NONE[@]}" --only seed=$seed
+    run "${CURRICULA[@]}" --only seed=$seed
+done
