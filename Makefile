@@ -7,7 +7,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 EXTRAS ?= dev,ray,football
 
-.PHONY: install demo test mutation lint bench bench-eval parity bench-football gfootball clean-results
+.PHONY: install demo test mutation lint bench bench-eval parity learning-parity bench-football gfootball clean-results
 
 $(VENV)/.installed-$(EXTRAS): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -54,6 +54,11 @@ bench-eval: install
 # The numpy minigrid backend against the reference for 1,000,000 random steps per task family.
 parity: install
 	$(BIN)/python scripts/minigrid_parity.py --steps 1000000
+
+# tscl's student beside Stable-Baselines3's PPO on 4 tasks x 8 seeds (docs/ppo.md); resumable.
+learning-parity: install
+	$(BIN)/python -m pip install --quiet -e ".[reference]"
+	$(BIN)/python scripts/learning_parity.py --jobs 2 --figure docs/figures/learning_parity.png
 
 # Google's original football engine (the `gfootball` backend), built from source for .venv.
 gfootball: install

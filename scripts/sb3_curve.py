@@ -24,23 +24,7 @@ from pathlib import Path
 import torch
 
 from tscl.envs.suite import get_suite
-from tscl.rl.config import StudentConfig
 from tscl.rl.evaluate import evaluate
-from tscl.rl.student import make_student
-from tscl.seeding import torch_generator
-
-
-def to_tscl(sb3_policy) -> torch.nn.Module:
-    """tscl's MLP student with the SB3 policy's weights (torso, policy head, value head)."""
-    model = make_student(get_suite("minigrid"), StudentConfig(), torch_generator(0, "init")).model
-    torso = sb3_policy.features_extractor.net
-    with torch.no_grad():
-        for ours, theirs in ((model.torso[1], torso[1]), (model.torso[3], torso[3]),
-                             (model.policy_head, sb3_policy.action_net),
-                             (model.value_head, sb3_policy.value_net)):  # fmt: skip
-            ours.weight.copy_(theirs.weight)
-            ours.bias.copy_(theirs.bias)
-    return model
 
 
 def tscl_curve(store: Path, task: str) -> list[tuple[int, float]]:
@@ -70,7 +54,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    from sb3_baseline import make_sb3_ppo  # scripts/ is on the path when run as a script
+    from sb3_baseline import make_sb3_ppo, to_tscl  # scripts/ is on the path as a script
 
     model = make_sb3_ppo(args.task, seed=args.seed)
     suite, points, start = get_suite("minigrid"), [], time.perf_counter()

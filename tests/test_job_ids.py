@@ -13,6 +13,7 @@ from pathlib import Path
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tscl import ALGORITHM_VERSION
 from tscl.dsl import Document, expand, load_jobs
 from tscl.spec import JobSpec
 
@@ -153,7 +154,9 @@ def test_keys_added_after_version_2_leave_ids_unchanged_at_their_default():
     assert micro.job_id != spec.job_id
     assert json.loads(micro.identity_json())["student"]["micro_batch"] == 64
     # the id of the thesis-scale Empty-5x5 single-task job, seed 1, as published with version 2
+    # (results/published/previous), and its id under this version
     root = Path(__file__).parent.parent
-    jobs = load_jobs(root / "experiments.toml", "thesis")
-    thesis = [j for j in jobs if j.spec.task == "Empty-5x5" and j.spec.seed == 1]
-    assert "404e5d1e031f2b76" in {j.job_id for j in thesis}
+    for version, job_id in ((2, "404e5d1e031f2b76"), (ALGORITHM_VERSION, "21495ea4deb8b037")):
+        jobs = load_jobs(root / "experiments.toml", "thesis", version)
+        thesis = [j for j in jobs if j.spec.task == "Empty-5x5" and j.spec.seed == 1]
+        assert job_id in {j.job_id for j in thesis}, version

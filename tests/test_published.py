@@ -1,37 +1,73 @@
-"""The published store (results/published/, measured thesis-scale rows shipped in the
-repository) holds only jobs that experiments.toml declares at the thesis scale, each finished,
-with rows a reader can query."""
+"""The published stores (measured thesis-scale rows shipped in the repository):
+results/published/ holds rows of this tscl's algorithm version, results/published/previous/
+those of version 2 (before the value loss was the thesis's). Each holds only jobs that
+experiments.toml declares at the thesis scale under its version, each finished, with rows a
+reader can query. The report tests below read the complete version-2 store: they check the
+reports on real rows, whatever version wrote them."""
 
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
+from tscl import ALGORITHM_VERSION
 from tscl.dsl import load_jobs
 from tscl.store import JobStore, connect, job_dirs
 
 ROOT = Path(__file__).resolve().parent.parent
 PUBLISHED = ROOT / "results" / "published"
+PREVIOUS = PUBLISHED / "previous"
+STORES = [(PUBLISHED, ALGORITHM_VERSION), (PREVIOUS, 2)]
+# `tscl report` on the version-2 store
+PREVIOUS_ARGS = ("--results", "results/published/previous", "--algorithm-version", "2")
+needs_previous = pytest.mark.skipif(
+    not job_dirs(PREVIOUS), reason="no published results in this checkout"
+)
 
 
-@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
-def test_published_jobs_are_the_declared_thesis_jobs_and_finished():
-    declared = {job.job_id: job for job in load_jobs(ROOT / "experiments.toml", "thesis")}
-    folders = job_dirs(PUBLISHED)
+@pytest.mark.parametrize(("store", "version"), STORES, ids=["published", "previous"])
+def test_published_jobs_are_the_declared_thesis_jobs_and_finished(store, version):
+    folders = job_dirs(store)
+    if not folders:
+        pytest.skip(f"no jobs in {store}")
+    jobs = load_jobs(ROOT / "experiments.toml", "thesis", version)
+    declared = {job.job_id: job for job in jobs}
     for folder in folders:
         assert folder.name in declared, f"{folder.name} is not a thesis-scale job of the file"
-        row = JobStore(PUBLISHED, folder.name).job_row()
+        row = JobStore(store, folder.name).job_row()
         assert row["status"] == "done" and row["scale"] == "thesis"
+        assert row["algorithm_version"] == version
         assert not (folder / "checkpoint.pt").exists() and not (folder / "log.txt").exists()
-    db = connect(PUBLISHED)
+    db = connect(store)
     counts = dict(db.execute("SELECT job_id, count(*) FROM final GROUP BY job_id").fetchall())
     for folder in folders:
         spec = declared[folder.name].spec
         assert counts[folder.name] == 18 * spec.final_eval_seeds  # every task, every seed
+
+
+def test_the_published_stores_stay_small():
     size = sum(f.stat().st_size for f in PUBLISHED.rglob("*") if f.is_file())
     assert size < 20 * 2**20  # rows only: the repository stays small
 
 
-@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+@needs_previous
+def test_an_older_versions_store_is_refused_without_its_version_and_read_with_it():
+    """Reports never mix versions: this tscl's jobs have other ids, so a version-2 store is
+    refused with the option that reads it, and read with it."""
+    refused = subprocess.run(
+        [str(Path(sys.executable).parent / "tscl"), "report", "--table", "gridworld-best",
+         "--results", "results/published/previous"], cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    assert refused.returncode == 2
+    assert "holds rows of algorithm version 2 only" in refused.stderr
+    assert "--algorithm-version 2" in refused.stderr
+    read = _tscl("report", "--table", "gridworld-best", *PREVIOUS_ARGS)
+    assert "Rows of algorithm version 2; this tscl runs version" in read.stderr
+    assert not any(line.startswith("  tscl run") for line in read.stderr.splitlines())
+
+
+@needs_previous
 def test_docs_results_is_what_the_script_makes_of_the_published_store():
     import importlib.util
 
@@ -44,18 +80,15 @@ def test_docs_results_is_what_the_script_makes_of_the_published_store():
 
 
 def _tscl(*args):
-    import subprocess
-    import sys
-
     command = [str(Path(sys.executable).parent / "tscl"), *args]
     return subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True)
 
 
-@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+@needs_previous
 def test_the_none_columns_percent_solved_counts_tasks_solved_by_their_best_seed():
     """The thesis's definition (its 50% is 9 of 18 best-seed None values above 0), checked
     against SQL written here on the real published rows, not against the report's own code."""
-    db = connect(PUBLISHED)
+    db = connect(PREVIOUS)
     best = db.execute(
         "SELECT j.task, max(e.mean_return) FROM evals e JOIN jobs j USING (job_id) "
         "WHERE j.teacher = 'none' AND e.step = j.teacher_steps - 1 AND e.task = j.task "
@@ -64,7 +97,7 @@ def test_the_none_columns_percent_solved_counts_tasks_solved_by_their_best_seed(
     jobs = db.execute("SELECT count(*) FROM jobs WHERE teacher = 'none'").fetchone()[0]
     assert len(best) == 18
     solved = sum(value > 0 for _, value in best)
-    table = _tscl("report", "--table", "gridworld-best", "--results", "results/published",
+    table = _tscl("report", "--table", "gridworld-best", *PREVIOUS_ARGS,
                   "--compare", "thesis").stdout  # fmt: skip
     row = next(line for line in table.splitlines() if line.startswith("| % environments solved"))
     none_cell = row.split("|")[2].strip()
@@ -72,24 +105,24 @@ def test_the_none_columns_percent_solved_counts_tasks_solved_by_their_best_seed(
     assert "(thesis 50%" in none_cell  # --compare thesis shows the published number
 
 
-@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+@needs_previous
 def test_explain_goes_to_stderr_so_csv_stays_valid():
     import csv
     import io
 
-    result = _tscl("report", "--table", "gridworld-best", "--results", "results/published",
+    result = _tscl("report", "--table", "gridworld-best", *PREVIOUS_ARGS,
                    "--format", "csv", "--explain")  # fmt: skip
     rows = list(csv.reader(io.StringIO(result.stdout)))
     assert len({len(r) for r in rows}) == 1  # every line a row of the table
     assert "provenance of gridworld-best" in result.stderr
 
 
-@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+@needs_previous
 def test_probability_of_improvement_of_two_teachers_on_the_published_rows():
     """LP over Uniform, every published seed of each: per task, over every pair of an LP run and
     a Uniform run, 1 if LP's return is higher, 1/2 if equal, 0 otherwise (the Mann-Whitney
     statistic over m x n), averaged over the 18 tasks; computed here in SQL from the rows."""
-    db = connect(PUBLISHED)
+    db = connect(PREVIOUS)
     last = (
         "SELECT e.task, j.seed, e.mean_return FROM evals e JOIN jobs j USING (job_id) "
         "WHERE j.teacher = ? AND j.transfer = 'policy' AND e.step = j.teacher_steps - 1"
@@ -111,7 +144,7 @@ def test_probability_of_improvement_of_two_teachers_on_the_published_rows():
         )
         / 18
     )
-    text = _tscl("report", "--table", "gridworld-best", "--results", "results/published",
+    text = _tscl("report", "--table", "gridworld-best", *PREVIOUS_ARGS,
                  "--compare-columns", "LP,Uniform", "--format", "csv").stdout  # fmt: skip
     import csv
     import io
@@ -125,30 +158,30 @@ def test_probability_of_improvement_of_two_teachers_on_the_published_rows():
         assert float(row["ci_low"]) == float(row["ci_high"]) == pytest.approx(expected)
 
 
-@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+@needs_previous
 def test_performance_profiles_of_the_published_rows(tmp_path):
-    _tscl("report", "--table", "gridworld-best", "--results", "results/published",
+    _tscl("report", "--table", "gridworld-best", *PREVIOUS_ARGS,
                    "--profile", "--out", str(tmp_path / "profiles"))  # fmt: skip
     assert (tmp_path / "profiles.png").stat().st_size > 10_000
     assert (tmp_path / "profiles.pdf").exists()
 
 
-@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+@needs_previous
 def test_power_of_the_thesiss_closest_pair_from_its_own_spread():
     """PTR (4.44 ± 0.33) vs EMA (4.35 ± 0.42), the thesis's best two observations with policy
     transfer: the published store has one seed of neither, so sigma is the thesis's, pooled."""
     from tscl.reports.power import seeds_needed
 
-    text = _tscl("report", "--table", "gridworld-transfer", "--power", "--results",
-                 "results/published").stdout  # fmt: skip
+    text = _tscl("report", "--table", "gridworld-transfer", "--power",
+                 *PREVIOUS_ARGS).stdout  # fmt: skip
     row = next(line for line in text.splitlines() if line.startswith("| Policy | PTR | EMA |"))
     sigma = ((0.33**2 + 0.42**2) / 2) ** 0.5
     assert f"| +0.09 | {sigma:.2f} (thesis) | {seeds_needed(0.09, sigma)} | 3 (too few) |" in row
 
 
-@pytest.mark.skipif(not job_dirs(PUBLISHED), reason="no published results in this checkout")
+@needs_previous
 def test_under_the_optimality_gap_the_lowest_gap_and_the_most_solved_are_bold():
-    text = _tscl("report", "--table", "gridworld-best", "--results", "results/published",
+    text = _tscl("report", "--table", "gridworld-best", *PREVIOUS_ARGS,
                  "--stat", "optimality-gap").stdout  # fmt: skip
     rows = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in text.splitlines()
             if line.startswith("| ")}  # fmt: skip

@@ -146,6 +146,31 @@ def _report_scale(results: Path, asked: str | None) -> str:
     return present[0]
 
 
+def _report_version(results: Path, asked: int | None) -> int:
+    """The algorithm version a report reads: the one asked for, else this tscl's; a store with
+    rows of older versions only is refused with the option that reads it."""
+    from tscl import ALGORITHM_VERSION
+    from tscl.store import connect
+
+    present = [row[0] for row in connect(results).execute(
+        "SELECT DISTINCT algorithm_version FROM jobs ORDER BY 1").fetchall()]  # fmt: skip
+    shown = ", ".join(map(str, present))
+    if asked is not None:
+        if asked not in present:
+            raise UsageError(
+                f"--algorithm-version {asked}: no rows of that version in {results}; "
+                f"it holds: {shown}"
+            )
+        return asked
+    if present and ALGORITHM_VERSION not in present:
+        raise UsageError(
+            f"{results} holds rows of algorithm version {shown} only, and this tscl writes "
+            f'version {ALGORITHM_VERSION} (docs/store.md, "Algorithm versions"): read them with '
+            f"--algorithm-version {present[-1]}"
+        )
+    return ALGORITHM_VERSION
+
+
 def _load(file: Path, scale: str | None, only: list[str] | None):
     from tscl.dsl import load_jobs
     from tscl.plan import select
@@ -688,6 +713,15 @@ def report(
             "runs x tasks above each score) per column, with 95% bands.",
         ),
     ] = False,
+    algorithm_version: Annotated[
+        int | None,
+        typer.Option(
+            "--algorithm-version",
+            metavar="N",
+            help="Read the rows an older tscl wrote (its tscl.ALGORITHM_VERSION), e.g. "
+            "results/published/previous. Default: this tscl's version.",
+        ),
+    ] = None,
     results: ResultsOpt = Path("results"),
 ) -> None:
     """Regenerate a thesis table or figure from the store, saying exactly which cells are missing.
@@ -708,6 +742,8 @@ def report(
       tscl report --table gridworld-best --compare-columns CMDP,LP,Uniform
       tscl report --table gridworld-best --profile --out figures/profiles
       tscl report --table gridworld-transfer --power
+      tscl report --table gridworld-best --results results/published/previous \\
+          --algorithm-version 2
     """
     from tscl.reports.catalog import REPORTS
 
@@ -719,8 +755,9 @@ def report(
         return
     try:
         request, chosen = _report_request(
-            table, figure, all_reports, experiment, experiments, results, scale, out, compare
-        )
+            table, figure, all_reports, experiment, experiments, results, scale, out, compare,
+            algorithm_version,
+        )  # fmt: skip
         request = replace(
             request, stat=stat.value, format=format.value, threshold=threshold, compare=compare == "thesis",
             experiments_file=str(experiments),
@@ -779,6 +816,7 @@ def _report_request(
     scale: str | None,
     out: Path | None,
     compare: str | None,
+    algorithm_version: int | None = None,
 ) -> tuple[Request, Report | None]:
     """The checked options of `tscl report`: (the request, the catalog's report or None)."""
     from tscl.dsl import load_jobs
@@ -802,7 +840,8 @@ def _report_request(
         return Request((), results, ""), chosen
     _require_store(results)
     scale = _report_scale(results, scale)
-    request = Request(load_jobs(experiments, scale or None), results, scale)
+    version = _report_version(results, algorithm_version)
+    request = Request(load_jobs(experiments, scale or None, version), results, scale)
     return request, chosen
 
 

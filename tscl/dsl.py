@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from tscl import ALGORITHM_VERSION
 from tscl.envs.suite import get_suite, suite_backends, suite_names
 from tscl.errors import DSLError
 from tscl.rl.config import STUDENT_NETWORKS, TEACHER_NETWORKS, StudentConfig, TeacherPPOConfig
@@ -163,8 +164,21 @@ def _suite_defaults(document: Document, name: str, values: dict[str, Any]) -> di
     return dict(get_suite(suite, backend).job_defaults)
 
 
-def load_jobs(path: Path | str, scale: str | None = None) -> list[PlannedJob]:
-    return expand(Document.load(path), scale)
+def load_jobs(
+    path: Path | str, scale: str | None = None, algorithm_version: int = ALGORITHM_VERSION
+) -> list[PlannedJob]:
+    """The file's jobs at `scale`. An older `algorithm_version` gives the ids those jobs had
+    under that version of tscl, to read an older store (`tscl report --algorithm-version`);
+    this tscl runs only its own version's jobs."""
+    jobs = expand(Document.load(path), scale)
+    if algorithm_version == ALGORITHM_VERSION:
+        return jobs
+    return [
+        dataclasses.replace(
+            j, spec=dataclasses.replace(j.spec, algorithm_version=algorithm_version)
+        )
+        for j in jobs
+    ]
 
 
 # ---------------------------------------------------------------- the grid of one experiment

@@ -7,6 +7,7 @@ import csv
 import io
 from collections.abc import Callable, Sequence
 
+from tscl import ALGORITHM_VERSION
 from tscl.plan import shortest_selection
 from tscl.reports.build import Cell, TableResult
 from tscl.reports.runs import LOWER_IS_BETTER, RUN_LABELS
@@ -213,6 +214,13 @@ def summary(
     damaged = [j for j in missing if statuses.get(j) == "done"]
     missing = [j for j in missing if j not in damaged]
     planned = {j.job_id: j for j in jobs}
+    version = jobs[0].spec.algorithm_version if jobs else ALGORITHM_VERSION
+    if version != ALGORITHM_VERSION:  # an older tscl's rows: this one cannot add to them
+        lines.append(
+            f"Rows of algorithm version {version}; this tscl runs version {ALGORITHM_VERSION} "
+            "only, so `tscl run` fills no cell of this table (it runs the new version's jobs)."
+        )
+        return "\n".join(lines) + "\n"
     run = f"tscl run {experiments_file}" + (f" --scale {result.scale}" if result.scale else "")
     if missing:
         by_status: dict[str, int] = {}
