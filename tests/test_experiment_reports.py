@@ -86,3 +86,28 @@ def test_a_single_task_experiment_has_a_row_per_task_from_each_tasks_own_job(tmp
     assert table.returncode == 0, table.stderr
     assert "| Empty-5x5 |" in table.stdout and "| DoorKey-5x5 |" in table.stdout
     assert "| Total mean return | – |" in table.stdout  # no total across different jobs
+
+
+def test_teacher_sampling_draws_the_job_only_chooses_and_its_title_names_it(mine, tmp_path):
+    from tscl.dsl import load_jobs
+    from tscl.plan import select
+    from tscl.reports.figures import make_figure
+
+    jobs = load_jobs(mine / "mine.toml", "tiny")
+    (chosen,) = select(jobs, ["teacher=uniform", "seed=2"])
+    fig, drawn = make_figure("teacher-sampling", [chosen], mine / "r", "tiny", selected=True)
+    title = fig._suptitle.get_text()
+    assert not drawn.empty
+    assert (
+        f"teacher uniform, observation ptr, transfer policy, seed 2, job {chosen.job_id}" in title
+    )
+    # the default (no --only) draws the best PPO teacher
+    fig, _ = make_figure("teacher-sampling", jobs, mine / "r", "tiny")
+    assert "teacher ppo" in fig._suptitle.get_text()
+    drawn = tscl("report", "--figure", "teacher-sampling", "--experiments", str(mine / "mine.toml"),
+                 "-r", str(mine / "r"), "--only", "teacher=uniform", "--only", "seed=2",
+                 "--out", str(tmp_path / "sampling"))  # fmt: skip
+    assert drawn.returncode == 0, drawn.stderr
+    assert (tmp_path / "sampling.png").stat().st_size > 10_000
+    table = report(mine, "--only", "teacher=uniform")
+    assert table.returncode == 2 and "--only chooses the jobs of a figure" in table.stderr

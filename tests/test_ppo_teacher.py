@@ -86,3 +86,80 @@ def test_learning_rate_decays_linearly_to_zero():
     teacher._learn = spy
     play(teacher, 16)
     np.testing.assert_allclose(rates, [0.03, 0.0225, 0.015, 0.0075])
+
+
+def spec_with(**teacher_ppo):
+    return spec(teacher_ppo=TeacherPPOConfig(**teacher_ppo))
+
+
+@pytest.mark.parametrize(
+    "options",
+    [{}, {"shared_torso": False}, {"value_normalization": True},
+     {"shared_torso": False, "value_normalization": True}],
+    ids=["thesis", "separate", "normalised", "separate-normalised"],
+)  # fmt: skip
+def test_every_configuration_learns_and_resumes_identically(options):
+    """The bandit is learnt with each network and value option (at learning rate 0.003: at
+    tab:teacherPPO's 0.03 separate torsos collapse onto a wrong task, docs/teachers.md), and a
+    teacher restored from a checkpoint mid-unroll continues as the one that kept running (the
+    running moments of the value normalisation travel in the checkpoint)."""
+    a = make_teacher(spec_with(learning_rate=0.003, **options), TASKS)
+    chosen, rows = play(a, 10)
+    b = make_teacher(spec_with(learning_rate=0.003, **options), TASKS)
+    buffer = io.BytesIO()
+    torch.save(a.state_dict(), buffer)
+    buffer.seek(0)
+    b.load_state_dict(torch.load(buffer, weights_only=False))
+    rest_a, _ = play(a, 190, 10, chosen, rows)
+    assert rest_a == play(b, 190, 10, chosen, rows)[0]
+    last = rest_a[-40:]
+    assert last.count(3) >= 20, rest_a  # at least half the time (uniform: a fifth)
+
+
+def test_separate_torsos_keep_the_value_loss_out_of_the_policy():
+    """shared_torso = false: the value head reads its own torso, so a value-only loss leaves
+    every parameter under the policy head without a gradient (with the thesis's shared torso
+    it reaches the policy's features)."""
+    inputs = torch.rand(4, len(TASKS) + 1)
+    for shared in (True, False):
+        model = make_teacher(spec_with(shared_torso=shared), TASKS).model
+        model.value(inputs).pow(2).mean().backward()
+        policy = [p.grad for p in model.torso.parameters()]
+        touched = any(g is not None and g.abs().sum() > 0 for g in policy)
+        assert touched == shared
+    separate = make_teacher(spec_with(shared_torso=False), TASKS).model
+    sizes = [m.out_features for m in separate.value_torso if isinstance(m, torch.nn.Linear)]
+    assert sizes == [64, 128, 64]
+
+
+def test_value_normalisation_learns_scaled_targets_and_reports_returns():
+    """With discount 1 the targets grow with the CMDP's cumulative reward. Normalised, the
+    value head's raw outputs stay near the scale of a standard normal, while the value
+    estimate the teacher reports (its diagnostics, its GAE) is in return units: the running
+    mean and std of the targets undone."""
+    teacher = make_teacher(spec_with(value_normalization=True), TASKS)
+    play(teacher, 200)
+    count, mean, squares = teacher.return_moments
+    assert count == 200  # every target of the 50 updates
+    std = np.sqrt(squares / count)
+    with torch.no_grad():
+        inputs = teacher._input(teacher.observation(History(tuple(range(5)), np.eye(5))))
+        raw = float(teacher.model.value(inputs[None])[0])
+    assert abs(raw) < 5
+    assert teacher._denormalised(raw) == pytest.approx(raw * std + mean)
+    assert teacher.diagnostics()["value"] == pytest.approx(teacher.last_value)
+
+
+def test_diagnostics_report_the_value_every_step_and_the_update_on_its_steps():
+    """The value estimate of every step's choice; the approximate KL and clip fraction of the
+    PPO update on the steps that complete one (every unroll_length = 4th), NaN between."""
+    teacher = make_teacher(spec(), TASKS)
+    chosen, rows, reports = [], [], []
+    for t in range(8):
+        chosen, rows = play(teacher, 1, t, chosen, rows)
+        reports.append(teacher.diagnostics())
+    assert all(np.isfinite(r["value"]) for r in reports)
+    updated = [t for t, r in enumerate(reports) if np.isfinite(r["approx_kl"])]
+    assert updated == [3, 7]
+    assert all(np.isfinite(reports[t]["clip_fraction"]) for t in updated)
+    assert all(np.isnan(r["clip_fraction"]) for t, r in enumerate(reports) if t not in updated)

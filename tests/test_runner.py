@@ -140,6 +140,16 @@ def test_a_busy_job_is_not_run_twice(tmp_path):
                 JobSpec().teacher_ppo, network="lstm", unroll_length=2
             ),
         },
+        {
+            "teacher": "ppo",
+            "observation": "lp",
+            "teacher_ppo": dataclasses.replace(
+                JobSpec().teacher_ppo,
+                shared_torso=False,
+                value_normalization=True,
+                unroll_length=2,
+            ),
+        },
         {"teacher": "thompson", "transfer": "reward"},
         {
             "teacher": "sequence",
@@ -148,7 +158,13 @@ def test_a_busy_job_is_not_run_twice(tmp_path):
             "switch_threshold": 0.0,
         },
     ],
-    ids=["ppo-rh-both", "ppo-lstm", "thompson-reward", "sequence-threshold"],
+    ids=[
+        "ppo-rh-both",
+        "ppo-lstm",
+        "ppo-separate-normalised",
+        "thompson-reward",
+        "sequence-threshold",
+    ],
 )
 def test_every_teacher_and_transfer_resumes_bit_for_bit(changes):
     spec = small_spec(teacher_steps=5, **changes)
@@ -168,6 +184,42 @@ def test_every_teacher_and_transfer_resumes_bit_for_bit(changes):
         assert (a.task, a.evals) == (b.task, b.evals)
         np.testing.assert_array_equal(a.action_probabilities, b.action_probabilities)
         np.testing.assert_array_equal(a.teacher_observation, b.teacher_observation)
+        np.testing.assert_array_equal(  # NaN where no update: equal as arrays
+            list(a.teacher_diagnostics.values()), list(b.teacher_diagnostics.values())
+        )
+        assert a.teacher_diagnostics.keys() == b.teacher_diagnostics.keys()
+
+
+def test_the_steps_table_shows_the_teachers_distribution_and_the_ppo_teachers_updates(tmp_path):
+    """Every job stores its teacher's entropy and largest probability per step (uniform: the
+    most spread, log 18; none: one task); the PPO teacher also its value estimate every step
+    and its update's KL and clip fraction on the steps that complete one (unroll 2: odd)."""
+    import math
+
+    ppo = small_spec(teacher="ppo", teacher_steps=4, teacher_ppo=dataclasses.replace(
+        JobSpec().teacher_ppo, unroll_length=2))  # fmt: skip
+    for spec in (ppo, small_spec(teacher="uniform"), small_spec()):
+        assert run_job(spec, tmp_path) == DONE
+    db = connect(tmp_path)
+    rows = db.execute(
+        "SELECT j.teacher, s.step, s.teacher_entropy, s.teacher_max_probability, "
+        "s.teacher_value, s.teacher_approx_kl, s.teacher_clip_fraction "
+        "FROM steps s JOIN jobs j USING (job_id) ORDER BY j.teacher, s.step"
+    ).fetchall()
+    by_teacher: dict = {}
+    for teacher, *values in rows:
+        by_teacher.setdefault(teacher, []).append(values)
+    for _, entropy, largest, *diagnostics in by_teacher["uniform"]:
+        assert entropy == pytest.approx(math.log(18)) and largest == pytest.approx(1 / 18)
+        assert diagnostics == [None, None, None]
+    assert all(row[1:] == [0.0, 1.0, None, None, None] for row in by_teacher["none"])
+    for step, entropy, largest, value, kl, clip in by_teacher["ppo"]:
+        probabilities = db.execute(
+            "SELECT action_probabilities FROM steps s JOIN jobs j USING (job_id) "
+            "WHERE j.teacher = 'ppo' AND s.step = ?", [step]).fetchone()[0]  # fmt: skip
+        assert largest == max(probabilities) and 0 < entropy <= math.log(18) + 1e-12
+        assert value is not None
+        assert (kl is not None and clip is not None) == (step % 2 == 1)
 
 
 @pytest.mark.slow

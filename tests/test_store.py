@@ -158,3 +158,72 @@ def test_a_row_with_a_missing_or_unknown_column_is_refused_not_written_as_nulls(
     ):
         store.write_part("evals", 0, _old_eval_rows("job", 0))
     assert not (store.dir / "parts").exists()
+
+
+# -- columns added to `steps` since stores were first written (tscl.rows.ADDED_COLUMNS)
+ADDED = ("teacher_entropy", "teacher_max_probability", "teacher_value", "teacher_approx_kl",
+         "teacher_clip_fraction")  # fmt: skip
+
+
+def _old_step_rows(job_id, step, probabilities):
+    return [{"job_id": job_id, "step": step, "task": "t0", "task_index": 0,
+             "teacher_reward": 1.0, "teacher_observation": [], "action_probabilities": p,
+             "total_student_steps": 10 * (step + 1)} for p in probabilities]  # fmt: skip
+
+
+def _write_old_steps(store, step, probabilities):
+    import pyarrow as pa
+
+    path = store.dir / "parts" / "steps" / f"{step:07d}.parquet"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.Table.from_pylist(_old_step_rows(store.job_id, step, probabilities)), path)
+
+
+DISTRIBUTIONS = [[0.25, 0.25, 0.25, 0.25], [1.0, 0.0, 0.0, 0.0], [0.7, 0.2, 0.1, 0.0],
+                 [0.97, 0.01, 0.01, 0.01]]  # fmt: skip
+
+
+def test_steps_written_before_the_teacher_columns_read_with_them(tmp_path):
+    """Entropy and largest probability are functions of the stored distribution: the view
+    computes them in SQL for old files, compaction in Python (`fill_added_columns`), and both
+    equal what a new row stores (`distribution_summary`); the PPO teacher's diagnostics were
+    never recorded, so they read as NULL."""
+    import math
+
+    import numpy as np
+
+    from tscl.rows import distribution_summary
+
+    old = JobStore(tmp_path, "old")
+    _write_old_steps(old, 0, DISTRIBUTIONS)
+    query = ("SELECT teacher_entropy, teacher_max_probability, teacher_value, teacher_approx_kl, "
+             "teacher_clip_fraction FROM steps ORDER BY teacher_entropy")  # fmt: skip
+    expected = sorted(distribution_summary(p) for p in DISTRIBUTIONS)
+    found = connect(tmp_path).execute(query).fetchall()
+    assert [row[2:] for row in found] == [(None, None, None)] * 4
+    np.testing.assert_allclose([row[:2] for row in found], expected, rtol=1e-12)
+    assert expected[0] == (0.0, 1.0) and math.isclose(expected[-1][0], math.log(4))
+    names = [d[0] for d in connect(tmp_path).execute("SELECT * FROM steps").description]
+    assert names == SCHEMAS["steps"].names
+    old.compact()  # a job started before, finished by this tscl
+    table = pq.read_table(old.dir / "steps.parquet")
+    assert table.schema == SCHEMAS["steps"]
+    pairs = sorted(zip(table.column("teacher_entropy").to_pylist(),
+                       table.column("teacher_max_probability").to_pylist(), strict=True))  # fmt: skip
+    assert pairs == expected  # bit for bit: the same Python function
+    for name in ADDED[2:]:
+        assert table.column(name).null_count == 4
+
+
+def test_old_and_new_steps_side_by_side_keep_the_new_values(tmp_path):
+    from tscl.rows import distribution_summary
+
+    _write_old_steps(JobStore(tmp_path, "old"), 0, DISTRIBUTIONS[:1])
+    new_row = {**_old_step_rows("new", 0, DISTRIBUTIONS[2:3])[0], "teacher_entropy": 0.8,
+               "teacher_max_probability": 0.7, "teacher_value": 2.5, "teacher_approx_kl": 0.01,
+               "teacher_clip_fraction": 0.25}  # fmt: skip
+    JobStore(tmp_path, "new").write_part("steps", 0, [new_row])
+    found = dict((r[0], r[1:]) for r in connect(tmp_path).execute(
+        "SELECT job_id, " + ", ".join(ADDED) + " FROM steps").fetchall())  # fmt: skip
+    assert found["new"] == (0.8, 0.7, 2.5, 0.01, 0.25)  # stored values win over computed ones
+    assert found["old"] == (*distribution_summary(DISTRIBUTIONS[0]), None, None, None)

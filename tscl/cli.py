@@ -283,7 +283,7 @@ def run(
         f"results in {results}/"
     )
     steps_done = {j.job_id: statuses[j.job_id].steps_done for j in todo}
-    reporter = make_reporter(todo, steps_done, workers)
+    reporter = make_reporter(todo, steps_done, workers, results)
     try:
         with stop_on_signals():
             if executor == Executor.ray:
@@ -713,6 +713,15 @@ def report(
             "runs x tasks above each score) per column, with 95% bands.",
         ),
     ] = False,
+    only: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--only",
+            metavar="KEY=VALUE",
+            help="With --figure: draw these jobs (as tscl run's --only), e.g. --figure "
+            "teacher-sampling --only teacher=lp --only seed=2.",
+        ),
+    ] = None,
     algorithm_version: Annotated[
         int | None,
         typer.Option(
@@ -742,6 +751,7 @@ def report(
       tscl report --table gridworld-best --compare-columns CMDP,LP,Uniform
       tscl report --table gridworld-best --profile --out figures/profiles
       tscl report --table gridworld-transfer --power
+      tscl report --figure teacher-sampling --only teacher=ppo --only seed=2 --out sampling
       tscl report --table gridworld-best --results results/published/previous \\
           --algorithm-version 2
     """
@@ -762,6 +772,8 @@ def report(
             request, stat=stat.value, format=format.value, threshold=threshold, compare=compare == "thesis",
             experiments_file=str(experiments),
         )  # fmt: skip
+        if only:
+            request = _selected(request, only, figure)
         built = None
         if power:
             built = _power_report(request, table)
@@ -843,6 +855,18 @@ def _report_request(
     version = _report_version(results, algorithm_version)
     request = Request(load_jobs(experiments, scale or None, version), results, scale)
     return request, chosen
+
+
+def _selected(request: Request, only: list[str], figure: str | None) -> Request:
+    """`--only`: a figure of the chosen jobs (tables show every declared job of their cells)."""
+    from tscl.plan import select
+
+    if figure is None:
+        raise UsageError(
+            "--only chooses the jobs of a figure (e.g. --figure teacher-sampling --only "
+            "teacher=lp --only seed=2); a table shows every job its cells declare"
+        )
+    return replace(request, jobs=tuple(select(request.jobs, only)), selected=True)
 
 
 def _power_report(request: Request, table: str | None) -> Built:

@@ -18,7 +18,7 @@ state at all: a job resumed from a checkpoint repeats an uninterrupted run bit f
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import closing
 from copy import deepcopy
 from dataclasses import dataclass, field
@@ -34,7 +34,7 @@ from tscl.rl.student import Student, TrainStats, make_student, suite_student_con
 from tscl.seeding import int_seeds, numpy_generator, torch_generator
 from tscl.spec import JobSpec, evaluation_tasks, teacher_tasks
 from tscl.teachers import Teacher, make_teacher
-from tscl.teachers.base import Choice, History, Training
+from tscl.teachers.base import Choice, History, Training, teacher_diagnostics
 from tscl.teachers.pca import flat_weights
 
 
@@ -77,6 +77,8 @@ class StepRecord:
     total_student_steps: int  # student environment steps since the job began, after this step
     train: TrainStats
     evals: list[TaskEval] | None  # None when the step was not evaluated
+    # what the teacher reported of the step (tscl.teachers.base.teacher_diagnostics)
+    teacher_diagnostics: Mapping[str, float] = field(default_factory=dict)
 
 
 def initial_state(spec: JobSpec, folder: Path | None = None) -> JobState:
@@ -169,7 +171,7 @@ def step(
     state.step = t + 1
     return StepRecord(
         t, task, choice.task_index, reward, choice.observation, choice.probabilities,
-        state.total_student_steps, stats, evals,
+        state.total_student_steps, stats, evals, teacher_diagnostics(state.teacher),
     )  # fmt: skip
 
 

@@ -516,6 +516,12 @@ def _build_spec(
                 f"expected a divisor of the batch of {config.batch_size} samples "
                 f"(unroll_length x number_of_actors), found {config.minibatches}",
             )
+    if spec.teacher_ppo.network == "lstm" and not spec.teacher_ppo.shared_torso:
+        raise fail(
+            "teacher_ppo.shared_torso",
+            "only the mlp teacher network can be split into two torsos; the lstm teacher "
+            "shares its embedding and LSTM between policy and value (leave shared_torso true)",
+        )
     if is_builtin(spec.teacher) and takes_teacher_params(spec.teacher):
         # tscl's own table-parametrised teachers are cheap to build: building one checks the
         # ranges of its parameters here, at plan time, instead of failing the job later

@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Protocol
 
 from rich.console import Console
@@ -35,8 +36,15 @@ class Reporter(Protocol):
 
 
 class _Counts:
-    def __init__(self, jobs: Sequence[PlannedJob], steps_done: dict[str, int], workers: int = 1):
+    def __init__(
+        self,
+        jobs: Sequence[PlannedJob],
+        steps_done: dict[str, int],
+        workers: int = 1,
+        results: Path | None = None,
+    ):
         self.jobs = {j.job_id: j for j in jobs}
+        self.results = results  # where finished jobs' rows are read for their done line
         self.workers = max(1, min(workers, len(jobs)))
         self.total_steps = sum(j.spec.teacher_steps for j in jobs)
         self.steps = dict(steps_done)
@@ -61,6 +69,16 @@ class _Counts:
         values = _labels(self.jobs[job_id])
         shown = [key for key in values if key in self.varying] or ["teacher", "task", "seed"]
         return " ".join([job_id, *(f"{key}={values[key]}" for key in shown)])
+
+    def collapse_note(self, job_id: str, status: str) -> str:
+        """For a done job whose teacher stayed on one task for COLLAPSE_STEPS steps or more,
+        where and how long (tscl/collapse.py); "" otherwise or without a results folder."""
+        if status != "done" or self.results is None:
+            return ""
+        from tscl.collapse import job_collapse
+
+        found = job_collapse(self.results, self.jobs[job_id])
+        return found.describe() if found else ""
 
     def update(self, job_id: str, done: int) -> None:
         self.running.add(job_id)
@@ -96,8 +114,9 @@ class RichReporter:
         steps_done: dict[str, int],
         console: Console,
         workers: int = 1,
+        results: Path | None = None,
     ):
-        self.counts = _Counts(jobs, steps_done, workers)
+        self.counts = _Counts(jobs, steps_done, workers, results)
         self.display = Progress(
             TextColumn("{task.description}"),
             BarColumn(),
@@ -137,6 +156,10 @@ class RichReporter:
             self.display.console.print(
                 f"[red]failed[/red] {self.counts.describe(job_id)}", highlight=False, markup=True
             )
+        elif note := self.counts.collapse_note(job_id, status):
+            self.display.console.print(
+                f"done   {self.counts.describe(job_id)}: {note}", highlight=False, markup=False
+            )
         self._refresh()
 
     def close(self) -> None:
@@ -153,8 +176,9 @@ class PlainReporter:
         stream=None,
         interval: float = 30.0,
         workers: int = 1,
+        results: Path | None = None,
     ):
-        self.counts = _Counts(jobs, steps_done, workers)
+        self.counts = _Counts(jobs, steps_done, workers, results)
         self.stream = stream or sys.stderr
         self.interval = interval
         self.last = time.monotonic()
@@ -175,7 +199,9 @@ class PlainReporter:
 
     def finished(self, job_id: str, status: str) -> None:
         self.counts.finish(job_id, status)
-        self._line(f"{status:6} {self.counts.describe(job_id)}  [{self._status()}]")
+        note = self.counts.collapse_note(job_id, status)
+        described = self.counts.describe(job_id) + (f": {note}" if note else "")
+        self._line(f"{status:6} {described}  [{self._status()}]")
 
     def close(self) -> None:
         pass
@@ -195,9 +221,14 @@ def _duration(seconds: float) -> str:
 
 
 def make_reporter(
-    jobs: Sequence[PlannedJob], steps_done: dict[str, int], workers: int = 1
+    jobs: Sequence[PlannedJob],
+    steps_done: dict[str, int],
+    workers: int = 1,
+    results: Path | None = None,
 ) -> Reporter:
+    """A live bar on a terminal, plain lines otherwise. `results`: the store, from which a
+    finished job's done line says whether its teacher stayed on one task (tscl/collapse.py)."""
     console = Console(stderr=True)
     if console.is_terminal:
-        return RichReporter(jobs, steps_done, console, workers=workers)
-    return PlainReporter(jobs, steps_done, workers=workers)
+        return RichReporter(jobs, steps_done, console, workers=workers, results=results)
+    return PlainReporter(jobs, steps_done, workers=workers, results=results)

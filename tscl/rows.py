@@ -84,6 +84,14 @@ class StepsRow:
     teacher_observation: list[float]
     action_probabilities: list[float]
     total_student_steps: int  # student environment steps since the job began, after this step
+    # the distribution's entropy (nats) and largest probability: how close it is to collapse
+    teacher_entropy: float
+    teacher_max_probability: float
+    # the PPO teacher's value estimate of the step, and the approximate KL and clip fraction of
+    # the PPO update the step completed (None: another teacher, or no update on this step)
+    teacher_value: float | None
+    teacher_approx_kl: float | None
+    teacher_clip_fraction: float | None
 
 
 @dataclass(frozen=True)
@@ -168,6 +176,46 @@ RENAMED_COLUMNS: dict[str, dict[str, str]] = {
 }
 
 
+# Columns added since a store was first written: {table: {column: its SQL value for files
+# written before}}, a function of the old columns (`fill_added_columns` is the same in Python;
+# a test holds the two equal) or NULL where the old rows hold nothing to compute it from.
+ADDED_COLUMNS: dict[str, dict[str, str]] = {
+    "steps": {
+        "teacher_entropy": "-list_sum(list_transform(action_probabilities, "
+        "lambda p: CASE WHEN p > 0 THEN p * ln(p) ELSE 0 END))",
+        "teacher_max_probability": "list_max(action_probabilities)",
+        "teacher_value": "NULL",
+        "teacher_approx_kl": "NULL",
+        "teacher_clip_fraction": "NULL",
+    }
+}
+
+
+def distribution_summary(probabilities: Any) -> tuple[float, float]:
+    """(entropy in nats, largest probability) of a distribution over the tasks."""
+    p = np.asarray(probabilities, dtype=float)
+    positive = p[p > 0]
+    return float(-(positive * np.log(positive)).sum()), float(p.max())
+
+
+def fill_added_columns(table: str, data: pa.Table) -> pa.Table:
+    """`data` (read from a file) with the columns of ADDED_COLUMNS it lacks, in Python."""
+    added = ADDED_COLUMNS.get(table, {})
+    missing = [name for name in added if name not in data.column_names]
+    if not missing:
+        return data
+    schema = SCHEMAS[table]
+    summaries = [distribution_summary(p) for p in data.column("action_probabilities").to_pylist()]
+    computed = {
+        "teacher_entropy": [entropy for entropy, _ in summaries],
+        "teacher_max_probability": [largest for _, largest in summaries],
+    }
+    for name in missing:
+        values = computed.get(name, [None] * data.num_rows)
+        data = data.append_column(schema.field(name), pa.array(values, schema.field(name).type))
+    return data
+
+
 def as_dicts(rows: Iterable[Any]) -> list[dict[str, Any]]:
     return [dataclasses.asdict(row) for row in rows]
 
@@ -179,6 +227,8 @@ def _nan_to_none(value: float) -> float | None:
 def step_rows(job_id: str, record: StepRecord) -> dict[str, list[Any]]:
     """The `steps`, `train` and `evals` rows of one CMDP step (no evals when not evaluated)."""
     stats = record.train
+    entropy, largest = distribution_summary(record.action_probabilities)
+    diagnostics = record.teacher_diagnostics
     return {
         "steps": [
             StepsRow(
@@ -187,6 +237,10 @@ def step_rows(job_id: str, record: StepRecord) -> dict[str, list[Any]]:
                 teacher_observation=np.asarray(record.teacher_observation, dtype=float).tolist(),
                 action_probabilities=np.asarray(record.action_probabilities, dtype=float).tolist(),
                 total_student_steps=record.total_student_steps,
+                teacher_entropy=entropy, teacher_max_probability=largest,
+                teacher_value=_nan_to_none(diagnostics.get("value", math.nan)),
+                teacher_approx_kl=_nan_to_none(diagnostics.get("approx_kl", math.nan)),
+                teacher_clip_fraction=_nan_to_none(diagnostics.get("clip_fraction", math.nan)),
             )
         ],
         "train": [

@@ -49,7 +49,7 @@ class Resources:
 _OMITTED_AT_DEFAULT = {
     "": ("tasks", "eval_tasks", "teacher_params", "teacher_version"),  # top-level keys
     "student": ("micro_batch",),
-    "teacher_ppo": ("micro_batch",),
+    "teacher_ppo": ("micro_batch", "shared_torso", "value_normalization"),
 }
 
 

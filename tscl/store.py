@@ -35,7 +35,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from tscl.atomic import atomic_write_bytes, atomic_write_table
-from tscl.rows import RENAMED_COLUMNS, ROW_TABLES, SCHEMAS, TABLES
+from tscl.rows import (
+    ADDED_COLUMNS,
+    RENAMED_COLUMNS,
+    ROW_TABLES,
+    SCHEMAS,
+    TABLES,
+    fill_added_columns,
+)
 
 # A finished job keeps its rows, spec, log and final models; these only serve a resume.
 FINAL_MODELS = "final_student.pt"
@@ -134,6 +141,13 @@ class JobStore:
             shutil.rmtree(self.dir / "parts" / table)
 
     # -- the job row, spec, checkpoint
+    def rows(self, table: str) -> pa.Table:
+        """The job's rows of `table` (a row table) in today's schema, its parts included."""
+        files = _table_files(self.dir, table)
+        if not files:
+            return SCHEMAS[table].empty_table()
+        return pa.concat_tables([read_rows(path, table) for path in files])
+
     @property
     def job_row_path(self) -> Path:
         """The job's row of the `jobs` table, rewritten after every CMDP step (its mtime says
@@ -245,6 +259,7 @@ def read_rows(path: Path, table: str) -> pa.Table:
     data = pq.read_table(path)
     renames = RENAMED_COLUMNS.get(table, {})
     data = data.rename_columns([renames.get(name, name) for name in data.column_names])
+    data = fill_added_columns(table, data)
     return data.select(SCHEMAS[table].names).cast(SCHEMAS[table])
 
 
@@ -252,10 +267,16 @@ def _select_list(table: str, columns: list[str]) -> str:
     """The view's columns in schema order, each read from its old name where only files written
     before a rename have it (`coalesce` where a store holds both)."""
     renamed = {new: old for old, new in RENAMED_COLUMNS.get(table, {}).items()}
+    added = ADDED_COLUMNS.get(table, {})
     selected = []
     for name in SCHEMAS[table].names:
         old = renamed.get(name)
-        if old in columns and name in columns:
+        if name in added:  # absent from files written before it (NULL there, or none at all)
+            kind = {pa.float64(): "DOUBLE"}[SCHEMAS[table].field(name).type]  # floats so far
+            value = f"CAST({added[name]} AS {kind})"
+            found = f'coalesce("{name}", {value})' if name in columns else value
+            selected.append(f'{found} AS "{name}"')
+        elif old in columns and name in columns:
             selected.append(f'coalesce("{name}", "{old}") AS "{name}"')
         elif old in columns:
             selected.append(f'"{old}" AS "{name}"')
@@ -275,7 +296,7 @@ def connect(root: Path | str = "results") -> duckdb.DuckDBPyConnection:
             paths = ", ".join("'" + str(f).replace("'", "''") + "'" for f in files)
             source = f"read_parquet([{paths}], union_by_name = true)"
             selected = "*"
-            if table in RENAMED_COLUMNS:  # only these can hold old names: read the footers once
+            if table in RENAMED_COLUMNS or table in ADDED_COLUMNS:  # read the footers once
                 described = connection.execute(f"DESCRIBE SELECT * FROM {source}").fetchall()
                 selected = _select_list(table, [row[0] for row in described])
             connection.execute(f"CREATE VIEW {table} AS SELECT {selected} FROM {source}")

@@ -36,6 +36,7 @@ class Request:
     compare: bool = False  # show the thesis's number beside every cell
     threshold: float = 0.5  # sample-efficiency: the return of "time to threshold"
     experiments_file: str = "experiments.toml"
+    selected: bool = False  # `--only` chose `jobs`: a figure draws those, not its default ones
 
 
 @dataclass
@@ -71,7 +72,29 @@ def build_store_table(spec: TableSpec, request: Request) -> Built:
         text=RENDERERS[request.format](result, request.compare),
         incomplete=any(c.status in ("missing", "partial", "undeclared") for c in result.cells),
         notes=summary(result, statuses, request.experiments_file, request.jobs),
-        explanation=explain(result),
+        explanation=explain(result) + _collapses(result, request),
+    )
+
+
+def _collapses(result: Any, request: Request) -> str:
+    """For `--explain`: each job of the table whose teacher stayed on one task for
+    COLLAPSE_STEPS CMDP steps or more (tscl/collapse.py)."""
+    from tscl.collapse import COLLAPSE_STEPS, job_collapse
+
+    planned = {j.job_id: j for j in request.jobs}
+    used = dict.fromkeys(job_id for cell in result.cells for job_id in cell.used)
+    lines = [
+        f"- job {job_id} (teacher {planned[job_id].spec.teacher}, seed "
+        f"{planned[job_id].spec.seed}): {found.describe()}"
+        for job_id in used
+        if job_id in planned and (found := job_collapse(request.results, planned[job_id]))
+    ]
+    if not lines:
+        return ""
+    return (
+        f"teachers that stayed on one task for {COLLAPSE_STEPS} or more CMDP steps:\n"
+        + "\n".join(lines)
+        + "\n"
     )
 
 
@@ -114,7 +137,9 @@ def _reports() -> dict[tuple[str, str], Report]:
 
     def figure(name: str) -> Callable[[Request], Built]:
         def build(request: Request) -> Built:
-            drawn = make_figure(name, request.jobs, request.results, request.scale)
+            drawn = make_figure(
+                name, request.jobs, request.results, request.scale, request.selected
+            )
             return built_figure(*drawn, request.scale, name)
 
         return build

@@ -24,6 +24,7 @@ from matplotlib.ticker import MaxNLocator
 
 from tscl.plan import matches
 from tscl.reports.tables import OBSERVATION_COLUMNS, TASKS, TRANSFERS, ppo_filters
+from tscl.rows import distribution_summary
 from tscl.spec import PlannedJob, teacher_tasks
 from tscl.store import connect
 from tscl.teachers.observations import OBSERVATIONS
@@ -284,26 +285,39 @@ def teacher_sampling(
     right.set_ylabel("teacher reward (total mean return)")
     for axis in (left, right):  # CMDP steps are whole numbers
         axis.xaxis.set_major_locator(MaxNLocator(integer=True))
-    seed = planned[best].spec.seed
+    spec = planned[best].spec
+    entropy = right.twinx()  # how spread the distribution is: log(tasks) uniform, 0 one task
+    entropy.plot(steps, [distribution_summary(p)[0] for _, p, _ in by_job[best]], color="0.6",
+                 linewidth=0.8, label="entropy")  # fmt: skip
+    entropy.set_ylim(0, np.log(len(labels)) * 1.05)
+    entropy.set_ylabel("entropy of the distribution (nats)", color="0.4")
+    shown = f"{len(by_job)} jobs" if len(by_job) > 1 else "1 job"
     fig.suptitle(
-        f"{what}: task sampling and teacher reward\n"
-        f"best seed: {seed} (job {best}); fig:sampleProbability, scale {scale or 'none'}"
+        f"{what} ({shown}): task sampling and teacher reward of the best\n"
+        f"teacher {spec.teacher}, observation {spec.observation}, transfer {spec.transfer}, "
+        f"seed {spec.seed}, job {best}; fig:sampleProbability, scale {scale or 'none'}"
     )
     fig.tight_layout()
     return fig, Drawn({"probabilities": list(labels)}, [])
 
 
 def make_figure(
-    name: str, jobs: Sequence[PlannedJob], results: Path | str, scale: str
+    name: str, jobs: Sequence[PlannedJob], results: Path | str, scale: str, selected: bool = False
 ) -> tuple[plt.Figure, Drawn]:
-    """The figure `name` from the done jobs of `scale`; one with nothing to draw says so on it."""
+    """The figure `name` from the done jobs of `scale`; one with nothing to draw says so on it.
+    `selected`: `jobs` are the user's choice (`--only`): teacher-sampling draws the best of
+    them, whatever their teacher, instead of the best PPO teacher (PTR, policy transfer)."""
     results = Path(results)
     if name in CURVE_FIGURES:
         fig, drawn = curve_figure(CURVE_FIGURES[name], jobs, results, scale)
     elif name == "cnn-vs-mlp":
         fig, drawn = cnn_vs_mlp(jobs, results, scale)
     elif name == "teacher-sampling":
-        fig, drawn = teacher_sampling(jobs, results, scale)
+        if selected:
+            chosen = [j for j in jobs if j.spec.teacher != "none"]
+            fig, drawn = teacher_sampling(jobs, results, scale, chosen, "The selected jobs")
+        else:
+            fig, drawn = teacher_sampling(jobs, results, scale)
     elif name == "value-shaping":
         from tscl.reports.value_shaping import value_shaping
 

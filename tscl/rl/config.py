@@ -76,3 +76,12 @@ class TeacherPPOConfig(PPOConfig):
     number_of_actors: int = 1
     network: str = "mlp"
     hidden_sizes: tuple[int, ...] = (64, 128, 64)
+    # Not in tab:teacherPPO, which the defaults keep (docs/teachers.md, "Why the PPO teacher
+    # collapses"). shared_torso: one MLP torso under the policy and value heads, the thesis's
+    # "shared parameters for policy and value" ("Proximal Policy Optimization"); false gives
+    # each head its own torso of `hidden_sizes` (Stable-Baselines3's default). Only the mlp
+    # network can be split. value_normalization: the value head learns the returns scaled by
+    # their running mean and standard deviation, so that the undiscounted (discount 1) CMDP
+    # return, which grows with the steps, does not grow the value loss and the shared features.
+    shared_torso: bool = True
+    value_normalization: bool = False

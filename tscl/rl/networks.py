@@ -48,6 +48,16 @@ class ActorCritic(nn.Module):
         return self.value_head(self.features(obs)).squeeze(-1)
 
 
+def _mlp_torso(obs_shape: Sequence[int], hidden_sizes: Sequence[int]) -> tuple[nn.Sequential, int]:
+    """Flatten -> Linear+ReLU per hidden size, uninitialised; and its output width."""
+    layers: list[nn.Module] = [nn.Flatten()]
+    width = math.prod(obs_shape)
+    for size in hidden_sizes:
+        layers += [nn.Linear(width, size), nn.ReLU()]
+        width = size
+    return nn.Sequential(*layers), width
+
+
 class MLPActorCritic(ActorCritic):
     """Flatten -> Linear+ReLU per hidden size -> heads (thesis fig:studentNetwork)."""
 
@@ -59,14 +69,34 @@ class MLPActorCritic(ActorCritic):
         generator: torch.Generator,
     ):
         super().__init__()
-        layers: list[nn.Module] = [nn.Flatten()]
-        width = math.prod(obs_shape)
-        for size in hidden_sizes:
-            layers += [nn.Linear(width, size), nn.ReLU()]
-            width = size
-        self.torso = nn.Sequential(*layers)
-        self.feature_size = width
+        self.torso, self.feature_size = _mlp_torso(obs_shape, hidden_sizes)
         self._build_heads(num_actions, generator)
+
+
+class SeparateMLPActorCritic(ActorCritic):
+    """Two MLP torsos of `hidden_sizes`, one under each head: the policy reads `torso`, the
+    value `value_torso`, so the value loss never moves the policy's features (the PPO
+    teacher's `teacher_ppo.shared_torso = false`; Stable-Baselines3's MlpPolicy default).
+    Initialised as MLPActorCritic, then the value torso (gain sqrt(2))."""
+
+    def __init__(
+        self,
+        obs_shape: Sequence[int],
+        num_actions: int,
+        hidden_sizes: Sequence[int],
+        generator: torch.Generator,
+    ):
+        super().__init__()
+        self.torso, self.feature_size = _mlp_torso(obs_shape, hidden_sizes)
+        self.value_torso, _ = _mlp_torso(obs_shape, hidden_sizes)
+        self._build_heads(num_actions, generator)
+        _init_linear_and_conv(self.value_torso, math.sqrt(2), generator)
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.policy_head(self.features(obs)), self.value(obs)
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.value_head(self.value_torso(obs.float())).squeeze(-1)
 
 
 class GridCNNActorCritic(ActorCritic):

@@ -126,6 +126,14 @@ class Teacher(Protocol):
     def load_state_dict(self, state: dict) -> None: ...
 
 
+def teacher_diagnostics(teacher: Teacher) -> dict[str, float]:
+    """What a teacher reports of the step just done through its optional `diagnostics()`
+    method, after `update`: the PPO teacher's `value`, `approx_kl` and `clip_fraction` (NaN
+    where it has none), stored in the steps table. {} for a teacher without the method."""
+    report = getattr(teacher, "diagnostics", None)
+    return {key: float(value) for key, value in report().items()} if callable(report) else {}
+
+
 class StatelessTeacher:
     """Base of the teachers whose choice is a function of the history alone: nothing to learn,
     nothing to checkpoint."""

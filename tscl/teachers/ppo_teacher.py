@@ -18,7 +18,7 @@ import torch
 
 from tscl.rl.config import TeacherPPOConfig
 from tscl.rl.gae import gae
-from tscl.rl.networks import LSTMActorCritic, make_network
+from tscl.rl.networks import LSTMActorCritic, SeparateMLPActorCritic, make_network
 from tscl.rl.ppo import Batch, make_optimizer, ppo_update
 from tscl.seeding import torch_generator
 from tscl.teachers.base import Choice, History
@@ -64,15 +64,27 @@ class PPOTeacher:
                 self.obs_size, self.num_tasks, self.config.hidden_sizes, LSTM_SIZE, generator
             )
             self.recurrent_state = torch.zeros(2 * LSTM_SIZE)
-        else:
+        elif self.config.shared_torso:
             self.model = make_network(
                 "mlp", (self.obs_size,), self.num_tasks, self.config.hidden_sizes, generator
+            )
+            self.recurrent_state = torch.zeros(0)
+        else:
+            self.model = SeparateMLPActorCritic(
+                (self.obs_size,), self.num_tasks, self.config.hidden_sizes, generator
             )
             self.recurrent_state = torch.zeros(0)
         self.optimizer = make_optimizer(self.model, self.config)
         self.transitions: list[tuple[torch.Tensor, int, float, float, float]] = []
         self.pending: tuple[torch.Tensor, int, float, float, torch.Tensor] | None = None
         self.updates = 0
+        # value_normalization: the running count, mean and sum of squared deviations (Welford)
+        # of every value target so far; the value head predicts (return - mean) / std
+        self.return_moments = np.zeros(3)
+        # what the latest step showed (`diagnostics`): its value estimate, and the PPO update
+        # it completed (NaN on the steps that complete none)
+        self.last_value = float("nan")
+        self.last_update: dict[str, float] = {}
 
     # -- observation
     def observation(self, history: History) -> np.ndarray:
@@ -110,8 +122,43 @@ class PPOTeacher:
         probabilities = log_probs.double().exp().numpy()
         probabilities /= probabilities.sum()
         action = int(rng.choice(self.num_tasks, p=probabilities))
-        self.pending = (inputs, action, float(log_probs[action]), float(value[0]), new_state)
+        estimate = self._denormalised(float(value[0]))
+        self.pending = (inputs, action, float(log_probs[action]), estimate, new_state)
+        self.last_value = estimate
         return Choice(action, probabilities, np.asarray(observation, dtype=float))
+
+    # -- value normalisation
+    def _scale(self) -> tuple[float, float]:
+        """(mean, std) of the value targets so far (std 1 until there are two)."""
+        count, mean, squares = self.return_moments
+        if count < 2:
+            return float(mean), 1.0
+        return float(mean), max(float(np.sqrt(squares / count)), 1e-4)
+
+    def _denormalised(self, value: float) -> float:
+        if not self.config.value_normalization:
+            return value
+        mean, std = self._scale()
+        return value * std + mean
+
+    def _observe_returns(self, returns: np.ndarray) -> None:
+        """Welford's update of the running moments with a batch of value targets."""
+        for target in np.asarray(returns, dtype=float):
+            count, mean, squares = self.return_moments
+            count += 1
+            delta = target - mean
+            mean += delta / count
+            squares += delta * (target - mean)
+            self.return_moments = np.array([count, mean, squares])
+
+    def diagnostics(self) -> dict[str, float]:
+        """The latest step's value estimate (in return units) and, on a step that completed a
+        PPO update, that update's mean approximate KL and clip fraction (NaN otherwise)."""
+        return {
+            "value": self.last_value,
+            "approx_kl": self.last_update.get("approx_kl", float("nan")),
+            "clip_fraction": self.last_update.get("clip_fraction", float("nan")),
+        }
 
     def update(self, history: History, reward: float) -> None:
         if self.pending is None:
@@ -123,6 +170,7 @@ class PPOTeacher:
             (inputs, action, log_prob, value, 0.0 if math.isnan(reward) else reward)
         )
         self.recurrent_state = new_state
+        self.last_update = {}
         if len(self.transitions) == self.config.unroll_length:
             self._learn(self._input(self.observation(history)))
 
@@ -130,25 +178,32 @@ class PPOTeacher:
         inputs, actions, log_probs, values, rewards = zip(*self.transitions, strict=True)
         with torch.no_grad():
             last_value = self.model.value(next_inputs[None]).numpy()
+        if self.config.value_normalization:  # GAE in return units
+            last_value = np.array([self._denormalised(float(last_value[0]))], dtype=np.float32)
         values_array = np.array(values, dtype=np.float32)[:, None]
         advantages, returns = gae(
             np.array(rewards, dtype=np.float32)[:, None], values_array,
             np.zeros_like(values_array, dtype=bool), last_value,
             self.config.discount, self.config.gae_lambda,
         )  # fmt: skip
+        targets = returns[:, 0]
+        if self.config.value_normalization:  # the value head learns the scaled targets
+            self._observe_returns(targets)
+            mean, std = self._scale()
+            targets = ((targets - mean) / std).astype(np.float32)
         batch = Batch(
             obs=torch.stack(inputs),
             actions=torch.tensor(actions, dtype=torch.int64),
             log_probs=torch.tensor(log_probs, dtype=torch.float32),
             values=torch.from_numpy(values_array[:, 0]),
             advantages=torch.from_numpy(advantages[:, 0]),
-            returns=torch.from_numpy(returns[:, 0]),
+            returns=torch.from_numpy(targets),
         )
         total_updates = max(1, self.teacher_steps // self.config.unroll_length)
         learning_rate = self.config.learning_rate
         if self.config.linear_learning_rate_schedule:
             learning_rate *= max(0.0, 1.0 - self.updates / total_updates)
-        ppo_update(
+        self.last_update = ppo_update(
             self.model, self.optimizer, batch, self.config,
             torch_generator(self.seed, "teacher-update", self.updates), learning_rate,
         )  # fmt: skip
@@ -163,6 +218,8 @@ class PPOTeacher:
             "transitions": list(self.transitions),
             "updates": self.updates,
             "recurrent_state": self.recurrent_state,
+            "return_moments": self.return_moments.tolist(),
+            "last_value": self.last_value,
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -171,3 +228,7 @@ class PPOTeacher:
         self.transitions = list(state["transitions"])
         self.updates = state["updates"]
         self.recurrent_state = state["recurrent_state"]
+        # checkpoints written before value normalisation and diagnostics have neither
+        self.return_moments = np.array(state.get("return_moments", [0.0, 0.0, 0.0]))
+        self.last_value = state.get("last_value", float("nan"))
+        self.last_update = {}
