@@ -181,7 +181,7 @@ RENAMED_COLUMNS: dict[str, dict[str, str]] = {
 # a test holds the two equal) or NULL where the old rows hold nothing to compute it from.
 ADDED_COLUMNS: dict[str, dict[str, str]] = {
     "steps": {
-        "teacher_entropy": "-list_sum(list_transform(action_probabilities, "
+        "teacher_entropy": "0.0 - list_sum(list_transform(action_probabilities, "
         "lambda p: CASE WHEN p > 0 THEN p * ln(p) ELSE 0 END))",
         "teacher_max_probability": "list_max(action_probabilities)",
         "teacher_value": "NULL",
@@ -195,7 +195,7 @@ def distribution_summary(probabilities: Any) -> tuple[float, float]:
     """(entropy in nats, largest probability) of a distribution over the tasks."""
     p = np.asarray(probabilities, dtype=float)
     positive = p[p > 0]
-    return float(-(positive * np.log(positive)).sum()), float(p.max())
+    return 0.0 - float((positive * np.log(positive)).sum()), float(p.max())  # 0, never -0
 
 
 def fill_added_columns(table: str, data: pa.Table) -> pa.Table:
