@@ -160,3 +160,17 @@ def test_keys_added_after_version_2_leave_ids_unchanged_at_their_default():
         jobs = load_jobs(root / "experiments.toml", "thesis", version)
         thesis = [j for j in jobs if j.spec.task == "Empty-5x5" and j.spec.seed == 1]
         assert job_id in {j.job_id for j in thesis}, version
+
+
+def test_the_teachers_network_options_are_in_the_id_only_when_set():
+    """teacher_ppo.shared_torso and value_normalization arrived after the version-3 ids were
+    published: at their defaults (tab:teacherPPO) they are not in the id; set, they are."""
+    spec = JobSpec(teacher="ppo")
+    identity = json.loads(spec.identity_json())["teacher_ppo"]
+    assert "shared_torso" not in identity and "value_normalization" not in identity
+    for change in ({"shared_torso": False}, {"value_normalization": True}):
+        other = dataclasses.replace(
+            spec, teacher_ppo=dataclasses.replace(spec.teacher_ppo, **change)
+        )
+        assert other.job_id != spec.job_id
+        assert json.loads(other.identity_json())["teacher_ppo"].items() >= change.items()
