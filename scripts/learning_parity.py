@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -38,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tscl.lifetime import exit_with_parent
 from tscl.rl.config import StudentConfig
 
 LEARNERS = ("tscl", "tscl-halved-value-loss", "sb3", "sb3-no-bootstrap")
@@ -200,7 +202,9 @@ def main() -> None:
     from tscl.atomic import atomic_write_bytes
 
     try:
-        with ProcessPoolExecutor(args.jobs, mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(
+            args.jobs, get_context("spawn"), exit_with_parent, (os.getpid(),)
+        ) as pool:
             futures = [pool.submit(_work, item) for item in todo]
             for done, future in enumerate(as_completed(futures), 1):
                 path, record = future.result()

@@ -22,6 +22,7 @@ The differences that remain are listed at the end of the output and in docs/teac
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -29,6 +30,7 @@ from multiprocessing import get_context
 
 import numpy as np
 
+from tscl.lifetime import exit_with_parent
 from tscl.rl.config import TeacherPPOConfig
 from tscl.simulated_student import NoiseStudent, SimulatedStudent, simulate_spec
 from tscl.spec import JobSpec
@@ -154,7 +156,9 @@ def main() -> None:
         for implementation in ("tscl", "sb3") for seed in range(args.seeds)
     ]  # fmt: skip
     start = time.perf_counter()
-    with ProcessPoolExecutor(args.jobs, mp_context=get_context("spawn")) as pool:
+    with ProcessPoolExecutor(
+        args.jobs, get_context("spawn"), exit_with_parent, (os.getpid(),)
+    ) as pool:
         found = dict(pool.map(_work, items))
     print(f"{len(items)} runs in {time.perf_counter() - start:.0f} s\n")
     for student in args.students:

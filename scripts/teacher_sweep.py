@@ -20,12 +20,15 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
+
+from tscl.lifetime import exit_with_parent
 
 LEARNING_RATES = (0.03, 0.01, 0.003, 0.001, 0.0003)
 HEURISTICS = ("uniform", "lp", "thompson", "window", "exp3", "exp3s", "plr", "learnability")
@@ -127,7 +130,9 @@ def main() -> None:
         print(f"{len(todo)} runs to go, {args.jobs} at a time; finished runs go to {args.out}")
         args.out.parent.mkdir(parents=True, exist_ok=True)
         try:
-            with ProcessPoolExecutor(args.jobs, mp_context=get_context("spawn")) as pool:
+            with ProcessPoolExecutor(
+                args.jobs, get_context("spawn"), exit_with_parent, (os.getpid(),)
+            ) as pool:
                 futures = [pool.submit(_work, item) for item in todo]
                 with args.out.open("a") as sink:
                     for count, future in enumerate(as_completed(futures), 1):
