@@ -3,6 +3,7 @@ beside the heuristic teachers and a greedy oracle: which configuration of a lear
 any, beats uniform sampling (docs/teachers.md, "A learned teacher that works").
 
     .venv/bin/python scripts/teacher_sweep.py --jobs 2                  # resumable
+    .venv/bin/python scripts/teacher_sweep.py --grid extended --jobs 2  # the second round
     .venv/bin/python scripts/teacher_sweep.py --summary
 
 Every configuration is tab:teacherPPO with some of: learning rate (0.03, 0.01, 0.003, 0.001,
@@ -47,6 +48,38 @@ def configurations() -> dict[str, dict]:
     return found
 
 
+def extended() -> dict[str, dict]:
+    """The second round, around the first round's best (one epoch, value normalisation): the
+    rollout's length, the discount, the observation and the entropy bonus."""
+    found: dict[str, dict] = {}
+    for rate, unroll, discount, observation, entropy in itertools.product(
+        (0.01, 0.003), (4, 32), (1.0, 0.0), ("ptr", "lp"), (0.01, 0.1)
+    ):
+        name = (f"ppo lr={rate:g} separate value-norm epochs=1 unroll={unroll} "
+                f"discount={discount:g} obs={observation} entropy={entropy:g}")  # fmt: skip
+        found[name] = {"learning_rate": rate, "shared_torso": False, "value_normalization": True,
+                       "epochs": 1, "unroll_length": unroll, "discount": discount,
+                       "entropy_loss_coefficient": entropy, "observation": observation}  # fmt: skip
+    return found
+
+
+def per_task() -> dict[str, dict]:
+    """The per-task network (one MLP scores every task from its own features): learning rate,
+    the per-task observation, epochs and discount, with value normalisation."""
+    found: dict[str, dict] = {}
+    for rate, observation, epochs, discount in itertools.product(
+        (0.01, 0.003, 0.001), ("ema", "rh", "fs-ema", "lp"), (1, 4), (1.0, 0.0)
+    ):
+        name = (f"ppo per-task lr={rate:g} obs={observation} epochs={epochs} "
+                f"discount={discount:g} value-norm")  # fmt: skip
+        found[name] = {"network": "per-task", "learning_rate": rate, "observation": observation,
+                       "epochs": epochs, "discount": discount, "value_normalization": True}  # fmt: skip
+    return found
+
+
+GRIDS = {"first": configurations, "extended": extended, "per-task": per_task}
+
+
 def run(name: str, changes: dict, seed: int, steps: int) -> dict:
     import torch
 
@@ -56,7 +89,9 @@ def run(name: str, changes: dict, seed: int, steps: int) -> dict:
 
     torch.set_num_threads(1)
     teacher = "ppo" if name.startswith("ppo") else name
-    spec = JobSpec(teacher=teacher, observation="ptr", seed=seed, teacher_steps=steps,
+    changes = dict(changes)
+    observation = changes.pop("observation", "ptr")
+    spec = JobSpec(teacher=teacher, observation=observation, seed=seed, teacher_steps=steps,
                    teacher_ppo=TeacherPPOConfig(**changes))  # fmt: skip
     start = time.perf_counter()
     sim = simulate_spec(spec, SimulatedStudent())
@@ -119,11 +154,14 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--out", type=Path, default=Path("results/teacher_sweep.jsonl"))
     parser.add_argument("--summary", action="store_true", help="only summarise finished runs")
+    parser.add_argument("--grid", choices=list(GRIDS), default="first",
+                        help="first: learning rate x torso x value normalisation x epochs; "
+                        "extended: around the first's best; per-task: the per-task network")  # fmt: skip
     args = parser.parse_args()
     done = load(args.out)
     todo = [
         (name, changes, seed, args.steps)
-        for name, changes in configurations().items() for seed in range(args.seeds)
+        for name, changes in GRIDS[args.grid]().items() for seed in range(args.seeds)
         if seed not in done.get(name, {})
     ]  # fmt: skip
     if todo and not args.summary:

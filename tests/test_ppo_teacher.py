@@ -163,3 +163,21 @@ def test_diagnostics_report_the_value_every_step_and_the_update_on_its_steps():
     assert updated == [3, 7]
     assert all(np.isfinite(reports[t]["clip_fraction"]) for t in updated)
     assert all(np.isnan(r["clip_fraction"]) for t, r in enumerate(reports) if t not in updated)
+
+
+def test_the_per_task_network_scores_every_task_with_the_same_weights():
+    """Permuting the tasks of an observation permutes the logits alike and leaves the value
+    unchanged: the network has no notion of a task's position, only of its features."""
+    for observation, width in (("ema", 1), ("rh", 2)):
+        per_task = dataclasses.replace(spec_with(network="per-task"), observation=observation)
+        teacher = make_teacher(per_task, TASKS)
+        features = torch.rand(3, len(TASKS), width)
+        order = torch.tensor([3, 0, 4, 1, 2])
+        with torch.no_grad():
+            logits, value = teacher.model(features.reshape(3, -1))
+            moved, same = teacher.model(features[:, order].reshape(3, -1))
+        torch.testing.assert_close(moved, logits[:, order])
+        torch.testing.assert_close(same, value)
+        assert teacher.model.torso[1].in_features == width
+    with pytest.raises(ValueError, match="per-task teacher network needs an observation"):
+        make_teacher(spec_with(network="per-task"), TASKS)  # PTR is not per task

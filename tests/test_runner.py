@@ -150,6 +150,14 @@ def test_a_busy_job_is_not_run_twice(tmp_path):
                 unroll_length=2,
             ),
         },
+        {
+            "teacher": "ppo",
+            "observation": "ema",
+            "teacher_ppo": dataclasses.replace(
+                JobSpec().teacher_ppo, network="per-task", discount=0.0, unroll_length=2,
+                value_normalization=True,
+            ),
+        },
         {"teacher": "thompson", "transfer": "reward"},
         {
             "teacher": "sequence",
@@ -162,6 +170,7 @@ def test_a_busy_job_is_not_run_twice(tmp_path):
         "ppo-rh-both",
         "ppo-lstm",
         "ppo-separate-normalised",
+        "ppo-per-task",
         "thompson-reward",
         "sequence-threshold",
     ],

@@ -516,6 +516,17 @@ def _build_spec(
                 f"expected a divisor of the batch of {config.batch_size} samples "
                 f"(unroll_length x number_of_actors), found {config.minibatches}",
             )
+    if (
+        spec.teacher == "ppo"
+        and spec.teacher_ppo.network == "per-task"
+        and not OBSERVATIONS[spec.observation].per_task
+    ):
+        per_task = ", ".join(name for name, kind in OBSERVATIONS.items() if kind.per_task)
+        raise fail(
+            "teacher_ppo.network",
+            f"the per-task network reads each task's own features: it needs one of the "
+            f"observations {per_task}, not {spec.observation!r}",
+        )
     if spec.teacher_ppo.network == "lstm" and not spec.teacher_ppo.shared_torso:
         raise fail(
             "teacher_ppo.shared_torso",

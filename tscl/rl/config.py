@@ -13,7 +13,7 @@ from dataclasses import dataclass
 # The networks a config may name (built by tscl/rl/networks.py; listed here so that checking an
 # experiment file does not import torch).
 STUDENT_NETWORKS = ("cnn", "gfootball-cnn", "mlp")
-TEACHER_NETWORKS = ("mlp", "lstm")
+TEACHER_NETWORKS = ("mlp", "lstm", "per-task")
 
 
 @dataclass(frozen=True)

@@ -202,6 +202,53 @@ class GFootballCNNActorCritic(ActorCritic):
         return torch.relu(self.dense(torch.cat([x, extra], dim=1)))
 
 
+class PerTaskActorCritic(ActorCritic):
+    """A teacher network that scores every task with the same weights: the observation is
+    read as (tasks, features per task), one MLP torso of `hidden_sizes` maps each task's
+    features to a hidden vector, the policy head turns each into that task's logit, and the
+    value head reads their mean over the tasks (`teacher_ppo.network = "per-task"`; not in the
+    thesis). What the teacher learns from one task's progress then holds for every task, and
+    the tasks' order means nothing. `shared`: false gives the value its own per-task torso."""
+
+    def __init__(
+        self,
+        num_tasks: int,
+        features_per_task: int,
+        hidden_sizes: Sequence[int],
+        generator: torch.Generator,
+        shared: bool = True,
+    ):
+        super().__init__()
+        self.num_tasks, self.features_per_task = num_tasks, features_per_task
+        self.torso, self.feature_size = _mlp_torso((features_per_task,), hidden_sizes)
+        self.value_torso = (
+            self.torso if shared else _mlp_torso((features_per_task,), hidden_sizes)[0]
+        )
+        self.policy_head = nn.Linear(self.feature_size, 1)
+        self.value_head = nn.Linear(self.feature_size, 1)
+        _init_linear_and_conv(self.torso, math.sqrt(2), generator)
+        _init_linear_and_conv(self.policy_head, 0.01, generator)
+        _init_linear_and_conv(self.value_head, 1.0, generator)
+        if not shared:
+            _init_linear_and_conv(self.value_torso, math.sqrt(2), generator)
+
+    def _per_task(self, torso: nn.Module, obs: torch.Tensor) -> torch.Tensor:
+        """(B, tasks x features) -> (B, tasks, hidden)."""
+        rows = obs.float().reshape(-1, self.num_tasks, self.features_per_task)
+        hidden = torso(rows.reshape(-1, self.features_per_task))
+        return hidden.reshape(rows.shape[0], self.num_tasks, self.feature_size)
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        hidden = self._per_task(self.torso, obs)
+        logits = self.policy_head(hidden).squeeze(-1)
+        if self.value_torso is self.torso:
+            return logits, self.value_head(hidden.mean(1)).squeeze(-1)
+        return logits, self.value(obs)
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.value_head(self._per_task(self.value_torso, obs).mean(1)).squeeze(-1)
+
+
 def make_network(
     kind: str,
     obs_shape: Sequence[int],

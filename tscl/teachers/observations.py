@@ -79,6 +79,9 @@ class ObservationKind:
     label: str
     size: Callable[[int, int], int]  # (num_tasks, pca_components) -> length
     compute: Callable[[Sequence[int], np.ndarray, int, float, float, float], np.ndarray] | None
+    # features per task when the vector is the tasks' features one task after the other (RH:
+    # return, last step chosen); 0 when it is not (PTR, PCA). The per-task network needs one.
+    per_task: int = 0
 
     @property
     def from_history(self) -> bool:
@@ -89,20 +92,20 @@ class ObservationKind:
 # the PPO teacher and the reports' columns read it.
 OBSERVATIONS: dict[str, ObservationKind] = {
     "rh": ObservationKind(
-        "RH", lambda n, k: 2 * n, lambda c, r, n, a, f, s: reward_history(c, r, n)
+        "RH", lambda n, k: 2 * n, lambda c, r, n, a, f, s: reward_history(c, r, n), 2
     ),
     "ptr": ObservationKind(
         "PTR", lambda n, k: n + 1, lambda c, r, n, a, f, s: previous_task_reward(c, r, n)
     ),
     "lp": ObservationKind(
-        "LP", lambda n, k: n, lambda c, r, n, a, f, s: learning_progress(c, r, n)
+        "LP", lambda n, k: n, lambda c, r, n, a, f, s: learning_progress(c, r, n), 1
     ),
     "alp": ObservationKind(
-        "ALP", lambda n, k: n, lambda c, r, n, a, f, s: absolute_learning_progress(c, r, n)
+        "ALP", lambda n, k: n, lambda c, r, n, a, f, s: absolute_learning_progress(c, r, n), 1
     ),
-    "ema": ObservationKind("EMA", lambda n, k: n, lambda c, r, n, a, f, s: ema(r, a, n)),
+    "ema": ObservationKind("EMA", lambda n, k: n, lambda c, r, n, a, f, s: ema(r, a, n), 1),
     "fs-ema": ObservationKind(
-        "FS-EMA", lambda n, k: n, lambda c, r, n, a, f, s: fast_slow_ema(r, f, s, n)
+        "FS-EMA", lambda n, k: n, lambda c, r, n, a, f, s: fast_slow_ema(r, f, s, n), 1
     ),
     "pca": ObservationKind("PCA", lambda n, k: k, None),
 }

@@ -18,11 +18,16 @@ import torch
 
 from tscl.rl.config import TeacherPPOConfig
 from tscl.rl.gae import gae
-from tscl.rl.networks import LSTMActorCritic, SeparateMLPActorCritic, make_network
+from tscl.rl.networks import (
+    LSTMActorCritic,
+    PerTaskActorCritic,
+    SeparateMLPActorCritic,
+    make_network,
+)
 from tscl.rl.ppo import Batch, make_optimizer, ppo_update
 from tscl.seeding import torch_generator
 from tscl.teachers.base import Choice, History
-from tscl.teachers.observations import observation_size, observe
+from tscl.teachers.observations import OBSERVATIONS, observation_size, observe
 from tscl.teachers.pca import PCABasis
 
 LSTM_SIZE = 128  # the thesis's LSTM hidden state
@@ -64,6 +69,19 @@ class PPOTeacher:
                 self.obs_size, self.num_tasks, self.config.hidden_sizes, LSTM_SIZE, generator
             )
             self.recurrent_state = torch.zeros(2 * LSTM_SIZE)
+        elif self.config.network == "per-task":
+            per_task = OBSERVATIONS[observation].per_task
+            if not per_task:
+                raise ValueError(
+                    f"the per-task teacher network needs an observation of per-task features "
+                    f"({', '.join(k for k, o in OBSERVATIONS.items() if o.per_task)}), not "
+                    f"{observation!r}"
+                )
+            self.model = PerTaskActorCritic(
+                self.num_tasks, per_task, self.config.hidden_sizes, generator,
+                self.config.shared_torso,
+            )  # fmt: skip
+            self.recurrent_state = torch.zeros(0)
         elif self.config.shared_torso:
             self.model = make_network(
                 "mlp", (self.obs_size,), self.num_tasks, self.config.hidden_sizes, generator
