@@ -139,54 +139,50 @@ def _thesis_none() -> dict[str, float]:
             if column == "None" and value is not None and row in tasks}  # fmt: skip
 
 
+_SEEDS = """
+SELECT j.seed, e.mean_return FROM evals e JOIN jobs j USING (job_id)
+WHERE j.teacher = 'none' AND j.task = ? AND e.task = ? AND e.step = j.teacher_steps - 1
+ORDER BY j.seed
+"""
+
+
 def none_by_version(db, old_db) -> list[str]:
     """Per task, the single-task ("None") seeds of this version beside the previous version's
-    and the thesis's best of 3."""
+    and the thesis's best of 3, and how much higher this version's best seed is."""
     thesis = _thesis_none()
     lines = [
         "",
         f"## The None column: version {ALGORITHM_VERSION} beside version {PREVIOUS_VERSION}",
         "",
         "Each task trained alone (10 million steps), the mean return after the last CMDP step, per",
-        'seed run; "closer" compares the best seed of each version with the thesis\'s best of 3.',
+        "seed run, and the best seed of each version against the other's.",
         "",
         f"| task | version {ALGORITHM_VERSION}, per seed | version {PREVIOUS_VERSION}, per seed | "
-        "thesis | closer to the thesis |",
+        f"thesis (best of 3) | best: version {ALGORITHM_VERSION} - version {PREVIOUS_VERSION} |",
         "| --- | --- | --- | --- | --- |",
     ]
-    closer = {"this": 0, "previous": 0, "same": 0}
+    compared = {"higher": 0, "lower": 0, "equal": 0}
     for task, value in thesis.items():
         new = db.execute(_SEEDS, [task, task]).fetchall()
         old = old_db.execute(_SEEDS, [task, task]).fetchall()
-        verdict = ""
+        delta = ""
         if new and old:
-            gap_new = abs(max(r for _, r in new) - value)
-            gap_old = abs(max(r for _, r in old) - value)
-            key = "same" if round(gap_new, 2) == round(gap_old, 2) else (
-                "this" if gap_new < gap_old else "previous")  # fmt: skip
-            closer[key] += 1
-            verdict = {"this": f"version {ALGORITHM_VERSION}", "previous":
-                       f"version {PREVIOUS_VERSION}", "same": "equal"}[key]  # fmt: skip
+            difference = max(r for _, r in new) - max(r for _, r in old)
+            delta = f"{difference:+.2f}"
+            key = "equal" if abs(difference) < 0.01 else "higher" if difference > 0 else "lower"
+            compared[key] += 1
 
         def seeds(rows) -> str:
             return ", ".join(f"{r:.2f} (seed {s})" for s, r in rows) or "not run yet"
 
-        lines.append(f"| {task} | {seeds(new)} | {seeds(old)} | {value:.2f} | {verdict} |")
-    compared = sum(closer.values())
+        lines.append(f"| {task} | {seeds(new)} | {seeds(old)} | {value:.2f} | {delta} |")
     lines += [
         "",
-        f"Of the {compared} tasks run under both versions, version {ALGORITHM_VERSION}'s best "
-        f"seed is closer to the thesis on {closer['this']}, version {PREVIOUS_VERSION}'s on "
-        f"{closer['previous']}, and they are equally close (to 0.01) on {closer['same']}.",
+        f"Of the {sum(compared.values())} tasks run under both versions, version "
+        f"{ALGORITHM_VERSION}'s best seed is higher on {compared['higher']}, lower on "
+        f"{compared['lower']} and equal (within 0.01) on {compared['equal']}.",
     ]
     return lines
-
-
-_SEEDS = """
-SELECT j.seed, e.mean_return FROM evals e JOIN jobs j USING (job_id)
-WHERE j.teacher = 'none' AND j.task = ? AND e.task = ? AND e.step = j.teacher_steps - 1
-ORDER BY j.seed
-"""
 
 
 def differences(db) -> list[str]:
