@@ -30,6 +30,7 @@ from multiprocessing import get_context
 
 import numpy as np
 
+from tscl.collapse import median_step
 from tscl.lifetime import exit_with_parent
 from tscl.rl.config import TeacherPPOConfig
 from tscl.simulated_student import NoiseStudent, SimulatedStudent, simulate_spec
@@ -174,8 +175,9 @@ def main() -> None:
                         for s in range(args.seeds)]  # fmt: skip
                 steps = [r["collapse"] for r in runs]
                 shown = ", ".join("-" if c is None else str(c) for c in steps)
+                middle = median_step(steps)
                 line = (f"| {implementation} | {'shared' if shared else 'separate'} | {shown} | "
-                        f"{_median(steps)} |")  # fmt: skip
+                        f"{'-' if middle is None else f'{middle:g}'} |")  # fmt: skip
                 if student == "simulated":
                     totals = [r["total"] for r in runs]
                     line += f" {', '.join(f'{t:.2f}' for t in totals)} | {np.mean(totals):.2f} |"
@@ -184,15 +186,6 @@ def main() -> None:
     print("Differences between the two implementations:")
     for difference in DIFFERENCES:
         print(f"- {difference}")
-
-
-def _median(steps: list) -> str:
-    """The median first-collapse step, a run that never collapsed counting as later than all."""
-    ordered = sorted(steps, key=lambda s: (s is None, s))
-    middle = ordered[(len(ordered) - 1) // 2 : len(ordered) // 2 + 1]
-    if any(m is None for m in middle):
-        return "-"
-    return f"{np.mean(middle):g}"
 
 
 if __name__ == "__main__":

@@ -116,6 +116,7 @@ def load(out: Path) -> dict[str, dict[int, dict]]:
 
 
 def summary(runs: dict[str, dict[int, dict]], steps: int) -> str:
+    from tscl.collapse import median_step
     from tscl.reports.runs import probability_of_improvement
     from tscl.simulated_student import SimulatedStudent, greedy_oracle
 
@@ -123,10 +124,8 @@ def summary(runs: dict[str, dict[int, dict]], steps: int) -> str:
     rows = []
     for name, by_seed in runs.items():
         totals = [r["total"] for r in by_seed.values()]
-        collapses = sorted(by_seed[s]["collapse"] for s in by_seed
-                           if by_seed[s]["collapse"] is not None)  # fmt: skip
-        never = len(by_seed) - len(collapses)
-        median = "never" if never > len(by_seed) / 2 else f"{collapses[len(by_seed) // 2]}"
+        middle = median_step([r["collapse"] for r in by_seed.values()])
+        median = "never" if middle is None else f"{middle:g}"
         if uniform and name != "uniform":
             p = probability_of_improvement({"sim": totals}, {"sim": uniform})
             versus = f"{p.value:.2f} [{p.low:.2f}, {p.high:.2f}]"
@@ -137,7 +136,7 @@ def summary(runs: dict[str, dict[int, dict]], steps: int) -> str:
     lines = [
         f"Simulated student, {steps} CMDP steps; greedy oracle (sees the skills): {oracle:.2f}",
         "",
-        "| teacher | seeds | mean total | P(X > uniform) [95% CI] | median first step > 95% |",
+        "| teacher | seeds | mean total | P(X > uniform) [95% CI] | median first step > 95% on one task |",
         "| --- | --- | --- | --- | --- |",
     ]
     for mean, name, count, versus, median in sorted(rows, reverse=True):

@@ -115,3 +115,14 @@ def test_run_and_report_explain_name_the_job_that_stayed_on_one_task(tmp_path):
     assert report.returncode == 0, report.stderr
     assert "teachers that stayed on one task for 50 or more CMDP steps:" in report.stderr
     assert note in report.stderr and report.stderr.count("consecutive CMDP steps") == 1
+
+
+def test_the_median_first_collapse_counts_a_run_that_never_collapsed_as_latest():
+    from tscl.collapse import median_step
+
+    assert median_step([5, 1, 3]) == 3
+    assert median_step([5, 1, 3, 7]) == 4  # the mean of the middle two
+    assert median_step([None, 2, None]) is None  # most never collapsed
+    assert median_step([None, 2, 4, None]) is None  # the middle pair holds one that did not
+    assert median_step([None, 2, 4, 6]) == 5
+    assert median_step([]) is None

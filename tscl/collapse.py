@@ -72,3 +72,13 @@ def job_collapse(results: Path | str, job: PlannedJob) -> Collapse | None:
     probabilities = np.array(rows.column("action_probabilities").to_pylist(), dtype=float)[order]
     run = longest_run(steps, probabilities, teacher_tasks(job.spec))
     return run if run is not None and run.steps >= COLLAPSE_STEPS else None
+
+
+def median_step(steps: list[int | None]) -> float | None:
+    """The median of first-collapse steps, a run that never collapsed (None) counting as later
+    than every step; None when the median itself is such a run."""
+    ordered = sorted(steps, key=lambda s: (s is None, s))
+    middle = ordered[(len(ordered) - 1) // 2 : len(ordered) // 2 + 1]
+    if not middle or any(m is None for m in middle):
+        return None
+    return float(np.mean(middle))
