@@ -4,6 +4,8 @@ any, beats uniform sampling (docs/teachers.md, "A learned teacher that works").
 
     .venv/bin/python scripts/teacher_sweep.py --jobs 2                  # resumable
     .venv/bin/python scripts/teacher_sweep.py --grid extended --jobs 2  # the second round
+    .venv/bin/python scripts/teacher_sweep.py --grid per-task --jobs 2  # the per-task network
+    .venv/bin/python scripts/teacher_sweep.py --grid progress --jobs 2  # the progress reward
     .venv/bin/python scripts/teacher_sweep.py --summary
 
 Every configuration is tab:teacherPPO with some of: learning rate (0.03, 0.01, 0.003, 0.001,
@@ -77,7 +79,24 @@ def per_task() -> dict[str, dict]:
     return found
 
 
-GRIDS = {"first": configurations, "extended": extended, "per-task": per_task}
+def progress() -> dict[str, dict]:
+    """The `progress` reward (the gain of the task just trained) instead of the source reward:
+    with the per-task network over per-task observations, and with the thesis's network."""
+    found: dict[str, dict] = {}
+    for rate, observation, epochs in itertools.product((0.01, 0.003), ("lp", "ema", "alp"), (1, 4)):
+        name = (f"ppo per-task lr={rate:g} obs={observation} epochs={epochs} discount=0 "
+                "value-norm reward=progress")  # fmt: skip
+        found[name] = {"network": "per-task", "learning_rate": rate, "observation": observation,
+                       "epochs": epochs, "discount": 0.0, "value_normalization": True,
+                       "reward": "progress"}  # fmt: skip
+    for rate, epochs, discount in itertools.product((0.03, 0.003), (1, 4), (1.0, 0.0)):
+        name = f"ppo lr={rate:g} shared epochs={epochs} discount={discount:g} reward=progress"
+        found[name] = {"learning_rate": rate, "epochs": epochs, "discount": discount,
+                       "reward": "progress"}  # fmt: skip
+    return found
+
+
+GRIDS = {"first": configurations, "extended": extended, "per-task": per_task, "progress": progress}
 
 
 def run(name: str, changes: dict, seed: int, steps: int) -> dict:
@@ -91,8 +110,9 @@ def run(name: str, changes: dict, seed: int, steps: int) -> dict:
     teacher = "ppo" if name.startswith("ppo") else name
     changes = dict(changes)
     observation = changes.pop("observation", "ptr")
-    spec = JobSpec(teacher=teacher, observation=observation, seed=seed, teacher_steps=steps,
-                   teacher_ppo=TeacherPPOConfig(**changes))  # fmt: skip
+    reward = changes.pop("reward", "source")
+    spec = JobSpec(teacher=teacher, observation=observation, reward=reward, seed=seed,
+                   teacher_steps=steps, teacher_ppo=TeacherPPOConfig(**changes))  # fmt: skip
     start = time.perf_counter()
     sim = simulate_spec(spec, SimulatedStudent())
     return {"name": name, "seed": seed, "total": sim.final_total,
@@ -155,7 +175,8 @@ def main() -> None:
     parser.add_argument("--summary", action="store_true", help="only summarise finished runs")
     parser.add_argument("--grid", choices=list(GRIDS), default="first",
                         help="first: learning rate x torso x value normalisation x epochs; "
-                        "extended: around the first's best; per-task: the per-task network")  # fmt: skip
+                        "extended: around the first's best; per-task: the per-task network; "
+                        "progress: the progress reward")  # fmt: skip
     args = parser.parse_args()
     done = load(args.out)
     todo = [

@@ -36,6 +36,7 @@ from tscl.spec import JobSpec, evaluation_tasks, teacher_tasks
 from tscl.teachers import Teacher, make_teacher
 from tscl.teachers.base import Choice, History, Training, teacher_diagnostics
 from tscl.teachers.pca import flat_weights
+from tscl.teachers.progress import return_gain
 
 
 @dataclass
@@ -71,7 +72,7 @@ class StepRecord:
     step: int
     task: str
     task_index: int
-    teacher_reward: float  # NaN when the step was not evaluated
+    teacher_reward: float  # NaN when the step was not evaluated (or `progress` has no signal)
     teacher_observation: np.ndarray
     action_probabilities: np.ndarray
     total_student_steps: int  # student environment steps since the job began, after this step
@@ -96,12 +97,18 @@ def frozen_copy(model: ActorCritic) -> ActorCritic:
     return copy
 
 
-def teacher_reward(spec: JobSpec, evals: list[TaskEval]) -> float:
+def teacher_reward(spec: JobSpec, evals: list[TaskEval], history: History | None = None) -> float:
     """Thesis "Reward Signal": `source` = sum over the evaluated tasks (all of the suite's in
     the thesis) of the mean evaluation return;
-    `target` = the mean evaluation return on `spec.target`."""
+    `target` = the mean evaluation return on `spec.target`.
+    Beyond the thesis, `progress` = the return gain of the task just trained since its previous
+    evaluation (`return_gain` of `history`, which includes this step); NaN on the first
+    evaluated step, which has nothing to compare with."""
     if spec.reward == "source":
         return float(sum(e.mean_return for e in evals))
+    if spec.reward == "progress":
+        gain = return_gain(history) if history is not None else None
+        return float("nan") if gain is None else gain
     return float(next(e.mean_return for e in evals if e.task == spec.target))
 
 
@@ -159,10 +166,11 @@ def step(
             if result.task in tasks:
                 returns[tasks.index(result.task)] = result.mean_return
                 successes[tasks.index(result.task)] = result.success_rate
-        reward = teacher_reward(spec, evals)
     state.chosen.append(choice.task_index)
     state.returns.append(returns)
     state.success_rates.append(successes)
+    if evals is not None:
+        reward = teacher_reward(spec, evals, state.history())
     training = Training(
         choice.task_index, stats.env_steps, stats.mean_positive_advantage,
         stats.mean_absolute_advantage,

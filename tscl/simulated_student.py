@@ -22,7 +22,8 @@ first, with their learning rates, which fall from 0.02 (Empty-5x5: half its skil
 at its full rate only once the next easier task of its family is 80% learnt. With these, 1,000
 steps (the thesis's budget) are too few to learn everything, so which tasks a teacher trains
 matters: uniform sampling ends at about 3.3, a greedy oracle that sees the skills at 4.65. The teacher's reward is the thesis's source
-reward, the sum of the evaluation returns; the best possible total is 18 x ceiling.
+reward, the sum of the evaluation returns, unless the spec asks for another (`simulate_spec`);
+the best possible total is 18 x ceiling.
 
 `NoiseStudent` is the other synthetic CMDP: a student that learns nothing, whose evaluation
 returns are uniform in [0, 0.3] at every step, so that any preference a teacher develops comes
@@ -170,7 +171,7 @@ class Simulation:
 
     chosen: list[int] = field(default_factory=list)
     probabilities: list[np.ndarray] = field(default_factory=list)
-    totals: list[float] = field(default_factory=list)  # the teacher's reward: summed returns
+    totals: list[float] = field(default_factory=list)  # the summed returns (the source reward)
     expected: list[float] = field(default_factory=list)  # the same without evaluation noise
     skills: list[np.ndarray] = field(default_factory=list)  # the true skills after the step
 
@@ -198,11 +199,17 @@ def simulate(
     steps: int,
     seed: int,
     stop: Callable[[Simulation], bool] | None = None,
+    spec: JobSpec | None = None,
 ) -> Simulation:
-    """`steps` CMDP steps of `teacher` on `student`, the teacher's generators and History as in
-    a job (tscl.curriculum.step); the evaluation noise from its own stream (seed, "sim-eval",
-    step), so that two teachers that choose alike see the same evaluations. `stop(simulation)`
-    after a step ends the run early (e.g. at the first collapse)."""
+    """`steps` CMDP steps of `teacher` on `student`, the teacher's generators, History and
+    reward as in a job (tscl.curriculum.step; the reward is `spec`'s, by default the thesis's
+    source reward); the evaluation noise from its own stream (seed, "sim-eval", step), so that
+    two teachers that choose alike see the same evaluations. `stop(simulation)` after a step
+    ends the run early (e.g. at the first collapse)."""
+    from tscl.curriculum import teacher_reward  # the job's reward, one definition
+    from tscl.rl.evaluate import TaskEval
+
+    spec = spec or JobSpec()
     skills = student.initial()
     result = Simulation()
     returns_rows: list[np.ndarray] = []
@@ -218,8 +225,10 @@ def simulate(
         result.probabilities.append(np.asarray(choice.probabilities, dtype=float))
         returns_rows.append(returns)
         success_rows.append(successes)
-        reward = float(returns.sum())
-        result.totals.append(reward)
+        evals = [TaskEval(name, float(r), 0.0, 1, float(q))
+                 for name, r, q in zip(student.names, returns, successes, strict=True)]  # fmt: skip
+        reward = teacher_reward(spec, evals, History(tuple(result.chosen), np.array(returns_rows)))
+        result.totals.append(float(returns.sum()))
         result.expected.append(student.expected_total(skills))
         result.skills.append(skills)
         # PLR's scores read the training's advantages; here the skill the step gained, exactly:
@@ -240,10 +249,10 @@ def _rows(rows: list[np.ndarray], width: int) -> np.ndarray:
 
 
 def simulate_spec(spec: JobSpec, student: Student, stop=None) -> Simulation:
-    """The teacher of `spec` (its teacher, observation, teacher_ppo, teacher_params, seed and
-    teacher_steps) on `student`, for `spec.teacher_steps` steps."""
+    """The teacher of `spec` (its teacher, observation, reward, teacher_ppo, teacher_params,
+    seed and teacher_steps) on `student`, for `spec.teacher_steps` steps."""
     teacher = make_teacher(spec, student.names)
-    return simulate(teacher, student, spec.teacher_steps, spec.seed, stop)
+    return simulate(teacher, student, spec.teacher_steps, spec.seed, stop, spec)
 
 
 def greedy_oracle(student: SimulatedStudent, steps: int) -> Simulation:

@@ -25,7 +25,9 @@ from tscl.rl.config import StudentConfig, TeacherPPOConfig
 AXIS_KEYS = ("suite", "teacher", "observation", "reward", "transfer", "task", "target", "seed")
 # The teacher's reward (thesis "Reward Signal") and the transfer methods ("Transfer Method"),
 # implemented by the job loop (tscl/curriculum.py).
-REWARDS = ("source", "target")
+# `progress` is not the thesis's: the return gain of the task just trained (tscl/teachers/
+# progress.py), the learning-progress signal of Matiisen et al. and Graves et al.
+REWARDS = ("source", "target", "progress")
 TRANSFERS = ("policy", "reward", "both")
 
 
