@@ -15,14 +15,19 @@ RESULTS=${1:-results/thesis}
 TSCL=${TSCL:-.venv/bin/tscl}
 run() { "$TSCL" run experiments.toml --scale thesis --results "$RESULTS" --jobs 1 --yes "$@"; }
 NONE=(--only experiment=gridworld-none --only student.network=mlp)
+LEARNED=(--only experiment=gridworld-learned-teacher)
 CURRICULA=(--only experiment=gridworld-best --only experiment=teacher-zoo)
 
 # the None cells furthest from the thesis first (the student-fidelity issue's gaps)
 run "${NONE[@]}" --only seed=1 --only task=DoorKey-6x6 --only task=FourRooms \
     --only task=MultiRoom-N2-S4 --only task=KeyCorridor-S3R1
-run "${NONE[@]}" --only seed=1
+# seed 1 of every job: the curricula first (the learned teacher's verdict needs them), then
+# the single-task jobs
+run "${LEARNED[@]}" --only seed=1
 run "${CURRICULA[@]}" --only seed=1
+run "${NONE[@]}" --only seed=1
 for seed in 2 3; do
-    run "${NONE[@]}" --only seed=$seed
+    run "${LEARNED[@]}" --only seed=$seed
     run "${CURRICULA[@]}" --only seed=$seed
+    run "${NONE[@]}" --only seed=$seed
 done
