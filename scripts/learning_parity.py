@@ -150,6 +150,7 @@ def figure(runs: dict[tuple[str, str], list[dict]], tasks: list[str], path: Path
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
 
     fig, axes = plt.subplots(1, len(tasks), figsize=(4 * len(tasks), 3.2), squeeze=False)
     for ax, task in zip(axes[0], tasks, strict=True):
@@ -163,6 +164,8 @@ def figure(runs: dict[tuple[str, str], list[dict]], tasks: list[str], path: Path
             ax.fill_between(steps, values.min(0), values.max(0), alpha=0.15, color=line.get_color())
         ax.set_title(task)
         ax.set_xlabel("environment steps")
+        ax.xaxis.set_major_locator(MaxNLocator(4))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
         ax.set_ylim(-0.02, 1.0)
     axes[0][0].set_ylabel("mean evaluation return")
     axes[0][0].legend(loc="upper left", fontsize=8)
