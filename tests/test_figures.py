@@ -52,7 +52,9 @@ def store(tmp_path_factory):
             store.write_part("steps", step, [
                 {"job_id": job.job_id, "step": step, "task": TASKS[step], "task_index": step,
                  "teacher_reward": 18 * value, "teacher_observation": [], "action_probabilities": probabilities,
-                 "total_student_steps": 100 * (step + 1)}
+                 "total_student_steps": 100 * (step + 1), "teacher_entropy": float(np.log(18)),
+                 "teacher_max_probability": 1 / 18, "teacher_value": None, "teacher_approx_kl": None,
+                 "teacher_clip_fraction": None}
             ])  # fmt: skip
         store.compact()
         store.write_job_row(JobRowBuilder(job.spec, job.experiments, None).make("done", 3))
