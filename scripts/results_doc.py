@@ -14,6 +14,7 @@ it on your own store:
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 from pathlib import Path
 
@@ -107,6 +108,7 @@ def page(results: Path, previous: Path | None = None) -> str:
                 f"{wall / 3600:.2f} | {host} | {version} |"
             )
     lines += curricula(db, f"algorithm version {ALGORITHM_VERSION}", [])
+    lines += zoo(jobs, results)
     lines += [
         "",
         f"## Algorithm version {PREVIOUS_VERSION}: the first published table",
@@ -130,6 +132,118 @@ def page(results: Path, previous: Path | None = None) -> str:
             "- " + ", ".join(f"{name} {version}" for name, version in sorted(found.items()))
         )
     return "\n".join(lines) + "\n"
+
+
+ZOO_PROFILES = ROOT / "docs" / "figures" / "zoo_profiles.png"
+HEURISTICS = ("LP", "Thompson", "Window")  # the thesis's heuristic teachers (its baselines)
+
+
+def _zoo_scores(jobs, results: Path) -> dict[str, dict[str, list[float]]]:
+    """{column: {task: runs}} of the teacher-zoo table, the columns with a run on every task."""
+    from tscl.reports.build import column_run_scores
+
+    scores = column_run_scores(TABLES["teacher-zoo"], jobs, results, "thesis")
+    return {column: runs for (_, column), runs in scores.items()
+            if runs and all(runs.values())}  # fmt: skip
+
+
+def zoo(jobs, results: Path) -> list[str]:
+    """The teacher zoo at the thesis's budget: IQM over runs x tasks with its stratified
+    bootstrap interval, each teacher against uniform and against the best heuristic, the
+    performance profiles (docs/figures/zoo_profiles.png, written by `main`), and the seeds
+    that would separate the closest pair."""
+    from tscl.reports.power import seeds_needed
+    from tscl.reports.runs import estimate, iqm, probability_of_improvement
+
+    spec = TABLES["teacher-zoo"]
+    scores = _zoo_scores(jobs, results)
+    lines = [
+        "",
+        "## The teacher zoo at the thesis's budget",
+        "",
+        "The thesis's teachers beside PLR, EXP3, Exp3.S, learnability and the learned teacher of",
+        "docs/teachers.md, policy transfer, as `tscl report --table teacher-zoo --results",
+        "results/published --stat iqm-runs` builds it: the interquartile mean over runs x tasks",
+        "with its 95% stratified-bootstrap interval.",
+        "",
+        markdown(build_table(spec, jobs, results, "thesis", "iqm-runs")),
+    ]
+    if not scores:
+        return [*lines, "No column has a finished run yet.", ""]
+    heuristics = {c: estimate(scores[c], iqm).value for c in HEURISTICS if c in scores}
+    best = max(heuristics, key=heuristics.get) if heuristics else None
+    lines += [
+        "Each teacher against uniform and against the best heuristic by IQM"
+        + (f" ({best})" if best else " (none finished yet)")
+        + ": P(X > Y), the probability that a run of X beats a run of Y on a task drawn "
+        "uniformly, with its 95% stratified-bootstrap interval.",
+        "",
+        "| teacher | runs | IQM [95% CI] | P(X > Uniform) | P(X > best heuristic) |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    separated, not_separated = [], []
+    for column, runs in scores.items():
+        value = estimate(runs, iqm)
+        seeds = min(len(v) for v in runs.values())
+
+        def versus(other: str | None, column=column, runs=runs) -> str:
+            if other is None or other == column or other not in scores:
+                return "-"
+            found = probability_of_improvement(runs, scores[other])
+            pair = f"{column} against {other}"
+            (separated if found.low > 0.5 or found.high < 0.5 else not_separated).append(pair)
+            return f"{found.value:.2f} [{found.low:.2f}, {found.high:.2f}]"
+
+        lines.append(f"| {column} | {seeds} | {value.value:.3f} [{value.low:.3f}, {value.high:.3f}] "
+                     f"| {versus('Uniform')} | {versus(best)} |")  # fmt: skip
+    lines += [
+        "",
+        "What these seeds can show: an interval that excludes 0.5 separates the two teachers ("
+        + ("; ".join(separated) or "none yet")
+        + "); one that contains it cannot tell them apart ("
+        + ("; ".join(not_separated) or "none")
+        + ").",
+        "",
+        f"![Performance profiles of the zoo](figures/{ZOO_PROFILES.name})",
+        "",
+    ]
+    lines += _closest_pair(jobs, results, seeds_needed)
+    return lines
+
+
+def _closest_pair(jobs, results: Path, seeds_needed) -> list[str]:
+    """The two columns with the closest mean total over their seeds (2+ seeds each), and the
+    seeds per column a t-test needs to separate them at 80% power."""
+    import numpy as np
+
+    from tscl.plan import matches
+    from tscl.reports.build import per_job_returns, row_value
+
+    spec = TABLES["teacher-zoo"]
+    data, _ = per_job_returns(results, "thesis", "last")
+    totals = {}
+    for column, filters in spec.columns:
+        found = [row_value("total", data[j.job_id], spec.tasks) for j in jobs
+                 if matches(j, filters) and j.job_id in data]  # fmt: skip
+        found = [t for t in found if t is not None]
+        if len(found) >= 2:
+            totals[column] = found
+    if len(totals) < 2:
+        return ["Seeds to separate the closest pair: needs two columns with 2 or more seeds.", ""]
+    ordered = sorted(totals, key=lambda c: np.mean(totals[c]))
+    pairs = list(itertools.pairwise(ordered))
+    x, y = min(pairs, key=lambda pair: abs(np.mean(totals[pair[1]]) - np.mean(totals[pair[0]])))
+    difference = float(np.mean(totals[y]) - np.mean(totals[x]))
+    sigma = float(np.sqrt((np.var(totals[x], ddof=1) + np.var(totals[y], ddof=1)) / 2))
+    needed = seeds_needed(difference, sigma) if sigma > 0 else None
+    shown = "more than 10,000" if needed is None else str(needed)
+    return [
+        f"Closest pair by mean total: {y} ({np.mean(totals[y]):.2f}) and {x} "
+        f"({np.mean(totals[x]):.2f}), a difference of {difference:.2f} with a pooled per-seed "
+        f"standard deviation of {sigma:.2f}: a two-sided t-test at alpha 0.05 needs {shown} "
+        "seeds per column for 80% power.",
+        "",
+    ]
 
 
 def _thesis_none() -> dict[str, float]:
@@ -317,6 +431,22 @@ EXPLANATION = [
 ]
 
 
+def profiles(results: Path) -> None:
+    """docs/figures/zoo_profiles.png: the zoo's performance profiles (a placeholder figure
+    that says so while no column has a run on every task)."""
+    from tscl.reports.comparisons import profile_figure
+    from tscl.reports.figures import save
+
+    jobs = load_jobs(ROOT / "experiments.toml", "thesis")
+    fig, _ = profile_figure(TABLES["teacher-zoo"], jobs, results, "thesis")
+    if not _zoo_scores(jobs, results):
+        fig.text(0.5, 0.5, "no teacher-zoo column has runs on every task yet", ha="center")
+    for path in save(fig, ZOO_PROFILES):
+        if path.suffix == ".pdf":
+            path.unlink()  # the page shows the PNG
+    print(f"wrote {ZOO_PROFILES}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -325,6 +455,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "results.md")
     args = parser.parse_args()
     atomic_write_bytes(args.out, page(args.results.resolve()).encode())
+    profiles(args.results.resolve())
     print(f"wrote {args.out}")
 
 

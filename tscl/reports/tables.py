@@ -43,6 +43,11 @@ PPO = {
     "suite": "minigrid",
 }
 HEURISTIC = {"reward": "source", "student.network": "mlp", "suite": "minigrid"}
+# The teachers beyond the thesis ([experiment.teacher-zoo]) and its learned teacher
+# ([experiment.gridworld-learned-teacher], docs/teachers.md).
+ZOO = (("PLR", "plr"), ("EXP3", "exp3"), ("Exp3.S", "exp3s"), ("Learnability", "learnability"))
+LEARNED = {"teacher": "ppo", "observation": "lp", "reward": "progress", "transfer": "policy",
+           "teacher_ppo.network": "per-task", "student.network": "mlp", "suite": "minigrid"}  # fmt: skip
 # tab:GfootballResults: policy transfer, source reward, the suite's own student.
 FOOTBALL = {"suite": "football", "transfer": "policy", "reward": "source"}
 
@@ -80,6 +85,16 @@ TABLES: dict[str, TableSpec] = {
             ),
             rows=("total", "solved", *TASKS),
             per_task_columns=frozenset({"None"}),
+        ),
+        TableSpec(
+            "teacher-zoo", "beyond the thesis", "Teacher zoo: the thesis's teachers beside the field's and a learned one (policy transfer)",
+            columns=(
+                *((header, {**HEURISTIC, "teacher": name, "transfer": "policy"}) for header, name in BASELINES),
+                ("CMDP", ppo_filters("ptr", transfer="policy")),
+                *((header, {**HEURISTIC, "teacher": name, "transfer": "policy"}) for header, name in ZOO),
+                ("Learned", LEARNED),
+            ),
+            rows=("total", "solved", *TASKS),
         ),
         TableSpec(
             "gridworld-transfer", "tab:gridworldTransferMethod", "PPO teacher: transfer methods x observations",
