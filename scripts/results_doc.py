@@ -246,6 +246,59 @@ def _closest_pair(jobs, results: Path, seeds_needed) -> list[str]:
     ]
 
 
+NONE_CURVES = ROOT / "docs" / "figures" / "none_far_from_thesis.png"
+_CURVE = """
+SELECT j.seed, e.total_student_steps, e.mean_return FROM evals e JOIN jobs j USING (job_id)
+WHERE j.teacher = 'none' AND j.task = ? AND e.task = ? ORDER BY j.seed, e.step
+"""
+
+
+def _far_from_thesis(db) -> dict[str, float]:
+    """{task: best seed - thesis} of the single-task jobs more than 0.2 from the thesis."""
+    far = {}
+    for task, value in _thesis_none().items():
+        seeds = db.execute(_SEEDS, [task, task]).fetchall()
+        if seeds and abs(max(r for _, r in seeds) - value) > 0.2:
+            far[task] = max(r for _, r in seeds) - value
+    return far
+
+
+def none_curves(results: Path) -> None:
+    """docs/figures/none_far_from_thesis.png: for each task of `_far_from_thesis`, every
+    seed's learning curve and the thesis's best of 3."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    db = connect(results)
+    far, thesis = _far_from_thesis(db), _thesis_none()
+    if not far:
+        NONE_CURVES.unlink(missing_ok=True)
+        return
+    fig, axes = plt.subplots(1, len(far), figsize=(max(6.5, 4.5 * len(far)), 3.6), squeeze=False)
+    for ax, task in zip(axes[0], far, strict=True):
+        curves: dict[int, list] = {}
+        for seed, steps, value in db.execute(_CURVE, [task, task]).fetchall():
+            curves.setdefault(seed, []).append((steps, value))
+        for seed, points in curves.items():
+            ax.plot([s / 1e6 for s, _ in points], [v for _, v in points], label=f"seed {seed}")
+        ax.axhline(thesis[task], color="0.3", linestyle="--", label="thesis (best of 3)")
+        ax.set_title(task)
+        ax.set_xlabel("student steps (millions)")
+        ax.set_ylim(-0.02, 1.0)
+    axes[0][0].set_ylabel("mean evaluation return")
+    axes[0][0].legend(fontsize="small")
+    fig.suptitle(
+        f"Single-task students of algorithm version {ALGORITHM_VERSION} far from the thesis"
+    )
+    fig.tight_layout()
+    NONE_CURVES.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(NONE_CURVES, dpi=110)
+    plt.close(fig)
+    print(f"wrote {NONE_CURVES}")
+
+
 def _thesis_none() -> dict[str, float]:
     """The thesis's None value per task (its rows of totals left out)."""
     tasks = get_suite("minigrid").tasks
@@ -290,6 +343,14 @@ def none_by_version(db, old_db) -> list[str]:
             return ", ".join(f"{r:.2f} (seed {s})" for s, r in rows) or "not run yet"
 
         lines.append(f"| {task} | {seeds(new)} | {seeds(old)} | {value:.2f} | {delta} |")
+    far = _far_from_thesis(db)
+    lines += [
+        "",
+        f"Tasks whose best version-{ALGORITHM_VERSION} seed is more than 0.2 from the thesis: "
+        + (", ".join(f"{t} ({v:+.2f})" for t, v in far.items()) or "none")
+        + (f"; their seeds' learning curves against the thesis's number:\n\n"
+           f"![None tasks far from the thesis](figures/{NONE_CURVES.name})" if far else "."),
+    ]  # fmt: skip
     lines += [
         "",
         f"Of the {sum(compared.values())} tasks run under both versions, version "
@@ -456,6 +517,7 @@ def main() -> None:
     args = parser.parse_args()
     atomic_write_bytes(args.out, page(args.results.resolve()).encode())
     profiles(args.results.resolve())
+    none_curves(args.results.resolve())
     print(f"wrote {args.out}")
 
 
