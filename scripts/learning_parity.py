@@ -125,23 +125,33 @@ def load(out: Path, settings: str) -> dict[tuple[str, str], list[dict]]:
     return runs
 
 
+# the comparisons of the summary: the target, then what each variant is measured to be worth
+COMPARISONS = (("tscl", "sb3"), ("tscl", "tscl-halved-value-loss"), ("sb3", "sb3-no-bootstrap"))
+
+
 def summary(runs: dict[tuple[str, str], list[dict]], tasks: list[str]) -> str:
     from tscl.reports.runs import probability_of_improvement
 
     learners = [name for name in LEARNERS if any(key[0] == name for key in runs)]
-    head = ["task", *(f"{name} (seeds)" for name in learners), "P(tscl > SB3) [95% CI]", "target"]
+    pairs = [(x, y) for x, y in COMPARISONS if x in learners and y in learners]
+    head = ["task", *(f"{name} (seeds)" for name in learners),
+            *(f"P({x} > {y}) [95% CI]" for x, y in pairs), "target"]  # fmt: skip
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for task in tasks:
         scores = {name: [score(r) for r in runs.get((name, task), [])] for name in learners}
         cells = [
             f"{np.mean(s):.2f} ({len(s)})" if s else "-" for s in (scores[n] for n in learners)
         ]
-        verdict = p = "-"
-        if scores.get("tscl") and scores.get("sb3"):
-            found = probability_of_improvement({task: scores["tscl"]}, {task: scores["sb3"]})
-            p = f"{found.value:.2f} [{found.low:.2f}, {found.high:.2f}]"
-            verdict = "met" if found.high >= 0.5 else "**not met**"
-        lines.append("| " + " | ".join([task, *cells, p, verdict]) + " |")
+        verdict = "-"
+        for x, y in pairs:
+            if not (scores[x] and scores[y]):
+                cells.append("-")
+                continue
+            found = probability_of_improvement({task: scores[x]}, {task: scores[y]})
+            cells.append(f"{found.value:.2f} [{found.low:.2f}, {found.high:.2f}]")
+            if (x, y) == ("tscl", "sb3"):
+                verdict = "met" if found.high >= 0.5 else "**not met**"
+        lines.append("| " + " | ".join([task, *cells, verdict]) + " |")
     return "\n".join(lines)
 
 
