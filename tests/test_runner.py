@@ -154,7 +154,10 @@ def test_a_busy_job_is_not_run_twice(tmp_path):
             "teacher": "ppo",
             "observation": "ema",
             "teacher_ppo": dataclasses.replace(
-                JobSpec().teacher_ppo, network="per-task", discount=0.0, unroll_length=2,
+                JobSpec().teacher_ppo,
+                network="per-task",
+                discount=0.0,
+                unroll_length=2,
                 value_normalization=True,
             ),
         },

@@ -527,6 +527,22 @@ def _build_spec(
             f"the per-task network reads each task's own features: it needs one of the "
             f"observations {per_task}, not {spec.observation!r}",
         )
+    if spec.student.linear_learning_rate_schedule:
+        # tscl/rl/student.py trains at a constant rate (tab:studentGWPPO names no schedule):
+        # accepting true would change the job id and nothing else
+        raise fail(
+            "student.linear_learning_rate_schedule",
+            "the student trains at a constant learning rate (tab:studentGWPPO); the linear "
+            "schedule is the PPO teacher's (teacher_ppo.linear_learning_rate_schedule)",
+        )
+    if spec.teacher_ppo.number_of_actors != 1:
+        # the CMDP is one environment (tscl/teachers/ppo_teacher.py): no second actor to read
+        # it, so the key would change the job id and nothing else
+        raise fail(
+            "teacher_ppo.number_of_actors",
+            f"the teacher's CMDP has one actor (one student); expected 1, found "
+            f"{spec.teacher_ppo.number_of_actors}",
+        )
     if spec.teacher_ppo.network == "lstm" and not spec.teacher_ppo.shared_torso:
         raise fail(
             "teacher_ppo.shared_torso",

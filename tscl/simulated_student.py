@@ -204,9 +204,11 @@ def simulate(
     """`steps` CMDP steps of `teacher` on `student`, the teacher's generators, History and
     reward as in a job (tscl.curriculum.step; the reward is `spec`'s, by default the thesis's
     source reward); the evaluation noise from its own stream (seed, "sim-eval", step), so that
-    two teachers that choose alike see the same evaluations. `stop(simulation)` after a step
+    two teachers that choose alike see the same evaluations. As in a job, a step that
+    `spec.eval_every` leaves unevaluated gives the teacher a NaN row and a NaN reward (the
+    simulation's totals still record the student's returns). `stop(simulation)` after a step
     ends the run early (e.g. at the first collapse)."""
-    from tscl.curriculum import teacher_reward  # the job's reward, one definition
+    from tscl.curriculum import is_evaluated, teacher_reward  # the job's rules, one definition
     from tscl.rl.evaluate import TaskEval
 
     spec = spec or JobSpec()
@@ -223,11 +225,17 @@ def simulate(
         returns, successes = student.evaluate(skills, numpy_generator(seed, "sim-eval", t))
         result.chosen.append(choice.task_index)
         result.probabilities.append(np.asarray(choice.probabilities, dtype=float))
-        returns_rows.append(returns)
-        success_rows.append(successes)
-        evals = [TaskEval(name, float(r), 0.0, 1, float(q))
-                 for name, r, q in zip(student.names, returns, successes, strict=True)]  # fmt: skip
-        reward = teacher_reward(spec, evals, History(tuple(result.chosen), np.array(returns_rows)))
+        reward = float("nan")
+        if is_evaluated(spec, t):
+            returns_rows.append(returns)
+            success_rows.append(successes)
+            evals = [TaskEval(name, float(r), 0.0, 1, float(q))
+                     for name, r, q in zip(student.names, returns, successes, strict=True)]  # fmt: skip
+            history = History(tuple(result.chosen), np.array(returns_rows))
+            reward = teacher_reward(spec, evals, history)
+        else:  # what a job's History holds for a step it did not evaluate
+            returns_rows.append(np.full(len(skills), np.nan))
+            success_rows.append(np.full(len(skills), np.nan))
         result.totals.append(float(returns.sum()))
         result.expected.append(student.expected_total(skills))
         result.skills.append(skills)

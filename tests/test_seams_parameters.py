@@ -1,0 +1,274 @@
+"""Every job parameter reaches every consumer that must see it (docs/testing.md, "Seams").
+
+`FIELDS` places each key of a JobSpec (dotted for the student and teacher_ppo tables) with the
+consumers that must see it. For each key the test changes it, in a context where it matters,
+and checks every consumer:
+
+- `id`: the job id changes (the store never mistakes the changed job for the old one);
+- `dsl`: an experiment can set the key (tscl.dsl.parameter_names);
+- `job`: a micro job's rows (every CMDP step's record and the final evaluation) change;
+- `teacher`: the teacher the job builds (tscl.curriculum.initial_state) chooses differently on
+  a simulated student (tscl/simulated_student.py), over histories of many evaluated rows;
+- `cost`: the cost model's estimate of the job (tscl.cost.job_core_seconds) changes.
+
+A consumer not listed for a key must give the same answer with and without the change: the
+table says exactly which consumers read which key. Besides, every changed job is run twice,
+once evaluating in this process and once with its evaluations spread over two processes
+(tscl/rl/eval_shards.py), and must give the same rows: a key that the job's own process sees
+but a shard's does not (the evaluation's episode limit, the network) shows there.
+
+A new JobSpec field fails `test_every_field_is_placed` until it has a row here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pytest
+import torch
+
+from tscl import curriculum
+from tscl.cost import job_core_seconds
+from tscl.dsl import parameter_names
+from tscl.rl.config import StudentConfig, TeacherPPOConfig
+from tscl.rl.eval_shards import EvalPool
+from tscl.simulated_student import TASKS, SimulatedStudent, simulate
+from tscl.spec import JobSpec, teacher_tasks
+
+pytestmark = pytest.mark.xdist_group("seams_parameters")  # one evaluation pool for the module
+
+CONSUMERS = ("id", "dsl", "job", "teacher", "cost")
+
+# The micro job every key is changed in: two tasks, 4 CMDP steps of 16 student steps, 3
+# evaluation episodes per task. Real MiniGrid; a random student reaches Empty's goal often
+# enough that the evaluations (and so the teachers' inputs) are not all zero.
+BASE = JobSpec(
+    teacher="lp",
+    tasks=("Empty-5x5", "Empty-6x6"),
+    teacher_steps=4,
+    student_steps=16,
+    eval_episodes=3,
+    final_eval_seeds=1,
+    student=StudentConfig(number_of_actors=2, unroll_length=8, hidden_sizes=(8,)),
+    teacher_ppo=TeacherPPOConfig(unroll_length=2, hidden_sizes=(8,)),
+)
+PPO = {"teacher": "ppo"}
+SIMULATED_STEPS = 24  # CMDP steps of a teacher on the simulated student
+
+
+@dataclass(frozen=True)
+class Field:
+    """A key's row: the changed value, the context (other keys) in which it matters, and the
+    consumers that must see the change. `unchecked`: consumers this test cannot run for the
+    key, with the reason (another test covers them)."""
+
+    value: Any
+    consumers: frozenset[str]
+    context: dict[str, Any] = field(default_factory=dict)
+    unchecked: tuple[tuple[str, str], ...] = ()
+
+
+def placed(value: Any, *consumers: str, context: dict[str, Any] | None = None,
+           unchecked: tuple[tuple[str, str], ...] = ()) -> Field:  # fmt: skip
+    return Field(value, frozenset(consumers), context or {}, unchecked)
+
+
+STUDENT_RUNS = ("id", "dsl", "job")  # a student parameter: what the job trains, nothing else
+TEACHER_PARAMETER = ("id", "dsl", "job", "teacher")  # what the teacher does, hence the job
+FOOTBALL = (("job", "a football job needs the football extra: tests/test_football_job.py"),
+            ("teacher", "as job"))  # fmt: skip
+ONE_VALUE = (("job", "one valid value: nothing to change it to"), ("teacher", "as job"),
+             ("id", "as job"), ("cost", "as job"))  # fmt: skip
+
+# fmt: off
+FIELDS: dict[str, Field] = {
+    # the suite and the engine
+    "suite": placed("football", "id", "dsl", "cost", context={"tasks": ()}, unchecked=FOOTBALL),
+    # minigrid's two backends give the same rows: the id, and every consumer, ignore it
+    "backend": placed("minigrid", "dsl"),
+    # the teacher
+    "teacher": placed("window", *TEACHER_PARAMETER),
+    "teacher_params": placed((("gamma", 0.9),), *TEACHER_PARAMETER,
+                             context={"teacher": "exp3", "teacher_params": (("gamma", 0.1),)}),
+    # a plugin class's version: a label of the class's code, which this tscl does not run
+    "teacher_version": placed("2", "id"),
+    "observation": placed("lp", *TEACHER_PARAMETER, context=PPO),
+    "reward": placed("target", *TEACHER_PARAMETER, context={**PPO, "target": "Empty-6x6"}),
+    # the transfer method changes what the student keeps between tasks, which no teacher sees
+    "transfer": placed("both", *STUDENT_RUNS),
+    "task": placed("Empty-6x6", *TEACHER_PARAMETER, context={"teacher": "none"}),
+    "target": placed("Empty-5x5", *TEACHER_PARAMETER,
+                     context={**PPO, "reward": "target", "target": "Empty-6x6"}),
+    "tasks": placed(("Empty-5x5", "Empty-6x6", "Empty-8x8"), *TEACHER_PARAMETER, "cost"),
+    # evaluated, not chosen: the job's rows and cost change, the teacher's choices cannot
+    "eval_tasks": placed(("Empty-5x5", "Empty-6x6", "DoorKey-5x5"), *STUDENT_RUNS, "cost"),
+    "alpha": placed(0.9, *TEACHER_PARAMETER, context={**PPO, "observation": "ema"}),
+    "fast_alpha": placed(0.9, *TEACHER_PARAMETER, context={**PPO, "observation": "fs-ema"}),
+    "slow_alpha": placed(0.9, *TEACHER_PARAMETER, context={**PPO, "observation": "fs-ema"}),
+    "pca_components": placed(3, *TEACHER_PARAMETER,
+                             context={**PPO, "observation": "pca", "pca_rounds": 3}),
+    "pca_rounds": placed(4, *TEACHER_PARAMETER,
+                         context={**PPO, "observation": "pca", "pca_components": 2,
+                                  "pca_rounds": 3}),
+    "window": placed(2, *TEACHER_PARAMETER, context={"teacher": "window"}),
+    "buffer_size": placed(1, *TEACHER_PARAMETER, context={"teacher": "thompson"}),
+    "epsilon": placed(0.5, *TEACHER_PARAMETER),
+    "sequence": placed(("Empty-6x6", "Empty-5x5"), *TEACHER_PARAMETER,
+                       context={"teacher": "sequence", "sequence": ("Empty-5x5", "Empty-6x6"),
+                                "switch_every": 2}),
+    "switch_rule": placed("threshold", *TEACHER_PARAMETER,
+                          context={"teacher": "sequence", "sequence": ("Empty-5x5", "Empty-6x6"),
+                                   "switch_every": 2, "switch_threshold": 0.01}),
+    "switch_every": placed(1, *TEACHER_PARAMETER,
+                           context={"teacher": "sequence", "sequence": ("Empty-5x5", "Empty-6x6"),
+                                    "switch_every": 2}),
+    "switch_threshold": placed(0.9, *TEACHER_PARAMETER,
+                               context={"teacher": "sequence", "switch_rule": "threshold",
+                                        "sequence": ("Empty-5x5", "Empty-6x6"),
+                                        "switch_threshold": 0.01}),
+    "seed": placed(1, *TEACHER_PARAMETER),
+    # the budget: what the job runs and costs; the PPO teacher's schedule decays over it
+    "teacher_steps": placed(8, *TEACHER_PARAMETER, "cost", context=PPO),
+    "student_steps": placed(32, *STUDENT_RUNS, "cost"),
+    "eval_episodes": placed(2, *STUDENT_RUNS, "cost"),
+    # the teacher sees a NaN row for every step it leaves unevaluated
+    "eval_every": placed(2, *TEACHER_PARAMETER, "cost"),
+    "final_eval_seeds": placed(2, *STUDENT_RUNS, "cost"),
+    "episode_limit": placed(5, *STUDENT_RUNS, "cost"),
+    # a label of the planning preset; the id keeps scales apart, nothing runs differently
+    "scale": placed("mini", "id"),
+    # the code runs the current algorithm whatever a spec says; the id keeps versions apart
+    "algorithm_version": placed(2, "id"),
+    # the student (tab:studentGWPPO)
+    "student.learning_rate": placed(0.01, *STUDENT_RUNS),
+    # the student's learning rate is constant (tab:studentGWPPO names no schedule): tscl.dsl
+    # refuses true, and nothing reads the key
+    "student.linear_learning_rate_schedule": placed(True, "id", "dsl"),
+    "student.discount": placed(0.5, *STUDENT_RUNS),
+    "student.entropy_loss_coefficient": placed(0.5, *STUDENT_RUNS),
+    "student.value_loss_coefficient": placed(1.0, *STUDENT_RUNS),
+    "student.gradient_norm_clip": placed(0.01, *STUDENT_RUNS),
+    "student.gae_lambda": placed(0.5, *STUDENT_RUNS),
+    # a ratio moves past 1 +- 0.01 only under a larger step than the default's
+    "student.clipping_range": placed(0.01, *STUDENT_RUNS,
+                                     context={"student": dataclasses.replace(BASE.student,
+                                                                             learning_rate=0.01)}),
+    "student.normalize_advantage": placed(False, *STUDENT_RUNS),
+    "student.minibatches": placed(2, *STUDENT_RUNS),
+    "student.epochs": placed(3, *STUDENT_RUNS),
+    "student.optimizer": placed(None, "dsl", unchecked=ONE_VALUE),
+    # a rollout of 2 x 12 rounds 16 steps up to 24: the cost model's rounding sees it
+    "student.unroll_length": placed(12, *STUDENT_RUNS, "cost"),
+    "student.number_of_actors": placed(3, *STUDENT_RUNS, "cost"),
+    # the same gradients summed in pieces: the same update up to float rounding
+    "student.micro_batch": placed(4, *STUDENT_RUNS),
+    "student.network": placed("cnn", *STUDENT_RUNS, "cost"),
+    "student.hidden_sizes": placed((16,), *STUDENT_RUNS),
+    # the PPO teacher (tab:teacherPPO)
+    **{
+        f"teacher_ppo.{key}": placed(value, *TEACHER_PARAMETER, context=PPO)
+        for key, value in (
+            ("learning_rate", 0.3), ("linear_learning_rate_schedule", False), ("discount", 0.5),
+            ("entropy_loss_coefficient", 0.5), ("value_loss_coefficient", 2.0),
+            ("gradient_norm_clip", 0.01), ("gae_lambda", 0.5), ("clipping_range", 0.01),
+            ("normalize_advantage", False), ("minibatches", 2), ("epochs", 2),
+            ("unroll_length", 3), ("network", "lstm"), ("hidden_sizes", (16,)),
+            ("shared_torso", False), ("value_normalization", True),
+        )
+    },
+    "teacher_ppo.optimizer": placed(None, "dsl", unchecked=ONE_VALUE),
+    # one actor is the only valid value (tscl.dsl refuses another): nothing reads the key
+    "teacher_ppo.number_of_actors": placed(2, "id", "dsl", context=PPO),
+    "teacher_ppo.micro_batch": placed(1, *TEACHER_PARAMETER, context=PPO),
+}
+# fmt: on
+
+
+def changed(key: str, row: Field) -> tuple[JobSpec, JobSpec]:
+    """(the context, the context with `key` changed)."""
+    before = dataclasses.replace(BASE, **row.context)
+    table, _, name = key.rpartition(".")
+    if not table:
+        return before, dataclasses.replace(before, **{key: row.value})
+    sub = dataclasses.replace(getattr(before, table), **{name: row.value})
+    return before, dataclasses.replace(before, **{table: sub})
+
+
+def job_rows(spec: JobSpec, pool: EvalPool | None = None) -> str:
+    """Every CMDP step's record and the final evaluation, printed exactly."""
+    steps = list(curriculum.run(spec, pool=pool))
+    state, records = steps[-1][0], [record for _, record in steps]
+    with np.printoptions(precision=17, threshold=1_000_000):
+        return repr((records, curriculum.final_evaluation(state, spec, pool)))
+
+
+def simulated_student(spec: JobSpec) -> SimulatedStudent:
+    """The documented simulated student on the job's teacher tasks, learning ten times as fast
+    so that 24 steps move its skills."""
+    by_name = {name: (family, name, 10 * rate) for family, name, rate in TASKS}
+    return SimulatedStudent(tasks=tuple(by_name[name] for name in teacher_tasks(spec)))
+
+
+def teacher_behaviour(spec: JobSpec) -> str:
+    teacher = curriculum.initial_state(spec).teacher
+    if spec.teacher == "ppo" and spec.observation == "pca":
+        # the simulated student has no weights to project: the fitted basis is what it reads
+        return repr((teacher.pca_basis.mean.tolist(), teacher.pca_basis.components.tolist()))
+    run = simulate(teacher, simulated_student(spec), SIMULATED_STEPS, spec.seed, spec=spec)
+    return repr((run.chosen, [p.tolist() for p in run.probabilities]))
+
+
+def answer(consumer: str, spec: JobSpec, key: str) -> Any:
+    if consumer == "id":
+        return spec.job_id
+    if consumer == "cost":
+        return job_core_seconds(spec)
+    if consumer == "job":
+        return job_rows(spec)
+    if consumer == "teacher":
+        return teacher_behaviour(spec)
+    raise AssertionError(consumer)
+
+
+def test_every_field_is_placed():
+    """The table lists exactly the spec's keys: a new field fails here until it is placed."""
+    keys = [k for k in JobSpec().flat() if not k.startswith("teacher_params.")]
+    assert sorted(FIELDS) == sorted([*keys, "teacher_params"])
+    for key, row in FIELDS.items():
+        assert row.consumers <= set(CONSUMERS), key
+
+
+@pytest.mark.parametrize("key", [k for k in FIELDS if k != "teacher_params"] + ["teacher_params"])
+def test_the_experiment_can_set_it(key):
+    settable = key in parameter_names() or key == "teacher_params"
+    assert settable == ("dsl" in FIELDS[key].consumers), key
+
+
+@pytest.fixture(scope="module")
+def pool():
+    with EvalPool(2) as shared:
+        yield shared
+
+
+@pytest.mark.parametrize("key", list(FIELDS))
+def test_the_consumers_that_must_see_it_do(key, pool):
+    """Listed consumers give another answer once `key` changes; the others the same one."""
+    torch.set_num_threads(1)
+    row = FIELDS[key]
+    skipped = dict(row.unchecked)
+    before, after = (None, None) if row.value is None else changed(key, row)
+    for consumer in CONSUMERS:
+        if consumer == "dsl" or consumer in skipped:
+            continue
+        first, second = answer(consumer, before, key), answer(consumer, after, key)
+        if consumer in row.consumers:
+            assert first != second, f"{key}: {consumer} does not see the change"
+        else:
+            assert first == second, (
+                f"{key}: {consumer} changes, but the table says it reads nothing of it"
+            )
+    if "job" not in skipped:  # a shard sees what the job's own process sees
+        assert job_rows(after, pool) == job_rows(after), f"{key}: a shard does not see it"
