@@ -94,8 +94,9 @@ def kill_session(process: subprocess.Popen) -> None:
         os.killpg(process.pid, signal.SIGKILL)
 
 
-# Columns that legitimately differ between two runs of the same job: when and where it ran.
-TIMING_COLUMNS = {"started_at", "finished_at", "wall_s", "host"}
+# Columns that legitimately differ between two runs of the same job: when and where it ran, and
+# how many attempts it took (docs/store.md, "jobs").
+TIMING_COLUMNS = {"started_at", "finished_at", "wall_s", "attempts", "host"}
 
 
 def all_rows(results: Path) -> dict[str, list[tuple]]:

@@ -90,7 +90,8 @@ def test_sigkill_at_two_moments_then_resume_gives_identical_records(tmp_path, re
     first = tscl_background(*args, log=tmp_path / "first.log", env=fault("parts", 3, ppo))
     wait_dead(first)
     assert first.returncode == -9
-    assert JobStore(results, ppo).job_row()["steps_done"] == 3
+    killed = JobStore(results, ppo).job_row()
+    assert (killed["steps_done"], killed["attempts"], killed["status"]) == (3, 1, "running")
 
     # 2. the next run dies just after the PPO job's step 4 checkpoint
     second = tscl_background(*args, log=tmp_path / "second.log", env=fault("checkpoint", 4, ppo))
@@ -105,6 +106,10 @@ def test_sigkill_at_two_moments_then_resume_gives_identical_records(tmp_path, re
     assert_same_state(final_states(results), states)
     log = (results / "jobs" / ppo / "log.txt").read_text()
     assert log.count("resuming job") == 2, log
+    # the job's row across the kills (docs/store.md, "jobs"): the first start, three attempts
+    row = JobStore(results, ppo).job_row()
+    assert row["started_at"] == killed["started_at"] and row["attempts"] == 3
+    assert row["wall_s"] > killed["wall_s"] and row["status"] == "done"
 
 
 def test_two_runs_on_one_results_folder_never_run_a_job_twice(tmp_path):

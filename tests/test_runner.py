@@ -120,6 +120,46 @@ def test_a_failing_job_is_recorded_with_its_error_and_keeps_its_rows(tmp_path, m
     assert "resuming job" in (tmp_path / "jobs" / spec.job_id / "log.txt").read_text()
 
 
+def test_a_resumed_jobs_row_keeps_its_first_start_and_sums_its_attempts(tmp_path, monkeypatch):
+    """docs/store.md, "jobs": started_at is the first attempt's, wall_s the sum of the attempts'
+    times, attempts counts them, and the versions are the latest attempt's."""
+    import json
+    import time
+
+    from tscl import ALGORITHM_VERSION, __version__
+
+    spec = small_spec(teacher_steps=4)
+    real_step = curriculum.step
+
+    def slow_then_failing(state, spec, eval_tasks=None, pool=None):
+        if state.step == 2:
+            raise RuntimeError("simulated divergence")
+        time.sleep(0.3)  # each attempt's time must show in wall_s
+        return real_step(state, spec, eval_tasks, pool)
+
+    monkeypatch.setattr(curriculum, "step", slow_then_failing)
+    assert run_job(spec, tmp_path) == FAILED
+    first = JobStore(tmp_path, spec.job_id).job_row()
+    assert (first["attempts"], first["steps_done"], first["status"]) == (1, 2, "failed")
+    assert first["wall_s"] >= 0.6 and first["finished_at"] is not None
+
+    monkeypatch.setattr(curriculum, "step", real_step)
+    time.sleep(1.1)  # started_at has whole seconds: a second attempt's own start would differ
+    began = time.monotonic()
+    assert run_job(spec, tmp_path) == DONE
+    second_attempt = time.monotonic() - began
+    row = JobStore(tmp_path, spec.job_id).job_row()
+    assert row["status"] == "done" and row["error"] is None and row["attempts"] == 2
+    assert row["started_at"] == first["started_at"] < row["finished_at"]
+    assert 0 < row["wall_s"] - first["wall_s"] <= second_attempt
+    assert (row["tscl_version"], row["algorithm_version"]) == (__version__, ALGORITHM_VERSION)
+    assert set(json.loads(row["versions"])) >= {"python", "torch", "numpy", "minigrid"}
+
+    # a third run of a done job changes nothing
+    assert run_job(spec, tmp_path) == DONE
+    assert JobStore(tmp_path, spec.job_id).job_row() == row
+
+
 def test_a_busy_job_is_not_run_twice(tmp_path):
     spec = small_spec()
     with JobStore(tmp_path, spec.job_id).lock() as acquired:

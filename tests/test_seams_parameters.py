@@ -253,7 +253,13 @@ def pool():
         yield shared
 
 
-@pytest.mark.parametrize("key", list(FIELDS))
+# the CNN student's micro jobs take 18 s of the module's 45: in the slow part
+SLOW_KEYS = ("student.network",)
+
+
+@pytest.mark.parametrize(
+    "key", [pytest.param(k, marks=pytest.mark.slow) if k in SLOW_KEYS else k for k in FIELDS]
+)
 def test_the_consumers_that_must_see_it_do(key, pool):
     """Listed consumers give another answer once `key` changes; the others the same one."""
     torch.set_num_threads(1)

@@ -66,7 +66,10 @@ class JobsRow:
     spec: str
     started_at: dt.datetime
     finished_at: dt.datetime | None
-    wall_s: float
+    wall_s: float  # summed over attempts
+    # the runs that worked on the job: 1 straight through, +1 per resume (NULL in rows written
+    # before the column existed, and in a job resumed from such a row)
+    attempts: int | None
     error: str | None
     tscl_version: str
     algorithm_version: int
@@ -180,6 +183,7 @@ RENAMED_COLUMNS: dict[str, dict[str, str]] = {
 # written before}}, a function of the old columns (`fill_added_columns` is the same in Python;
 # a test holds the two equal) or NULL where the old rows hold nothing to compute it from.
 ADDED_COLUMNS: dict[str, dict[str, str]] = {
+    "jobs": {"attempts": "NULL"},
     "steps": {
         "teacher_entropy": "0.0 - list_sum(list_transform(action_probabilities, "
         "lambda p: CASE WHEN p > 0 THEN p * ln(p) ELSE 0 END))",
@@ -187,7 +191,7 @@ ADDED_COLUMNS: dict[str, dict[str, str]] = {
         "teacher_value": "NULL",
         "teacher_approx_kl": "NULL",
         "teacher_clip_fraction": "NULL",
-    }
+    },
 }
 
 
@@ -205,11 +209,12 @@ def fill_added_columns(table: str, data: pa.Table) -> pa.Table:
     if not missing:
         return data
     schema = SCHEMAS[table]
-    summaries = [distribution_summary(p) for p in data.column("action_probabilities").to_pylist()]
-    computed = {
-        "teacher_entropy": [entropy for entropy, _ in summaries],
-        "teacher_max_probability": [largest for _, largest in summaries],
-    }
+    computed: dict[str, list[Any]] = {}
+    if table == "steps":
+        probabilities = data.column("action_probabilities").to_pylist()
+        summaries = [distribution_summary(p) for p in probabilities]
+        computed["teacher_entropy"] = [entropy for entropy, _ in summaries]
+        computed["teacher_max_probability"] = [largest for _, largest in summaries]
     for name in missing:
         values = computed.get(name, [None] * data.num_rows)
         data = data.append_column(schema.field(name), pa.array(values, schema.field(name).type))
@@ -292,6 +297,11 @@ def _now() -> dt.datetime:
     return dt.datetime.now(dt.UTC).replace(microsecond=0)
 
 
+def _next_attempt(previous: int | None) -> int | None:
+    """The attempt after one whose row says `previous` (None: unknown, an older row's)."""
+    return None if previous is None else previous + 1
+
+
 class JobRowBuilder:
     """Builds the job's row of the `jobs` table as the run goes."""
 
@@ -303,6 +313,7 @@ class JobRowBuilder:
         # Wall time accumulates over resumed attempts; started_at is the first attempt's.
         self.started_at = (previous or {}).get("started_at") or _now()
         self.previous_wall = (previous or {}).get("wall_s") or 0.0
+        self.attempts = 1 if previous is None else _next_attempt(previous.get("attempts"))
         self.attempt_start = time.monotonic()
 
     def make(self, status: str, steps_done: int, error: str | None = None) -> dict[str, Any]:
@@ -318,7 +329,8 @@ class JobRowBuilder:
                 eval_episodes=spec.eval_episodes, steps_done=steps_done,
                 spec=spec.canonical_json(), started_at=self.started_at,
                 finished_at=_now() if status in (DONE, FAILED) else None,
-                wall_s=self.previous_wall + time.monotonic() - self.attempt_start, error=error,
+                wall_s=self.previous_wall + time.monotonic() - self.attempt_start,
+                attempts=self.attempts, error=error,
                 tscl_version=__version__, algorithm_version=ALGORITHM_VERSION,
                 versions=self.versions, host=self.host,
             )

@@ -272,7 +272,7 @@ def _select_list(table: str, columns: list[str]) -> str:
     for name in SCHEMAS[table].names:
         old = renamed.get(name)
         if name in added:  # absent from files written before it (NULL there, or none at all)
-            kind = {pa.float64(): "DOUBLE"}[SCHEMAS[table].field(name).type]  # floats so far
+            kind = {pa.float64(): "DOUBLE", pa.int64(): "BIGINT"}[SCHEMAS[table].field(name).type]
             value = f"CAST({added[name]} AS {kind})"
             found = f'coalesce("{name}", {value})' if name in columns else value
             selected.append(f'{found} AS "{name}"')
