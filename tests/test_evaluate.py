@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 import torch
+from helpers import replay_alone
 
 from tscl.envs import get_suite
 from tscl.rl.config import StudentConfig
@@ -14,7 +15,7 @@ from tscl.rl.evaluate import (
     total_mean_return,
 )
 from tscl.rl.student import make_student
-from tscl.seeding import int_seeds, numpy_generator
+from tscl.seeding import int_seeds
 
 pytestmark = pytest.mark.xdist_group("evaluate")  # its module fixtures run once
 
@@ -37,24 +38,6 @@ def test_evaluation_is_deterministic_per_seed_and_reports_every_task(model):
     assert first != evaluate(model, suite, tasks, 6, seed=4)
 
 
-def _replay_alone(model, suite, task, level_seed, action_seed):
-    """One episode by hand, from the definition: level `level_seed`; at step t the action is
-    the first a with u_t < cdf(a) of softmax(logits), u_t the t-th uniform of the episode's
-    own stream numpy_generator(action_seed)."""
-    env = suite.make_vec([task], [level_seed])
-    uniforms = numpy_generator(action_seed).random(suite.max_steps(task))
-    obs, total, t = env.reset(), 0.0, 0
-    while True:
-        logits = model(torch.from_numpy(obs))[0][0].double()
-        cdf = torch.cumsum(torch.softmax(logits, 0), 0).numpy()
-        action = min(int(np.searchsorted(cdf, uniforms[t], side="right")), len(cdf) - 1)
-        obs, reward, term, trunc = env.step(np.array([action]))
-        total += float(reward[0])
-        t += 1
-        if term[0] or trunc[0]:
-            return total, t
-
-
 def test_each_episode_replays_alone_from_its_own_level_and_action_stream(model):
     """Batched evaluation = running each episode alone with its own seeds. The replay uses the
     plain float32 forward pass, so it could differ in a near-tie of the cdf: it does not here."""
@@ -69,7 +52,7 @@ def test_each_episode_replays_alone_from_its_own_level_and_action_stream(model):
                 levels = int_seeds(1, "episode", index, count=4)
                 streams = int_seeds(1, "actions", index, count=4)
                 returns = [
-                    _replay_alone(model, suite, task, lv, ac)[0]
+                    replay_alone(model, suite, task, lv, ac)[0]
                     for lv, ac in zip(levels, streams, strict=True)
                 ]
                 assert result.mean_return == pytest.approx(np.mean(returns), abs=1e-12), k
