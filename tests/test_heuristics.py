@@ -55,11 +55,18 @@ def test_window_picks_the_steepest_absolute_slope_over_the_window():
     choice = teacher("window", window=4).choose(history(rows), np.random.default_rng(0))
     assert choice.task_index == 3
     np.testing.assert_allclose(choice.observation, [0.1, 0.0, 0.06, 0.3], atol=1e-12)
-    # a window of 2 only sees the last two rows: slopes 0.1, 0, 0.3, -0.3 -> tie between 2 and 3
+    # a window of 2 only sees the last two rows: slopes 0.125, 0, 0.375, -0.375 -> a tie
+    # between 2 and 3 (ties are equal floats: these returns are exact in binary, 0.1 and 0.4
+    # would not be)
+    rows = [[0.0, 0.5, 0.25, 0.5], [0.0, 0.5, 0.125, 0.375], [0.125, 0.5, 0.5, 0.0]]
     np.testing.assert_allclose(
         teacher("window", window=2).choose(history(rows), np.random.default_rng(0)).probabilities,
         [0, 0, 0.5, 0.5],
     )
+    # a task whose returns did not change has a slope of exactly 0, whatever their value
+    flat = [[0.3, 0.7, 0.0, 0.1], [0.3, 0.7, 0.0, 0.1]]
+    choice = teacher("window", window=2).choose(history(flat), np.random.default_rng(0))
+    assert choice.observation.tolist() == [0.0] * 4 and choice.probabilities.tolist() == [0.25] * 4
 
 
 def test_thompson_draws_progress_from_each_buffer_and_takes_the_largest():

@@ -125,7 +125,9 @@ def test_sigterm_exits_143_and_ends_the_workers(tmp_path):
     assert code == 143, log
     assert "Traceback" not in log, log
     # (how many of the two jobs had finished a step by then depends on the machine's load)
-    assert "stopped by SIGTERM: " in log and "will resume from their last checkpoint" in log, log
+    assert (
+        "stopped by SIGTERM: " in log and "will resume from" in log and "last checkpoint" in log
+    ), log
 
 
 @pytest.mark.slow

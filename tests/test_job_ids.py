@@ -174,3 +174,19 @@ def test_the_teachers_network_options_are_in_the_id_only_when_set():
         )
         assert other.job_id != spec.job_id
         assert json.loads(other.identity_json())["teacher_ppo"].items() >= change.items()
+
+
+def test_a_built_in_teachers_new_version_changes_its_jobs_ids_only():
+    """The window teacher's version 2 (exact slopes, docs/teachers.md) gives window jobs new
+    ids; every other teacher's jobs keep theirs (the published uniform job's, pinned)."""
+    document = Document.parse(
+        '[experiment.a]\nteacher = ["window", "uniform", "lp"]\nseed = 1\n', Path("a.toml")
+    )
+    specs = {job.spec.teacher: job.spec for job in expand(document)}
+    assert specs["window"].teacher_version == "2"
+    assert specs["uniform"].teacher_version == specs["lp"].teacher_version == ""
+    unversioned = dataclasses.replace(specs["window"], teacher_version="")
+    assert unversioned.job_id != specs["window"].job_id
+    thesis = {j.job_id for j in load_jobs("experiments.toml", "thesis") if j.spec.seed == 1
+              and j.spec.teacher == "uniform" and j.spec.observation == "ptr"}  # fmt: skip
+    assert "0d69a17bd7dc0bfa" in thesis

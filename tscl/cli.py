@@ -349,7 +349,12 @@ def _resume_line(stop: Interrupted, todo: list, results: Path) -> str:
         shown += f" and {len(started) - _RESUME_LISTED} more"
     parts = [f"{len(done)} finished"] if done else []
     if started:
-        parts.append(f"{len(started)} will resume from their last checkpoint ({shown})")
+        which = (
+            "1 job will resume from its"
+            if len(started) == 1
+            else f"{len(started)} jobs will resume from their"
+        )
+        parts.append(f"{which} last checkpoint ({shown})")
     if fresh:
         parts.append(f"{fresh} not started yet")
     command = shlex.join(["tscl", *sys.argv[1:]])

@@ -36,6 +36,7 @@ from tscl.teachers import OBSERVATIONS
 from tscl.teachers.base import TeacherParameterError
 from tscl.teachers.registry import (
     PluginError,
+    builtin_version,
     check_plugin,
     complete_parameters,
     is_builtin,
@@ -452,7 +453,7 @@ def _build_spec(
             raise fail(key, f"expected an integer >= 0, found {value}")
     top = {k: v for k, v in values.items() if "." not in k}
     top["teacher_params"] = tuple(sorted(plugin_params.items()))
-    top["teacher_version"] = version
+    top["teacher_version"] = builtin_version(teacher) if is_builtin(teacher) else version
     subs = {
         t: {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith(t + ".")}
         for t in SUBTABLES

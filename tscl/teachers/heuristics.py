@@ -47,7 +47,16 @@ class WindowTeacher(StatelessTeacher):
     "Steepest" is |slope|, as in Matiisen et al. (a task being forgotten is as worth training
     as one being learned); the thesis does not say. Ties (and fewer than two evaluations) are
     broken uniformly; `epsilon` adds Matiisen et al.'s epsilon-greedy exploration (thesis: 0).
+
+    The slope is the closed form sum((x - mean x)(y - mean y)) / sum((x - mean x)^2), which is
+    exactly 0 for a task whose returns did not change: a general least-squares solver
+    (np.polyfit, version 1) gave such a task a slope of about 1e-17, enough to win a tie that
+    should have been uniform (tests/test_teachers_long_histories.py).
     """
+
+    # the built-in teachers' versions work as a plugin's (tscl/teachers/registry.py): a change
+    # of choices gets a new one, and with it new job ids for this teacher's jobs only
+    version = "2"
 
     def __init__(self, tasks: tuple[str, ...], window: int, epsilon: float):
         super().__init__(tasks)
@@ -59,7 +68,8 @@ class WindowTeacher(StatelessTeacher):
         if len(recent) < 2:
             return _greedy(np.zeros(self.num_tasks), self.epsilon, rng)
         steps = np.arange(len(recent), dtype=float)
-        slopes = np.polyfit(steps, recent, 1)[0]
+        centred = steps - steps.mean()
+        slopes = centred @ (recent - recent.mean(axis=0)) / (centred @ centred)
         return _greedy(np.abs(slopes), self.epsilon, rng)
 
 

@@ -121,6 +121,13 @@ def check_plugin(name: str) -> tuple[type, str]:
     return cls, str(version)
 
 
+def builtin_version(name: str) -> str:
+    """The version a built-in teacher declares ("" for most: the one they always had). A
+    built-in teacher whose choices change declares a new one, as a plugin does, so that its
+    jobs get new ids and the rows of the two versions never mix; the others' ids stay."""
+    return str(getattr(teacher_class(name), "version", ""))
+
+
 _SCALARS = (bool, int, float, str)
 
 
