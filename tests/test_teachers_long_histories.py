@@ -16,6 +16,7 @@ import itertools
 import numpy as np
 import pytest
 
+from tscl.rl.config import TeacherPPOConfig
 from tscl.teachers.bandits import Exp3STeacher, Exp3Teacher
 from tscl.teachers.base import History, Training
 from tscl.teachers.heuristics import (
@@ -28,7 +29,6 @@ from tscl.teachers.learnability import LearnabilityTeacher
 from tscl.teachers.observations import OBSERVATIONS
 from tscl.teachers.ppo_teacher import PPOTeacher
 from tscl.teachers.replay import PrioritizedReplayTeacher
-from tscl.rl.config import TeacherPPOConfig
 
 N, STEPS = 4, 48
 TASKS = tuple(f"task-{i}" for i in range(N))
@@ -231,7 +231,7 @@ def test_lp_and_window_follow_their_definitions(eval_every, epsilon):
 
 def test_the_built_in_ties_are_ties():
     """The comparisons above met real ties: LP's and the window's over the copied stretch."""
-    chosen, rows, successes = synthetic(1)
+    chosen, rows, _successes = synthetic(1)
     tied_lp = [t for t in range(12, 30) if max(lp(chosen, rows[:t], 0.0)) < 1]
     assert len(tied_lp) >= 5, tied_lp
     tied_window = [t for t in range(12, 30) if max(window(chosen, rows[:t], 5, 0.0)) < 1]
