@@ -17,6 +17,11 @@ once evaluating in this process and once with its evaluations spread over two pr
 (tscl/rl/eval_shards.py), and must give the same rows: a key that the job's own process sees
 but a shard's does not (the evaluation's episode limit, the network) shows there.
 
+Two consumers need no row of their own: the executors (local processes, Ray) hand the whole
+frozen spec to `tscl.runner.run_job`, which runs it in-process (tests/test_ray.py compares Ray's
+rows with local ones), and the reports find a job by the id experiments.toml gives it (the `id`
+consumer) and label columns by `differing_keys` over every dotted key (tests/test_reports.py).
+
 A new JobSpec field fails `test_every_field_is_placed` until it has a row here.
 """
 
