@@ -109,6 +109,7 @@ def page(results: Path, previous: Path | None = None) -> str:
             )
     lines += curricula(db, f"algorithm version {ALGORITHM_VERSION}", [])
     lines += zoo(jobs, results)
+    lines += learned_verdict(jobs, results)
     lines += [
         "",
         f"## Algorithm version {PREVIOUS_VERSION}: the first published table",
@@ -211,11 +212,8 @@ def zoo(jobs, results: Path) -> list[str]:
     return lines
 
 
-def _closest_pair(jobs, results: Path, seeds_needed) -> list[str]:
-    """The two columns with the closest mean total over their seeds (2+ seeds each), and the
-    seeds per column a t-test needs to separate them at 80% power."""
-    import numpy as np
-
+def _zoo_totals(jobs, results: Path) -> dict[str, list[float]]:
+    """{column: the total mean return of each finished seed} of the teacher-zoo table."""
     from tscl.plan import matches
     from tscl.reports.build import per_job_returns, row_value
 
@@ -225,9 +223,16 @@ def _closest_pair(jobs, results: Path, seeds_needed) -> list[str]:
     for column, filters in spec.columns:
         found = [row_value("total", data[j.job_id], spec.tasks) for j in jobs
                  if matches(j, filters) and j.job_id in data]  # fmt: skip
-        found = [t for t in found if t is not None]
-        if len(found) >= 2:
-            totals[column] = found
+        totals[column] = [t for t in found if t is not None]
+    return totals
+
+
+def _closest_pair(jobs, results: Path, seeds_needed) -> list[str]:
+    """The two columns with the closest mean total over their seeds (2+ seeds each), and the
+    seeds per column a t-test needs to separate them at 80% power."""
+    import numpy as np
+
+    totals = {c: t for c, t in _zoo_totals(jobs, results).items() if len(t) >= 2}
     if len(totals) < 2:
         return ["Seeds to separate the closest pair: needs two columns with 2 or more seeds.", ""]
     ordered = sorted(totals, key=lambda c: np.mean(totals[c]))
@@ -244,6 +249,75 @@ def _closest_pair(jobs, results: Path, seeds_needed) -> list[str]:
         "seeds per column for 80% power.",
         "",
     ]
+
+
+def learned_verdict(jobs, results: Path) -> list[str]:
+    """The learned-teacher issue's verdict: does the learned teacher of docs/teachers.md beat
+    uniform and the best heuristic at the thesis's budget, as far as the finished seeds say;
+    why tab:teacherPPO collapses; what stays unexplained about the thesis's 4.44."""
+    from tscl.reports.runs import estimate, iqm, probability_of_improvement
+
+    totals = _zoo_totals(jobs, results)
+    scores = _zoo_scores(jobs, results)
+    thesis = {c: v for (_, row, c), (v, _) in thesis_cells("gridworld-best").items()
+              if row == "total" and v is not None}  # fmt: skip
+
+    def seeds(column: str) -> str:
+        found = totals.get(column, [])
+        shown = ", ".join(f"{t:.2f}" for t in found) or "none yet"
+        return f"{column} {shown} ({len(found)}/3 seeds)"
+
+    lines = [
+        "",
+        "## The learned teacher: the verdict so far",
+        "",
+        "The learned teacher (`gridworld-learned-teacher`: PPO with a per-task network, the LP",
+        "observation, the progress reward, discount 0, value normalisation, learning rate 0.01;",
+        "chosen by the sweeps of docs/teachers.md) beside the thesis's PPO teacher (tab:teacherPPO,",
+        "the CMDP column) and the baselines, all under this version. Totals per finished seed: "
+        + "; ".join(seeds(c) for c in ("Learned", "CMDP", "Uniform", *HEURISTICS))
+        + ".",
+        "The thesis: " + ", ".join(f"{c} {v:.2f}" for c, v in thesis.items() if c != "None") + ".",
+        "",
+    ]
+    heuristics = {c: estimate(scores[c], iqm).value for c in HEURISTICS if c in scores}
+    best = max(heuristics, key=heuristics.get) if heuristics else None
+    missing = [c for c in ("Learned", "Uniform") if c not in scores] + (
+        [] if best else ["a heuristic"]
+    )
+    if missing:
+        lines.append("No verdict yet: it needs finished runs of " + ", ".join(missing) + ".")
+    else:
+        for other in ("Uniform", best):
+            found = probability_of_improvement(scores["Learned"], scores[other])
+            if found.low > 0.5:
+                said = "beats"
+            elif found.high < 0.5:
+                said = "loses to"
+            else:
+                said = "cannot be told apart from"
+            lines.append(f"- The learned teacher {said} {other}: P(Learned > {other}) = "
+                         f"{found.value:.2f} [{found.low:.2f}, {found.high:.2f}] over runs x tasks.")  # fmt: skip
+    lines += [
+        "",
+        'Why tab:teacherPPO collapses (docs/teachers.md, "Why the PPO teacher collapses"): with',
+        "its settings standard PPO concentrates on one task whatever the signal, in tscl and in",
+        "Stable-Baselines3 alike (scripts/teacher_reference.py, 10 seeds of a CMDP whose returns",
+        "are noise: the median first step above 95% on one task is 8 in tscl and 10 in SB3 with a",
+        "shared torso, 24.5 and 19 with separate networks). A learning rate of 0.03 under Adam on",
+        "4-sample batches with normalised advantages moves the policy by about one nat of KL per",
+        "update, signal or not.",
+        "",
+        "What stays unexplained about the thesis's 4.44: under tscl every heuristic teacher scores",
+        "far above the thesis's (version 2: LP 4.43, Thompson 4.33 best of three, against 2.71 and",
+        "2.83), and the thesis's PPO teacher far below (2.59 against 4.44), while the thesis's own",
+        "baselines sit below its PPO teacher. The thesis does not publish its code or per-seed",
+        "runs, so which part of its setup (the teacher's implementation, the evaluation, the",
+        "students' variance) made its baselines weaker and its teacher stronger cannot be",
+        "checked from the text.",
+        "",
+    ]
+    return lines
 
 
 NONE_CURVES = ROOT / "docs" / "figures" / "none_far_from_thesis.png"

@@ -190,3 +190,7 @@ def test_a_built_in_teachers_new_version_changes_its_jobs_ids_only():
     thesis = {j.job_id for j in load_jobs("experiments.toml", "thesis") if j.spec.seed == 1
               and j.spec.teacher == "uniform" and j.spec.observation == "ptr"}  # fmt: skip
     assert "0d69a17bd7dc0bfa" in thesis
+    # an older algorithm version's window jobs ran version 1: they keep the ids they had
+    older = [j.spec for j in load_jobs("experiments.toml", "thesis", algorithm_version=2)
+             if j.spec.teacher == "window"]  # fmt: skip
+    assert older and {spec.teacher_version for spec in older} == {""}

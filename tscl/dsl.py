@@ -174,12 +174,14 @@ def load_jobs(
     jobs = expand(Document.load(path), scale)
     if algorithm_version == ALGORITHM_VERSION:
         return jobs
-    return [
-        dataclasses.replace(
-            j, spec=dataclasses.replace(j.spec, algorithm_version=algorithm_version)
-        )
-        for j in jobs
-    ]
+
+    def as_of(spec: JobSpec) -> JobSpec:
+        older = {"algorithm_version": algorithm_version}
+        if is_builtin(spec.teacher):  # the teacher's version under that algorithm version
+            older["teacher_version"] = builtin_version(spec.teacher, algorithm_version)
+        return dataclasses.replace(spec, **older)
+
+    return [dataclasses.replace(j, spec=as_of(j.spec)) for j in jobs]
 
 
 # ---------------------------------------------------------------- the grid of one experiment

@@ -55,8 +55,10 @@ class WindowTeacher(StatelessTeacher):
     """
 
     # the built-in teachers' versions work as a plugin's (tscl/teachers/registry.py): a change
-    # of choices gets a new one, and with it new job ids for this teacher's jobs only
+    # of choices gets a new one, and with it new job ids for this teacher's jobs only. Version 2
+    # came with algorithm version 3: the jobs of older algorithm versions ran version 1
     version = "2"
+    version_since_algorithm = 3
 
     def __init__(self, tasks: tuple[str, ...], window: int, epsilon: float):
         super().__init__(tasks)

@@ -18,6 +18,7 @@ import inspect
 from pathlib import Path
 from typing import Any
 
+from tscl import ALGORITHM_VERSION
 from tscl.spec import JobSpec
 from tscl.teachers.base import Teacher
 
@@ -121,11 +122,16 @@ def check_plugin(name: str) -> tuple[type, str]:
     return cls, str(version)
 
 
-def builtin_version(name: str) -> str:
-    """The version a built-in teacher declares ("" for most: the one they always had). A
-    built-in teacher whose choices change declares a new one, as a plugin does, so that its
-    jobs get new ids and the rows of the two versions never mix; the others' ids stay."""
-    return str(getattr(teacher_class(name), "version", ""))
+def builtin_version(name: str, algorithm_version: int = ALGORITHM_VERSION) -> str:
+    """The version a built-in teacher has under `algorithm_version` ("" for most: the one they
+    always had). A built-in teacher whose choices change declares a new `version`, as a plugin
+    does, and the algorithm version it came with (`version_since_algorithm`): its jobs get new
+    ids, the rows of the two versions never mix, the other teachers' ids stay, and an older
+    algorithm version's jobs keep the ids they had (`tscl report --algorithm-version`)."""
+    cls = teacher_class(name)
+    if algorithm_version < getattr(cls, "version_since_algorithm", 0):
+        return ""
+    return str(getattr(cls, "version", ""))
 
 
 _SCALARS = (bool, int, float, str)
