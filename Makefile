@@ -7,7 +7,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 EXTRAS ?= dev,ray,football
 
-.PHONY: install demo test mutation lint bench bench-eval parity learning-parity bench-football gfootball clean-results
+.PHONY: install demo test mutation seam-audit lint bench bench-eval parity learning-parity bench-football gfootball clean-results
 
 $(VENV)/.installed-$(EXTRAS): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -37,6 +37,10 @@ test: install
 # module and every surviving mutant. Not in CI (tens of minutes on 2 cores); resumes if stopped.
 mutation: install
 	$(BIN)/python scripts/mutation.py
+
+# The seam bugs of docs/testing.md planted one at a time in a scratch copy (scripts/seam_audit.py).
+seam-audit: install
+	$(BIN)/python scripts/seam_audit.py
 
 lint: install
 	$(BIN)/ruff check tscl tests scripts

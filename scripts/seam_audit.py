@@ -7,7 +7,7 @@ each, the script copies the committed tree to a scratch folder (never touching t
 whose code running jobs may import), applies the one-line change, runs the test files that
 cover the changed module and says whether a test failed.
 
-    .venv/bin/python scripts/seam_audit.py              # every bug, about 10 minutes on 2 cores
+    .venv/bin/python scripts/seam_audit.py              # every bug (make seam-audit), ~6 minutes
     .venv/bin/python scripts/seam_audit.py --list
     .venv/bin/python scripts/seam_audit.py --only 3 7
 
