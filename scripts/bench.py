@@ -24,7 +24,7 @@ import torch
 from minigrid.wrappers import FullyObsWrapper
 
 from tscl.envs import get_suite
-from tscl.envs.minigrid_suite import MINIGRID_TASKS
+from tscl.envs.minigrid.encoding import MINIGRID_TASKS
 from tscl.rl.config import StudentConfig
 from tscl.rl.evaluate import evaluate
 from tscl.rl.student import make_student, train

@@ -21,7 +21,7 @@ import time
 import numpy as np
 import torch
 
-from tscl.envs.football_suite import FOOTBALL_SCENARIOS, FootballSuite
+from tscl.envs.football.suite import FOOTBALL_SCENARIOS, FootballSuite
 from tscl.rl.student import make_student, suite_student_config, train
 from tscl.seeding import int_seeds
 

@@ -15,8 +15,9 @@ from collections import defaultdict
 
 import numpy as np
 
-from tscl.envs.minigrid_arrays import ArrayMiniGridVecEnv
-from tscl.envs.minigrid_suite import MINIGRID_TASKS, MiniGridVecEnv
+from tscl.envs.minigrid.arrays import ArrayMiniGridVecEnv
+from tscl.envs.minigrid.encoding import MINIGRID_TASKS
+from tscl.envs.minigrid.reference import MiniGridVecEnv
 from tscl.seeding import int_seeds
 
 # more grid-changing actions than uniform, so pickups, drops and toggles happen often

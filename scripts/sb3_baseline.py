@@ -27,7 +27,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv
 from torch import nn
 
-from tscl.envs.minigrid_suite import GRID_SIZE, MINIGRID_TASKS, THESIS_PAD_VALUE
+from tscl.envs.minigrid.encoding import GRID_SIZE, MINIGRID_TASKS, THESIS_PAD_VALUE
 from tscl.envs.suite import get_suite
 from tscl.rl.config import StudentConfig
 from tscl.rl.networks import ActorCritic

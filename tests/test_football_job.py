@@ -30,7 +30,7 @@ unroll_length = 2
 
 
 def test_a_football_grid_runs_and_stores_an_evaluation_of_every_scenario(tmp_path):
-    from tscl.envs.football_suite import FOOTBALL_SCENARIOS
+    from tscl.envs.football.suite import FOOTBALL_SCENARIOS
     from tscl.store import connect
 
     path = tmp_path / "experiments.toml"
@@ -80,7 +80,7 @@ def test_a_football_curriculum_over_two_scenarios(tmp_path):
 
 PARENT = """
 import sys, time
-from tscl.envs.envpool_server import EngineClient
+from tscl.envs.football.engine_server import EngineClient
 client = EngineClient(["academy_empty_goal_close"], [1], 1)
 print(client._process.pid, flush=True)
 time.sleep(600)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tscl.envs.football_suite import FOOTBALL_SCENARIOS, FootballSuite, GFootballVecEnv
+from tscl.envs.football.suite import FOOTBALL_SCENARIOS, FootballSuite, GFootballVecEnv
 
 envpool = pytest.importorskip("envpool", reason="needs the envpool backend: tscl[football]")
 pytest.importorskip(

@@ -9,15 +9,8 @@ import pytest
 import torch
 
 from tscl.envs import get_suite
-from tscl.envs.football_suite import (
-    FOOTBALL_SCENARIOS,
-    FRAME_SHAPE,
-    NUM_ACTIONS,
-    OBS_SIZE,
-    EnvPoolVecEnv,
-    MissingBackendError,
-    split_observation,
-)
+from tscl.envs.football.spaces import FRAME_SHAPE, NUM_ACTIONS, OBS_SIZE, split_observation
+from tscl.envs.football.suite import FOOTBALL_SCENARIOS, EnvPoolVecEnv, MissingBackendError
 
 pytest.importorskip("envpool", reason="the envpool backend needs: pip install 'tscl[football]'")
 

@@ -7,8 +7,11 @@ import numpy as np
 import pytest
 from minigrid.core.world_object import Ball, Door, Goal, Key, Wall
 
-from tscl.envs.minigrid_arrays import BACKEND_NAME, ArrayMiniGridVecEnv
-from tscl.envs.minigrid_suite import MINIGRID_TASKS, MiniGridSuite, MiniGridVecEnv
+from tscl.envs import get_suite
+from tscl.envs.minigrid.arrays import ArrayMiniGridVecEnv
+from tscl.envs.minigrid.encoding import MINIGRID_TASKS
+from tscl.envs.minigrid.reference import MiniGridVecEnv
+from tscl.envs.minigrid.suite import MiniGridSuite
 from tscl.seeding import int_seeds
 
 TASKS = list(MINIGRID_TASKS)
@@ -195,12 +198,12 @@ def test_unsupported_objects_are_refused():
 
 
 def test_numpy_is_the_default_backend_and_minigrid_the_reference():
-    assert MiniGridSuite().backend == BACKEND_NAME == "arrays"
+    assert MiniGridSuite().backend == MiniGridSuite.backends[0] == "arrays"
     assert isinstance(
         MiniGridSuite(backend="minigrid").make_vec(["Empty-5x5"], [0]), MiniGridVecEnv
     )
-    with pytest.raises(ValueError, match="valid: arrays, minigrid"):
-        MiniGridSuite(backend="jax")
+    with pytest.raises(ValueError, match="valid backends: arrays, minigrid"):
+        get_suite("minigrid", "jax")  # the backend is checked once, by the registry
 
 
 def test_a_job_gives_the_same_records_and_weights_on_both_backends():

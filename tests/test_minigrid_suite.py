@@ -4,7 +4,7 @@ import pytest
 from minigrid.wrappers import FullyObsWrapper
 
 from tscl.envs import get_suite, suite_names
-from tscl.envs.minigrid_suite import GRID_SIZE, MINIGRID_TASKS, THESIS_PAD_VALUE
+from tscl.envs.minigrid.encoding import GRID_SIZE, MINIGRID_TASKS, THESIS_PAD_VALUE
 from tscl.envs.suite import check_task
 
 THESIS_TASKS = [

@@ -7,6 +7,7 @@ sees `obs_shape`, `num_actions` and batched `VecEnv`s; nothing grid-specific lea
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
 from typing import Any, Protocol
@@ -79,6 +80,8 @@ class SuiteDefaults:
     """The defaults of a suite's optional attributes (see Suite)."""
 
     backend: str = ""
+    backends: tuple[str, ...] = ()  # a built-in suite's engines, the default first
+    same_results: bool = False  # every backend gives the same rows (not part of a job's id)
     episode_limit: int = 0
     job_defaults: Mapping[str, Any] = MappingProxyType({})
     eval_batch: int = 0
@@ -163,20 +166,23 @@ def check_task(suite: Suite, task: str) -> int:
         ) from None
 
 
+# The built-in suites, as "module:Class" (imported when first asked for: a suite's module
+# imports its engine's Python package). Each class names its `backends` (the default first) and
+# whether they all give the same rows (`same_results`).
+BUILTIN_SUITES = {
+    "minigrid": "tscl.envs.minigrid.suite:MiniGridSuite",
+    "football": "tscl.envs.football.suite:FootballSuite",
+}
+
+
 def _load_builtin() -> None:
-    # Imported lazily: a suite's module imports its engine's Python package (a football
-    # backend's own package is imported only when environments are made).
-    if "minigrid" not in _REGISTRY:
-        from tscl.envs.minigrid_suite import BACKENDS as MINIGRID_BACKENDS
-        from tscl.envs.minigrid_suite import MiniGridSuite
-
-        register_suite(
-            "minigrid",
-            lambda backend, limit: MiniGridSuite(episode_limit=limit, backend=backend),
-            MINIGRID_BACKENDS,
-            same_results=True,  # tests/test_minigrid_arrays.py
-        )
-    if "football" not in _REGISTRY:
-        from tscl.envs.football_suite import BACKENDS, FootballSuite
-
-        register_suite("football", FootballSuite, BACKENDS)
+    for name, path in BUILTIN_SUITES.items():
+        if name not in _REGISTRY:
+            module, _, attribute = path.partition(":")
+            cls = getattr(importlib.import_module(module), attribute)
+            register_suite(
+                name,
+                lambda backend, limit, cls=cls: cls(backend=backend, episode_limit=limit),
+                cls.backends,
+                same_results=cls.same_results,
+            )

@@ -99,7 +99,7 @@ def _collapses(result: Any, request: Request) -> str:
 
 
 def built_figure(figure: Figure, drawn: Any, scale: str, name: str) -> Built:
-    """A drawn figure (tscl.reports.figures.Drawn) with its notes."""
+    """A drawn figure (tscl.reports.drawn.Drawn) with its notes."""
     notes = []
     if drawn.empty:
         notes.append(f"figure {name}: no data (no done job at scale {scale or 'none'})")

@@ -18,7 +18,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 
 from tscl.errors import UsageError
-from tscl.reports.figures import CurveFigure, Drawn, Panel, Series, curve_figure, teacher_sampling
+from tscl.reports.drawn import Drawn
+from tscl.reports.figures import CurveFigure, Panel, Series, curve_figure, teacher_sampling
 from tscl.reports.tables import TableSpec
 from tscl.spec import PlannedJob, differing_keys, evaluation_tasks
 

@@ -23,6 +23,7 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 
 from tscl.plan import matches
+from tscl.reports.drawn import Drawn
 from tscl.reports.tables import OBSERVATION_COLUMNS, TASKS, TRANSFERS, ppo_filters
 from tscl.rows import distribution_summary
 from tscl.spec import PlannedJob, teacher_tasks
@@ -140,18 +141,6 @@ def curve_points(
         elif task is not None and task in returns:
             xs.append(steps), ys.append(returns[task])
     return np.array(xs), np.array(ys)
-
-
-@dataclass(frozen=True)
-class Drawn:
-    """What a figure drew (for tests and the index): panel -> series labels, and what was missing."""
-
-    series: dict[str, list[str]]
-    missing: list[str]
-
-    @property
-    def empty(self) -> bool:
-        return not any(self.series.values())
 
 
 def curve_figure(

@@ -17,7 +17,7 @@ import torch
 
 from tscl.envs import get_suite
 from tscl.plan import matches
-from tscl.reports.figures import Drawn
+from tscl.reports.drawn import Drawn
 from tscl.reports.tables import PPO
 from tscl.rl.networks import ActorCritic
 from tscl.runner import finished_models

@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from contextlib import closing
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numba
 import numpy as np
@@ -25,9 +25,6 @@ from tscl.envs.suite import Suite, check_task
 from tscl.rl.eval_policy import row_policy
 from tscl.rl.networks import ActorCritic
 from tscl.seeding import int_seeds, numpy_generator
-
-if TYPE_CHECKING:
-    from tscl.rl.eval_shards import EvalPool
 
 
 @dataclass(frozen=True)
@@ -60,6 +57,20 @@ class Episode:
     task: str
     level_seed: int
     action_seed: int
+
+
+class EpisodePool(Protocol):
+    """What `evaluate` needs of a pool of processes (tscl.rl.eval_shards.EvalPool, which
+    imports this module: the protocol keeps the two from importing each other)."""
+
+    def episode_returns(
+        self,
+        model: ActorCritic,
+        suite: Suite,
+        plan: Sequence[Episode],
+        greedy: bool = False,
+        batch_cap: int | None = None,
+    ) -> np.ndarray: ...
 
 
 def episode_plan(suite: Suite, tasks: Sequence[str], episodes: int, seed: int) -> list[Episode]:
@@ -178,7 +189,7 @@ def evaluate(
     seed: int,
     greedy: bool = False,
     batch_cap: int | None = None,
-    pool: EvalPool | None = None,
+    pool: EpisodePool | None = None,
 ) -> list[TaskEval]:
     """Evaluate `model` for `episodes` episodes on each of `tasks` (plan: `episode_plan`).
 

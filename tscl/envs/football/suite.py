@@ -30,7 +30,15 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from tscl.envs.suite import SuiteDefaults, episode_cutoff
+from tscl.envs.football.spaces import (
+    FRAME_SHAPE,
+    NUM_ACTIONS,
+    OBS_SIZE,
+    SMM_SHAPE,
+    STACK,
+    split_observation,
+)
+from tscl.envs.suite import SuiteDefaults, check_task, episode_cutoff
 
 # Thesis name (tab:footballAcademy) -> engine scenario. "11 vs 11 lazy" is the academy's
 # "11 versus 11 with Lazy Opponents"; easy/medium/hard are the stochastic full games
@@ -53,12 +61,6 @@ FOOTBALL_SCENARIOS: dict[str, str] = {
 _LONG_SCENARIOS = {"academy_single_goal_versus_lazy", "11_vs_11_easy_stochastic",
                    "11_vs_11_stochastic", "11_vs_11_hard_stochastic"}  # fmt: skip
 
-SMM_SHAPE = (72, 96, 4)
-STACK = 4
-FRAME_SHAPE = (72, 96, SMM_SHAPE[2] * STACK)
-FRAME_SIZE = int(np.prod(FRAME_SHAPE))
-NUM_ACTIONS = 19  # gfootball's default action set; the keeper-rush action is not in it
-OBS_SIZE = FRAME_SIZE + NUM_ACTIONS
 BACKENDS = ("envpool", "gfootball")
 DEFAULT_BACKEND = "envpool"
 # The most environments alive at once in an evaluation (per shard): each football engine holds
@@ -75,11 +77,6 @@ INSTALL_HINT = {
 
 def max_frames(scenario_name: str) -> int:
     return 3000 if scenario_name in _LONG_SCENARIOS else 400
-
-
-def split_observation(obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(N, OBS_SIZE) -> frame stack (N, 72, 96, 16) and previous-action one-hot (N, 19)."""
-    return obs[:, :FRAME_SIZE].reshape(-1, *FRAME_SHAPE), obs[:, FRAME_SIZE:]
 
 
 class MissingBackendError(RuntimeError):
@@ -185,7 +182,7 @@ class FootballVecEnv:
 
 
 class EnvPoolVecEnv(FootballVecEnv):
-    """EnvPool's engine, run in a server process of its own (tscl/envs/envpool_server.py).
+    """EnvPool's engine, run in a server process of its own (tscl/envs/football/engine_server.py).
 
     Why a process: EnvPool's football engine never returns its memory (about 44 MB per
     environment created, measured here, also after `close()`), and a job creates environments
@@ -205,7 +202,7 @@ class EnvPoolVecEnv(FootballVecEnv):
             import envpool  # noqa: F401  (fail here, with the install command, not in the server)
         except ImportError as error:
             raise MissingBackendError("envpool", error) from None
-        from tscl.envs.envpool_server import EngineClient
+        from tscl.envs.football.engine_server import EngineClient
 
         self._engine = EngineClient(self._scenarios, self._seeds, threads or _threads())
 
@@ -299,6 +296,7 @@ class FootballSuite(SuiteDefaults):
     """The `football` suite: the thesis's 11 scenarios, stacked SMM + previous action, 19 actions."""
 
     name = "football"
+    backends = BACKENDS
     tasks: tuple[str, ...] = tuple(FOOTBALL_SCENARIOS)
     obs_shape = (OBS_SIZE,)
     frame_shape = FRAME_SHAPE  # the image part of the observation (for the football CNN)
@@ -330,8 +328,6 @@ class FootballSuite(SuiteDefaults):
     }
 
     def __init__(self, backend: str = DEFAULT_BACKEND, episode_limit: int = 0):
-        if backend not in BACKENDS:
-            raise ValueError(f"unknown football backend {backend!r}; valid: {', '.join(BACKENDS)}")
         self.backend = backend
         self.episode_limit = episode_limit
 
@@ -340,8 +336,6 @@ class FootballSuite(SuiteDefaults):
     ) -> FootballVecEnv:
         """`autoreset` is accepted for the Suite protocol; the engines always reset (EnvPool
         resets inside its step)."""
-        from tscl.envs.suite import check_task
-
         for task in tasks:
             check_task(self, task)
         scenarios = [FOOTBALL_SCENARIOS[t] for t in tasks]
@@ -350,8 +344,6 @@ class FootballSuite(SuiteDefaults):
         return GFootballVecEnv(scenarios, seeds, self.episode_limit)
 
     def max_steps(self, task: str) -> int:
-        from tscl.envs.suite import check_task
-
         check_task(self, task)
         frames = max_frames(FOOTBALL_SCENARIOS[task])
         return episode_cutoff(frames, self.episode_limit)

@@ -7,7 +7,7 @@ child process over a socket pair; the child holds the pools (`EnvPoolEngine`, on
 scenario of the batch) and answers calls; closing the client ends the child, and its memory is
 returned. The child also ends when the parent dies (its socket reaches end of file).
 
-Frame stacking and the previous action stay in the parent (tscl/envs/football_suite.py): only
+Frame stacking and the previous action stay in the parent (tscl/envs/football/suite.py): only
 single 72x96x4 frames cross the socket.
 """
 
@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from tscl.envs.football_suite import SMM_SHAPE
+from tscl.envs.football.spaces import SMM_SHAPE
 
 
 class EngineServerError(RuntimeError):
@@ -38,7 +38,7 @@ class EngineClient:
     def __init__(self, scenarios: Sequence[str], seeds: Sequence[int], threads: int):
         parent, child = socket.socketpair()
         self._process = subprocess.Popen(
-            [sys.executable, "-m", "tscl.envs.envpool_server", str(child.fileno())],
+            [sys.executable, "-m", "tscl.envs.football.engine_server", str(child.fileno())],
             pass_fds=(child.fileno(),),
         )
         child.close()

@@ -20,12 +20,12 @@ with the success reward):
 
 Why arrays and a compiled loop: the state is a handful of numpy arrays, and one step of the
 whole batch is one call of a numba-compiled loop over the stepped environments
-(tscl/envs/minigrid_kernel.py). A numpy formulation (some fifty array operations per step) cost
+(tscl/envs/minigrid/kernel.py). A numpy formulation (some fifty array operations per step) cost
 about 130 us per batch step even with one live episode, and evaluation is a sequence of up to
 2,560 batch steps (DoorKey-16x16); the compiled loop costs a few microseconds. torch would have
 the per-call overhead of numpy. numba compiles once and caches the machine code on disk.
 tests/test_minigrid_arrays.py holds this backend to the reference backend
-(tscl/envs/minigrid_suite.py) observation for observation on all 18 tasks, and
+(tscl/envs/minigrid/reference.py) observation for observation on all 18 tasks, and
 scripts/minigrid_parity.py runs the long random-action check.
 """
 
@@ -38,18 +38,17 @@ import gymnasium as gym
 import numpy as np
 from minigrid.core.constants import IDX_TO_OBJECT
 
-from tscl.envs.minigrid_kernel import BALL, DOOR, EMPTY, GOAL, KEY, NOTHING, WALL, step_batch
-from tscl.envs.minigrid_suite import (
-    _AGENT_COLOR,
-    _AGENT_OBJ,
+from tscl.envs.minigrid.encoding import (
+    AGENT_COLOR,
+    AGENT_OBJECT,
     GRID_SIZE,
     THESIS_PAD_VALUE,
     draw_layout,
     make_minigrid_env,
 )
+from tscl.envs.minigrid.kernel import BALL, DOOR, EMPTY, GOAL, KEY, NOTHING, WALL, step_batch
 from tscl.envs.suite import episode_cutoff
 
-BACKEND_NAME = "arrays"
 SUPPORTED_OBJECTS = frozenset((EMPTY, WALL, DOOR, KEY, BALL, GOAL))
 _SUPPORTED = np.isin(np.arange(256), list(SUPPORTED_OBJECTS))  # by object index
 # KeyCorridor tasks end with success when the agent picks up the ball (minigrid's
@@ -68,7 +67,7 @@ def _borrow(env_id: str) -> gym.Env:
 
 class ArrayMiniGridVecEnv:
     """A batch of minigrid levels stepped together as arrays (same interface and results as
-    tscl.envs.minigrid_suite.MiniGridVecEnv, including `changed_cells`).
+    tscl.envs.minigrid.reference.MiniGridVecEnv, including `changed_cells`).
 
     autoreset=False (evaluation): an episode that ends is not followed by a new level; the
     environment must not be stepped again and its returned observation is meaningless.
@@ -132,7 +131,7 @@ class ArrayMiniGridVecEnv:
         self._carry_type[i] = NOTHING
         self._steps[i] = 0
         self._obs[i] = layout
-        self._obs[i, self._x[i], self._y[i]] = (_AGENT_OBJ, _AGENT_COLOR, self._dir[i])
+        self._obs[i, self._x[i], self._y[i]] = (AGENT_OBJECT, AGENT_COLOR, self._dir[i])
 
     # ------------------------------------------------------------------ the dynamics
     @property

@@ -1,28 +1,32 @@
 """One step of a batch of minigrid levels held as arrays, compiled with numba.
 
-The dynamics of tscl/envs/minigrid_arrays.py (its docstring lists them), written as a loop over
+The dynamics of tscl/envs/minigrid/arrays.py (its docstring lists them), written as a loop over
 the stepped environments: a step of the batch is then one call instead of some fifty numpy
 operations, which is what bounded the evaluation's speed (one batch step cost about 130 us of
 numpy calls even with a single live episode, and DoorKey-16x16 episodes last 2,560 steps).
 Integer logic and the float64 reward 1 - 0.9 * step / max_steps only: the results are the
 numpy formulation's bit for bit (tests/test_minigrid_arrays.py compares both with minigrid).
+Lava is not handled: no task of the suite has any, and the arrays backend refuses a level with
+an object it does not know.
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
-from minigrid.core.constants import COLOR_TO_IDX, DIR_TO_VEC, OBJECT_TO_IDX, STATE_TO_IDX
+from minigrid.core.constants import OBJECT_TO_IDX, STATE_TO_IDX
+
+from tscl.envs.minigrid import encoding
 
 # minigrid's encodings (numba reads these module globals as compile-time constants)
 EMPTY, WALL, DOOR = OBJECT_TO_IDX["empty"], OBJECT_TO_IDX["wall"], OBJECT_TO_IDX["door"]
 KEY, BALL, GOAL = OBJECT_TO_IDX["key"], OBJECT_TO_IDX["ball"], OBJECT_TO_IDX["goal"]
-LAVA, AGENT, AGENT_COLOR = OBJECT_TO_IDX["lava"], OBJECT_TO_IDX["agent"], COLOR_TO_IDX["red"]
+AGENT, AGENT_COLOR = encoding.AGENT_OBJECT, encoding.AGENT_COLOR
 OPEN, CLOSED, LOCKED = STATE_TO_IDX["open"], STATE_TO_IDX["closed"], STATE_TO_IDX["locked"]
 NOTHING = 0  # carried type when the agent carries nothing
 LEFT, RIGHT, FORWARD, PICKUP, DROP, TOGGLE = range(6)  # minigrid's Actions, without "done"
-DX = np.array([int(v[0]) for v in DIR_TO_VEC], dtype=np.int64)  # east, south, west, north
-DY = np.array([int(v[1]) for v in DIR_TO_VEC], dtype=np.int64)
+DX = np.array(encoding.DX, dtype=np.int64)  # east, south, west, north
+DY = np.array(encoding.DY, dtype=np.int64)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -52,8 +56,6 @@ def step_batch(
                 x[i], y[i] = fx, fy
             if ftype == GOAL:
                 success = ended = True
-            elif ftype == LAVA:
-                ended = True
         elif a == PICKUP:
             if (ftype == KEY or ftype == BALL) and carry_type[i] == NOTHING:  # noqa: SIM109
                 carry_type[i], carry_color[i] = ftype, fcolor
