@@ -14,9 +14,8 @@ import os
 import sys
 
 from tscl.dsl import load_jobs
-from tscl.executors.local import run_local
-from tscl.plan import job_status, select
-from tscl.progress import make_reporter
+from tscl.grid import plan_run, run_planned
+from tscl.plan import select
 from tscl.store import connect
 
 QUERY = """
@@ -40,15 +39,9 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args()
     jobs = select(load_jobs("experiments.toml", args.scale), ["experiment=first-result"])
-    todo = [j for j in jobs if job_status(args.results, j).status != "done"]
-    if todo:
-        reporter = make_reporter(
-            todo, {j.job_id: job_status(args.results, j).steps_done for j in todo}
-        )
-        outcomes = run_local(todo, args.results, args.jobs, reporter)
-        reporter.close()
-        if any(status != "done" for status in outcomes.values()):
-            sys.exit(f"some jobs failed: {outcomes}")
+    outcomes = run_planned(plan_run(jobs, args.results), args.results, args.jobs)
+    if any(status != "done" for status in outcomes.values()):
+        sys.exit(f"some jobs failed: {outcomes}")
     ids = ", ".join(f"'{j.job_id}'" for j in jobs)
     frame = connect(args.results).sql(QUERY.format(ids=ids)).pl()
     print(f"scale {args.scale}: total mean return and fraction solved after the last CMDP step")

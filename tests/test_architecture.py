@@ -24,6 +24,7 @@ LAYERS = (
     ("planning", ("tscl.plan", "tscl.cost", "tscl.progress", "tscl.collapse")),
     ("studies", ("tscl.simulated_student",)),
     ("executors", ("tscl.executors", "tscl.executors.*")),
+    ("grid", ("tscl.grid",)),
     ("reports", ("tscl.reports", "tscl.reports.*")),
     ("command line", ("tscl.cli", "tscl.__main__")),
 )  # fmt: skip

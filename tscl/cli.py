@@ -16,7 +16,7 @@ import typer
 from rich.console import Console
 
 from tscl import __version__
-from tscl.cost import CONFIRM_ABOVE_CORE_HOURS, Estimate, estimate, format_core_hours
+from tscl.cost import CONFIRM_ABOVE_CORE_HOURS, Estimate, format_core_hours
 from tscl.errors import UsageError
 from tscl.interrupt import Interrupted, stop_on_signals
 from tscl.terminal import print_table
@@ -245,8 +245,8 @@ def run(
       tscl run experiments.toml --scale thesis --only experiment=gridworld-none --yes
       tscl run experiments.toml --scale smoke --executor ray --address auto
     """
-    from tscl.plan import JobStatus, job_status, select
-    from tscl.progress import make_reporter
+    from tscl.grid import discard_for_rerun, plan_run, run_planned
+    from tscl.plan import select
 
     try:
         _check_results_folder(results)
@@ -256,68 +256,43 @@ def run(
             _require_ray()
     except UsageError as error:
         raise _fail(error) from None
-    statuses = {j.job_id: job_status(results, j) for j in selected}
-    for job in again:
-        statuses[job.job_id] = JobStatus("pending", 0)
-    todo = [j for j in selected if statuses[j.job_id].status != "done"]
-    if not todo:
+    planned = plan_run(selected, results, again)
+    if not planned.todo:
         stderr.print(f"all {len(selected)} selected jobs are done; nothing to run")
         return
-    workers = min(jobs, len(todo))
-    cost = estimate((j.spec, statuses[j.job_id].steps_done) for j in todo)
-    if cost.core_hours > CONFIRM_ABOVE_CORE_HOURS and not yes:
-        _confirm_cost(cost, workers)
+    workers = min(jobs, len(planned.todo))
+    if planned.cost.core_hours > CONFIRM_ABOVE_CORE_HOURS and not yes:
+        _confirm_cost(planned.cost, workers)
     try:
-        _discard(results, again)
+        discard_for_rerun(results, again)
     except UsageError as error:
         raise _fail(error) from None
-    resumed = sum(statuses[j.job_id].status in ("partial", "failed") for j in todo)
+    for job in again:
+        stderr.print(f"discarded what the store held for job {job.job_id}; it runs from scratch")
     where = (
         f"on Ray ({address or f'local cluster, {jobs} CPUs'})"
         if executor == Executor.ray
         else f"with {workers} workers"
     )
     stderr.print(
-        f"running {len(todo)} of {len(selected)} jobs ({resumed} resumed, "
-        f"{len(selected) - len(todo)} already done) {where}; estimated {cost.describe()}; "
+        f"running {len(planned.todo)} of {len(selected)} jobs ({planned.resumed} resumed, "
+        f"{planned.already_done} already done) {where}; estimated {planned.cost.describe()}; "
         f"results in {results}/"
     )
-    steps_done = {j.job_id: statuses[j.job_id].steps_done for j in todo}
-    reporter = make_reporter(todo, steps_done, workers, results)
     try:
         with stop_on_signals():
-            if executor == Executor.ray:
-                from tscl.executors.ray_executor import run_ray
-
-                outcomes = run_ray(todo, results, reporter, address=address, num_cpus=jobs)
-            else:
-                from tscl.executors.local import run_local
-
-                outcomes = run_local(todo, results, jobs, reporter)
+            outcomes = run_planned(planned, results, jobs, executor.value, address)
     except Interrupted as stop:
-        reporter.close()
-        stderr.print(_resume_line(stop, todo, results), highlight=False, soft_wrap=True)
+        stderr.print(
+            _resume_line(stop, list(planned.todo), results), highlight=False, soft_wrap=True
+        )
         raise typer.Exit(stop.exit_code) from None
-    finally:
-        reporter.close()
     failed = [job_id for job_id, status in outcomes.items() if status != "done"]
     stderr.print(f"{len(outcomes) - len(failed)} done, {len(failed)} failed")
     for job_id in failed:
         stderr.print(f"  failed: {job_id}  (log: {results}/jobs/{job_id}/log.txt)")
     if failed:
         raise typer.Exit(1)
-
-
-def _discard(results: Path, jobs: list) -> None:
-    """--rerun: empty each job's folder (not while another process runs the job)."""
-    from tscl.store import JobStore
-
-    for job in jobs:
-        if not JobStore(results, job.job_id).discard():
-            raise UsageError(
-                f"--rerun: job {job.job_id} is running in another process; not touched"
-            )
-        stderr.print(f"discarded what the store held for job {job.job_id}; it runs from scratch")
 
 
 def _confirm_cost(cost: Estimate, workers: int) -> None:
