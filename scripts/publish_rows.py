@@ -16,7 +16,7 @@ import shutil
 from pathlib import Path
 
 from tscl.atomic import atomic_write_table
-from tscl.rows import TABLES
+from tscl.rows import STORE_TABLES
 from tscl.store import JobStore, job_dirs, read_rows
 
 
@@ -29,7 +29,7 @@ def publish(source: Path, target: Path) -> list[str]:
         destination = target / "jobs" / folder.name
         destination.mkdir(parents=True, exist_ok=True)
         shutil.copy2(folder / "spec.json", destination / "spec.json")
-        for table in TABLES:
+        for table in STORE_TABLES:
             name = "job.parquet" if table == "jobs" else f"{table}.parquet"
             if (folder / name).exists():
                 atomic_write_table(destination / name, read_rows(folder / name, table))

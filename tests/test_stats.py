@@ -53,11 +53,11 @@ def test_iqm_drops_a_quarter_at_each_end():
 
 def test_every_statistic_is_registered_by_its_cli_name():
     assert {"max": maximum, "mean": mean, "iqm": interquartile_mean} == STATISTICS
-    from tscl.cli import Statistic
+    from tscl.cli import StatisticName
     from tscl.reports.runs import RUN_LABELS, RUN_STATISTICS
 
     # the CLI lists its --stat choices without importing scipy; they must be the registries'
-    assert [s.value for s in Statistic] == [*STATISTICS, *RUN_STATISTICS]
+    assert [s.value for s in StatisticName] == [*STATISTICS, *RUN_STATISTICS]
     assert set(RUN_LABELS) == set(RUN_STATISTICS)
 
 

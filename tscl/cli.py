@@ -16,7 +16,7 @@ import typer
 from rich.console import Console
 
 from tscl import __version__
-from tscl.cost import CONFIRM_ABOVE_CORE_HOURS, Estimate, format_core_hours
+from tscl.cost import CONFIRM_ABOVE_CORE_HOURS, CostEstimate, format_core_hours
 from tscl.errors import UsageError
 from tscl.interrupt import Interrupted, stop_on_signals
 from tscl.terminal import print_table
@@ -295,7 +295,7 @@ def run(
         raise typer.Exit(1)
 
 
-def _confirm_cost(cost: Estimate, workers: int) -> None:
+def _confirm_cost(cost: CostEstimate, workers: int) -> None:
     """Ask before a run above the threshold; refuse (exit 2) where nobody can be asked."""
     wall = format_core_hours(cost.core_hours / max(workers, 1))
     message = (
@@ -555,7 +555,7 @@ class ReportFormat(StrEnum):
     csv = "csv"
 
 
-class Statistic(StrEnum):
+class StatisticName(StrEnum):
     max = "max"
     mean = "mean"
     iqm = "iqm"
@@ -609,14 +609,14 @@ def report(
         ReportFormat, typer.Option("--format", "-f", help="md, latex or csv.")
     ] = ReportFormat.md,
     stat: Annotated[
-        Statistic,
+        StatisticName,
         typer.Option(
             "--stat",
             help="Over a cell's seeds: max (± std, the thesis's), mean or iqm (95% bootstrap CIs). "
             "Over a column's runs x tasks with stratified-bootstrap CIs (Agarwal et al. 2021): "
             "iqm-runs, mean-runs, median-runs, optimality-gap (docs/reports.md).",
         ),
-    ] = Statistic.max,
+    ] = StatisticName.max,
     out: Annotated[
         Path | None,
         typer.Option(

@@ -96,7 +96,7 @@ def job_core_seconds(spec: JobSpec, from_step: int = 0) -> float | None:
 
 
 @dataclass(frozen=True)
-class Estimate:
+class CostEstimate:
     core_hours: float  # of the jobs whose cost is known
     jobs: int
     unknown: int  # jobs with no measured costs (suite/network not in the model)
@@ -108,7 +108,7 @@ class Estimate:
         return text
 
 
-def estimate(specs: Iterable[tuple[JobSpec, int]]) -> Estimate:
+def estimate(specs: Iterable[tuple[JobSpec, int]]) -> CostEstimate:
     """The total cost of (spec, steps already done) pairs."""
     total, jobs, unknown = 0.0, 0, 0
     for spec, done in specs:
@@ -118,7 +118,7 @@ def estimate(specs: Iterable[tuple[JobSpec, int]]) -> Estimate:
             unknown += 1
         else:
             total += seconds
-    return Estimate(total / 3600, jobs, unknown)
+    return CostEstimate(total / 3600, jobs, unknown)
 
 
 def format_core_hours(hours: float) -> str:

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from tscl.cost import Estimate, estimate
+from tscl.cost import CostEstimate, estimate
 from tscl.errors import UsageError
 from tscl.plan import JobStatus, job_status
 from tscl.progress import Reporter, make_reporter
@@ -36,7 +36,7 @@ class PlannedRun:
     selected: tuple[PlannedJob, ...]
     todo: tuple[PlannedJob, ...]
     statuses: dict[str, JobStatus]
-    cost: Estimate
+    cost: CostEstimate
 
     @property
     def resumed(self) -> int:

@@ -145,8 +145,8 @@ ROW_TYPES: dict[str, type] = {
     "train": TrainRow,
     "final": FinalRow,
 }
-TABLES = tuple(ROW_TYPES)
-ROW_TABLES = TABLES[1:]  # the tables of per-step and final rows (all but `jobs`)
+STORE_TABLES = tuple(ROW_TYPES)  # the store's tables (the reports' are tscl.reports.tables.TABLES)
+ROW_TABLES = STORE_TABLES[1:]  # the tables of per-step and final rows (all but `jobs`)
 
 _ARROW_TYPES: dict[Any, pa.DataType] = {
     str: pa.string(),

@@ -40,7 +40,7 @@ from tscl.rows import (
     RENAMED_COLUMNS,
     ROW_TABLES,
     SCHEMAS,
-    TABLES,
+    STORE_TABLES,
     fill_added_columns,
 )
 
@@ -290,7 +290,7 @@ def connect(root: Path | str = "results") -> duckdb.DuckDBPyConnection:
     final) over the Parquet files under `root`, as they are at the time of the call. Files
     written before a column was renamed (tscl.rows.RENAMED_COLUMNS) read under the new name."""
     connection = duckdb.connect()
-    for table in TABLES:
+    for table in STORE_TABLES:
         files = table_files(root, table)
         if files:
             paths = ", ".join("'" + str(f).replace("'", "''") + "'" for f in files)
