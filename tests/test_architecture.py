@@ -19,7 +19,7 @@ LAYERS = (
     ("parser", ("tscl.dsl",)),
     ("fold", ("tscl.curriculum",)),
     ("rows", ("tscl.rows",)),
-    ("store", ("tscl.store",)),
+    ("store", ("tscl.migrations", "tscl.store")),
     ("job", ("tscl.runner",)),
     ("planning", ("tscl.plan", "tscl.cost", "tscl.progress", "tscl.collapse")),
     ("studies", ("tscl.simulated_student",)),

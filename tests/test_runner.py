@@ -9,6 +9,7 @@ import torch
 from helpers import all_rows, assert_same_state
 
 from tscl import curriculum
+from tscl.migrations import final_models_of_checkpoint, migrate_checkpoint, migrate_final_models
 from tscl.rl.config import StudentConfig
 from tscl.runner import DONE, FAILED, run_job
 from tscl.spec import JobSpec
@@ -296,8 +297,8 @@ def test_the_final_models_round_trip_from_a_state_and_from_a_full_checkpoint(tra
         pass
     saved = curriculum.final_models(state)
     checkpoint = curriculum.state_dict(state)  # the student's entry holds its optimizer too
-    from_checkpoint = curriculum.final_models_of_checkpoint(checkpoint)
-    for models in (saved, from_checkpoint, checkpoint):
+    from_checkpoint = final_models_of_checkpoint(checkpoint)
+    for models in (saved, from_checkpoint, migrate_final_models(checkpoint)):
         student, previous = curriculum.load_final_models(spec, models)
         assert_same_state(student.state_dict(), state.student.model.state_dict())
         if transfer == "policy":
@@ -489,12 +490,14 @@ def test_a_checkpoint_keeps_the_success_rates_and_an_older_one_reads_as_nan():
     np.testing.assert_array_equal(np.array(loaded.success_rates), np.array(state.success_rates))
     assert not np.isnan(np.array(state.success_rates)).all()
     older = {k: v for k, v in saved.items() if k != "success_rates"}
-    old = curriculum.load_state(spec, older)
+    old = curriculum.load_state(spec, migrate_checkpoint(older))
     assert np.isnan(np.array(old.success_rates)).all()
     assert np.array(old.success_rates).shape == np.array(state.success_rates).shape
-    # before the rename (tscl.rows.RENAMED_COLUMNS) the step count was "student_steps"
+    # before the rename (tscl.migrations.RENAMED_COLUMNS) the step count was "student_steps"
     renamed = {("student_steps" if k == "total_student_steps" else k): v for k, v in saved.items()}
-    assert curriculum.load_state(spec, renamed).total_student_steps == state.total_student_steps
+    resumed = curriculum.load_state(spec, migrate_checkpoint(renamed))
+    assert resumed.total_student_steps == state.total_student_steps
+    assert migrate_checkpoint(saved) == saved  # today's checkpoint is left as it is
     assert state.total_student_steps == 2 * 64  # two steps of 64 student steps
 
 

@@ -160,7 +160,7 @@ def test_a_row_with_a_missing_or_unknown_column_is_refused_not_written_as_nulls(
     assert not (store.dir / "parts").exists()
 
 
-# -- columns added to `steps` since stores were first written (tscl.rows.ADDED_COLUMNS)
+# -- columns added to `steps` since stores were first written (tscl.migrations.ADDED_COLUMNS)
 ADDED = ("teacher_entropy", "teacher_max_probability", "teacher_value", "teacher_approx_kl",
          "teacher_clip_fraction")  # fmt: skip
 

@@ -929,7 +929,7 @@ def prune(results: ResultsOpt = Path("results")) -> None:
       tscl prune
       tscl prune --results /shared/tscl-results
     """
-    from tscl.curriculum import final_models_of_checkpoint
+    from tscl.migrations import final_models_of_checkpoint
     from tscl.store import JobStore, job_dirs
 
     try:

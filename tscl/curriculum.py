@@ -237,22 +237,16 @@ def state_dict(state: JobState) -> dict:
 
 
 def load_state(spec: JobSpec, saved: dict, folder: Path | None = None) -> JobState:
+    """The state a checkpoint (`state_dict`) holds; one written by an older tscl goes through
+    tscl.migrations.migrate_checkpoint first (tscl.store.JobStore.load_checkpoint does)."""
     state = initial_state(spec, folder)
     state.step = saved["step"]
     state.student.load_state_dict(saved["student"])
     state.teacher.load_state_dict(saved["teacher"])
     state.chosen = list(saved["chosen"])
     state.returns = [np.array(r, dtype=np.float64) for r in saved["returns"]]
-    # checkpoints written before success rates were kept have none: NaN, as for an unevaluated
-    # step (only the learnability teacher reads them, and it did not exist then)
-    state.success_rates = [
-        np.array(r, dtype=np.float64)
-        for r in saved.get("success_rates", [np.full(len(r), np.nan) for r in saved["returns"]])
-    ]
-    # checkpoints written before the rename (tscl.rows.RENAMED_COLUMNS) call it student_steps;
-    # every checkpoint has one of the two
-    renamed = "total_student_steps" if "total_student_steps" in saved else "student_steps"
-    state.total_student_steps = saved[renamed]
+    state.success_rates = [np.array(r, dtype=np.float64) for r in saved["success_rates"]]
+    state.total_student_steps = saved["total_student_steps"]
     if saved["previous_value"] is not None:
         state.previous_value = frozen_copy(state.student.model)
         state.previous_value.load_state_dict(saved["previous_value"])
@@ -331,18 +325,12 @@ def final_models(state: JobState) -> dict:
     }
 
 
-def final_models_of_checkpoint(saved: dict) -> dict:
-    """`final_models` from a finished job's full checkpoint (`state_dict`), for stores written
-    before finished jobs dropped theirs (`tscl prune`)."""
-    return {"student": saved["student"]["model"], "previous_value": saved["previous_value"]}
-
-
 def load_final_models(spec: JobSpec, saved: dict) -> tuple[ActorCritic, ActorCritic | None]:
-    """(final student, v_prev or None) from `final_models` output or from a full checkpoint."""
+    """(final student, v_prev or None) from `final_models` output (tscl.store.JobStore.load_final
+    gives it for stores of any version)."""
     suite = job_suite(spec)
     student = make_student(suite, spec.student, torch_generator(spec.seed, "student-init")).model
-    weights = saved["student"]
-    student.load_state_dict(weights["model"] if "optimizer" in weights else weights)
+    student.load_state_dict(saved["student"])
     previous = None
     if saved.get("previous_value") is not None:
         previous = frozen_copy(student)

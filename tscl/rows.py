@@ -171,54 +171,12 @@ def _schema(row_type: type) -> pa.Schema:
 
 SCHEMAS: dict[str, pa.Schema] = {table: _schema(row) for table, row in ROW_TYPES.items()}
 
-# Columns renamed since a store was first written: {table: {old name: new name}}. A store's
-# views read the old files under the new names (tscl.store.connect).
-RENAMED_COLUMNS: dict[str, dict[str, str]] = {
-    "steps": {"student_steps": "total_student_steps"},
-    "evals": {"student_steps": "total_student_steps"},
-}
-
-
-# Columns added since a store was first written: {table: {column: its SQL value for files
-# written before}}, a function of the old columns (`fill_added_columns` is the same in Python;
-# a test holds the two equal) or NULL where the old rows hold nothing to compute it from.
-ADDED_COLUMNS: dict[str, dict[str, str]] = {
-    "jobs": {"attempts": "NULL"},
-    "steps": {
-        "teacher_entropy": "0.0 - list_sum(list_transform(action_probabilities, "
-        "lambda p: CASE WHEN p > 0 THEN p * ln(p) ELSE 0 END))",
-        "teacher_max_probability": "list_max(action_probabilities)",
-        "teacher_value": "NULL",
-        "teacher_approx_kl": "NULL",
-        "teacher_clip_fraction": "NULL",
-    },
-}
-
 
 def distribution_summary(probabilities: Any) -> tuple[float, float]:
     """(entropy in nats, largest probability) of a distribution over the tasks."""
     p = np.asarray(probabilities, dtype=float)
     positive = p[p > 0]
     return 0.0 - float((positive * np.log(positive)).sum()), float(p.max())  # 0, never -0
-
-
-def fill_added_columns(table: str, data: pa.Table) -> pa.Table:
-    """`data` (read from a file) with the columns of ADDED_COLUMNS it lacks, in Python."""
-    added = ADDED_COLUMNS.get(table, {})
-    missing = [name for name in added if name not in data.column_names]
-    if not missing:
-        return data
-    schema = SCHEMAS[table]
-    computed: dict[str, list[Any]] = {}
-    if table == "steps":
-        probabilities = data.column("action_probabilities").to_pylist()
-        summaries = [distribution_summary(p) for p in probabilities]
-        computed["teacher_entropy"] = [entropy for entropy, _ in summaries]
-        computed["teacher_max_probability"] = [largest for _, largest in summaries]
-    for name in missing:
-        values = computed.get(name, [None] * data.num_rows)
-        data = data.append_column(schema.field(name), pa.array(values, schema.field(name).type))
-    return data
 
 
 def as_dicts(rows: Iterable[Any]) -> list[dict[str, Any]]:

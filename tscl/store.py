@@ -35,14 +35,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from tscl.atomic import atomic_write_bytes, atomic_write_table
-from tscl.rows import (
+from tscl.migrations import (
     ADDED_COLUMNS,
     RENAMED_COLUMNS,
-    ROW_TABLES,
-    SCHEMAS,
-    STORE_TABLES,
-    fill_added_columns,
+    migrate_checkpoint,
+    migrate_final_models,
+    migrate_table,
 )
+from tscl.rows import ROW_TABLES, SCHEMAS, STORE_TABLES
 
 # A finished job keeps its rows, spec, log and final models; these only serve a resume.
 FINAL_MODELS = "final_student.pt"
@@ -200,7 +200,8 @@ class JobStore:
             import torch
 
             return torch.load(self.final_path, weights_only=False)
-        return self.load_checkpoint()
+        saved = self.load_checkpoint()
+        return None if saved is None else migrate_final_models(saved)
 
     def drop_resume_files(self) -> int:
         """Delete what only a resume needs (the checkpoint, the PCA basis: tscl/teachers/pca.py
@@ -219,7 +220,7 @@ class JobStore:
             return None
         import torch
 
-        return torch.load(self.checkpoint_path, weights_only=False)
+        return migrate_checkpoint(torch.load(self.checkpoint_path, weights_only=False))
 
 
 def wait_until_one_is_free(root: Path | str, job_ids: Sequence[str], poll: float) -> None:
@@ -256,10 +257,7 @@ def table_files(root: Path | str, table: str) -> list[Path]:
 def read_rows(path: Path, table: str) -> pa.Table:
     """A file of `table`'s rows in today's schema, renaming the columns of files written before
     a rename (a job started by an older tscl and resumed by this one, an older store copied)."""
-    data = pq.read_table(path)
-    renames = RENAMED_COLUMNS.get(table, {})
-    data = data.rename_columns([renames.get(name, name) for name in data.column_names])
-    data = fill_added_columns(table, data)
+    data = migrate_table(table, pq.read_table(path))
     return data.select(SCHEMAS[table].names).cast(SCHEMAS[table])
 
 
@@ -288,7 +286,7 @@ def _select_list(table: str, columns: list[str]) -> str:
 def connect(root: Path | str = "results") -> duckdb.DuckDBPyConnection:
     """An in-memory DuckDB connection with one view per store table (jobs, steps, evals, train,
     final) over the Parquet files under `root`, as they are at the time of the call. Files
-    written before a column was renamed (tscl.rows.RENAMED_COLUMNS) read under the new name."""
+    written before a column was renamed (tscl.migrations.RENAMED_COLUMNS) read under the new name."""
     connection = duckdb.connect()
     for table in STORE_TABLES:
         files = table_files(root, table)
