@@ -48,25 +48,32 @@ def pool():
         yield shared
 
 
+class References(dict):
+    """{(network, episode limit): (model, [(return, steps)] per episode of the plan)}, each
+    computed when first asked for (the CNN's only by the slow tests that use it)."""
+
+    def __missing__(self, key):
+        network, limit = key
+        suite = get_suite("minigrid", "minigrid", episode_limit=limit)
+        model = decisive_model(suite, network)
+        plan = episode_plan(suite, TASKS, EPISODES, seed=2)
+        self[key] = (
+            model,
+            [replay_alone(model, suite, e.task, e.level_seed, e.action_seed) for e in plan],
+        )
+        return self[key]
+
+
 @pytest.fixture(scope="module")
 def reference():
-    """{(network, episode limit): (model, [(return, steps)] per episode of the plan)}."""
-    found = {}
-    for network in NETWORKS:
-        for limit in (0, LIMIT):
-            suite = get_suite("minigrid", "minigrid", episode_limit=limit)
-            model = decisive_model(suite, network)
-            plan = episode_plan(suite, TASKS, EPISODES, seed=2)
-            found[network, limit] = (
-                model,
-                [replay_alone(model, suite, e.task, e.level_seed, e.action_seed) for e in plan],
-            )
-    return found
+    return References()
 
 
-def test_the_reference_episodes_end_at_different_times_and_some_succeed(reference):
+@pytest.mark.parametrize("network", ["mlp", pytest.param("cnn", marks=pytest.mark.slow)])
+def test_the_reference_episodes_end_at_different_times_and_some_succeed(network, reference):
     """Otherwise the comparison below could not tell a wrong step count or reward."""
-    for (network, limit), (_, episodes) in reference.items():
+    for limit in (0, LIMIT):
+        _, episodes = reference[network, limit]
         lengths = {steps for _, steps in episodes}
         assert len(lengths) >= 3, (network, limit, lengths)
         if limit:
@@ -116,3 +123,48 @@ def test_the_football_network_gives_the_reference_returns(pool):
     for batch_cap in (1, 3):
         assert episode_returns(model, suite, plan, batch_cap=batch_cap).tolist() == expected
         assert pool.episode_returns(model, suite, plan, batch_cap=batch_cap).tolist() == expected
+
+
+class _PlainVecEnv:
+    """A MiniGrid batch seen through the plain VecEnv protocol only (what football's engines
+    give): no observation buffer, no changed cells."""
+
+    def __init__(self, inner):
+        self.inner, self.num_envs = inner, inner.num_envs
+
+    def reset(self):
+        return self.inner.reset().copy()
+
+    def step(self, actions, env_ids=None):
+        obs, rewards, terminated, truncated = self.inner.step(actions, env_ids)
+        return obs.copy(), rewards, terminated, truncated
+
+    def close(self):
+        self.inner.close()
+
+
+class _PlainSuite:
+    def __init__(self, inner):
+        self.inner = inner
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def make_vec(self, tasks, seeds, autoreset=True):
+        return _PlainVecEnv(self.inner.make_vec(tasks, seeds, autoreset))
+
+
+@pytest.mark.parametrize("limit", [0, LIMIT])
+def test_the_plain_vecenv_path_gives_the_reference_returns(limit, reference):
+    """The evaluation loop's other branch, for environments without the incremental protocol
+    (tscl.envs.suite.IncrementalVecEnv): football's, here MiniGrid's seen through a plain
+    adapter, so that the branch is tested without the football extra."""
+    from tscl.envs.suite import IncrementalVecEnv
+
+    model, expected = reference["mlp", limit]
+    suite = _PlainSuite(get_suite("minigrid", episode_limit=limit))
+    assert not isinstance(suite.make_vec(["Empty-5x5"], [0]), IncrementalVecEnv)
+    plan = episode_plan(suite, TASKS, EPISODES, seed=2)
+    for batch_cap in (1, 7):
+        returns = episode_returns(model, suite, plan, batch_cap=batch_cap)
+        assert returns.tolist() == [r for r, _ in expected]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable, Mapping, Sequence
 from types import MappingProxyType
-from typing import Any, Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -38,6 +38,27 @@ class VecEnv(Protocol):
     def close(self) -> None:
         """Release the environments (a football batch ends its engine process)."""
         ...
+
+
+@runtime_checkable
+class IncrementalVecEnv(VecEnv, Protocol):
+    """A VecEnv that also says what a step changed, for the evaluation's fast path
+    (tscl/rl/evaluate.py, tscl/rl/eval_policy.py): both MiniGrid backends are one.
+
+    `observations` is every environment's current observation, one buffer updated in place;
+    after a step, `changed_cells` (one row per stepped environment whose episode goes on) names
+    the two flat cells (x * width + y) whose observation may differ from the step before, and
+    `step(..., observe=False)` skips copying the stepped rows out (the returned obs is None).
+    """
+
+    changed_cells: np.ndarray
+
+    @property
+    def observations(self) -> np.ndarray: ...
+
+    def step(
+        self, actions: np.ndarray, env_ids: np.ndarray | None = None, observe: bool = True
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
 
 
 class Suite(Protocol):

@@ -21,7 +21,7 @@ import numba
 import numpy as np
 import torch
 
-from tscl.envs.suite import Suite, check_task
+from tscl.envs.suite import IncrementalVecEnv, Suite, check_task
 from tscl.rl.eval_policy import row_policy
 from tscl.rl.networks import ActorCritic
 from tscl.seeding import int_seeds, numpy_generator
@@ -149,34 +149,32 @@ def _play(model: ActorCritic, suite: Suite, plan: Sequence[Episode], greedy: boo
     with closing(suite.make_vec(tasks, seeds, autoreset=False)) as env:
         obs = env.reset()
         policy.start(live, obs)
-        # Environments that name their changed cells and keep all observations in one buffer
-        # (minigrid's backends) are read in place: no copy of the live rows per step.
-        buffer = getattr(env, "observations", None)
-        changed = np.zeros((count, 2), dtype=np.int64) if buffer is not None else None
+        # An environment that says what each step changed and keeps all observations in one
+        # buffer (IncrementalVecEnv: minigrid's backends) is read in place, no copy per step
+        incremental = isinstance(env, IncrementalVecEnv)
+        buffer = env.observations if incremental else None
+        changed = np.zeros((count, 2), dtype=np.int64) if incremental else None
         t = 0
         while live.size:
-            if buffer is not None:
+            if incremental:
                 logits = policy.logits(live, buffer, changed, by_slot=True)
             else:
-                logits = policy.logits(live, obs, changed)
+                logits = policy.logits(live, obs)
             if greedy:
                 actions = logits.argmax(axis=1)
             else:
                 actions = sample_from_uniforms(logits, uniforms[live, t])
-            if buffer is not None:
+            if incremental:
                 obs, rewards, terminated, truncated = env.step(actions, live, observe=False)
             else:
                 obs, rewards, terminated, truncated = env.step(actions, live)
             returns[live] += rewards
             running = ~(terminated | truncated)
             live = live[running]
-            if buffer is not None:
+            if incremental:
                 changed = env.changed_cells[running]
             else:
                 obs = obs[running]
-                changed = getattr(env, "changed_cells", None)
-                if changed is not None:
-                    changed = changed[running]
             t += 1
     return returns
 

@@ -84,6 +84,7 @@ class MiniGridVecEnv:
         self._rewards = np.zeros(self.num_envs, dtype=np.float32)
         self._terminated = np.zeros(self.num_envs, dtype=bool)
         self._truncated = np.zeros(self.num_envs, dtype=bool)
+        self.changed_cells = np.zeros((0, 2), dtype=np.int64)  # set by every step
 
     def reset(self) -> np.ndarray:
         for i, env in enumerate(self.envs):
