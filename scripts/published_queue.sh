@@ -6,6 +6,13 @@
 #
 #   nohup nice -n 19 scripts/published_queue.sh results/thesis > results/queue.log 2>&1 &
 #
+# To keep editing this checkout while the queue runs for hours, run it from a worktree of a
+# fixed commit, so that no job starts on half-edited code (RESULTS stays in the checkout):
+#
+#   git worktree add --detach ../queue-tree HEAD && cd ../queue-tree
+#   PYTHONPATH=$PWD TSCL=$OLDPWD/.venv/bin/tscl nohup nice -n 19 \
+#       scripts/published_queue.sh $OLDPWD/results/thesis >> $OLDPWD/results/queue.log 2>&1 &
+#
 # Publish what finished with scripts/publish_rows.py RESULTS results/published, then
 # scripts/results_doc.py. One job at a time: on a 2-core machine that is one per free core but
 # one (a job evaluates on the cores it finds idle).
