@@ -182,7 +182,7 @@ def zoo(jobs, results: Path) -> list[str]:
         "| teacher | runs | IQM [95% CI] | P(X > Uniform) | P(X > best heuristic) |",
         "| --- | --- | --- | --- | --- |",
     ]
-    separated, not_separated = [], []
+    separated, not_separated, unresolved = [], [], []
     for column, runs in scores.items():
         value = estimate(runs, iqm)
         seeds = min(len(v) for v in runs.values())
@@ -192,6 +192,10 @@ def zoo(jobs, results: Path) -> list[str]:
                 return "-"
             found = probability_of_improvement(runs, scores[other])
             pair = f"{column} against {other}"
+            least = min(len(v) for r in (runs, scores[other]) for v in r.values())
+            if least < 2:  # one seed: nothing for the bootstrap to resample within a task
+                unresolved.append(pair)
+                return f"{found.value:.2f} (1 seed: no interval)"
             (separated if found.low > 0.5 or found.high < 0.5 else not_separated).append(pair)
             return f"{found.value:.2f} [{found.low:.2f}, {found.high:.2f}]"
 
@@ -203,7 +207,13 @@ def zoo(jobs, results: Path) -> list[str]:
         + ("; ".join(separated) or "none yet")
         + "); one that contains it cannot tell them apart ("
         + ("; ".join(not_separated) or "none")
-        + ").",
+        + ")"
+        + (
+            f"; with one seed of either there is no interval yet ({'; '.join(unresolved)})"
+            if unresolved
+            else ""
+        )
+        + ".",
         "",
         f"![Performance profiles of the zoo](figures/{ZOO_PROFILES.name})",
         "",
@@ -282,22 +292,26 @@ def learned_verdict(jobs, results: Path) -> list[str]:
     ]
     heuristics = {c: estimate(scores[c], iqm).value for c in HEURISTICS if c in scores}
     best = max(heuristics, key=heuristics.get) if heuristics else None
-    missing = [c for c in ("Learned", "Uniform") if c not in scores] + (
-        [] if best else ["a heuristic"]
-    )
-    if missing:
-        lines.append("No verdict yet: it needs finished runs of " + ", ".join(missing) + ".")
-    else:
-        for other in ("Uniform", best):
-            found = probability_of_improvement(scores["Learned"], scores[other])
-            if found.low > 0.5:
-                said = "beats"
-            elif found.high < 0.5:
-                said = "loses to"
-            else:
-                said = "cannot be told apart from"
-            lines.append(f"- The learned teacher {said} {other}: P(Learned > {other}) = "
-                         f"{found.value:.2f} [{found.low:.2f}, {found.high:.2f}] over runs x tasks.")  # fmt: skip
+    for other, label in (("Uniform", "Uniform"), (best, "the best heuristic")):
+        if "Learned" not in scores or other not in scores:
+            lines.append(f"- Against {label}: no verdict yet (it needs finished runs of both).")
+            continue
+        found = probability_of_improvement(scores["Learned"], scores[other])
+        seeds = min(len(v) for c in ("Learned", other) for v in scores[c].values())
+        if seeds < 2:  # the stratified bootstrap resamples seeds within tasks: none to resample
+            lines.append(f"- Against {other}: P(Learned > {other}) = {found.value:.2f} over the "
+                         "tasks of one seed each, with no interval: a verdict needs 2 or more "
+                         "seeds of each.")  # fmt: skip
+            continue
+        if found.low > 0.5:
+            said = "beats"
+        elif found.high < 0.5:
+            said = "loses to"
+        else:
+            said = "cannot be told apart from"
+        lines.append(f"- The learned teacher {said} {other}: P(Learned > {other}) = "
+                     f"{found.value:.2f} [{found.low:.2f}, {found.high:.2f}] over runs x tasks "
+                     f"({seeds} or more seeds of each).")  # fmt: skip
     lines += [
         "",
         'Why tab:teacherPPO collapses (docs/teachers.md, "Why the PPO teacher collapses"): with',
