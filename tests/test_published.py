@@ -118,6 +118,23 @@ def test_explain_goes_to_stderr_so_csv_stays_valid():
 
 
 @needs_previous
+@pytest.mark.parametrize(
+    ("args", "report", "formats"),
+    [
+        (("--table", "sample-efficiency", "--format", "latex"), "sample-efficiency", "md"),
+        (("--table", "gridworld-best", "--power", "--format", "csv"), "--power", "md"),
+        (("--table", "gridworld-best", "--compare-columns", "LP,Uniform", "--format", "latex"),
+         "--compare-columns", "md or csv"),
+    ],
+)  # fmt: skip
+def test_a_format_a_report_cannot_render_is_refused_not_ignored(args, report, formats):
+    command = [str(Path(sys.executable).parent / "tscl"), "report", *args, *PREVIOUS_ARGS]
+    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+    assert result.returncode == 2 and result.stdout == "", result.stdout
+    assert f"{report} is rendered as {formats}; --format" in result.stderr, result.stderr
+
+
+@needs_previous
 def test_probability_of_improvement_of_two_teachers_on_the_published_rows():
     """LP over Uniform, every published seed of each: per task, over every pair of an LP run and
     a Uniform run, 1 if LP's return is higher, 1/2 if equal, 0 otherwise (the Mann-Whitney

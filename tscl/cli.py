@@ -606,7 +606,13 @@ def report(
         ),
     ] = None,
     format: Annotated[
-        ReportFormat, typer.Option("--format", "-f", help="md, latex or csv.")
+        ReportFormat,
+        typer.Option(
+            "--format",
+            "-f",
+            help="md, latex or csv for tables; --compare-columns: md or csv; --power and "
+            "sample-efficiency: md.",
+        ),
     ] = ReportFormat.md,
     stat: Annotated[
         StatisticName,
@@ -850,10 +856,11 @@ def _selected(request: Request, only: list[str], figure: str | None) -> Request:
 
 
 def _power_report(request: Request, table: str | None) -> Built:
-    from tscl.reports.catalog import Built
+    from tscl.reports.catalog import Built, check_format
     from tscl.reports.power import markdown, power_rows
     from tscl.reports.tables import TABLES
 
+    check_format(request, "--power", ("md",))
     if table not in TABLES:
         raise UsageError(f"--power needs --table, one of {', '.join(TABLES)}")
     spec = TABLES[table]
@@ -875,7 +882,7 @@ def _run_comparison(
 ) -> Built:
     """--compare-columns (a probability-of-improvement table) or --profile (a figure) of a
     thesis table or an experiment's table."""
-    from tscl.reports.catalog import Built
+    from tscl.reports.catalog import Built, check_format
     from tscl.reports.comparisons import improvement_table, profile_figure
     from tscl.reports.tables import TABLES
 
@@ -897,6 +904,7 @@ def _run_comparison(
         notes = "".join(f"left out: {c} (a task without done runs)\n" for c in left_out)
         return Built(figure=fig, incomplete=bool(left_out), notes=notes)
     assert compare_columns is not None
+    check_format(request, "--compare-columns", ("md", "csv"))
     text = improvement_table(
         spec, request.jobs, request.results, request.scale, compare_columns,
         "csv" if request.format == "csv" else "md",

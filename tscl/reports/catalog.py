@@ -113,8 +113,22 @@ def built_figure(figure: Figure, drawn: Any, scale: str, name: str) -> Built:
     )
 
 
+def check_format(request: Request, report: str, formats: Sequence[str]) -> None:
+    """A report that renders only `formats` refuses another `--format` (instead of printing
+    Markdown under a latex or csv request)."""
+    if request.format not in formats:
+        from tscl.errors import UsageError
+
+        raise UsageError(
+            f"{report} is rendered as {' or '.join(formats)}; --format {request.format} is not "
+            "available for it (tables take md, latex or csv)"
+        )
+
+
 def _sample_efficiency(request: Request) -> Built:
     from tscl.reports.efficiency import markdown, sample_efficiency
+
+    check_format(request, "sample-efficiency", ("md",))
 
     rows, missing = sample_efficiency(
         request.jobs, request.results, request.scale, request.threshold
