@@ -169,10 +169,28 @@ def test_probability_of_improvement_of_two_teachers_on_the_published_rows():
     (row,) = list(csv.DictReader(io.StringIO(text)))
     assert (row["x"], row["y"], row["tasks"]) == ("LP", "Uniform", "18")
     assert float(row["p_x_better"]) == pytest.approx(expected)
-    assert float(row["ci_low"]) <= expected <= float(row["ci_high"])
     if all(len(v) == 1 for v in (*lp.values(), *uniform.values())):
-        # one run per task: every resample is the sample itself
-        assert float(row["ci_low"]) == float(row["ci_high"]) == pytest.approx(expected)
+        # one run per task: nothing to resample, so no interval (not a collapsed one)
+        assert row["ci_low"] == row["ci_high"] == ""
+    else:
+        assert float(row["ci_low"]) <= expected <= float(row["ci_high"])
+
+
+def test_one_run_per_task_gives_no_interval_rather_than_a_collapsed_one():
+    """The version-3 store's learned teacher and uniform have one seed each (so far): the
+    stratified bootstrap resamples runs within tasks, so it has nothing to resample."""
+    result = subprocess.run(
+        [str(Path(sys.executable).parent / "tscl"), "report", "--table", "teacher-zoo",
+         "--results", "results/published", "--compare-columns", "Learned,Uniform"],
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    assert result.returncode in (0, 1), result.stderr
+    (line,) = [r for r in result.stdout.splitlines() if r.startswith("| Learned | Uniform |")]
+    runs = int(line.rstrip(" |").split(" | ")[-1])
+    if runs == 18:  # one run on each of the 18 tasks
+        assert "none: 1 run per task" in line
+    else:
+        assert "[" in line
 
 
 @needs_previous

@@ -7,7 +7,9 @@ teachers apart.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
+import math
 from collections.abc import Sequence
 from itertools import combinations
 from pathlib import Path
@@ -46,6 +48,10 @@ def split_columns(spec: TableSpec, text: str) -> list[str]:
     return names
 
 
+def _interval(found) -> tuple[float | str, float | str]:
+    return ("", "") if math.isnan(found.low) else (found.low, found.high)
+
+
 def improvement_table(
     spec: TableSpec,
     jobs: Sequence[PlannedJob],
@@ -70,6 +76,10 @@ def improvement_table(
                 rows.append((block, x, y, None, len(shared), runs_x, runs_y))
                 continue
             found = probability_of_improvement(sx, sy)
+            if all(len(sx[t]) == len(sy[t]) == 1 for t in shared):
+                # the bootstrap resamples runs within each task: with one each it has nothing
+                # to resample, and its interval would collapse onto the value
+                found = dataclasses.replace(found, low=float("nan"), high=float("nan"))
             rows.append((block, x, y, found, len(shared), runs_x, runs_y))
     if fmt == "csv":
         buffer = io.StringIO()
@@ -77,7 +87,7 @@ def improvement_table(
         writer.writerow(["table", "scale", "block", "x", "y", "p_x_better", "ci_low", "ci_high",
                          "tasks", "runs_x", "runs_y"])  # fmt: skip
         for block, x, y, found, tasks, rx, ry in rows:
-            values = ("", "", "") if found is None else (found.value, found.low, found.high)
+            values = ("", "", "") if found is None else (found.value, *_interval(found))
             writer.writerow([spec.name, scale, block, x, y, *values, tasks, rx, ry])
         return buffer.getvalue()
     blocks = spec.blocks[0][0] != ""
@@ -91,10 +101,12 @@ def improvement_table(
         "|" + "---|" * (8 if blocks else 7),
     ]  # fmt: skip
     for block, x, y, found, tasks, rx, ry in rows:
-        shown = (
-            ("no shared task", "") if found is None
-            else (f"{found.value:.2f}", f"[{found.low:.2f}, {found.high:.2f}]")
-        )  # fmt: skip
+        if found is None:
+            shown = ("no shared task", "")
+        elif math.isnan(found.low):
+            shown = (f"{found.value:.2f}", "none: 1 run per task")
+        else:
+            shown = (f"{found.value:.2f}", f"[{found.low:.2f}, {found.high:.2f}]")
         cells = [*([block] if blocks else []), x, y, *shown, str(tasks), str(rx), str(ry)]
         out.append("| " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
