@@ -10,7 +10,7 @@ thesis's fig:transferMethodLC) or the mean with a min-max band (fig:alphaLC).
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -94,19 +94,6 @@ CURVE_FIGURES: dict[str, CurveFigure] = {
         ),
     )
 }  # fmt: skip
-
-OTHER_FIGURES = {
-    "cnn-vs-mlp": ("fig:cnnvsmlp", "Single-task students: MLP vs CNN (final return, best seed)"),
-    "teacher-sampling": (
-        "fig:sampleProbability",
-        "Task sampling probabilities of one PPO teacher (PTR)",
-    ),
-    "value-shaping": (
-        "fig:valuaFunctionViz",
-        "Reward added by value-function shaping, per cell (reward vs both)",
-    ),
-}
-FIGURES = {**{k: (f.label, f.title) for k, f in CURVE_FIGURES.items()}, **OTHER_FIGURES}
 
 
 def job_curves(
@@ -290,32 +277,68 @@ def teacher_sampling(
     return fig, Drawn({"probabilities": list(labels)}, [])
 
 
+# (jobs, results, scale, selected) -> (the figure, what it drew)
+Draw = Callable[[Sequence[PlannedJob], Path, str, bool], tuple[plt.Figure, Drawn]]
+
+
+@dataclass(frozen=True)
+class FigureEntry:
+    """A figure of `tscl report --figure`: its label in the thesis, its title, its builder."""
+
+    label: str
+    title: str
+    draw: Draw
+
+
+def _curves(figure: CurveFigure) -> Draw:
+    return lambda jobs, results, scale, selected: curve_figure(figure, jobs, results, scale)
+
+
+def _teacher_sampling(jobs, results, scale, selected):
+    if selected:  # the user's jobs (`--only`): the best of them, whatever their teacher
+        chosen = [j for j in jobs if j.spec.teacher != "none"]
+        return teacher_sampling(jobs, results, scale, chosen, "The selected jobs")
+    return teacher_sampling(jobs, results, scale)
+
+
+def _value_shaping(jobs, results, scale, selected):
+    from tscl.reports.value_shaping import value_shaping  # loads models: imported when asked
+
+    return value_shaping(jobs, results, scale)
+
+
+# Every figure, in one place: adding one is one entry here (tscl/reports/catalog.py lists
+# them for `tscl report --list`).
+FIGURE_REGISTRY: dict[str, FigureEntry] = {
+    **{name: FigureEntry(f.label, f.title, _curves(f)) for name, f in CURVE_FIGURES.items()},
+    "cnn-vs-mlp": FigureEntry(
+        "fig:cnnvsmlp", "Single-task students: MLP vs CNN (final return, best seed)",
+        lambda jobs, results, scale, selected: cnn_vs_mlp(jobs, results, scale),
+    ),
+    "teacher-sampling": FigureEntry(
+        "fig:sampleProbability", "Task sampling probabilities of one PPO teacher (PTR)",
+        _teacher_sampling,
+    ),
+    "value-shaping": FigureEntry(
+        "fig:valuaFunctionViz", "Reward added by value-function shaping, per cell (reward vs both)",
+        _value_shaping,
+    ),
+}  # fmt: skip
+FIGURES = {name: (entry.label, entry.title) for name, entry in FIGURE_REGISTRY.items()}
+
+
 def make_figure(
     name: str, jobs: Sequence[PlannedJob], results: Path | str, scale: str, selected: bool = False
 ) -> tuple[plt.Figure, Drawn]:
     """The figure `name` from the done jobs of `scale`; one with nothing to draw says so on it.
     `selected`: `jobs` are the user's choice (`--only`): teacher-sampling draws the best of
     them, whatever their teacher, instead of the best PPO teacher (PTR, policy transfer)."""
-    results = Path(results)
-    if name in CURVE_FIGURES:
-        fig, drawn = curve_figure(CURVE_FIGURES[name], jobs, results, scale)
-    elif name == "cnn-vs-mlp":
-        fig, drawn = cnn_vs_mlp(jobs, results, scale)
-    elif name == "teacher-sampling":
-        if selected:
-            chosen = [j for j in jobs if j.spec.teacher != "none"]
-            fig, drawn = teacher_sampling(jobs, results, scale, chosen, "The selected jobs")
-        else:
-            fig, drawn = teacher_sampling(jobs, results, scale)
-    elif name == "value-shaping":
-        from tscl.reports.value_shaping import value_shaping
-
-        fig, drawn = value_shaping(jobs, results, scale)
-    else:
-        raise ValueError(f"unknown figure {name!r}; figures: {', '.join(FIGURES)}")
+    entry = FIGURE_REGISTRY.get(name)
+    if entry is None:
+        raise ValueError(f"unknown figure {name!r}; figures: {', '.join(FIGURE_REGISTRY)}")
+    fig, drawn = entry.draw(jobs, Path(results), scale, selected)
     if drawn.empty:
-        label, title = FIGURES[name]
-        fig.suptitle(f"{title} ({label})")
+        fig.suptitle(f"{entry.title} ({entry.label})")
         fig.text(0.5, 0.5, f"no data: no done job at scale {scale or 'none'}", ha="center",
                  va="center", fontsize=14, color="0.4")  # fmt: skip
     return fig, drawn
