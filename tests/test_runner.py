@@ -329,10 +329,9 @@ def test_the_final_evaluation_uses_each_evaluation_seeds_documented_seed():
     """Evaluation seed k of the final evaluation evaluates with
     int_seeds(spec.seed, "final-eval", k)[0] (docs/evaluation.md): recomputed here with
     `evaluate` directly, and the two seeds' episodes differ."""
-    from tscl.envs.suite import job_suite
     from tscl.rl.evaluate import evaluate
     from tscl.seeding import int_seeds
-    from tscl.spec import evaluation_tasks
+    from tscl.spec import evaluation_tasks, resolve
 
     spec = small_spec(teacher_steps=1, final_eval_seeds=2, eval_episodes=4, seed=5)
     state = curriculum.initial_state(spec)
@@ -343,7 +342,7 @@ def test_the_final_evaluation_uses_each_evaluation_seeds_documented_seed():
         (k, result)
         for k in range(2)
         for result in evaluate(
-            state.student.model, job_suite(spec), evaluation_tasks(spec), 4,
+            state.student.model, resolve(spec).suite, evaluation_tasks(spec), 4,
             int_seeds(5, "final-eval", k, count=1)[0],
         )
     ]  # fmt: skip
@@ -427,17 +426,16 @@ def test_a_cmdp_step_is_its_documented_parts_with_their_documented_seeds(teacher
     the Training's advantages (positive or absolute), learnability the success rates."""
     from contextlib import closing
 
-    from tscl.envs.suite import job_suite
     from tscl.rl.evaluate import evaluate
     from tscl.rl.student import make_student, train
     from tscl.seeding import int_seeds, numpy_generator, torch_generator
-    from tscl.spec import evaluation_tasks, teacher_tasks
+    from tscl.spec import evaluation_tasks, resolve, teacher_tasks
     from tscl.teachers.base import Training
 
     spec = small_spec(teacher=teacher, teacher_params=params, tasks=("Empty-5x5", "DoorKey-5x5"),
                       eval_episodes=3, seed=11, teacher_steps=2)  # fmt: skip
     state, by_hand = curriculum.initial_state(spec), curriculum.initial_state(spec)
-    suite, tasks = job_suite(spec), teacher_tasks(spec)
+    suite, tasks = resolve(spec).suite, teacher_tasks(spec)
     by_hand.student = make_student(suite, spec.student, torch_generator(11, "student-init"))
     for t in range(2):
         record = curriculum.step(state, spec)

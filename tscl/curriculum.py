@@ -26,13 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
-from tscl.envs.suite import get_suite, job_suite
+from tscl.envs.suite import get_suite
 from tscl.rl.eval_shards import EvalPool
 from tscl.rl.evaluate import TaskEval, evaluate
 from tscl.rl.networks import ActorCritic
 from tscl.rl.student import Student, TrainStats, make_student, suite_student_config, train
 from tscl.seeding import int_seeds, numpy_generator, torch_generator
-from tscl.spec import JobSpec, evaluation_tasks, teacher_tasks
+from tscl.spec import JobSpec, resolve
 from tscl.teachers import Teacher, make_teacher
 from tscl.teachers.base import Choice, History, Training, teacher_diagnostics
 from tscl.teachers.pca import flat_weights
@@ -85,9 +85,9 @@ class StepRecord:
 def initial_state(spec: JobSpec, folder: Path | None = None) -> JobState:
     """The state before the first CMDP step. `folder`: where the job keeps files it derives
     from its spec (the PCA basis, tscl/teachers/pca.py); None keeps them in memory only."""
-    suite = job_suite(spec)
-    student = make_student(suite, spec.student, torch_generator(spec.seed, "student-init"))
-    teacher = make_teacher(spec, teacher_tasks(spec), folder)
+    job = resolve(spec)
+    student = make_student(job.suite, spec.student, torch_generator(spec.seed, "student-init"))
+    teacher = make_teacher(spec, job.teacher_tasks, folder)
     return JobState(0, student, teacher)
 
 
@@ -129,10 +129,11 @@ def step(
     pool: processes to spread the evaluation over (tscl/rl/eval_shards.py); the rows are the
     same with any pool.
     """
-    suite = job_suite(spec)
+    job = resolve(spec)
+    suite = job.suite
     t = state.step
     choice = state.teacher.choose(state.history(), numpy_generator(spec.seed, "teacher", t))
-    tasks = teacher_tasks(spec)
+    tasks = job.teacher_tasks
     _check_choice(spec, choice, len(tasks))
     task = tasks[choice.task_index]
     if spec.transfer == "reward" and state.chosen and choice.task_index != state.chosen[-1]:
@@ -158,7 +159,7 @@ def step(
     successes = np.full(len(tasks), np.nan)
     reward = float("nan")
     if is_evaluated(spec, t):
-        evaluated = tuple(eval_tasks) if eval_tasks else evaluation_tasks(spec)
+        evaluated = tuple(eval_tasks) if eval_tasks else job.evaluation_tasks
         evals = evaluate(
             state.student.model, suite, evaluated, spec.eval_episodes, eval_seed(spec, t), pool=pool
         )
@@ -209,13 +210,13 @@ def final_evaluation(
 ) -> list[tuple[int, TaskEval]]:
     """Thesis "Generality of Agents": the final student on every task, `final_eval_seeds`
     evaluation seeds (0, 1, ...) x `eval_episodes` episodes each."""
-    suite = job_suite(spec)
+    job = resolve(spec)
     results = []
     for k in range(spec.final_eval_seeds):
         seed = int_seeds(spec.seed, "final-eval", k, count=1)[0]
         model = state.student.model
         for result in evaluate(
-            model, suite, evaluation_tasks(spec), spec.eval_episodes, seed, pool=pool
+            model, job.suite, job.evaluation_tasks, spec.eval_episodes, seed, pool=pool
         ):
             results.append((k, result))
     return results
@@ -328,7 +329,7 @@ def final_models(state: JobState) -> dict:
 def load_final_models(spec: JobSpec, saved: dict) -> tuple[ActorCritic, ActorCritic | None]:
     """(final student, v_prev or None) from `final_models` output (tscl.store.JobStore.load_final
     gives it for stores of any version)."""
-    suite = job_suite(spec)
+    suite = resolve(spec).suite
     student = make_student(suite, spec.student, torch_generator(spec.seed, "student-init")).model
     student.load_state_dict(saved["student"])
     previous = None

@@ -9,6 +9,7 @@ declare the same job share it, and it runs once).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 from collections.abc import Sequence
@@ -17,7 +18,7 @@ from functools import cached_property
 from typing import Any
 
 from tscl import ALGORITHM_VERSION
-from tscl.envs.suite import backends_give_same_results, get_suite
+from tscl.envs.suite import Suite, backends_give_same_results, get_suite
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
 
 # The keys of a job that are its axes in reports and `--only` (teachers and observations are
@@ -235,9 +236,28 @@ class PlannedJob:
 
 def teacher_tasks(spec: JobSpec) -> tuple[str, ...]:
     """The tasks the teacher of `spec` chooses among (its action i is the i-th)."""
-    return spec.tasks or get_suite(spec.suite, spec.backend).tasks
+    return resolve(spec).teacher_tasks
 
 
 def evaluation_tasks(spec: JobSpec) -> tuple[str, ...]:
     """The tasks `spec` evaluates its student on (the teacher's, unless `eval_tasks` says)."""
-    return spec.eval_tasks or teacher_tasks(spec)
+    return resolve(spec).evaluation_tasks
+
+
+@dataclass(frozen=True)
+class ResolvedJob:
+    """A job's spec with what it refers to looked up once: its suite object (backend and
+    episode limit applied), the tasks its teacher chooses among and the tasks it evaluates."""
+
+    spec: JobSpec
+    suite: Suite
+    teacher_tasks: tuple[str, ...]
+    evaluation_tasks: tuple[str, ...]
+
+
+@functools.lru_cache(maxsize=256)
+def resolve(spec: JobSpec) -> ResolvedJob:
+    """The resolved job of `spec` (cached: every CMDP step of a job asks for it)."""
+    suite = get_suite(spec.suite, spec.backend, spec.episode_limit)
+    tasks = spec.tasks or suite.tasks
+    return ResolvedJob(spec, suite, tuple(tasks), tuple(spec.eval_tasks or tasks))

@@ -172,11 +172,6 @@ def get_suite(name: str, backend: str = "", episode_limit: int = 0) -> Suite:
     return _CACHE[key]
 
 
-def job_suite(spec: Any) -> Suite:
-    """The suite a job (a tscl.spec.JobSpec) runs on."""
-    return get_suite(spec.suite, spec.backend, spec.episode_limit)
-
-
 def check_task(suite: Suite, task: str) -> int:
     """The index of `task` in `suite`; an unknown name raises ValueError listing the valid ones."""
     try:

@@ -23,10 +23,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from tscl.envs.suite import job_suite
 from tscl.rl.student import make_student, train
 from tscl.seeding import int_seeds, numpy_generator, torch_generator
-from tscl.spec import JobSpec, teacher_tasks
+from tscl.spec import JobSpec, resolve
 
 
 def flat_weights(model: torch.nn.Module) -> np.ndarray:
@@ -56,8 +55,8 @@ def fit_pca(snapshots: np.ndarray, components: int) -> PCABasis:
 
 def weight_dataset(spec: JobSpec) -> np.ndarray:
     """(pca_rounds * num_tasks, D) student weights at different tasks and training stages."""
-    suite = job_suite(spec)
-    tasks = teacher_tasks(spec)  # the weights of students trained on the teacher's tasks
+    job = resolve(spec)
+    suite, tasks = job.suite, job.teacher_tasks  # students trained on the teacher's tasks
     student = make_student(suite, spec.student, torch_generator(spec.seed, "pca-dataset", "init"))
     actors = spec.student.number_of_actors
     rollout = spec.student.unroll_length * actors
