@@ -22,7 +22,7 @@ from tscl.interrupt import Interrupted, stop_on_signals
 from tscl.terminal import print_table
 
 if TYPE_CHECKING:  # the reports import matplotlib: only the commands that need them do
-    from tscl.reports.catalog import Built, Report, Request
+    from tscl.reports.catalog import Report, Request
 
 app = typer.Typer(
     help="Teacher-student curriculum learning: declare experiments as TOML grids, run them as "
@@ -741,7 +741,7 @@ def report(
       tscl report --table gridworld-best --results results/published/previous \\
           --algorithm-version 2
     """
-    from tscl.reports.catalog import REPORTS
+    from tscl.reports.catalog import REPORTS, comparison_report, experiment_report, power_report
 
     if list_reports or (
         table is None and figure is None and not all_reports and experiment is None
@@ -762,11 +762,11 @@ def report(
             request = _selected(request, only, figure)
         built = None
         if power:
-            built = _power_report(request, table)
+            built = power_report(request, table)
         elif compare_columns is not None or profile:
-            built = _run_comparison(request, table, experiment, compare_columns, profile, out)
+            built = comparison_report(request, table, experiment, compare_columns, profile, out)
         elif experiment is not None:
-            built = _experiment_report(request, experiment, figure)
+            built = experiment_report(request, experiment, figure)
         elif all_reports:
             from tscl.reports.index import write_all
 
@@ -853,75 +853,6 @@ def _selected(request: Request, only: list[str], figure: str | None) -> Request:
             "teacher=lp --only seed=2); a table shows every job its cells declare"
         )
     return replace(request, jobs=tuple(select(request.jobs, only)), selected=True)
-
-
-def _power_report(request: Request, table: str | None) -> Built:
-    from tscl.reports.catalog import Built, check_format
-    from tscl.reports.power import markdown, power_rows
-    from tscl.reports.tables import TABLES
-
-    check_format(request, "--power", ("md",))
-    if table not in TABLES:
-        raise UsageError(f"--power needs --table, one of {', '.join(TABLES)}")
-    spec = TABLES[table]
-    rows = power_rows(spec, request.jobs, request.results, request.scale)
-    short = [r for r in rows if r.seeds is not None and r.seeds > r.seeds_declared]
-    notes = (
-        f"{len(short)} of {len(rows)} column pairs need more seeds than declared\n" if short else ""
-    )
-    return Built(text=markdown(spec, request.scale, rows), notes=notes)
-
-
-def _run_comparison(
-    request: Request,
-    table: str | None,
-    experiment: str | None,
-    compare_columns: str | None,
-    profile: bool,
-    out: Path | None,
-) -> Built:
-    """--compare-columns (a probability-of-improvement table) or --profile (a figure) of a
-    thesis table or an experiment's table."""
-    from tscl.reports.catalog import Built, check_format
-    from tscl.reports.comparisons import improvement_table, profile_figure
-    from tscl.reports.tables import TABLES
-
-    if compare_columns is not None and profile:
-        raise UsageError("--compare-columns and --profile: one at a time")
-    if experiment is not None:
-        from tscl.reports.experiment import experiment_table
-
-        spec = experiment_table(request.jobs, experiment)
-    elif table in TABLES:
-        spec = TABLES[table]
-    else:
-        option = "--profile" if profile else "--compare-columns"
-        raise UsageError(f"{option} needs --table (one of {', '.join(TABLES)}) or --experiment")
-    if profile:
-        if out is None:
-            raise UsageError("--profile needs --out FILE (written as .png and .pdf)")
-        fig, left_out = profile_figure(spec, request.jobs, request.results, request.scale)
-        notes = "".join(f"left out: {c} (a task without done runs)\n" for c in left_out)
-        return Built(figure=fig, incomplete=bool(left_out), notes=notes)
-    assert compare_columns is not None
-    check_format(request, "--compare-columns", ("md", "csv"))
-    text = improvement_table(
-        spec, request.jobs, request.results, request.scale, compare_columns,
-        "csv" if request.format == "csv" else "md",
-    )  # fmt: skip
-    return Built(text=text)
-
-
-def _experiment_report(request: Request, experiment: str, figure: str | None) -> Built:
-    """`--experiment NAME`: its table, or with --figure its figure."""
-    from tscl.reports.catalog import build_store_table, built_figure
-    from tscl.reports.experiment import experiment_figure, experiment_table
-
-    spec = experiment_table(request.jobs, experiment)
-    if figure is None:
-        return build_store_table(spec, request)
-    drawn = experiment_figure(figure, request.jobs, experiment, request.results, request.scale)
-    return built_figure(*drawn, request.scale, figure)
 
 
 @app.command()

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from tscl.errors import UsageError
 from tscl.spec import PlannedJob
 
 if TYPE_CHECKING:
@@ -117,8 +118,6 @@ def check_format(request: Request, report: str, formats: Sequence[str]) -> None:
     """A report that renders only `formats` refuses another `--format` (instead of printing
     Markdown under a latex or csv request)."""
     if request.format not in formats:
-        from tscl.errors import UsageError
-
         raise UsageError(
             f"{report} is rendered as {' or '.join(formats)}; --format {request.format} is not "
             "available for it (tables take md, latex or csv)"
@@ -136,6 +135,76 @@ def _sample_efficiency(request: Request) -> Built:
     return Built(
         text=markdown(rows, missing, request.scale, request.threshold), incomplete=bool(missing)
     )
+
+
+# ---------------------------------------------------------------- reports beside the catalog's
+
+
+def power_report(request: Request, table: str | None) -> Built:
+    """`--power`: the seeds per column a t-test needs for each pair of neighbouring columns."""
+    from tscl.reports.power import markdown, power_rows
+    from tscl.reports.tables import TABLES
+
+    check_format(request, "--power", ("md",))
+    if table not in TABLES:
+        raise UsageError(f"--power needs --table, one of {', '.join(TABLES)}")
+    spec = TABLES[table]
+    rows = power_rows(spec, request.jobs, request.results, request.scale)
+    short = [r for r in rows if r.seeds is not None and r.seeds > r.seeds_declared]
+    notes = (
+        f"{len(short)} of {len(rows)} column pairs need more seeds than declared\n" if short else ""
+    )
+    return Built(text=markdown(spec, request.scale, rows), notes=notes)
+
+
+def comparison_report(
+    request: Request,
+    table: str | None,
+    experiment: str | None,
+    compare_columns: str | None,
+    profile: bool,
+    out: Path | None,
+) -> Built:
+    """--compare-columns (a probability-of-improvement table) or --profile (a figure) of a
+    thesis table or an experiment's table."""
+    from tscl.reports.comparisons import improvement_table, profile_figure
+    from tscl.reports.tables import TABLES
+
+    if compare_columns is not None and profile:
+        raise UsageError("--compare-columns and --profile: one at a time")
+    if experiment is not None:
+        from tscl.reports.experiment import experiment_table
+
+        spec = experiment_table(request.jobs, experiment)
+    elif table in TABLES:
+        spec = TABLES[table]
+    else:
+        option = "--profile" if profile else "--compare-columns"
+        raise UsageError(f"{option} needs --table (one of {', '.join(TABLES)}) or --experiment")
+    if profile:
+        if out is None:
+            raise UsageError("--profile needs --out FILE (written as .png and .pdf)")
+        fig, left_out = profile_figure(spec, request.jobs, request.results, request.scale)
+        notes = "".join(f"left out: {c} (a task without done runs)\n" for c in left_out)
+        return Built(figure=fig, incomplete=bool(left_out), notes=notes)
+    assert compare_columns is not None
+    check_format(request, "--compare-columns", ("md", "csv"))
+    text = improvement_table(
+        spec, request.jobs, request.results, request.scale, compare_columns,
+        "csv" if request.format == "csv" else "md",
+    )  # fmt: skip
+    return Built(text=text)
+
+
+def experiment_report(request: Request, experiment: str, figure: str | None) -> Built:
+    """`--experiment NAME`: its table, or with --figure its figure."""
+    from tscl.reports.experiment import experiment_figure, experiment_table
+
+    spec = experiment_table(request.jobs, experiment)
+    if figure is None:
+        return build_store_table(spec, request)
+    drawn = experiment_figure(figure, request.jobs, experiment, request.results, request.scale)
+    return built_figure(*drawn, request.scale, figure)
 
 
 def _reports() -> dict[tuple[str, str], Report]:
