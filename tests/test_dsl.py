@@ -28,14 +28,14 @@ def test_lists_are_axes_and_the_grid_is_their_product_in_document_order():
         [experiment.a]
         task = ["Empty-5x5", "DoorKey-5x5"]
         seed = [1, 2, 3]
-        alpha = 0.3
+        eval_episodes = 7
         """
     )
     assert axes(jobs, "task", "seed") == [
         ("Empty-5x5", 1), ("Empty-5x5", 2), ("Empty-5x5", 3),
         ("DoorKey-5x5", 1), ("DoorKey-5x5", 2), ("DoorKey-5x5", 3),
     ]  # fmt: skip
-    assert {j.spec.alpha for j in jobs} == {0.3}
+    assert {j.spec.eval_episodes for j in jobs} == {7}
     assert all(j.experiments == ("a",) for j in jobs)
 
 
@@ -98,10 +98,15 @@ def test_layers_defaults_experiment_then_scale_win_in_that_order():
     teacher_steps = 3
     eval_episodes = 2
     [experiment.a]
+    teacher = "ppo"
     alpha = 0.1
     """
     (job,) = jobs_of(text, "quick")
-    assert (job.spec.alpha, job.spec.eval_episodes, job.spec.teacher_steps) == (0.1, 2, 3)
+    assert (
+        job.spec.teacher_parameter("alpha"),
+        job.spec.eval_episodes,
+        job.spec.teacher_steps,
+    ) == (0.1, 2, 3)
     assert job.spec.scale == "quick"
     (thesis,) = jobs_of(text, "thesis")
     assert thesis.spec.scale == "thesis" and thesis.spec.teacher_steps == 1000
@@ -205,10 +210,9 @@ def test_the_ends_of_every_checked_range_are_accepted():
     (job,) = jobs_of(
         """
         [experiment.a]
-        teacher = "lp"
+        teacher = "ppo"
         alpha = 0.0
         fast_alpha = 1.0
-        epsilon = 0
         final_eval_seeds = 0
         episode_limit = 0
         student.micro_batch = 0
@@ -219,11 +223,15 @@ def test_the_ends_of_every_checked_range_are_accepted():
         """
     )
     spec = job.spec
-    assert (spec.alpha, spec.fast_alpha, spec.epsilon, spec.final_eval_seeds) == (0, 1, 0, 0)
+    assert (spec.teacher_parameter("alpha"), spec.teacher_parameter("fast_alpha")) == (0, 1)
+    assert spec.final_eval_seeds == 0
     assert (spec.episode_limit, spec.student.micro_batch, spec.student.discount) == (0, 0, 1.0)
     assert spec.student.learning_rate == 1e-9
     assert spec.student.normalize_advantage is False
     assert spec.teacher_ppo.linear_learning_rate_schedule is True
+    for epsilon in (0, 1):
+        (lp,) = jobs_of(f'[experiment.a]\nteacher = "lp"\nepsilon = {epsilon}\n')
+        assert lp.spec.teacher_parameter("epsilon") == epsilon
 
 
 def test_task_lists_of_the_suite_are_kept_in_order():
@@ -238,7 +246,8 @@ def test_task_lists_of_the_suite_are_kept_in_order():
     )
     assert job.spec.tasks == ("DoorKey-5x5", "Empty-5x5", "FourRooms")
     assert job.spec.eval_tasks == ("FourRooms", "Empty-5x5", "DoorKey-5x5", "Empty-6x6")
-    assert job.spec.sequence == ("Empty-5x5", "DoorKey-5x5", "Empty-5x5")  # repeats allowed
+    # repeats allowed
+    assert job.spec.teacher_parameter("sequence") == ("Empty-5x5", "DoorKey-5x5", "Empty-5x5")
 
 
 def test_one_sample_per_minibatch_is_the_largest_number_of_minibatches_accepted():
@@ -253,9 +262,9 @@ def test_one_sample_per_minibatch_is_the_largest_number_of_minibatches_accepted(
 def test_an_integer_where_a_number_is_expected_is_the_same_job_as_its_float():
     """`alpha = 1` and `alpha = 1.0` mean the same: the value is stored as a float, so the
     job id (a hash of the spec's JSON, where 1 and 1.0 differ) is the same."""
-    (written_int,) = jobs_of('[experiment.a]\nteacher = "uniform"\nalpha = 1\n')
-    (written_float,) = jobs_of('[experiment.a]\nteacher = "uniform"\nalpha = 1.0\n')
-    assert type(written_int.spec.alpha) is float
+    (written_int,) = jobs_of('[experiment.a]\nteacher = "ppo"\nalpha = 1\n')
+    (written_float,) = jobs_of('[experiment.a]\nteacher = "ppo"\nalpha = 1.0\n')
+    assert type(written_int.spec.teacher_parameter("alpha")) is float
     assert written_int.job_id == written_float.job_id
 
 

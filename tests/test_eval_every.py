@@ -19,9 +19,11 @@ from tscl.teachers.base import History
 TWO_TASKS = ("Empty-5x5", "DoorKey-5x5")
 
 
-def spec_for(teacher: str, **changes) -> JobSpec:
+def spec_for(teacher: str, teacher_params=None, **changes) -> JobSpec:
+    if teacher_params is None:
+        teacher_params = {"sequence": TWO_TASKS, "switch_every": 1} if teacher == "sequence" else {}
     spec = JobSpec(
-        teacher=teacher, tasks=TWO_TASKS, task="Empty-5x5", sequence=TWO_TASKS, switch_every=1,
+        teacher=teacher, tasks=TWO_TASKS, task="Empty-5x5", teacher_params=teacher_params,
         eval_every=2, teacher_steps=5, student_steps=16, eval_episodes=1, final_eval_seeds=0,
         scale="test", student=StudentConfig(number_of_actors=2, unroll_length=8, hidden_sizes=(8,)),
     )  # fmt: skip
@@ -64,7 +66,7 @@ NAN = [math.nan, math.nan]
     ],
 )
 def test_heuristics_skip_the_unevaluated_rows(teacher, changes, expected):
-    t = make_teacher(spec_for(teacher, **changes), TWO_TASKS)
+    t = make_teacher(spec_for(teacher, changes), TWO_TASKS)
     history = History((0, 1, 0), np.array([[0.1, 0.2], NAN, [0.4, 0.1]]))
     choice = t.choose(history, np.random.default_rng(0))
     np.testing.assert_allclose(choice.observation, expected, atol=1e-12)
@@ -72,7 +74,7 @@ def test_heuristics_skip_the_unevaluated_rows(teacher, changes, expected):
 
 
 def test_thompson_draws_only_progress_between_evaluated_rows():
-    t = make_teacher(spec_for("thompson", buffer_size=10), TWO_TASKS)
+    t = make_teacher(spec_for("thompson", {"buffer_size": 10}), TWO_TASKS)
     # one progress value per task (+0.3, -0.1) whatever NaN rows lie between
     history = History((0, 1, 0, 1), np.array([[0.1, 0.2], NAN, NAN, [0.4, 0.1]]))
     for seed in range(20):

@@ -82,7 +82,11 @@ def test_alpha_curves_average_the_seeds(store):
     root, jobs = store
     fig, drawn = make_figure("alpha-learning-curves", jobs, root, "syn")
     assert drawn.series["EMA"] == ["0.1", "0.5"]
-    seeds = [j for j in jobs if j.spec.observation == "ema" and j.spec.alpha == 0.1]
+    seeds = [
+        j
+        for j in jobs
+        if j.spec.observation == "ema" and dict(j.spec.teacher_params).get("alpha") == 0.1
+    ]
     assert sorted(j.spec.seed for j in seeds) == [1, 2]
     # the total over the 18 tasks, per seed; the line is their mean, the band their min and max
     totals = np.array([[18 * synthetic_value(jobs, j, t) for t in range(3)] for j in seeds])

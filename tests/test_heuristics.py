@@ -1,7 +1,5 @@
 """Heuristic teachers on hand-made histories."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -12,8 +10,8 @@ from tscl.teachers.base import History
 TASKS = ("Empty-5x5", "Empty-6x6", "DoorKey-5x5", "FourRooms")
 
 
-def teacher(name, **changes):
-    return make_teacher(dataclasses.replace(JobSpec(teacher=name), **changes), TASKS)
+def teacher(name, **params):
+    return make_teacher(JobSpec(teacher=name, teacher_params=params), TASKS)
 
 
 def history(rows, chosen=None):
@@ -120,9 +118,7 @@ def test_sequence_switches_by_steps_or_by_threshold_and_stays_on_the_last(rule, 
 
 
 def test_a_sequence_teacher_without_a_sequence_says_what_it_needs():
-    with pytest.raises(
-        ValueError, match="teacher 'sequence' needs a non-empty `sequence` of tasks"
-    ):
+    with pytest.raises(ValueError, match="teacher 'sequence' needs a non-empty list of tasks"):
         teacher("sequence", sequence=())
 
 
@@ -147,10 +143,8 @@ def test_sequence_threshold_looks_at_the_current_task_after_an_evaluated_step_on
 
 def test_teachers_that_see_nothing_store_an_empty_observation():
     for name in ("uniform", "none", "sequence"):
-        changes = {"task": "Empty-5x5"} if name == "none" else {}
-        if name == "sequence":
-            changes = {"sequence": ("Empty-5x5",)}
-        choice = teacher(name, **changes).choose(history([]), np.random.default_rng(0))
+        params = {"sequence": ("Empty-5x5",)} if name == "sequence" else {}
+        choice = teacher(name, **params).choose(history([]), np.random.default_rng(0))
         assert choice.observation.shape == (0,), name
 
 
@@ -197,5 +191,5 @@ def test_sequence_walks_a_longer_list_giving_each_task_its_full_turn():
 
 
 def test_sequence_without_tasks_is_refused():
-    with pytest.raises(ValueError, match="needs a non-empty `sequence`"):
+    with pytest.raises(ValueError, match="needs a non-empty list of tasks"):
         teacher("sequence", sequence=())

@@ -23,7 +23,7 @@ experiments = st.fixed_dictionaries(
     {
         "task": st.lists(st.sampled_from(TASKS), min_size=1, max_size=3, unique=True),
         "seed": st.lists(st.integers(0, 10**6), min_size=1, max_size=3, unique=True),
-        "alpha": st.sampled_from([0.1, 0.5, 0.9]),
+        "eval_every": st.sampled_from([1, 2, 5]),
         "student": st.fixed_dictionaries(
             {
                 "learning_rate": st.lists(

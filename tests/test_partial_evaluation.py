@@ -23,7 +23,7 @@ READS_RETURNS = [
     ("lp", {}),
     ("window", {}),
     ("thompson", {}),
-    ("sequence", {"sequence": TASKS, "switch_rule": "threshold"}),
+    ("sequence", {"teacher_params": {"sequence": TASKS, "switch_rule": "threshold"}}),
     ("ppo", {"observation": "ptr"}),
     ("ppo", {"observation": "rh"}),
     ("ppo", {"observation": "fs-ema"}),

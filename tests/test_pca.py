@@ -23,12 +23,12 @@ def test_fit_recovers_the_directions_of_largest_variance():
 
 
 SMALL = StudentConfig(number_of_actors=2, unroll_length=16, hidden_sizes=(8,))
-SPEC = JobSpec(teacher="ppo", observation="pca", pca_components=4, pca_rounds=2, student=SMALL, teacher_steps=2, student_steps=32, eval_episodes=1, final_eval_seeds=0, scale="test")  # fmt: skip
+SPEC = JobSpec(teacher="ppo", observation="pca", teacher_params={"pca_components": 4, "pca_rounds": 2}, student=SMALL, teacher_steps=2, student_steps=32, eval_episodes=1, final_eval_seeds=0, scale="test")  # fmt: skip
 
 
 def test_the_dataset_holds_weights_at_every_task_and_stage_and_is_deterministic(tmp_path):
     data = weight_dataset(SPEC)
-    state = curriculum.initial_state(dataclasses.replace(SPEC, teacher="none"))
+    state = curriculum.initial_state(dataclasses.replace(SPEC, teacher="none", teacher_params=()))
     assert data.shape == (2 * 18, flat_weights(state.student.model).size)
     assert len(np.unique(data.round(12), axis=0)) == 36  # every snapshot differs
     np.testing.assert_array_equal(data, weight_dataset(SPEC))

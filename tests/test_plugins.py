@@ -266,9 +266,18 @@ def test_a_parameter_of_the_wrong_type_is_an_error_and_a_default_written_out_is_
     assert omitted.spec.teacher_params == (("index", 0),)  # the default, recorded in the id
 
 
-def test_a_built_in_teacher_refuses_its_own_key_in_teacher_params():
-    with pytest.raises(DSLError, match="not for 'lp', which takes 'epsilon' as a key of the"):
-        expand(Document.parse(grid("lp", "teacher_params = {epsilon = 0.1}")))
+def test_a_built_in_teachers_parameter_has_one_meaning_in_each_spelling():
+    """`epsilon = 0.1` (the alias), `teacher_params = {epsilon = 0.1}` and the teacher's own
+    table `[experiment.NAME.teacher_params.lp]` are one job, with the id it always had."""
+    spellings = [
+        "epsilon = 0.1",
+        "teacher_params = {epsilon = 0.1}",
+        "[experiment.mine.teacher_params.lp]\nepsilon = 0.1",
+    ]
+    jobs = [expand(Document.parse(grid("lp", text)))[0] for text in spellings]
+    assert {job.job_id for job in jobs} == {jobs[0].job_id}
+    assert jobs[0].spec.teacher_params == (("epsilon", 0.1),)
+    assert '"epsilon":0.1' in jobs[0].spec.identity_json()  # the published layout
 
 
 def test_a_teacher_is_updated_with_the_steps_training_returns_and_reward(plugin):
@@ -374,21 +383,17 @@ def test_an_installed_package_names_its_teacher_through_an_entry_point(plugin):
     )
 
 
-def test_a_built_in_teacher_whose_constructor_breaks_the_convention_is_a_clear_type_error(
+def test_a_built_in_teacher_whose_constructor_breaks_the_convention_is_a_clear_error(
     plugin, monkeypatch
 ):
-    # A built-in teacher reads its parameters from the spec's keys by name: a developer who
-    # adds one with a parameter that is no key, or without `tasks` first, is told so.
-    from tscl.spec import JobSpec
+    # A built-in teacher takes its parameters from teacher_params, defaults filled in: a
+    # developer who adds one with a parameter without a default, or without `tasks` first, is
+    # told so when a file names it.
     from tscl.teachers import registry
 
-    monkeypatch.setitem(registry.TEACHERS, "uniform", "my_teachers:Needs")
-    with pytest.raises(TypeError) as error:
-        registry.make_teacher(JobSpec(teacher="uniform"), ("Empty-5x5",))
-    assert str(error.value) == (
-        "Needs takes 'width', which is neither a key of the job's spec nor one of ('pca_basis',)"
-    )
-    monkeypatch.setitem(registry.TEACHERS, "uniform", "my_teachers:NoTasks")
-    with pytest.raises(TypeError) as error:
-        registry.make_teacher(JobSpec(teacher="uniform"), ("Empty-5x5",))
-    assert str(error.value) == "NoTasks's first constructor parameter must be `tasks`"
+    monkeypatch.setitem(registry.TEACHERS, "lp", "my_teachers:Needs")
+    with pytest.raises(DSLError, match=r"teacher 'lp' needs teacher_params width \(no default\)"):
+        expand(Document.parse(grid("lp")))
+    monkeypatch.setitem(registry.TEACHERS, "lp", "my_teachers:NoTasks")
+    with pytest.raises(DSLError, match="the constructor's first parameter must be `tasks`"):
+        expand(Document.parse(grid("lp")))

@@ -205,9 +205,11 @@ def test_a_busy_job_is_not_run_twice(tmp_path):
         {"teacher": "thompson", "transfer": "reward"},
         {
             "teacher": "sequence",
-            "sequence": ("Empty-5x5", "DoorKey-5x5"),
-            "switch_rule": "threshold",
-            "switch_threshold": 0.0,
+            "teacher_params": {
+                "sequence": ("Empty-5x5", "DoorKey-5x5"),
+                "switch_rule": "threshold",
+                "switch_threshold": 0.0,
+            },
         },
     ],
     ids=[

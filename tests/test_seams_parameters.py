@@ -1,7 +1,7 @@
 """Every job parameter reaches every consumer that must see it (docs/testing.md, "Seams").
 
-`FIELDS` places each key of a JobSpec (dotted for the student and teacher_ppo tables) with the
-consumers that must see it. For each key the test changes it, in a context where it matters,
+`FIELDS` places each key of a JobSpec (dotted for the student and teacher_ppo tables, and for
+each thesis teacher's parameters in teacher_params) with the consumers that must see it. For each key the test changes it, in a context where it matters,
 and checks every consumer:
 
 - `id`: the job id changes (the store never mistakes the changed job for the old one);
@@ -41,7 +41,7 @@ from tscl.dsl import parameter_names
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
 from tscl.rl.eval_shards import EvalPool
 from tscl.simulated_student import TASKS, SimulatedStudent, simulate
-from tscl.spec import JobSpec, teacher_tasks
+from tscl.spec import TOP_LEVEL_TEACHER_KEYS, JobSpec, teacher_tasks
 
 pytestmark = pytest.mark.xdist_group("seams_parameters")  # one evaluation pool for the module
 
@@ -61,6 +61,7 @@ BASE = JobSpec(
     teacher_ppo=TeacherPPOConfig(unroll_length=2, hidden_sizes=(8,)),
 )
 PPO = {"teacher": "ppo"}
+SEQUENCE = {"sequence": ("Empty-5x5", "Empty-6x6"), "switch_every": 2}
 SIMULATED_STEPS = 24  # CMDP steps of a teacher on the simulated student
 
 
@@ -110,30 +111,37 @@ FIELDS: dict[str, Field] = {
     "tasks": placed(("Empty-5x5", "Empty-6x6", "Empty-8x8"), *TEACHER_PARAMETER, "cost"),
     # evaluated, not chosen: the job's rows and cost change, the teacher's choices cannot
     "eval_tasks": placed(("Empty-5x5", "Empty-6x6", "DoorKey-5x5"), *STUDENT_RUNS, "cost"),
-    "alpha": placed(0.9, *TEACHER_PARAMETER, context={**PPO, "observation": "ema"}),
-    "fast_alpha": placed(0.9, *TEACHER_PARAMETER, context={**PPO, "observation": "fs-ema"}),
-    "slow_alpha": placed(0.9, *TEACHER_PARAMETER, context={**PPO, "observation": "fs-ema"}),
-    "pca_components": placed(3, *TEACHER_PARAMETER,
-                             context={**PPO, "observation": "pca", "pca_rounds": 3}),
-    "pca_rounds": placed(4, *TEACHER_PARAMETER,
-                         context={**PPO, "observation": "pca", "pca_components": 2,
-                                  "pca_rounds": 3}),
-    "window": placed(2, *TEACHER_PARAMETER, context={"teacher": "window"}),
-    "buffer_size": placed(1, *TEACHER_PARAMETER, context={"teacher": "thompson"}),
-    "epsilon": placed(0.5, *TEACHER_PARAMETER),
-    "sequence": placed(("Empty-6x6", "Empty-5x5"), *TEACHER_PARAMETER,
-                       context={"teacher": "sequence", "sequence": ("Empty-5x5", "Empty-6x6"),
-                                "switch_every": 2}),
-    "switch_rule": placed("threshold", *TEACHER_PARAMETER,
-                          context={"teacher": "sequence", "sequence": ("Empty-5x5", "Empty-6x6"),
-                                   "switch_every": 2, "switch_threshold": 0.01}),
-    "switch_every": placed(1, *TEACHER_PARAMETER,
-                           context={"teacher": "sequence", "sequence": ("Empty-5x5", "Empty-6x6"),
-                                    "switch_every": 2}),
-    "switch_threshold": placed(0.9, *TEACHER_PARAMETER,
-                               context={"teacher": "sequence", "switch_rule": "threshold",
-                                        "sequence": ("Empty-5x5", "Empty-6x6"),
-                                        "switch_threshold": 0.01}),
+    # each teacher's own parameters (teacher_params; the thesis teachers' are completed at
+    # their defaults, so each is a key of every job of its teacher)
+    "teacher_params.alpha": placed(0.9, *TEACHER_PARAMETER, context={**PPO, "observation": "ema"}),
+    "teacher_params.fast_alpha": placed(0.9, *TEACHER_PARAMETER,
+                                        context={**PPO, "observation": "fs-ema"}),
+    "teacher_params.slow_alpha": placed(0.9, *TEACHER_PARAMETER,
+                                        context={**PPO, "observation": "fs-ema"}),
+    "teacher_params.pca_components": placed(3, *TEACHER_PARAMETER,
+                                            context={**PPO, "observation": "pca",
+                                                     "teacher_params": {"pca_rounds": 3}}),
+    "teacher_params.pca_rounds": placed(4, *TEACHER_PARAMETER,
+                                        context={**PPO, "observation": "pca",
+                                                 "teacher_params": {"pca_components": 2,
+                                                                    "pca_rounds": 3}}),
+    "teacher_params.window": placed(2, *TEACHER_PARAMETER, context={"teacher": "window"}),
+    "teacher_params.buffer_size": placed(1, *TEACHER_PARAMETER, context={"teacher": "thompson"}),
+    "teacher_params.epsilon": placed(0.5, *TEACHER_PARAMETER),
+    "teacher_params.sequence": placed(("Empty-6x6", "Empty-5x5"), *TEACHER_PARAMETER,
+                                      context={"teacher": "sequence", "teacher_params": SEQUENCE}),
+    "teacher_params.switch_rule": placed("threshold", *TEACHER_PARAMETER,
+                                         context={"teacher": "sequence",
+                                                  "teacher_params": {**SEQUENCE,
+                                                                     "switch_threshold": 0.01}}),
+    "teacher_params.switch_every": placed(1, *TEACHER_PARAMETER,
+                                          context={"teacher": "sequence",
+                                                   "teacher_params": SEQUENCE}),
+    "teacher_params.switch_threshold": placed(0.9, *TEACHER_PARAMETER,
+                                              context={"teacher": "sequence",
+                                                       "teacher_params": {
+                                                           **SEQUENCE, "switch_rule": "threshold",
+                                                           "switch_threshold": 0.01}}),
     "seed": placed(1, *TEACHER_PARAMETER),
     # the budget: what the job runs and costs; the PPO teacher's schedule decays over it
     "teacher_steps": placed(8, *TEACHER_PARAMETER, "cost", context=PPO),
@@ -194,10 +202,16 @@ FIELDS: dict[str, Field] = {
 
 def changed(key: str, row: Field) -> tuple[JobSpec, JobSpec]:
     """(the context, the context with `key` changed)."""
-    before = dataclasses.replace(BASE, **row.context)
+    context = dict(row.context)
+    if "teacher" in context:  # another teacher: its own parameters, at their defaults unless set
+        context.setdefault("teacher_params", {})
+    before = dataclasses.replace(BASE, **context)
     table, _, name = key.rpartition(".")
     if not table:
         return before, dataclasses.replace(before, **{key: row.value})
+    if table == "teacher_params":
+        params = {**dict(before.teacher_params), name: row.value}
+        return before, dataclasses.replace(before, teacher_params=params)
     sub = dataclasses.replace(getattr(before, table), **{name: row.value})
     return before, dataclasses.replace(before, **{table: sub})
 
@@ -241,14 +255,16 @@ def answer(consumer: str, spec: JobSpec, key: str) -> Any:
 def test_every_field_is_placed():
     """The table lists exactly the spec's keys: a new field fails here until it is placed."""
     keys = [k for k in JobSpec().flat() if not k.startswith("teacher_params.")]
-    assert sorted(FIELDS) == sorted([*keys, "teacher_params"])
+    thesis_teachers = [f"teacher_params.{k}" for k in TOP_LEVEL_TEACHER_KEYS]
+    assert sorted(FIELDS) == sorted([*keys, "teacher_params", *thesis_teachers])
     for key, row in FIELDS.items():
         assert row.consumers <= set(CONSUMERS), key
 
 
 @pytest.mark.parametrize("key", [k for k in FIELDS if k != "teacher_params"] + ["teacher_params"])
 def test_the_experiment_can_set_it(key):
-    settable = key in parameter_names() or key == "teacher_params"
+    # a thesis teacher's parameter has its alias (`alpha`) besides teacher_params.alpha
+    settable = key.removeprefix("teacher_params.") in parameter_names() or key == "teacher_params"
     assert settable == ("dsl" in FIELDS[key].consumers), key
 
 

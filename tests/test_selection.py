@@ -31,10 +31,14 @@ def jobs():
     return expand(Document.parse(GRID), None)
 
 
+def alpha(job):
+    return dict(job.spec.teacher_params).get("alpha")
+
+
 def picked(jobs, *only):
     """(teacher, task or alpha, seed) of the selected jobs, in plan order."""
     return [
-        (j.spec.teacher, j.spec.task if j.spec.teacher == "none" else j.spec.alpha, j.spec.seed)
+        (j.spec.teacher, j.spec.task if j.spec.teacher == "none" else alpha(j), j.spec.seed)
         for j in select(jobs, only)
     ]
 
@@ -55,14 +59,26 @@ def test_different_keys_must_all_match(jobs):
 
 
 def test_numbers_match_by_value(jobs):
-    assert picked(jobs, "alpha=0.250", "teacher=uniform", "seed=1.0") == [("uniform", 0.25, 1)]
+    assert picked(jobs, "alpha=0.250", "teacher=ppo", "seed=1.0") == [("ppo", 0.25, 1)]
+    assert picked(jobs, "teacher_params.alpha=0.250", "seed=1.0") == [("ppo", 0.25, 1)]
+
+
+def test_a_parameter_axis_multiplies_only_the_teachers_that_take_it(jobs):
+    # `alpha` is the PPO teacher's: one uniform job per seed, two PPO jobs per seed
+    assert picked(jobs, "teacher=uniform") == [("uniform", None, 1), ("uniform", None, 2)]
+    assert sorted(picked(jobs, "teacher=ppo")) == [
+        ("ppo", 0.25, 1),
+        ("ppo", 0.25, 2),
+        ("ppo", 0.5, 1),
+        ("ppo", 0.5, 2),
+    ]
 
 
 def test_experiment_matches_every_experiment_that_declares_the_job(jobs):
     # the Empty-5x5 seed-1 single-task job is declared by both `single` and `again`
     assert picked(jobs, "experiment=again") == [("none", "Empty-5x5", 1)]
     assert len(select(jobs, ["experiment=single"])) == 4
-    assert len(select(jobs, ["experiment=single", "experiment=curricula"])) == 12
+    assert len(select(jobs, ["experiment=single", "experiment=curricula"])) == 10
 
 
 def test_job_ids_match_by_a_prefix_of_four_characters_or_more(jobs):

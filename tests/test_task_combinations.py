@@ -66,7 +66,7 @@ FORBIDDEN = [
     (f'tasks = {TWO}\nreward = "target"\ntarget = "Nowhere"', "target", "unknown task"),
     (f'tasks = {TWO}\neval_tasks = {WITH_TARGET}\nteacher = "sequence"\nsequence = ["Empty-8x8"]',
      "sequence", "not one of the teacher's tasks"),  # evaluated, but not the teacher's to choose
-    (f'tasks = {TWO}\nteacher = "sequence"', "sequence", "needs a non-empty list"),
+    (f'tasks = {TWO}\nteacher = "sequence"', "teacher", "needs a non-empty list"),
     ('teacher = "sequence"\nsequence = ["Nowhere"]', "sequence", "unknown task 'Nowhere'"),
     (f'tasks = {TWO}\neval_tasks = {WITH_TARGET}\nteacher = "none"\ntask = "Empty-8x8"', "task",
      "not one of the teacher's tasks"),
@@ -83,7 +83,8 @@ def spec_of(lines: str):
 def test_an_allowed_combination_is_the_job_it_says(lines, expected):
     spec = spec_of(lines)
     for key, value in expected.items():
-        assert getattr(spec, key) == value, key
+        found = spec.teacher_parameter(key) if key == "sequence" else getattr(spec, key)
+        assert found == value, key
 
 
 @pytest.mark.parametrize(("lines", "key", "message"), FORBIDDEN)

@@ -67,7 +67,7 @@ def test_progress_is_the_gain_of_the_task_just_trained_since_its_previous_evalua
 
 def test_a_cmdp_step_gives_the_progress_reward_of_the_chosen_task():
     spec = JobSpec(
-        teacher="sequence", sequence=("Empty-6x6", "Empty-5x5"), switch_every=1, reward="progress",
+        teacher="sequence", teacher_params={"sequence": ("Empty-6x6", "Empty-5x5"), "switch_every": 1}, reward="progress",
         teacher_steps=3, student_steps=16, eval_episodes=2, final_eval_seeds=0, scale="test",
         student=StudentConfig(number_of_actors=2, unroll_length=8, hidden_sizes=(8,)),
     )  # fmt: skip

@@ -26,7 +26,7 @@ TASK_AT_STEP = ["Empty-5x5", "Empty-5x5", "DoorKey-5x5", "DoorKey-5x5"]
 
 def job(transfer):
     return JobSpec(
-        teacher="sequence", sequence=("Empty-5x5", "DoorKey-5x5"), switch_every=2,
+        teacher="sequence", teacher_params={"sequence": ("Empty-5x5", "DoorKey-5x5"), "switch_every": 2},
         transfer=transfer, teacher_steps=4, student_steps=32, eval_episodes=1, final_eval_seeds=0,
         student=SMALL, scale="test",
     )  # fmt: skip

@@ -24,7 +24,9 @@ from tscl.envs.suite import get_suite, suite_backends, suite_names
 from tscl.errors import DSLError
 from tscl.rl.config import STUDENT_NETWORKS, TEACHER_NETWORKS, StudentConfig, TeacherPPOConfig
 from tscl.spec import (
+    LIST_PARAMETERS,
     REWARDS,
+    TOP_LEVEL_TEACHER_KEYS,
     TRANSFERS,
     JobSpec,
     PlannedJob,
@@ -37,19 +39,25 @@ from tscl.teachers.base import TeacherParameterError
 from tscl.teachers.registry import (
     PluginError,
     builtin_version,
+    check_parameters,
     check_plugin,
     complete_parameters,
     is_builtin,
-    make_teacher,
-    takes_teacher_params,
+    own_parameters,
     teacher_class,
 )
 
 SUBTABLES: dict[str, type] = {"student": StudentConfig, "teacher_ppo": TeacherPPOConfig}
-# not plain keys: `teacher_params` is a free-form table (a plugin's), `teacher_version` is read
-# from the plugin's class
+# not plain keys: `teacher_params` is the teachers' table (checked against each teacher's
+# constructor), `teacher_version` is read from the teacher's class
 _RESERVED = {"scale", "algorithm_version", "teacher_params", "teacher_version", *SUBTABLES}
-PLUGIN_PARAMS = "teacher_params"
+PARAMS = "teacher_params"
+# The thesis teachers' parameters may also be written as top-level keys (`epsilon = 0.1`, as
+# before teacher_params was their home): aliases of `teacher_params.KEY`, typed by their default.
+_ALIAS_TYPES: dict[str, Any] = {
+    k: tuple[str, ...] if isinstance(v, tuple) else type(v)
+    for k, v in TOP_LEVEL_TEACHER_KEYS.items()
+}
 _SPEC_TYPES = {k: v for k, v in typing.get_type_hints(JobSpec).items() if k not in _RESERVED}
 # `resources` reads like a sub-table but is not part of the spec (tscl.spec.Resources).
 _SUB_TYPES = {
@@ -126,7 +134,15 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
             raise document.error(
                 ("experiment", name), "experiment names use letters, digits, _ and -"
             )
+        used: set[str] = set()
+        given: dict[str, set[str]] = {}  # a teacher-parameter key -> the teachers it met
+        teachers: set[str] = set()
         for combination in _grid(document, name):
+            teacher = {**defaults, **combination, **overrides}.get("teacher", JobSpec.teacher)
+            teachers.add(teacher)
+            for key in combination:
+                if _parameter(key) is not None:
+                    given.setdefault(key, set()).add(teacher)
             values = {**defaults, **combination, **overrides}
             values = {**_suite_defaults(document, name, values), **values}
             resources = Resources(
@@ -139,12 +155,36 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
                     f"cpus={resources.cpus}, gpus={resources.gpus}, memory_gb={resources.memory_gb}",
                 )
             values = {k: v for k, v in values.items() if not k.startswith("resources.")}
-            spec = _build_spec(document, ("experiment", name), values, scale)
+            spec = _build_spec(document, ("experiment", name), values, scale, used)
             previous = jobs.get(spec.job_id)
             declared = (previous.experiments if previous else ()) + (name,)
             kept = previous.resources if previous else resources
             jobs[spec.job_id] = PlannedJob(tuple(dict.fromkeys(declared)), spec, kept)
+        for key, met in given.items():
+            owner = _parameter(key)[0]
+            if owner is not None and owner not in teachers:
+                raise document.error(
+                    ("experiment", name, *_path(key)[:2]),
+                    f"{owner!r} is not a teacher of this experiment (its teachers: "
+                    f"{', '.join(sorted(teachers))}); a teacher's own table is named after it, "
+                    "a parameter is a string, number or boolean",
+                )
+            if key not in used:  # a parameter of no teacher here: a typo, or the wrong teacher
+                raise document.error(("experiment", name, *_path(key)), _unused(key, met))
     return list(jobs.values())
+
+
+def _unused(key: str, teachers: set[str]) -> str:
+    """What to say of a teacher parameter that no teacher of an experiment takes."""
+    name = _parameter(key)[1]
+    if len(teachers) == 1:
+        (teacher,) = teachers
+        own = ", ".join(own_parameters(teacher_class(teacher))) or "none"
+        return f"teacher {teacher!r} takes no parameter {name!r}; its parameters: {own}"
+    return (
+        f"no teacher of this experiment takes {name!r} (its teachers: "
+        f"{', '.join(sorted(teachers))}; docs/teachers.md lists each teacher's parameters)"
+    )
 
 
 def _suite_defaults(document: Document, name: str, values: dict[str, Any]) -> dict[str, Any]:
@@ -199,21 +239,23 @@ def _grid(document: Document, name: str) -> list[dict[str, Any]]:
         if isinstance(value, list) and _is_set_of_tasks(key, value):
             # `tasks = ["A", "B"]` is the set itself: a list of task names can only mean that
             # (an axis of them is a list of lists, `tasks = [["A", "B"], ["A", "C"]]`)
-            scalars[key] = _check(document, (*where, *key.split(".")), key, value)
+            scalars[key] = _check(document, (*where, *_path(key)), key, value)
         elif (
-            isinstance(value, list) and key in _TASK_SETS and any(isinstance(v, str) for v in value)
+            isinstance(value, list)
+            and _is_task_list(key)
+            and any(isinstance(v, str) for v in value)
         ):
             # neither a set of task names nor an axis of sets: say so about the whole list
             raise document.error(
-                (*where, *key.split(".")),
+                (*where, *_path(key)),
                 f"expected a list of task names (or a list of such lists, an axis), found {value!r}",
             )
         elif isinstance(value, list):
             if not value:
-                raise document.error((*where, *key.split(".")), "an axis needs at least one value")
-            axes[key] = [_check(document, (*where, *key.split(".")), key, v) for v in value]
+                raise document.error((*where, *_path(key)), "an axis needs at least one value")
+            axes[key] = [_check(document, (*where, *_path(key)), key, v) for v in value]
         else:
-            scalars[key] = _check(document, (*where, *key.split(".")), key, value)
+            scalars[key] = _check(document, (*where, *_path(key)), key, value)
     description = table.get("description", "")
     if not isinstance(description, str):
         raise document.error(
@@ -276,14 +318,21 @@ def _table(document: Document, where: tuple[str, ...]) -> dict[str, Any]:
 def _flatten(
     document: Document, where: tuple[str, ...], table: Mapping[str, Any]
 ) -> Iterable[tuple[str, Any]]:
-    """(dotted key, value) for every parameter; rejects unknown keys and sub-tables."""
-    allowed_top = [*_SPEC_TYPES, *_SUB_TYPES, PLUGIN_PARAMS]
+    """(flat key, value) for every parameter; rejects unknown keys and sub-tables. A teacher
+    parameter is `teacher_params.NAME` (for every teacher of the grid that takes NAME),
+    `teacher_params/TEACHER.NAME` (from the table `teacher_params.TEACHER`: that teacher's
+    only) or an alias (`epsilon`); each teacher's constructor checks them later."""
+    allowed_top = [*_SPEC_TYPES, *_SUB_TYPES, PARAMS]
     for key, value in table.items():
-        if key == PLUGIN_PARAMS:  # a plugin teacher's own keys, checked against its class later
+        if key == PARAMS:
             if not isinstance(value, dict):
                 raise document.error((*where, key), f"expected a table, found {_describe(value)}")
             for sub_key, sub_value in value.items():
-                yield f"{key}.{sub_key}", sub_value
+                if isinstance(sub_value, dict):  # one teacher's own parameters
+                    for name, own_value in sub_value.items():
+                        yield f"{PARAMS}/{sub_key}.{name}", own_value
+                else:
+                    yield f"{PARAMS}.{sub_key}", sub_value
         elif key in _SUB_TYPES:
             if not isinstance(value, dict):
                 raise document.error((*where, key), f"expected a table, found {_describe(value)}")
@@ -294,7 +343,7 @@ def _flatten(
                         f"unknown key; allowed: {', '.join(_SUB_TYPES[key])}",
                     )
                 yield f"{key}.{sub_key}", sub_value
-        elif key in _SPEC_TYPES:
+        elif key in _SPEC_TYPES or key in _ALIAS_TYPES:
             yield key, value
         else:
             extra = list(_EXPERIMENT_ONLY) if where[0] == "experiment" and len(where) == 2 else []
@@ -308,31 +357,65 @@ def _flat_values(
 ) -> dict[str, Any]:
     """A table of plain values ([defaults], [scale.NAME]): no axes, every value checked."""
     return {
-        key: _check(document, (*where, *key.split(".")), key, value)
+        key: _check(document, (*where, *_path(key)), key, value)
         for key, value in _flatten(document, where, table)
     }
 
 
+def _path(key: str) -> tuple[str, ...]:
+    """The TOML path of a flat key (`teacher_params/"my.mod:Cls".x` has a dotted teacher)."""
+    if key.startswith(PARAMS + "/"):
+        teacher, name = key[len(PARAMS) + 1 :].rsplit(".", 1)
+        return (PARAMS, teacher, name)
+    return tuple(key.split("."))
+
+
+def _parameter(key: str) -> tuple[str | None, str] | None:
+    """(teacher or None for every teacher, parameter name) of a teacher-parameter key."""
+    if key in _ALIAS_TYPES:
+        return None, key
+    if key.startswith(PARAMS + "."):
+        return None, key.split(".", 1)[1]
+    if key.startswith(PARAMS + "/"):
+        _, teacher, name = _path(key)
+        return teacher, name
+    return None
+
+
 def _expected_type(key: str) -> Any:
+    if key in _ALIAS_TYPES:
+        return _ALIAS_TYPES[key]
     if "." in key:
         table, sub = key.split(".", 1)
         return _SUB_TYPES[table][sub]
     return _SPEC_TYPES[key]
 
 
-_TASK_SETS = ("tasks", "eval_tasks", "sequence")
+def _is_task_list(key: str) -> bool:
+    """A key whose value is a list of task names (so a list of strings is one value)."""
+    parameter = _parameter(key)
+    return key in ("tasks", "eval_tasks") or (
+        parameter is not None and parameter[1] in LIST_PARAMETERS
+    )
 
 
 def _is_set_of_tasks(key: str, value: list) -> bool:
-    return key in _TASK_SETS and all(isinstance(v, str) for v in value)
+    return _is_task_list(key) and all(isinstance(v, str) for v in value)
 
 
 def _check(document: Document, where: tuple[str, ...], key: str, value: Any) -> Any:
     """The value converted to the parameter's type, or a DSLError saying expected vs found."""
-    if key.startswith(PLUGIN_PARAMS + "."):  # any TOML scalar; the plugin's class checks names
+    parameter = _parameter(key)
+    if parameter is not None and key not in _ALIAS_TYPES:
+        # any TOML scalar (a list of task names for a list parameter); the teacher's
+        # constructor checks names, types and ranges
+        where = where if where[-1] == parameter[1] else (*where, *_path(key))
+        if parameter[1] in LIST_PARAMETERS:
+            if isinstance(value, list) and all(isinstance(v, str) for v in value):
+                return tuple(value)
+            raise document.error(where, f"expected a list of task names, found {_describe(value)}")
         if isinstance(value, str | int | float | bool):
             return value
-        where = where if where[-1] == key.split(".")[-1] else (*where, *key.split("."))
         raise document.error(
             where, f"expected a string, number or boolean, found {_describe(value)}"
         )
@@ -361,7 +444,7 @@ def _check(document: Document, where: tuple[str, ...], key: str, value: Any) -> 
         value = tuple(value) if ok else value
         name = "a list of integers"
     if not ok:
-        where = where if where[-1] == key.split(".")[-1] else (*where, *key.split("."))
+        where = where if where[-1] == key.split(".")[-1] else (*where, *_path(key))
         raise document.error(where, f"expected {name}, found {_describe(value)}")
     return value
 
@@ -379,7 +462,6 @@ _CHOICES: dict[str, Any] = {
     "suite": suite_names,
     "student.network": lambda: STUDENT_NETWORKS,
     "teacher_ppo.network": lambda: TEACHER_NETWORKS,
-    "switch_rule": lambda: ("every", "threshold"),
     "student.optimizer": lambda: ("adam",),
     "teacher_ppo.optimizer": lambda: ("adam",),
 }
@@ -388,60 +470,33 @@ _POSITIVE = (
     "student_steps",
     "eval_episodes",
     "eval_every",
-    "pca_components",
-    "pca_rounds",
-    "window",
-    "buffer_size",
-    "switch_every",
     *(
         f"{t}.{k}"
         for t in SUBTABLES
         for k in ("minibatches", "epochs", "unroll_length", "number_of_actors")
     ),
 )
-_UNIT_INTERVAL = (
-    "alpha",
-    "fast_alpha",
-    "slow_alpha",
-    "epsilon",
-    *(f"{t}.{k}" for t in SUBTABLES for k in ("discount", "gae_lambda")),
-)
+_UNIT_INTERVAL = (*(f"{t}.{k}" for t in SUBTABLES for k in ("discount", "gae_lambda")),)
 
 
 def _build_spec(
-    document: Document, where: tuple[str, ...], values: dict[str, Any], scale: str
+    document: Document,
+    where: tuple[str, ...],
+    values: dict[str, Any],
+    scale: str,
+    used: set[str] | None = None,
 ) -> JobSpec:
-    def fail(key: str, message: str) -> DSLError:
-        return document.error((*where, *key.split(".")), message)
+    """The job of one combination's `values`. `used` collects the teacher-parameter keys its
+    teacher took (a key no teacher of an experiment takes is an error, tscl.dsl.expand)."""
 
-    plugin_params = {
-        k.split(".", 1)[1]: v for k, v in values.items() if k.startswith(PLUGIN_PARAMS + ".")
-    }
-    values = {k: v for k, v in values.items() if not k.startswith(PLUGIN_PARAMS + ".")}
+    def fail(key: str, message: str) -> DSLError:
+        return document.error((*where, *_path(key)), message)
+
     teacher = values.get("teacher", JobSpec.teacher)
-    version = ""
-    if not takes_teacher_params(teacher):
-        # teacher_params are for the teachers that take them (plugins, the teachers beyond the
-        # thesis): a thesis teacher in the same grid (a baseline beside them) leaves them out,
-        # unless one names a key of the spec (a likely mistake)
-        for key in plugin_params:
-            if key in _SPEC_TYPES or key in SUBTABLES:
-                raise fail(
-                    f"{PLUGIN_PARAMS}.{key}",
-                    f"teacher_params is not for {teacher!r}, which takes {key!r} as a key of "
-                    "the experiment itself (docs/teachers.md)",
-                )
-        plugin_params = {}
-    else:
-        try:
-            if is_builtin(teacher):
-                cls = teacher_class(teacher)
-            else:
-                cls, version = check_plugin(teacher)
-            plugin_params = complete_parameters(teacher, cls, plugin_params)
-        except PluginError as error:
-            key = f"{PLUGIN_PARAMS}.{error.key}" if error.key else "teacher"
-            raise fail(key, str(error)) from None
+    params, origin = _teacher_parameters(document, where, values, teacher)
+    if used is not None:
+        used.update(origin.values())
+    values = {k: v for k, v in values.items() if _parameter(k) is None}
     for key, value in values.items():
         if key in _CHOICES and value not in (choices := tuple(_CHOICES[key]())):
             raise fail(key, f"unknown value {value!r}; allowed: {', '.join(choices)}")
@@ -454,8 +509,10 @@ def _build_spec(
         if key in _NON_NEGATIVE and value < 0:
             raise fail(key, f"expected an integer >= 0, found {value}")
     top = {k: v for k, v in values.items() if "." not in k}
-    top["teacher_params"] = tuple(sorted(plugin_params.items()))
-    top["teacher_version"] = builtin_version(teacher) if is_builtin(teacher) else version
+    top["teacher_params"] = params
+    top["teacher_version"] = (
+        builtin_version(teacher) if is_builtin(teacher) else check_plugin(teacher)[1]
+    )
     subs = {
         t: {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith(t + ".")}
         for t in SUBTABLES
@@ -467,14 +524,14 @@ def _build_spec(
         **top,
     )
     suite_tasks = get_suite(spec.suite, spec.backend).tasks
-    for key in ("tasks", "eval_tasks", "sequence"):
+    for key in ("tasks", "eval_tasks"):
         for name in getattr(spec, key):
             if name not in suite_tasks:
                 raise fail(
                     key,
                     f"unknown task {name!r} in suite {spec.suite!r}; valid tasks: {', '.join(suite_tasks)}",
                 )
-        if len(set(getattr(spec, key))) != len(getattr(spec, key)) and key != "sequence":
+        if len(set(getattr(spec, key))) != len(getattr(spec, key)):
             raise fail(key, f"a task is listed twice in {list(getattr(spec, key))}")
     tasks, evaluated = teacher_tasks(spec), evaluation_tasks(spec)
     if missing := [t for t in tasks if t not in evaluated]:
@@ -483,16 +540,13 @@ def _build_spec(
             f"every task the teacher can choose must be evaluated (its observations and "
             f"rewards come from the evaluations); not in eval_tasks: {', '.join(missing)}",
         )
-    if spec.teacher == "sequence" and not spec.sequence:
-        raise fail("sequence", "teacher 'sequence' needs a non-empty list of tasks")
-    for key, allowed, what, used in (
-        ("sequence", tasks, "the teacher's tasks", True),
+    for key, allowed, what, applies in (
         ("task", tasks, "the teacher's tasks", spec.teacher == "none" or not spec.tasks),
         ("target", evaluated, "the evaluated tasks", spec.reward == "target" or not spec.tasks),
     ):
-        if not used:  # e.g. the default target of a subset that does not use the target reward
+        if not applies:  # e.g. the default target of a subset that does not use the target reward
             continue
-        for name in (getattr(spec, key),) if key != "sequence" else spec.sequence:
+        for name in (getattr(spec, key),):
             if name not in suite_tasks:
                 raise fail(
                     key,
@@ -552,14 +606,57 @@ def _build_spec(
             "only the mlp teacher network can be split into two torsos; the lstm teacher "
             "shares its embedding and LSTM between policy and value (leave shared_torso true)",
         )
-    if is_builtin(spec.teacher) and takes_teacher_params(spec.teacher):
-        # tscl's own table-parametrised teachers are cheap to build: building one checks the
-        # ranges of its parameters here, at plan time, instead of failing the job later
+    if is_builtin(spec.teacher):
+        # the ranges of a built-in teacher's parameters are its constructor's: checked here, at
+        # plan time, instead of failing the job later
         try:
-            make_teacher(spec, tasks)
+            check_parameters(spec, tasks)
         except TeacherParameterError as error:
-            raise fail(f"{PLUGIN_PARAMS}.{error.key}", str(error)) from None
+            # at the key that set it, or at `teacher` where it was left at its default
+            raise fail(origin.get(error.key, "teacher"), str(error)) from None
     return spec
+
+
+def _teacher_parameters(
+    document: Document, where: tuple[str, ...], values: dict[str, Any], teacher: str
+) -> tuple[tuple[tuple[str, Any], ...], dict[str, str]]:
+    """The teacher's parameters out of a combination's values, checked against its constructor
+    and completed at its defaults, and {parameter: the flat key it came from}.
+
+    A key for every teacher (`teacher_params.NAME` or an alias such as `epsilon`) goes to the
+    teachers that take NAME (a grid of several teachers shares one table); a teacher's own
+    table (`teacher_params.TEACHER.NAME`) is that teacher's and must fit it."""
+    shared: dict[str, str] = {}
+    own: dict[str, str] = {}
+    for key in values:
+        parameter = _parameter(key)
+        if parameter is None:
+            continue
+        for_teacher, name = parameter
+        if for_teacher is not None and for_teacher != teacher:
+            continue
+        target = own if for_teacher is not None else shared
+        if name in target:
+            raise document.error(
+                (*where, *_path(key)),
+                f"{name!r} is given twice: as {target[name]!r} and as {key!r}",
+            )
+        target[name] = key
+    try:
+        cls = teacher_class(teacher) if is_builtin(teacher) else check_plugin(teacher)[0]
+        accepted = own_parameters(cls, teacher)
+        takes_any = any(p.kind is p.VAR_KEYWORD for p in accepted.values())
+        origin = {
+            name: key
+            for name, key in shared.items()
+            if name in accepted or (takes_any and key not in _ALIAS_TYPES)
+        }
+        origin.update(own)
+        params = complete_parameters(teacher, cls, {n: values[k] for n, k in origin.items()})
+    except PluginError as error:
+        key = origin.get(error.key, f"{PARAMS}.{error.key}") if error.key else "teacher"
+        raise document.error((*where, *_path(key)), str(error)) from None
+    return tuple(sorted(params.items())), origin
 
 
 def _describe(value: Any) -> str:
@@ -630,5 +727,6 @@ def parameter_names() -> list[str]:
     """Every key an experiment may set, dotted for the sub-tables."""
     return [
         *_SPEC_TYPES,
+        *_ALIAS_TYPES,
         *(f"{t}.{f.name}" for t, c in SUBTABLES.items() for f in dataclasses.fields(c)),
     ]

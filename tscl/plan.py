@@ -35,7 +35,9 @@ def parse_only(only: Sequence[str]) -> dict[str, set[str]]:
 
 @functools.cache
 def _spec_dict(spec: JobSpec) -> dict:
-    return spec.to_dict()
+    # the stored layout: a thesis teacher's parameter is also a top-level key (`alpha=0.5`),
+    # at its default for a teacher that has no such parameter, as it always matched
+    return spec.stored_dict()
 
 
 def _value(job: PlannedJob, key: str) -> set[str]:

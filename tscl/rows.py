@@ -56,7 +56,7 @@ class JobsRow:
     transfer: str
     task: str
     target: str
-    alpha: float
+    alpha: float  # the EMA observation's alpha (its default, 0.5, for teachers without one)
     seed: int
     network: str
     teacher_steps: int
@@ -282,7 +282,7 @@ class JobRowBuilder:
                 experiments=",".join(self.experiments), scale=spec.scale, status=status,
                 suite=spec.suite, teacher=spec.teacher, observation=spec.observation,
                 reward=spec.reward, transfer=spec.transfer, task=spec.task, target=spec.target,
-                alpha=spec.alpha, seed=spec.seed, network=spec.student.network,
+                alpha=spec.stored_dict()["alpha"], seed=spec.seed, network=spec.student.network,
                 teacher_steps=spec.teacher_steps, student_steps=spec.student_steps,
                 eval_episodes=spec.eval_episodes, steps_done=steps_done,
                 spec=spec.canonical_json(), started_at=self.started_at,

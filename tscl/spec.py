@@ -47,6 +47,38 @@ class Resources:
     memory_gb: float = 0.0
 
 
+# The parameters of the thesis's teachers, each with its default (tab:teacherPPO, "Baseline
+# Teachers", docs/teachers.md), and which teacher takes which. Their jobs were published with
+# these as top-level keys of the spec, every key present for every job, and the stored spec and
+# the job id keep that layout (`stored_dict`), so that every published id stays; in memory a
+# job has one home for its teacher's parameters, `teacher_params`. tests/test_teacher_params.py
+# holds these equal to the teachers' constructors.
+TOP_LEVEL_TEACHER_KEYS: dict[str, Any] = {
+    "alpha": 0.5,  # EMA observation
+    "fast_alpha": 0.5,  # FS-EMA
+    "slow_alpha": 0.1,
+    "pca_components": 16,  # PCA observation
+    "pca_rounds": 8,  # its weight dataset
+    "window": 10,  # `window`
+    "buffer_size": 10,  # `thompson`
+    "epsilon": 0.0,  # exploration of `lp` and `window`
+    "sequence": (),  # `sequence`
+    "switch_rule": "every",
+    "switch_every": 100,
+    "switch_threshold": 0.5,
+}
+THESIS_TEACHER_PARAMETERS: dict[str, tuple[str, ...]] = {
+    "none": (),
+    "uniform": (),
+    "lp": ("epsilon",),
+    "thompson": ("buffer_size",),
+    "window": ("window", "epsilon"),
+    "sequence": ("sequence", "switch_rule", "switch_every", "switch_threshold"),
+    "ppo": ("alpha", "fast_alpha", "slow_alpha", "pca_components", "pca_rounds"),
+}
+# The one teacher parameter whose value is a list (of task names); every other is a scalar.
+LIST_PARAMETERS = ("sequence",)
+
 # Keys added after the version-2 job ids were first published: at their default they are left
 # out of the id, so adding them did not change the id of any job that does not use them.
 _OMITTED_AT_DEFAULT = {
@@ -79,21 +111,15 @@ class JobSpec:
 
     teacher: a built-in teacher's name, an installed plugin's entry-point name (group
     `tscl.teachers`) or a plugin class as "package.module:ClassName"; teacher_params: the
-    constructor parameters of a plugin or of a teacher beyond the thesis (`plr`, `exp3`,
-    `exp3s`, `learnability`), every one at its value, defaults included; teacher_version: a
-    plugin class's `version`.
-
-    Teacher parameters (docs/teachers.md): alpha (EMA observation), fast_alpha and slow_alpha
-    (FS-EMA), pca_components and pca_rounds (PCA observation and its weight dataset), window
-    (`window` teacher), buffer_size (`thompson`), epsilon (exploration of `lp` and `window`),
-    sequence, switch_rule ("every" or "threshold"), switch_every, switch_threshold (`sequence`).
+    teacher's own constructor parameters (docs/teachers.md), sorted (name, value) pairs, the
+    one home of every teacher's parameters: those of a thesis teacher are completed at their
+    defaults here (THESIS_TEACHER_PARAMETERS), a plugin's by tscl.dsl from its constructor;
+    teacher_version: a plugin class's `version` (or a built-in teacher's, registry.py).
     """
 
     suite: str = "minigrid"
     backend: str = ""
     teacher: str = "none"
-    # the teacher's constructor parameters where it takes teacher_params, sorted (key, value)
-    # pairs, and the version a plugin class declares (tscl/teachers/registry.py): in the job id
     teacher_params: tuple[tuple[str, Any], ...] = ()
     teacher_version: str = ""
     observation: str = "ptr"
@@ -103,18 +129,6 @@ class JobSpec:
     target: str = "KeyCorridor-S3R3"
     tasks: tuple[str, ...] = ()
     eval_tasks: tuple[str, ...] = ()
-    alpha: float = 0.5
-    fast_alpha: float = 0.5
-    slow_alpha: float = 0.1
-    pca_components: int = 16
-    pca_rounds: int = 8
-    window: int = 10
-    buffer_size: int = 10
-    epsilon: float = 0.0
-    sequence: tuple[str, ...] = ()
-    switch_rule: str = "every"
-    switch_every: int = 100
-    switch_threshold: float = 0.5
     seed: int = 0
     teacher_steps: int = 1000
     student_steps: int = 10000
@@ -127,25 +141,66 @@ class JobSpec:
     scale: str = ""
     algorithm_version: int = ALGORITHM_VERSION
 
+    def __post_init__(self) -> None:
+        # One normal form per job: a thesis teacher's parameters completed at their defaults
+        # (a plugin's are completed from its constructor by tscl.dsl), sorted, lists as tuples.
+        # A mapping is accepted too: JobSpec(teacher="lp", teacher_params={"epsilon": 0.1}).
+        params = dict(
+            self.teacher_params.items()
+            if isinstance(self.teacher_params, dict)
+            else self.teacher_params
+        )
+        if self.teacher in THESIS_TEACHER_PARAMETERS:
+            own = THESIS_TEACHER_PARAMETERS[self.teacher]
+            if unknown := sorted(set(params) - set(own)):
+                raise ValueError(
+                    f"teacher {self.teacher!r} takes no parameter {unknown[0]!r}; its "
+                    f"parameters: {', '.join(own) or 'none'}"
+                )
+            params = {name: params.get(name, TOP_LEVEL_TEACHER_KEYS[name]) for name in own}
+        for name in LIST_PARAMETERS:
+            if isinstance(params.get(name), list):
+                params[name] = tuple(params[name])
+        object.__setattr__(self, "teacher_params", tuple(sorted(params.items())))
+
+    def teacher_parameter(self, name: str) -> Any:
+        """The value of the teacher's parameter `name` (a KeyError if it has none)."""
+        return dict(self.teacher_params)[name]
+
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-able form (tuples become lists)."""
+        """Plain JSON-able form (tuples become lists), teacher parameters in `teacher_params`."""
         return json.loads(json.dumps(dataclasses.asdict(self)))
 
+    def stored_dict(self) -> dict[str, Any]:
+        """The spec as the store keeps it and the job id hashes it: a thesis teacher's
+        parameters as top-level keys, every one of TOP_LEVEL_TEACHER_KEYS present for every job
+        (at its default where the teacher has no such parameter), as published."""
+        data = self.to_dict()
+        params = dict(data["teacher_params"])
+        thesis_layout = self.teacher in THESIS_TEACHER_PARAMETERS
+        for name, default in TOP_LEVEL_TEACHER_KEYS.items():
+            value = params[name] if thesis_layout and name in params else default
+            data[name] = json.loads(json.dumps(value))
+        if thesis_layout:
+            data["teacher_params"] = []
+        return data
+
     def canonical_json(self) -> str:
-        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        return json.dumps(self.stored_dict(), sort_keys=True, separators=(",", ":"))
 
     def identity_json(self) -> str:
         """What the job id hashes: the canonical spec, with `backend` read as the default ("")
         where the suite's backends are ways of computing the same results (minigrid's numpy and
         minigrid)."""
-        data = self.to_dict()
+        data = self.stored_dict()
         if backends_give_same_results(self.suite):
             data["backend"] = ""
         for table, keys in _OMITTED_AT_DEFAULT.items():
-            default = type(getattr(self, table))() if table else JobSpec()
+            default = type(getattr(self, table))() if table else _DEFAULT_STORED
             node = data[table] if table else data
             for key in keys:
-                if node[key] == json.loads(json.dumps(getattr(default, key))):
+                reference = default[key] if not table else getattr(default, key)
+                if node[key] == json.loads(json.dumps(reference)):
                     del node[key]
         return json.dumps(data, sort_keys=True, separators=(",", ":"))
 
@@ -163,11 +218,15 @@ class JobSpec:
         for sub in (student, teacher):
             if "hidden_sizes" in sub:
                 sub["hidden_sizes"] = tuple(sub["hidden_sizes"])
-        for key in ("sequence", "tasks", "eval_tasks"):
+        for key in ("tasks", "eval_tasks"):
             if key in data:
                 data[key] = tuple(data[key])
-        if "teacher_params" in data:
-            data["teacher_params"] = tuple((k, v) for k, v in data["teacher_params"])
+        params = dict(data.pop("teacher_params", ()))
+        # the stored layout: a thesis teacher's parameters are top-level keys (stored_dict)
+        top_level = {k: data.pop(k) for k in TOP_LEVEL_TEACHER_KEYS if k in data}
+        own = THESIS_TEACHER_PARAMETERS.get(data.get("teacher", JobSpec.teacher), ())
+        params.update({k: v for k, v in top_level.items() if k in own})
+        data["teacher_params"] = tuple(params.items())
         return cls(
             student=StudentConfig(**student), teacher_ppo=TeacherPPOConfig(**teacher), **data
         )
@@ -180,7 +239,7 @@ class JobSpec:
         (`student.learning_rate`, `teacher_params.explore`), JSON values."""
         flat: dict[str, Any] = {}
         for key, value in self.to_dict().items():
-            if key == "teacher_params":  # a plugin's: one dotted key per parameter
+            if key == "teacher_params":  # one dotted key per parameter
                 flat.update({f"{key}.{name}": v for name, v in value})
             elif isinstance(value, dict):
                 flat.update({f"{key}.{sub}": v for sub, v in value.items()})
@@ -188,6 +247,8 @@ class JobSpec:
                 flat[key] = value
         return flat
 
+
+_DEFAULT_STORED = JobSpec().stored_dict()
 
 # What names a job in `tscl plan`'s columns and the progress lines: its axes and its network.
 LABEL_KEYS = (*AXIS_KEYS, "student.network")

@@ -74,7 +74,7 @@ CURVE_FIGURES: dict[str, CurveFigure] = {
         ),
         CurveFigure(
             "alpha-learning-curves", "fig:alphaLC", "EMA observation: alpha (mean over seeds, min-max band)",
-            panels=(Panel("EMA", tuple(Series(str(a), ppo_filters("ema", transfer="policy", alpha=a)) for a in (0.1, 0.3, 0.5, 0.7, 0.9))),),
+            panels=(Panel("EMA", tuple(Series(str(a), ppo_filters("ema", transfer="policy", **{"teacher_params.alpha": a})) for a in (0.1, 0.3, 0.5, 0.7, 0.9))),),
             seeds="mean",
         ),
         CurveFigure(

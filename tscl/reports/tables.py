@@ -36,7 +36,7 @@ TRANSFERS = (
 # A PPO teacher as the thesis ran it, unless a table varies one of these.
 PPO = {
     "teacher": "ppo",
-    "alpha": 0.5,
+    "teacher_params.alpha": 0.5,
     "teacher_ppo.network": "mlp",
     "reward": "source",
     "student.network": "mlp",
@@ -116,7 +116,7 @@ TABLES: dict[str, TableSpec] = {
         ),
         TableSpec(
             "gridworld-alpha", "tab:gridworldAlpha", "EMA observation: alpha",
-            columns=tuple((str(a), ppo_filters("ema", transfer="policy", alpha=a)) for a in (0.1, 0.3, 0.5, 0.7, 0.9)),
+            columns=tuple((str(a), ppo_filters("ema", transfer="policy", **{"teacher_params.alpha": a})) for a in (0.1, 0.3, 0.5, 0.7, 0.9)),
             rows=("total", "solved", *HARD_TASKS),
         ),
         TableSpec(

@@ -116,6 +116,20 @@ def checked_positive(key: str, value: float) -> float:
     return float(value)
 
 
+def checked_count(key: str, value: int) -> int:
+    """`value` if it is a positive integer, else a TeacherParameterError naming `key`."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise TeacherParameterError(key, f"expected a positive integer, found {value}")
+    return value
+
+
+def checked_choice(key: str, value: str, allowed: tuple[str, ...]) -> str:
+    """`value` if it is one of `allowed`, else a TeacherParameterError naming `key`."""
+    if value not in allowed:
+        raise TeacherParameterError(key, f"unknown value {value!r}; allowed: {', '.join(allowed)}")
+    return value
+
+
 class Teacher(Protocol):
     def choose(self, history: History, rng: np.random.Generator) -> Choice: ...
 

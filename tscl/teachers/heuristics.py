@@ -9,7 +9,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from tscl.teachers.base import Choice, History, StatelessTeacher
+from tscl.teachers.base import (
+    Choice,
+    History,
+    StatelessTeacher,
+    TeacherParameterError,
+    checked_choice,
+    checked_count,
+    checked_fraction,
+)
 from tscl.teachers.observations import learning_progress
 
 _NOTHING = np.zeros(0)
@@ -31,9 +39,9 @@ class LearningProgressTeacher(StatelessTeacher):
     Before two evaluations every LP is 0, so the first choices are uniform.
     """
 
-    def __init__(self, tasks: tuple[str, ...], epsilon: float):
+    def __init__(self, tasks: tuple[str, ...], epsilon: float = 0.0):
         super().__init__(tasks)
-        self.epsilon = epsilon
+        self.epsilon = checked_fraction("epsilon", epsilon)
 
     def choose(self, history: History, rng: np.random.Generator) -> Choice:
         scores = learning_progress(history.chosen, history.evaluated(), self.num_tasks)
@@ -60,10 +68,10 @@ class WindowTeacher(StatelessTeacher):
     version = "2"
     version_since_algorithm = 3
 
-    def __init__(self, tasks: tuple[str, ...], window: int, epsilon: float):
+    def __init__(self, tasks: tuple[str, ...], window: int = 10, epsilon: float = 0.0):
         super().__init__(tasks)
-        self.window = window
-        self.epsilon = epsilon
+        self.window = checked_count("window", window)
+        self.epsilon = checked_fraction("epsilon", epsilon)
 
     def choose(self, history: History, rng: np.random.Generator) -> Choice:
         recent = history.evaluated()[-self.window :]
@@ -88,9 +96,9 @@ class ThompsonTeacher(StatelessTeacher):
 
     ESTIMATE_DRAWS = 1000
 
-    def __init__(self, tasks: tuple[str, ...], buffer_size: int):
+    def __init__(self, tasks: tuple[str, ...], buffer_size: int = 10):
         super().__init__(tasks)
-        self.buffer_size = buffer_size
+        self.buffer_size = checked_count("buffer_size", buffer_size)
 
     def choose(self, history: History, rng: np.random.Generator) -> Choice:
         returns = history.evaluated()
@@ -122,16 +130,23 @@ class SequenceTeacher:
     def __init__(
         self,
         tasks: tuple[str, ...],
-        sequence: tuple[str, ...],
-        switch_rule: str,
-        switch_every: int,
-        switch_threshold: float,
+        sequence: tuple[str, ...] = (),
+        switch_rule: str = "every",
+        switch_every: int = 100,
+        switch_threshold: float = 0.5,
     ):
         if not sequence:
-            raise ValueError("teacher 'sequence' needs a non-empty `sequence` of tasks")
-        self.switch_rule = switch_rule
-        self.switch_every = switch_every
-        self.switch_threshold = switch_threshold
+            raise TeacherParameterError(
+                "sequence", "teacher 'sequence' needs a non-empty list of tasks"
+            )
+        if unknown := [t for t in sequence if t not in tasks]:
+            raise TeacherParameterError(
+                "sequence",
+                f"unknown task {unknown[0]!r}: not one of the teacher's tasks ({', '.join(tasks)})",
+            )
+        self.switch_rule = checked_choice("switch_rule", switch_rule, ("every", "threshold"))
+        self.switch_every = checked_count("switch_every", switch_every)
+        self.switch_threshold = float(switch_threshold)
         self.order = [tasks.index(t) for t in sequence]
         self.num_tasks = len(tasks)
         self.position = 0

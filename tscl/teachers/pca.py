@@ -61,7 +61,7 @@ def weight_dataset(spec: JobSpec) -> np.ndarray:
     actors = spec.student.number_of_actors
     rollout = spec.student.unroll_length * actors
     snapshots = []
-    for round_index in range(spec.pca_rounds):
+    for round_index in range(spec.teacher_parameter("pca_rounds")):
         order = numpy_generator(spec.seed, "pca-dataset", "order", round_index).permutation(
             len(tasks)
         )
@@ -84,7 +84,7 @@ def load_or_fit(spec: JobSpec, folder: Path | None) -> PCABasis:
     if path is not None and path.exists():
         saved = np.load(path)
         return PCABasis(saved["mean"], saved["components"])
-    basis = fit_pca(weight_dataset(spec), spec.pca_components)
+    basis = fit_pca(weight_dataset(spec), spec.teacher_parameter("pca_components"))
     if path is not None:
         import io
 

@@ -26,7 +26,7 @@ from tscl.rl.networks import (
 )
 from tscl.rl.ppo import Batch, make_optimizer, ppo_update
 from tscl.seeding import torch_generator
-from tscl.teachers.base import Choice, History
+from tscl.teachers.base import Choice, History, checked_count, checked_fraction
 from tscl.teachers.observations import OBSERVATIONS, observation_size, observe
 from tscl.teachers.pca import PCABasis
 
@@ -34,25 +34,29 @@ LSTM_SIZE = 128  # the thesis's LSTM hidden state
 
 
 class PPOTeacher:
-    """`ppo`. Parameters: the job's `observation` (with `alpha`, `fast_alpha`, `slow_alpha` for
-    the EMAs and `pca_components` for PCA), `teacher_ppo` (tab:teacherPPO), `seed` (its
-    generators' root), `teacher_steps` (the learning-rate schedule's length) and, for the PCA
-    observation, the fitted `pca_basis` (tscl/teachers/pca.py; the registry fits it)."""
+    """`ppo`. Its own parameters (teacher_params): `alpha` for the EMA observation, `fast_alpha`
+    and `slow_alpha` for FS-EMA, `pca_components` and `pca_rounds` for PCA (the basis's size,
+    and the rounds of the weight dataset it is fitted on, tscl/teachers/pca.py). The job's:
+    `observation`, `teacher_ppo` (tab:teacherPPO), `seed` (its generators' root),
+    `teacher_steps` (the learning-rate schedule's length) and, for the PCA observation, the
+    fitted `pca_basis` (the registry fits it)."""
 
     def __init__(
         self,
         tasks: tuple[str, ...],
         *,
         observation: str,
-        alpha: float,
-        fast_alpha: float,
-        slow_alpha: float,
-        pca_components: int,
         teacher_ppo: TeacherPPOConfig,
         seed: int,
         teacher_steps: int,
+        alpha: float = 0.5,
+        fast_alpha: float = 0.5,
+        slow_alpha: float = 0.1,
+        pca_components: int = 16,
+        pca_rounds: int = 8,
         pca_basis: PCABasis | None = None,
     ):
+        self.check_parameters(alpha, fast_alpha, slow_alpha, pca_components, pca_rounds)
         if observation == "pca" and pca_basis is None:
             raise ValueError("the PCA observation needs its fitted basis (`pca_basis`)")
         self.observation_name = observation
@@ -103,6 +107,25 @@ class PPOTeacher:
         # it completed (NaN on the steps that complete none)
         self.last_value = float("nan")
         self.last_update: dict[str, float] = {}
+
+    @staticmethod
+    def check_parameters(
+        alpha: float = 0.5,
+        fast_alpha: float = 0.5,
+        slow_alpha: float = 0.1,
+        pca_components: int = 16,
+        pca_rounds: int = 8,
+    ) -> None:
+        """The ranges of the teacher's own parameters (without building its networks, so that
+        a file is checked at plan time in milliseconds)."""
+        for key, value in (
+            ("alpha", alpha),
+            ("fast_alpha", fast_alpha),
+            ("slow_alpha", slow_alpha),
+        ):
+            checked_fraction(key, value)
+        checked_count("pca_components", pca_components)
+        checked_count("pca_rounds", pca_rounds)
 
     # -- observation
     def observation(self, history: History) -> np.ndarray:

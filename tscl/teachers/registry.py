@@ -1,25 +1,26 @@
 """The teachers by name, each listed once, and how a job's spec becomes a teacher.
 
 A teacher class is constructed as `Class(tasks, **parameters)`: `tasks` is the tuple of task
-names it chooses among. A built-in teacher's further constructor parameters are read from the
-job's spec by their names (`epsilon`, `window`, `teacher_ppo`, ...), so a teacher sees its own
-parameters and nothing else of the job. A plugin teacher (`teacher = "package.module:Class"`
-or an installed package's entry point in the group `tscl.teachers`) gets the experiment's
-`teacher_params` table instead, checked against its constructor when the file is read. One parameter is built here instead: `pca_basis`, the PCA
-observation's basis (tscl/teachers/pca.py), fitted from the spec (or read back from the job's
-folder) when the job observes "pca".
+names it chooses among. Its other parameters come from one place, the job's `teacher_params`
+(an experiment's `teacher_params` table, or the thesis teachers' top-level aliases such as
+`epsilon`; tscl/dsl.py), checked against the constructor when the file is read, so a teacher
+sees its own parameters and nothing else of the job. A few parameters describe the job rather
+than the teacher and are passed from the spec by name (JOB_PARAMETERS: the single-task
+teacher's `task`, the PPO teacher's `observation`, `teacher_ppo`, `seed`, `teacher_steps`),
+and one is built here: `pca_basis`,
+the PCA observation's basis (tscl/teachers/pca.py), fitted from the spec (or read back from
+the job's folder) when the job observes "pca".
 """
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 import inspect
 from pathlib import Path
 from typing import Any
 
 from tscl import ALGORITHM_VERSION
-from tscl.spec import JobSpec
+from tscl.spec import LIST_PARAMETERS, JobSpec
 from tscl.teachers.base import Teacher
 
 # name in experiment files -> "module:Class", imported only when a job makes one (the PPO
@@ -37,11 +38,9 @@ TEACHERS: dict[str, str] = {
     "exp3s": "tscl.teachers.bandits:Exp3STeacher",
     "learnability": "tscl.teachers.learnability:LearnabilityTeacher",
 }
-# The teachers from beyond the thesis take their parameters from the experiment's
-# `teacher_params` table, as plugins do, so that the spec's keys stay the thesis's; the thesis's
-# teachers read theirs from the spec (`epsilon`, `window`, ...).
-TABLE_PARAMETERS = ("plr", "exp3", "exp3s", "learnability")
-_BUILT_HERE = ("pca_basis",)
+# Constructor parameters that are the job's, not the teacher's own: passed from the spec by
+# name, never set in teacher_params, not recorded there.
+JOB_PARAMETERS = ("task", "observation", "teacher_ppo", "seed", "teacher_steps", "pca_basis")
 
 
 PROTOCOL = ("choose", "update", "state_dict", "load_state_dict")
@@ -59,12 +58,6 @@ class PluginError(ValueError):
 
 def is_builtin(name: str) -> bool:
     return name in TEACHERS
-
-
-def takes_teacher_params(name: str) -> bool:
-    """Whether the teacher `name` is built from the `teacher_params` table (a plugin's, or a
-    built-in teacher of TABLE_PARAMETERS) rather than from keys of the spec."""
-    return not is_builtin(name) or name in TABLE_PARAMETERS
 
 
 def installed_plugins() -> dict[str, str]:
@@ -137,16 +130,25 @@ def builtin_version(name: str, algorithm_version: int = ALGORITHM_VERSION) -> st
 _SCALARS = (bool, int, float, str)
 
 
+def own_parameters(cls: type, name: str | None = None) -> dict[str, inspect.Parameter]:
+    """The constructor parameters of `cls` (the teacher `name`) that teacher_params sets: after
+    `tasks`, less the job's (JOB_PARAMETERS)."""
+    parameters = dict(inspect.signature(cls).parameters)
+    if not parameters or next(iter(parameters)) != "tasks":
+        raise PluginError(
+            f"teacher {name or cls.__qualname__!r}: the constructor's first parameter must be "
+            "`tasks`"
+        )
+    return {n: p for n, p in list(parameters.items())[1:] if n not in JOB_PARAMETERS}
+
+
 def complete_parameters(name: str, cls: type, params: dict[str, Any]) -> dict[str, Any]:
     """`params` checked against the constructor of `cls` (names, required ones, and a value's
     type against its default's), with every parameter left out filled in at its default: the
     job id records the values the teacher runs with, so writing a default out or leaving it
     out is the same job. A PluginError says what is wrong."""
-    signature = inspect.signature(cls)
-    names = list(signature.parameters)
-    if not names or names[0] != "tasks":
-        raise PluginError(f"teacher {name!r}: the constructor's first parameter must be `tasks`")
-    accepted = signature.parameters
+    accepted = own_parameters(cls, name)
+    names = ["tasks", *accepted]
     takes_any = any(p.kind is p.VAR_KEYWORD for p in accepted.values())
     for key in params:
         if key not in accepted and not takes_any:
@@ -156,18 +158,19 @@ def complete_parameters(name: str, cls: type, params: dict[str, Any]) -> dict[st
                 key,
             )
     required = [
-        n for n, p in list(accepted.items())[1:]
+        n for n, p in accepted.items()
         if p.default is p.empty and p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)
     ]  # fmt: skip
     if absent := [n for n in required if n not in params]:
         raise PluginError(f"teacher {name!r} needs teacher_params {', '.join(absent)} (no default)")
     complete = {}
-    for key, parameter in list(accepted.items())[1:]:
+    for key, parameter in accepted.items():
         if parameter.kind in (parameter.VAR_KEYWORD, parameter.VAR_POSITIONAL):
             continue
         default = parameter.default
         if key not in params:
-            if default is not None and not isinstance(default, _SCALARS):
+            listed = key in LIST_PARAMETERS and isinstance(default, tuple)  # `sequence`
+            if default is not None and not isinstance(default, _SCALARS) and not listed:
                 raise PluginError(
                     f"teacher {name!r}: the default of {key!r} must be a number, string, "
                     "boolean or None, so that the job id can record it"
@@ -202,33 +205,28 @@ def _kind(value: Any) -> str:
     return f"a {type(value).__name__}"
 
 
-def teacher_parameters(cls: type) -> tuple[str, ...]:
-    """The names of the constructor parameters of `cls` after `tasks`."""
-    names = tuple(inspect.signature(cls).parameters)
-    if not names or names[0] != "tasks":
-        raise TypeError(f"{cls.__qualname__}'s first constructor parameter must be `tasks`")
-    return names[1:]
-
-
 def make_teacher(spec: JobSpec, tasks: tuple[str, ...], folder: Path | None = None) -> Teacher:
-    """The teacher of `spec` over `tasks`. `folder`: where the job keeps files it derives from
-    its spec (the PCA basis); None keeps them in memory only."""
+    """The teacher of `spec` over `tasks`: `Class(tasks, **job parameters, **teacher_params)`.
+    `folder`: where the job keeps files it derives from its spec (the PCA basis); None keeps
+    them in memory only."""
     cls = teacher_class(spec.teacher)
-    if takes_teacher_params(spec.teacher):  # the experiment's teacher_params, nothing else
-        return cls(tasks, **dict(spec.teacher_params))
-    fields = {f.name for f in dataclasses.fields(JobSpec)}
-    parameters: dict[str, Any] = {}
-    for name in teacher_parameters(cls):
-        if name == "pca_basis":
-            parameters[name] = _pca_basis(spec, folder)
-        elif name in fields:
-            parameters[name] = getattr(spec, name)
-        else:
-            raise TypeError(
-                f"{cls.__qualname__} takes {name!r}, which is neither a key of the job's spec "
-                f"nor one of {_BUILT_HERE}"
-            )
-    return cls(tasks, **parameters)
+    names = list(inspect.signature(cls).parameters)[1:]
+    job: dict[str, Any] = {}
+    for name in (n for n in names if n in JOB_PARAMETERS):
+        job[name] = _pca_basis(spec, folder) if name == "pca_basis" else getattr(spec, name)
+    return cls(tasks, **job, **dict(spec.teacher_params))
+
+
+def check_parameters(spec: JobSpec, tasks: tuple[str, ...]) -> None:
+    """Check the ranges of a built-in teacher's parameters at plan time, as its constructor
+    does (a TeacherParameterError naming the key): by building it, or, where building is not
+    cheap (the PPO teacher's networks), by the class's own `check_parameters`."""
+    cls = teacher_class(spec.teacher)
+    check = getattr(cls, "check_parameters", None)
+    if check is not None:
+        check(**dict(spec.teacher_params))
+    else:
+        make_teacher(spec, tasks)
 
 
 def _pca_basis(spec: JobSpec, folder: Path | None) -> Any:
