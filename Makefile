@@ -6,6 +6,9 @@ TORCH ?= torch==2.13.0
 VENV := .venv
 BIN := $(VENV)/bin
 EXTRAS ?= dev,ray,football
+# The demo needs MiniGrid only: no test tools, no Ray, no football engine (0.7 GB of EnvPool
+# and its assets), so a first `make demo` downloads the least.
+DEMO_EXTRAS ?=
 
 .PHONY: install demo test mutation seam-audit lint bench bench-eval parity learning-parity bench-football gfootball clean-results
 
@@ -13,7 +16,7 @@ $(VENV)/.installed-$(EXTRAS): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH)"
-	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
+	$(BIN)/python -m pip install --quiet -e ".$(if $(EXTRAS),[$(EXTRAS)])"
 	touch $@
 
 install: $(VENV)/.installed-$(EXTRAS)
@@ -21,10 +24,11 @@ install: $(VENV)/.installed-$(EXTRAS)
 # The thesis's best-results grid (tab:gridworldBestResults: every teacher, and each task alone)
 # at smoke scale (real MiniGrid, real PPO, seconds per job), then its table as `tscl report`
 # builds it.
-demo: install
+demo:
+	$(MAKE) --no-print-directory install EXTRAS="$(DEMO_EXTRAS)"
 	$(BIN)/tscl run experiments.toml --scale smoke --only experiment=gridworld-best --only experiment=gridworld-none
 	$(BIN)/tscl report --table gridworld-best --scale smoke
-	@echo "smoke scale: 2 CMDP steps of 2 small PPO updates barely change a student, and every job is evaluated on the same levels with the same random numbers, so identical columns are expected (--scale mini shows learning)."
+	@echo "smoke scale: 2 CMDP steps per job and 1 evaluation episode per task: the table shows that every teacher runs end to end through the store and the report, not which one is better. Its columns differ by the luck of single episodes (a task solved once reads 1.00, else 0.00); --scale mini shows learning."
 
 # The quick part first, exactly as the README gives it (so it keeps collecting), then the slow
 # part. A module with module fixtures runs in one worker (xdist_group), so each fixture is

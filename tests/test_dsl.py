@@ -108,13 +108,17 @@ def test_layers_defaults_experiment_then_scale_win_in_that_order():
         job.spec.teacher_steps,
     ) == (0.1, 2, 3)
     assert job.spec.scale == "quick"
-    (thesis,) = jobs_of(text, "thesis")
+    (thesis,) = jobs_of(text, "thesis")  # tscl's thesis preset: its budgets win
     assert thesis.spec.scale == "thesis" and thesis.spec.teacher_steps == 1000
-    assert thesis.spec.eval_episodes == 50
+    assert thesis.spec.eval_episodes == 100
     # No --scale: no preset, and the job is not labelled the thesis's (its budget may be anything).
     (unscaled,) = jobs_of(text)
-    assert unscaled.spec.scale == "" and unscaled.spec.teacher_steps == 1000
+    assert unscaled.spec.scale == "none" and unscaled.spec.teacher_steps == 1000
     assert unscaled.job_id != thesis.job_id
+    (named,) = jobs_of(text, "none")  # `--scale none` names the same jobs
+    assert named.job_id == unscaled.job_id
+    with pytest.raises(DSLError, match="'none' is reserved"):
+        jobs_of(text + "[scale.none]\n")
     # Built-in defaults are the thesis's tables.
     assert thesis.spec.student == JobSpec().student and thesis.spec.student.learning_rate == 3e-4
 
@@ -153,10 +157,24 @@ def test_unknown_scale_is_an_error_listing_the_defined_ones(scale):
 
     text = "[scale.smoke]\nteacher_steps = 1\n[experiment.a]\nseed = 1\n"
     if scale is None:
-        with pytest.raises(DSLError, match="unknown scale 'huge'; defined: smoke, thesis"):
+        with pytest.raises(
+            DSLError,
+            match=r"unknown scale 'huge'; tscl's: smoke, mini, thesis; the file's own: smoke",
+        ):
             jobs_of(text, "huge")
     else:
-        assert jobs_of(text, scale)[0].spec.teacher_steps == 1
+        (job,) = jobs_of(text, scale)  # the file's own smoke replaces tscl's, wholly
+        assert job.spec.teacher_steps == 1 and job.spec.student_steps == 10000
+
+
+def test_tscls_presets_apply_to_every_file_and_label_only_what_they_set():
+    text = '[experiment.a]\nteacher = "uniform"\nteacher_steps = 20\n'
+    (mini,) = jobs_of(text, "mini")  # tscl's mini preset, though the file defines none
+    assert (mini.spec.scale, mini.spec.teacher_steps, mini.spec.eval_episodes) == ("mini", 40, 10)
+    (thesis,) = jobs_of(text, "thesis")  # the preset wins over the file's 20 steps
+    assert (thesis.spec.scale, thesis.spec.teacher_steps) == ("thesis", 1000)
+    (unscaled,) = jobs_of(text)
+    assert (unscaled.spec.scale, unscaled.spec.teacher_steps) == ("none", 20)
 
 
 def test_a_football_job_gets_the_football_student_of_tab_fixed_hyperparameters():

@@ -19,6 +19,7 @@ from tscl import __version__
 from tscl.cost import CONFIRM_ABOVE_CORE_HOURS, CostEstimate, format_core_hours
 from tscl.errors import UsageError
 from tscl.interrupt import Interrupted, stop_on_signals
+from tscl.spec import NO_SCALE_LABEL
 from tscl.terminal import print_table
 
 if TYPE_CHECKING:  # the reports import matplotlib: only the commands that need them do
@@ -47,9 +48,9 @@ ScaleOpt = Annotated[
         "--scale",
         "-s",
         metavar="NAME",
-        help="Budget preset from the file's [scale.NAME] tables (the repository's: smoke, mini, "
-        "thesis). Without it the file's own values are used and the jobs are recorded with "
-        "scale 'none'.",
+        help="Budget preset: tscl's smoke, mini or thesis (for any file), or one of the file's "
+        "own [scale.NAME] tables. Without it the file's own values run and the jobs are "
+        "labelled scale 'none'.",
     ),
 ]
 OnlyOpt = Annotated[
@@ -125,15 +126,15 @@ def _require_store(results: Path) -> None:
 
 
 def _report_scale(results: Path, asked: str | None) -> str:
-    """The scale label a report reads ("" for jobs run without --scale): the one asked for, or
-    the only one in the store."""
+    """The scale label a report reads ("none" for jobs run without --scale): the one asked
+    for, or the only one in the store."""
     from tscl.store import connect
 
     present = [row[0] for row in connect(results).execute(
         "SELECT DISTINCT scale FROM jobs ORDER BY scale").fetchall()]  # fmt: skip
-    shown = ", ".join(scale or "none" for scale in present)
+    shown = ", ".join(present)
     if asked is not None:
-        label = "" if asked == "none" else asked
+        label = asked
         if label not in present:
             raise UsageError(
                 f"--scale {asked}: no results at that scale in {results}; it holds: {shown}"
@@ -272,7 +273,7 @@ def run(
     where = (
         f"on Ray ({address or f'local cluster, {jobs} CPUs'})"
         if executor == Executor.ray
-        else f"with {workers} workers"
+        else f"with {workers} worker{'s' if workers != 1 else ''}"
     )
     stderr.print(
         f"running {len(planned.todo)} of {len(selected)} jobs ({planned.resumed} resumed, "
@@ -423,6 +424,10 @@ def plan(
         highlight=False,
     )
     if len(cost["experiments"]) > 1:
+        stderr.print(
+            "core-hours by experiment (a job that several experiments declare counts in each):",
+            highlight=False,
+        )
         for name, entry in cost["experiments"].items():
             stderr.print(
                 f"  {name}  {_cost_text(entry['core_hours'], entry['unknown'])}", highlight=False
@@ -447,7 +452,7 @@ def _power_warnings(
     if not names:
         return []
     jobs = load_jobs(file, scale)
-    label = jobs[0].spec.scale if jobs else ""
+    label = jobs[0].spec.scale if jobs else NO_SCALE_LABEL
     warnings = []
     for name in names:
         rows = [r for r in power_rows(TABLES[name], jobs, results, label) if r.sigma is not None]
@@ -774,9 +779,7 @@ def report(
             index, empty, incomplete = write_all(request, out)
             stderr.print(f"wrote {index}")
             for name in empty:
-                stderr.print(
-                    f"figure {name}: no data (no done job at scale {request.scale or 'none'})"
-                )
+                stderr.print(f"figure {name}: no data (no done job at scale {request.scale})")
             if strict and incomplete:
                 raise typer.Exit(1)
             return
@@ -835,11 +838,11 @@ def _report_request(
         )
     chosen = tables.get(table or "") or (figures.get(figure or "") if experiment is None else None)
     if chosen is not None and not chosen.needs_store:  # the thesis's own numbers
-        return Request((), results, ""), chosen
+        return Request((), results, NO_SCALE_LABEL), chosen
     _require_store(results)
     scale = _report_scale(results, scale)
     version = _report_version(results, algorithm_version)
-    request = Request(load_jobs(experiments, scale or None, version), results, scale)
+    request = Request(load_jobs(experiments, scale, version), results, scale)
     return request, chosen
 
 

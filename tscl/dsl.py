@@ -10,6 +10,7 @@ the experiment's scalars < the grid combination (axes, then matching `include` e
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import re
 import tomllib
@@ -25,6 +26,7 @@ from tscl.errors import DSLError
 from tscl.rl.config import STUDENT_NETWORKS, TEACHER_NETWORKS, StudentConfig, TeacherPPOConfig
 from tscl.spec import (
     LIST_PARAMETERS,
+    NO_SCALE_LABEL,
     REWARDS,
     TOP_LEVEL_TEACHER_KEYS,
     TRANSFERS,
@@ -66,10 +68,12 @@ _SUB_TYPES = {
 _EXPERIMENT_ONLY = ("description", "include", "exclude")
 _TOP_LEVEL = ("defaults", "scale", "experiment")
 _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
-# `--scale thesis` works in any file: the built-in defaults are the thesis's budgets, and a
-# [scale.thesis] table (as in the repository's experiments.toml) only restates or adjusts them.
-THESIS_SCALE = "thesis"
-NO_SCALE = ""
+# tscl's own budget presets (smoke, mini, thesis), for every file; a file's [scale.NAME] replaces
+# the preset of that name.
+BUILTIN_SCALES = Path(__file__).with_name("scales.toml")
+# The scale label of jobs run without --scale (no preset applied). Reserved: a file cannot
+# define [scale.none].
+NO_SCALE = NO_SCALE_LABEL
 
 
 @dataclass(frozen=True)
@@ -109,22 +113,36 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
         if key not in _TOP_LEVEL:
             raise document.error((key,), f"unknown top-level key; allowed: {', '.join(_TOP_LEVEL)}")
     defaults = _flat_values(document, ("defaults",), _table(document, ("defaults",)))
-    scales = _table(document, ("scale",))
-    if scale is not None and scale not in scales and scale != THESIS_SCALE:
-        known = sorted({*scales, THESIS_SCALE})
-        raise DSLError(
-            document.path, None, None, f"unknown scale {scale!r}; defined: {', '.join(known)}"
+    own = _table(document, ("scale",))
+    builtin = _builtin_scales()
+    # where each scale is defined: the file's own, else tscl's
+    scales = {name: builtin for name in _table(builtin, ("scale",))} | dict.fromkeys(own, document)
+    if NO_SCALE in own:
+        raise document.error(
+            ("scale", NO_SCALE),
+            f"the scale name {NO_SCALE!r} is reserved for jobs run without --scale; rename it",
         )
-    # No --scale: no preset, the file's own values, recorded with scale "" ("none"), so that a
+    if scale == NO_SCALE:
+        scale = None  # `--scale none` is no preset, as its label says
+    if scale is not None and scale not in scales:
+        # only the file's own presets: a job is labelled with a scale only when that scale's
+        # budget was applied to it, so a label never claims a budget the job did not run
+        own_names = f"; the file's own: {', '.join(sorted(own))}" if own else ""
+        raise DSLError(
+            document.path, None, None,
+            f"unknown scale {scale!r}; tscl's: {', '.join(_table(builtin, ('scale',)))}"
+            f"{own_names} (or a [scale.{scale}] table of the file)",
+        )  # fmt: skip
+    # No --scale: no preset, the file's own values, recorded with scale "none", so that a
     # hand-set budget is never labelled the thesis's.
+    for name, source in scales.items():  # every preset checked, whichever runs
+        _flat_values(source, ("scale", name), _table(source, ("scale", name)))
     overrides = (
-        _flat_values(document, ("scale", scale), _table(document, ("scale", scale)))
+        _flat_values(scales[scale], ("scale", scale), _table(scales[scale], ("scale", scale)))
         if scale is not None
         else {}
     )
     scale = scale or NO_SCALE
-    for name in scales:
-        _flat_values(document, ("scale", name), _table(document, ("scale", name)))
     experiments = _table(document, ("experiment",))
     if not experiments:
         raise document.error(("experiment",), "no experiments: add an [experiment.NAME] table")
@@ -172,6 +190,11 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
             if key not in used:  # a parameter of no teacher here: a typo, or the wrong teacher
                 raise document.error(("experiment", name, *_path(key)), _unused(key, met))
     return list(jobs.values())
+
+
+@functools.cache
+def _builtin_scales() -> Document:
+    return Document.load(BUILTIN_SCALES)
 
 
 def _unused(key: str, teachers: set[str]) -> str:

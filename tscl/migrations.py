@@ -30,6 +30,11 @@ RENAMED_COLUMNS: dict[str, dict[str, str]] = {
 }
 
 
+# Values written differently since: {table: {column: (old SQL value, today's)}}. Jobs run
+# without --scale were recorded with scale '' before they were labelled 'none'.
+REWRITTEN_VALUES: dict[str, dict[str, tuple[str, str]]] = {"jobs": {"scale": ("''", "'none'")}}
+
+
 # Columns added since a store was first written: {table: {column: its SQL value for files
 # written before}}, a function of the old columns (`fill_added_columns` is the same in Python;
 # a test holds the two equal) or NULL where the old rows hold nothing to compute it from.

@@ -2,8 +2,9 @@
 
 Both count CMDP steps across all jobs and jobs by outcome (done, running, failed). The ETA is
 the cost model's remaining core-seconds (tscl/cost.py) scaled by this run's own pace: the wall
-time so far over the modelled cost of the steps done so far (before the first step, the modelled
-cost shared by the workers).
+time so far over the modelled cost of the steps this process ran (a resumed job's steps from
+before its checkpoint are no progress of this run; before the first step, the modelled cost
+shared by the workers).
 """
 
 from __future__ import annotations
@@ -49,10 +50,12 @@ class _Counts:
         self.total_steps = sum(j.spec.teacher_steps for j in jobs)
         self.steps = dict(steps_done)
         self.initial_steps = sum(self.steps.values())
+        # each job's step count when this process began running it: its first report is the
+        # first step it ran here (a resumed job's checkpoint may lie before the store's rows)
+        self.base: dict[str, int] = {}
         self.running: set[str] = set()
         self.outcomes: dict[str, str] = {}
         self.start = time.monotonic()
-        self.initial_cost = self.remaining_cost()
         self.varying = set(differing_keys([j.spec for j in jobs], LABEL_KEYS))
 
     def remaining_cost(self) -> float:
@@ -67,7 +70,9 @@ class _Counts:
         """The job's id and the parameters that tell it apart from the other jobs of this run
         (not its first experiment's name or default task, which may say nothing about it)."""
         values = _labels(self.jobs[job_id])
-        shown = [key for key in values if key in self.varying] or ["teacher", "task", "seed"]
+        shown = [key for key in values if key in self.varying] or [
+            key for key in ("teacher", "task", "seed") if key in values
+        ]
         return " ".join([job_id, *(f"{key}={values[key]}" for key in shown)])
 
     def collapse_note(self, job_id: str, status: str) -> str:
@@ -82,6 +87,7 @@ class _Counts:
 
     def update(self, job_id: str, done: int) -> None:
         self.running.add(job_id)
+        self.base.setdefault(job_id, done - 1)
         self.steps[job_id] = done
 
     def finish(self, job_id: str, status: str) -> None:
@@ -99,9 +105,18 @@ class _Counts:
         failed = sum(s == "failed" for s in self.outcomes.values())
         return f"jobs {done}/{len(self.jobs)} done, {len(self.running)} running, {failed} failed"
 
+    def advanced_cost(self) -> float:
+        """Modelled core-seconds of the steps this process ran."""
+        advanced = 0.0
+        for job_id, base in self.base.items():
+            spec = self.jobs[job_id].spec
+            before, now = job_core_seconds(spec, base), job_core_seconds(spec, self.steps[job_id])
+            advanced += (before or 0.0) - (now or 0.0)
+        return advanced
+
     def eta_seconds(self) -> float | None:
         remaining = self.remaining_cost()
-        advanced = self.initial_cost - remaining
+        advanced = self.advanced_cost()
         if advanced > 0:
             return remaining * (time.monotonic() - self.start) / advanced
         return remaining / self.workers if remaining else None
@@ -208,9 +223,13 @@ class PlainReporter:
 
 
 def _labels(job: PlannedJob) -> dict:
-    """The parameters a job is named by (those of `tscl plan`'s columns)."""
+    """The parameters a job is named by (those of `tscl plan`'s columns), less those its
+    teacher and reward do not use: a curriculum job's `task` (the single-task default) and the
+    `target` of a job without the target reward."""
     flat = job.spec.flat()
-    return {key: flat[key] for key in LABEL_KEYS}
+    unused = {"task"} if job.spec.teacher != "none" else set()
+    unused |= {"target"} if job.spec.reward != "target" else set()
+    return {key: flat[key] for key in LABEL_KEYS if key not in unused}
 
 
 def _duration(seconds: float) -> str:

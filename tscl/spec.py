@@ -47,6 +47,9 @@ class Resources:
     memory_gb: float = 0.0
 
 
+# The scale label of a job planned without a `[scale.NAME]` preset (tscl.dsl).
+NO_SCALE_LABEL = "none"
+
 # The parameters of the thesis's teachers, each with its default (tab:teacherPPO, "Baseline
 # Teachers", docs/teachers.md), and which teacher takes which. Their jobs were published with
 # these as top-level keys of the spec, every key present for every job, and the stored spec and
@@ -103,8 +106,9 @@ class JobSpec:
     they include `tasks`, whose observations and rewards come from their evaluations.
     backend: the suite's engine ("" = its default; minigrid: "arrays" or "minigrid", which give
     identical rows and so are not part of the job id; football: "envpool" or "gfootball").
-    scale: the `[scale.NAME]` preset the job was planned with ("" when none, shown as "none");
-    a label, but part of the id, so that results of different scales never mix.
+    scale: the `[scale.NAME]` preset the job was planned with ("none" when no preset: the
+    store's `scale` column and every title say so); a label, but part of the id, so that
+    results of different scales never mix (an unscaled job hashes it as "", as published).
     episode_limit: truncate every episode (training and evaluation) after this many steps;
     0 (the thesis) keeps each task's own limit. The smoke scale sets it so that CPU tests need
     not play football's 3,000-frame full games.
@@ -138,7 +142,7 @@ class JobSpec:
     episode_limit: int = 0
     student: StudentConfig = field(default_factory=StudentConfig)
     teacher_ppo: TeacherPPOConfig = field(default_factory=TeacherPPOConfig)
-    scale: str = ""
+    scale: str = NO_SCALE_LABEL
     algorithm_version: int = ALGORITHM_VERSION
 
     def __post_init__(self) -> None:
@@ -162,6 +166,8 @@ class JobSpec:
             if isinstance(params.get(name), list):
                 params[name] = tuple(params[name])
         object.__setattr__(self, "teacher_params", tuple(sorted(params.items())))
+        if self.scale == "":  # the label older tscl wrote for "no preset"
+            object.__setattr__(self, "scale", NO_SCALE_LABEL)
 
     def teacher_parameter(self, name: str) -> Any:
         """The value of the teacher's parameter `name` (a KeyError if it has none)."""
@@ -193,6 +199,8 @@ class JobSpec:
         where the suite's backends are ways of computing the same results (minigrid's numpy and
         minigrid)."""
         data = self.stored_dict()
+        if data["scale"] == NO_SCALE_LABEL:  # hashed as the "" it was first published with
+            data["scale"] = ""
         if backends_give_same_results(self.suite):
             data["backend"] = ""
         for table, keys in _OMITTED_AT_DEFAULT.items():

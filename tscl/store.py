@@ -38,6 +38,7 @@ from tscl.atomic import atomic_write_bytes, atomic_write_table
 from tscl.migrations import (
     ADDED_COLUMNS,
     RENAMED_COLUMNS,
+    REWRITTEN_VALUES,
     migrate_checkpoint,
     migrate_final_models,
     migrate_table,
@@ -278,6 +279,11 @@ def _select_list(table: str, columns: list[str]) -> str:
             selected.append(f'coalesce("{name}", "{old}") AS "{name}"')
         elif old in columns:
             selected.append(f'"{old}" AS "{name}"')
+        elif name in REWRITTEN_VALUES.get(table, {}):
+            old_value, value = REWRITTEN_VALUES[table][name]
+            selected.append(
+                f'CASE WHEN "{name}" = {old_value} THEN {value} ELSE "{name}" END AS "{name}"'
+            )
         else:
             selected.append(f'"{name}"')
     return ", ".join(selected)
@@ -294,7 +300,7 @@ def connect(root: Path | str = "results") -> duckdb.DuckDBPyConnection:
             paths = ", ".join("'" + str(f).replace("'", "''") + "'" for f in files)
             source = f"read_parquet([{paths}], union_by_name = true)"
             selected = "*"
-            if table in RENAMED_COLUMNS or table in ADDED_COLUMNS:  # read the footers once
+            if table in RENAMED_COLUMNS or table in ADDED_COLUMNS or table in REWRITTEN_VALUES:
                 described = connection.execute(f"DESCRIBE SELECT * FROM {source}").fetchall()
                 selected = _select_list(table, [row[0] for row in described])
             connection.execute(f"CREATE VIEW {table} AS SELECT {selected} FROM {source}")

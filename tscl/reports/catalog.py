@@ -103,8 +103,8 @@ def built_figure(figure: Figure, drawn: Any, scale: str, name: str) -> Built:
     """A drawn figure (tscl.reports.drawn.Drawn) with its notes."""
     notes = []
     if drawn.empty:
-        notes.append(f"figure {name}: no data (no done job at scale {scale or 'none'})")
-    notes += [f"missing: {item} (no done job at scale {scale or 'none'})" for item in drawn.missing]
+        notes.append(f"figure {name}: no data (no done job at scale {scale})")
+    notes += [f"missing: {item} (no done job at scale {scale})" for item in drawn.missing]
     return Built(
         figure=figure,
         incomplete=bool(drawn.missing or drawn.empty),

@@ -271,7 +271,7 @@ def teacher_sampling(
     fig.suptitle(
         f"{what} ({shown}): task sampling and teacher reward of the best\n"
         f"teacher {spec.teacher}, observation {spec.observation}, transfer {spec.transfer}, "
-        f"seed {spec.seed}, job {best}; fig:sampleProbability, scale {scale or 'none'}"
+        f"seed {spec.seed}, job {best}; fig:sampleProbability, scale {scale}"
     )
     fig.tight_layout()
     return fig, Drawn({"probabilities": list(labels)}, [])
@@ -339,7 +339,7 @@ def make_figure(
     fig, drawn = entry.draw(jobs, Path(results), scale, selected)
     if drawn.empty:
         fig.suptitle(f"{entry.title} ({entry.label})")
-        fig.text(0.5, 0.5, f"no data: no done job at scale {scale or 'none'}", ha="center",
+        fig.text(0.5, 0.5, f"no data: no done job at scale {scale}", ha="center",
                  va="center", fontsize=14, color="0.4")  # fmt: skip
     return fig, drawn
 

@@ -12,7 +12,7 @@ from tscl.plan import shortest_selection
 from tscl.reports.build import Cell, TableResult
 from tscl.reports.runs import LOWER_IS_BETTER, RUN_LABELS
 from tscl.reports.thesis import thesis_cells
-from tscl.spec import PlannedJob
+from tscl.spec import NO_SCALE_LABEL, PlannedJob
 
 ROW_LABELS = {"total": "Total mean return", "solved": "% environments solved"}
 
@@ -203,7 +203,7 @@ def summary(
     the store is damaged: `--rerun` runs it again from scratch."""
     cells = [c for c in result.cells if c.status != "n/a"]
     complete = sum(c.status == "complete" for c in cells)
-    scale = result.scale or "none"
+    scale = result.scale
     lines = [f"{complete} of {len(cells)} cells complete (scale {scale})."]
     undeclared = sum(c.status == "undeclared" for c in cells)
     if undeclared:
@@ -221,7 +221,9 @@ def summary(
             "only, so `tscl run` fills no cell of this table (it runs the new version's jobs)."
         )
         return "\n".join(lines) + "\n"
-    run = f"tscl run {experiments_file}" + (f" --scale {result.scale}" if result.scale else "")
+    run = f"tscl run {experiments_file}" + (
+        f" --scale {result.scale}" if result.scale != NO_SCALE_LABEL else ""
+    )
     if missing:
         by_status: dict[str, int] = {}
         for job_id in missing:
