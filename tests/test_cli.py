@@ -1,9 +1,14 @@
 """The `tscl` command end to end, on real (tiny) MiniGrid jobs."""
 
 import json
+import shlex
+import subprocess
+import sys
 
 import pytest
 from helpers import all_rows, tscl, write_grid
+
+TSCL_COMMAND = [sys.executable, "-m", "tscl"]
 
 
 def plan_json(grid, results, *only: str) -> dict:
@@ -85,6 +90,14 @@ def test_run_plan_query_and_rerun(tmp_path):
     assert [r["status"] for r in rows] == ["done", "done"]
     bad = tscl("query", "SELECT nope FROM evals", "-r", str(results))
     assert bad.returncode == 2 and "query failed" in bad.stderr
+    # a reader that stops early (`| head -1`) ends the query normally: exit 0, no message
+    for form in ("table", "csv", "json"):
+        command = (
+            f"set -o pipefail; {shlex.join(TSCL_COMMAND)} query 'SELECT * FROM range(300000)' "
+            f"-r {shlex.quote(str(results))} -f {form} | head -1"
+        )
+        closed = subprocess.run(["bash", "-c", command], capture_output=True, text=True)
+        assert (closed.returncode, closed.stderr) == (0, ""), form
 
     only = plan_json(grid, results, "--only", "task=DoorKey-5x5")
     assert [j["task"] for j in only["jobs"]] == ["DoorKey-5x5"]

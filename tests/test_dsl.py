@@ -320,10 +320,10 @@ def test_unknown_keys_list_what_is_allowed_where_they_are():
     with pytest.raises(DSLError) as in_a_scale:
         jobs_of("[scale.quick]\nsed = 1\n[experiment.a]\nseed = 1\n")
     assert in_a_scale.value.message == in_defaults.value.message
-    allowed = in_experiment.value.message.removeprefix("unknown key; allowed: ").split(", ")
+    allowed = in_experiment.value.message.split("; allowed: ")[1].split(", ")
     assert allowed[:2] == ["suite", "backend"]
     assert {"description", "exclude", "include", "resources", "student"} <= set(allowed)
-    in_defaults_allowed = in_defaults.value.message.removeprefix("unknown key; allowed: ")
+    in_defaults_allowed = in_defaults.value.message.split("; allowed: ")[1]
     assert in_defaults_allowed.split(", ") == [
         key for key in allowed if key not in ("description", "exclude", "include")
     ]

@@ -138,6 +138,13 @@ def test_compare_columns_reads_names_that_contain_commas():
         split_columns(spec, "A,C")
     with pytest.raises(UsageError, match="two or more"):
         split_columns(spec, "A")
+    # case does not matter; each unknown name is named, beside the valid ones
+    assert split_columns(spec, "a,TEACHER=LP, transfer=policy") == [
+        "A",
+        "teacher=lp, transfer=policy",
+    ]
+    with pytest.raises(UsageError, match=r"unknown: 'C', 'D'; its columns: teacher=lp, "):
+        split_columns(spec, "C,A,D")
 
 
 def _bootstrap_by_hand(tasks_runs, reps, seed, statistic):

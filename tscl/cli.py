@@ -20,7 +20,7 @@ from tscl.cost import CONFIRM_ABOVE_CORE_HOURS, CostEstimate, format_core_hours
 from tscl.errors import UsageError
 from tscl.interrupt import Interrupted, stop_on_signals
 from tscl.spec import NO_SCALE_LABEL
-from tscl.terminal import print_table
+from tscl.terminal import print_table, reader_may_stop
 
 if TYPE_CHECKING:  # the reports import matplotlib: only the commands that need them do
     from tscl.reports.catalog import Report, Request
@@ -173,10 +173,23 @@ def _report_version(results: Path, asked: int | None) -> int:
 
 
 def _load(file: Path, scale: str | None, only: list[str] | None):
+    import warnings
+
     from tscl.dsl import load_jobs
+    from tscl.errors import DSLWarning
     from tscl.plan import select
 
-    return select(load_jobs(file, scale), only or [])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DSLWarning)
+        jobs = load_jobs(file, scale)
+    for warning in caught:
+        if issubclass(warning.category, DSLWarning):
+            stderr.print(f"warning: {warning.message}", highlight=False, markup=False)
+        else:
+            warnings.warn_explicit(
+                warning.message, warning.category, warning.filename, warning.lineno
+            )
+    return select(jobs, only or [])
 
 
 @app.command()
@@ -397,7 +410,8 @@ def plan(
     cost = _cost_by_experiment(rows, parse_only(only or []).get("experiment"))
     if format == PlanFormat.json:
         document = {"jobs": rows, "counts": counts, "total": len(rows), "core_hours": cost}
-        stdout.print_json(json.dumps(document))
+        with reader_may_stop():
+            stdout.print_json(json.dumps(document))
         return
     varying = differing_keys([job.spec for job in selected], LABEL_KEYS)
     lines = []
@@ -415,7 +429,8 @@ def plan(
                 progress,
             ]
         )
-    print_table(["job", "experiment", *varying, "status"], lines, stdout, whole=["job"])
+    with reader_may_stop():
+        print_table(["job", "experiment", *varying, "status"], lines, stdout, whole=["job"])
     # the counts and the cost go to stderr, so that stdout in a pipe is the table alone
     stderr.print(f"{len(rows)} jobs: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
     stderr.print(
@@ -526,12 +541,14 @@ def query(
         raise _fail(UsageError(f"query failed: {error}")) from None
     except UsageError as error:
         raise _fail(error) from None
-    if format == TableFormat.csv:
-        sys.stdout.write(_nested_as_json(data).write_csv())
-    elif format == TableFormat.json:
-        sys.stdout.write(data.write_json() + "\n")
-    else:
-        print_table(data.columns, ([_cell(v) for v in row] for row in data.iter_rows()), stdout)
+    with reader_may_stop():
+        if format == TableFormat.csv:
+            sys.stdout.write(_nested_as_json(data).write_csv())
+        elif format == TableFormat.json:
+            sys.stdout.write(data.write_json() + "\n")
+        else:
+            rows = ([_cell(v) for v in row] for row in data.iter_rows())
+            print_table(data.columns, rows, stdout)
 
 
 def _nested_as_json(data):
@@ -573,7 +590,8 @@ class StatisticName(StrEnum):
 def _emit(text: str, out: Path | None) -> None:
     """A report's text to `out` (atomically) or to stdout."""
     if out is None:
-        sys.stdout.write(text)
+        with reader_may_stop():
+            sys.stdout.write(text)
         return
     from tscl.atomic import atomic_write_bytes
 
@@ -737,7 +755,7 @@ def report(
       tscl report --figure transfer-learning-curves --out figures/curves
       tscl report --all --out reports/
       tscl report --experiment my-curriculum --experiments mine.toml --stat iqm
-      tscl report --experiment my-curriculum --figure learning-curves --out curves
+      tscl report --experiment my-curriculum --experiments mine.toml --figure learning-curves --out curves
       tscl report --table gridworld-best --stat iqm-runs
       tscl report --table gridworld-best --compare-columns CMDP,LP,Uniform
       tscl report --table gridworld-best --profile --out figures/profiles
@@ -842,6 +860,12 @@ def _report_request(
     _require_store(results)
     scale = _report_scale(results, scale)
     version = _report_version(results, algorithm_version)
+    if not experiments.is_file():
+        raise UsageError(
+            f"--experiments {experiments}: no such file. A report finds its jobs in the "
+            "experiments file that declares them: pass yours with --experiments FILE (the "
+            "default is experiments.toml in the current folder)"
+        )
     request = Request(load_jobs(experiments, scale, version), results, scale)
     return request, chosen
 

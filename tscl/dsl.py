@@ -12,9 +12,11 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+import json
 import re
 import tomllib
 import typing
+import warnings
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +24,7 @@ from typing import Any
 
 from tscl import ALGORITHM_VERSION
 from tscl.envs.suite import get_suite, suite_backends, suite_names
-from tscl.errors import DSLError
+from tscl.errors import DSLError, DSLWarning, did_you_mean
 from tscl.rl.config import STUDENT_NETWORKS, TEACHER_NETWORKS, StudentConfig, TeacherPPOConfig
 from tscl.spec import (
     LIST_PARAMETERS,
@@ -277,6 +279,16 @@ def _grid(document: Document, name: str) -> list[dict[str, Any]]:
             if not value:
                 raise document.error((*where, *_path(key)), "an axis needs at least one value")
             axes[key] = [_check(document, (*where, *_path(key)), key, v) for v in value]
+            seen = [json.dumps(v, sort_keys=True, default=list) for v in axes[key]]
+            if twice := sorted({v for v in seen if seen.count(v) > 1}):
+                # one job per value: a value written twice (`seed = [1, 1]`) is one job
+                located = document.error((*where, *_path(key)), "")
+                warnings.warn(
+                    f"{str(located).removesuffix(': ')}: {', '.join(twice)} given twice in the "
+                    "axis; each value is one job, so the grid has fewer jobs than values",
+                    DSLWarning,
+                    stacklevel=2,
+                )
         else:
             scalars[key] = _check(document, (*where, *_path(key)), key, value)
     description = table.get("description", "")
@@ -361,17 +373,19 @@ def _flatten(
                 raise document.error((*where, key), f"expected a table, found {_describe(value)}")
             for sub_key, sub_value in value.items():
                 if sub_key not in _SUB_TYPES[key]:
+                    close = did_you_mean(sub_key, _SUB_TYPES[key])
                     raise document.error(
                         (*where, key, sub_key),
-                        f"unknown key; allowed: {', '.join(_SUB_TYPES[key])}",
+                        f"unknown key{close}; allowed: {', '.join(_SUB_TYPES[key])}",
                     )
                 yield f"{key}.{sub_key}", sub_value
         elif key in _SPEC_TYPES or key in _ALIAS_TYPES:
             yield key, value
         else:
             extra = list(_EXPERIMENT_ONLY) if where[0] == "experiment" and len(where) == 2 else []
+            close = did_you_mean(key, [*allowed_top, *extra, *_ALIAS_TYPES])
             raise document.error(
-                (*where, key), f"unknown key; allowed: {', '.join(allowed_top + extra)}"
+                (*where, key), f"unknown key{close}; allowed: {', '.join(allowed_top + extra)}"
             )
 
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tscl.dsl import parameter_names
-from tscl.errors import UsageError
+from tscl.errors import UsageError, did_you_mean
 from tscl.spec import JobSpec, PlannedJob
 from tscl.store import JobStore
 
@@ -26,8 +26,8 @@ def parse_only(only: Sequence[str]) -> dict[str, set[str]]:
             raise UsageError(f"--only {item!r}: expected KEY=VALUE, e.g. --only task=Empty-5x5")
         if key not in allowed and not key.startswith("teacher_params."):
             raise UsageError(
-                f"--only {item!r}: unknown key {key!r}; allowed: {', '.join(sorted(allowed))}, "
-                "teacher_params.NAME"
+                f"--only {item!r}: unknown key {key!r}{did_you_mean(key, allowed)}; allowed: "
+                f"{', '.join(sorted(allowed))}, teacher_params.NAME"
             )
         filters.setdefault(key, set()).add(value.strip())
     return filters
@@ -72,7 +72,17 @@ def select(jobs: Sequence[PlannedJob], only: Sequence[str]) -> list[PlannedJob]:
     filters = parse_only(only)
     chosen = [j for j in jobs if all(_matches(k, _value(j, k), w) for k, w in filters.items())]
     if filters and not chosen:
-        raise UsageError(f"no job matches --only {' '.join(only)}")
+        # say, for each filter that alone matches nothing, which values the grid has
+        hints = []
+        for key, wanted in filters.items():
+            if not any(_matches(key, _value(j, key), wanted) for j in jobs):
+                present = sorted({v for j in jobs for v in _value(j, key)} - {"None"})
+                close = did_you_mean(next(iter(wanted)), present)
+                shown = ", ".join(present[:20]) + (", ..." if len(present) > 20 else "")
+                hints.append(f"{key}{close}: the jobs have {shown or 'none'}")
+        raise UsageError(
+            f"no job matches --only {' '.join(only)}" + (f" ({'; '.join(hints)})" if hints else "")
+        )
     return chosen
 
 

@@ -7,11 +7,28 @@ tab-separated lines, one per row, headers first, never wrapped, for `cut`, `awk`
 
 from __future__ import annotations
 
+import os
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 
 from rich.console import Console
 from rich.table import Table
+
+
+@contextmanager
+def reader_may_stop() -> Iterator[None]:
+    """Around what a command writes to stdout: a reader that closes the pipe early (`tscl query
+    ... | head -1`) ends the command normally, exit 0 and nothing on stderr, as it asked for no
+    more. (Click would exit 1.)"""
+    try:
+        yield
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # Python flushes stdout again at exit and would report the pipe: point it at /dev/null
+        # (the recipe of the `signal` module's documentation)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise SystemExit(0) from None
 
 
 def print_table(

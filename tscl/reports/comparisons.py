@@ -31,19 +31,26 @@ THRESHOLDS = np.linspace(0.0, 1.0, 101)
 
 def split_columns(spec: TableSpec, text: str) -> list[str]:
     """`--compare-columns`'s comma-separated column names, read against the table's own names
-    (an experiment's columns contain commas: "teacher=lp, transfer=policy")."""
-    known = [c for c, _ in spec.columns]
-    names, current = [], ""
+    without regard to case (an experiment's columns contain commas: "teacher=lp,
+    transfer=policy"); each unknown name is named in the error, beside the valid ones."""
+    known = {c.casefold(): c for c, _ in spec.columns}
+    names, unknown, current = [], [], ""
     for part in text.split(","):
         current = f"{current},{part}" if current else part
-        if current.strip() in known:
-            names.append(current.strip())
+        key = current.strip().casefold()
+        if key in known:
+            names.append(known[key])
             current = ""
-    if current.strip() or len(names) < 2:
+        elif not any(k.startswith(key + ",") for k in known):  # no name goes on from here
+            unknown.append(current.strip())
+            current = ""
+    if current.strip():
+        unknown.append(current.strip())
+    if unknown or len(names) < 2:
+        what = f"unknown: {', '.join(repr(u) for u in unknown)}; " if unknown else ""
         raise UsageError(
-            f"--compare-columns needs two or more of {spec.name}'s columns, comma-separated "
-            f"({'; '.join(known)}); found {text!r}"
-            + (f" (unknown: {current.strip()!r})" if current.strip() else "")
+            f"--compare-columns needs two or more of {spec.name}'s columns, comma-separated; "
+            f"{what}its columns: {'; '.join(known.values())}"
         )
     return names
 
@@ -85,7 +92,7 @@ def improvement_table(
         buffer = io.StringIO()
         writer = csv.writer(buffer)
         writer.writerow(["table", "scale", "block", "x", "y", "p_x_better", "ci_low", "ci_high",
-                         "tasks", "runs_x", "runs_y"])  # fmt: skip
+                         "tasks", "run_task_pairs_x", "run_task_pairs_y"])  # fmt: skip
         for block, x, y, found, tasks, rx, ry in rows:
             values = ("", "", "") if found is None else (found.value, *_interval(found))
             writer.writerow([spec.name, scale, block, x, y, *values, tasks, rx, ry])
@@ -97,7 +104,7 @@ def improvement_table(
         f"uniformly (ties count half), with a 95% stratified-bootstrap interval ({REPS} "
         "resamples). An interval above 0.5 says X is better; one containing 0.5 says the runs "
         "cannot tell them apart.", "",
-        "| " + ("block | " if blocks else "") + "X | Y | P(X > Y) | 95% CI | tasks | runs X | runs Y |",
+        "| " + ("block | " if blocks else "") + "X | Y | P(X > Y) | 95% CI | tasks | runs x tasks X | runs x tasks Y |",
         "|" + "---|" * (8 if blocks else 7),
     ]  # fmt: skip
     for block, x, y, found, tasks, rx, ry in rows:
