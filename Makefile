@@ -32,9 +32,10 @@ demo:
 
 # The quick part first, exactly as the README gives it (so it keeps collecting), then the slow
 # part. A module with module fixtures runs in one worker (xdist_group), so each fixture is
-# computed once. Every test over 5 s is listed: one that is not marked slow should be.
+# computed once. Every test over 5 s is listed; in the quick part one over 5 s that is not
+# marked slow fails (tests/conftest.py).
 test: install
-	$(BIN)/pytest -m "not slow" -n 2 --dist loadgroup --durations=0 --durations-min=5
+	TSCL_QUICK_TEST_LIMIT_S=5 $(BIN)/pytest -m "not slow" -n 2 --dist loadgroup --durations=0 --durations-min=5
 	$(BIN)/pytest -m slow -n 2 --dist loadgroup --durations=0 --durations-min=5
 
 # Mutation testing of the pure core against the fast tests (scripts/mutation.py): the score per

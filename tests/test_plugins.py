@@ -203,7 +203,8 @@ NO_VERSION = (
 def test_a_plugin_that_cannot_work_is_a_clear_error_at_plan_time(plugin, teacher, params, message):
     with pytest.raises(DSLError) as error:
         expand(Document.parse(grid(teacher, params)))
-    assert error.value.message == message
+    # the message, then (for a module not found) how to make it importable
+    assert error.value.message.split("; a plugin's module must be importable")[0] == message
     assert error.value.key == "experiment.mine.teacher" and error.value.line == 3
 
 

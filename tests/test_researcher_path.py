@@ -44,3 +44,51 @@ def test_unknown_keys_and_values_suggest_the_nearest():
     assert "teacher (did you mean 'lp'?): the jobs have lp, uniform" in str(error.value)
     with pytest.raises(UsageError, match=r"unknown key 'teachr' \(did you mean 'teacher'\?\)"):
         select(jobs, ["teachr=lp"])
+
+
+def test_the_profile_title_names_the_table_once_and_fits():
+    from tscl.reports.comparisons import profile_title
+    from tscl.reports.experiment import experiment_table
+
+    jobs = expand(Document.parse('[experiment.mine]\nteacher = ["lp", "uniform"]\nseed = [1, 2]\n'))
+    title = profile_title(experiment_table(jobs, "mine"), "none", 77)
+    assert title.count("mine") == 1 and title.startswith("Performance profiles: Experiment mine")
+    assert all(len(line) <= 77 for line in title.splitlines())
+
+
+def test_a_plugin_that_cannot_be_imported_says_how_to_make_it_importable():
+    with pytest.raises(DSLError, match=r"No module named 'mymod'; a plugin's module must be "):
+        expand(Document.parse('[experiment.a]\nteacher = "mymod:Mine"\n'))
+
+
+def test_the_resume_line_carries_the_pythonpath_a_plugin_needed(tmp_path, monkeypatch):
+    from tscl import cli
+
+    monkeypatch.syspath_prepend(str(Path(__file__).parent.parent / "examples"))
+    jobs = expand(Document.parse('[experiment.a]\nteacher = "weakest_task_teacher:WeakestTask"\n'))
+    monkeypatch.setenv("PYTHONPATH", "examples")
+    monkeypatch.setattr(cli.sys, "argv", ["tscl", "run", "mine.toml"])
+    line = cli._resume_line("SIGINT", jobs, tmp_path)
+    assert line.endswith("Resume with: PYTHONPATH=examples tscl run mine.toml")
+    builtin = expand(Document.parse('[experiment.a]\nteacher = "lp"\n'))
+    assert cli._resume_line("SIGINT", builtin, tmp_path).endswith("Resume with: tscl run mine.toml")
+
+
+def test_a_terminal_breaks_a_list_of_experiments_after_commas_not_inside_names():
+    import io
+
+    from rich.console import Console
+
+    from tscl.terminal import print_table
+
+    names = "gridworld-transfer,gridworld-teacher-reward,gridworld-alpha,teacher-mlp-vs-lstm"
+    row = [["b047d650304e86c1", names, "1", "pending"]]
+    columns = ["job", "experiment", "seed", "status"]
+    screen = io.StringIO()
+    console = Console(file=screen, width=80, force_terminal=True, color_system=None)
+    print_table(columns, row, console, whole=["job"], lists=["experiment"])
+    words = screen.getvalue().replace(",", " ").split()
+    assert all(name in words for name in names.split(","))  # every name whole
+    pipe = io.StringIO()
+    print_table(columns, row, Console(file=pipe, width=80), whole=["job"], lists=["experiment"])
+    assert pipe.getvalue().splitlines()[1].split("\t")[1] == names  # a pipe gets it as it is

@@ -326,6 +326,7 @@ def _confirm_cost(cost: CostEstimate, workers: int) -> None:
 def _resume_line(stop: Interrupted, todo: list, results: Path) -> str:
     """One line after an interrupt: what will resume from where, and the command that does it."""
     from tscl.plan import job_status
+    from tscl.teachers.registry import TEACHERS
 
     statuses = {j.job_id: job_status(results, j) for j in todo}
     done = [i for i, s in statuses.items() if s.status == "done"]
@@ -347,6 +348,9 @@ def _resume_line(stop: Interrupted, todo: list, results: Path) -> str:
     if fresh:
         parts.append(f"{fresh} not started yet")
     command = shlex.join(["tscl", *sys.argv[1:]])
+    if os.environ.get("PYTHONPATH") and any(j.spec.teacher not in TEACHERS for j in todo):
+        # a plugin teacher was imported through PYTHONPATH: the resume needs it too
+        command = f"PYTHONPATH={shlex.quote(os.environ['PYTHONPATH'])} {command}"
     return f"stopped by {stop}: " + "; ".join(parts) + f". Resume with: {command}"
 
 
@@ -430,7 +434,8 @@ def plan(
             ]
         )
     with reader_may_stop():
-        print_table(["job", "experiment", *varying, "status"], lines, stdout, whole=["job"])
+        columns = ["job", "experiment", *varying, "status"]
+        print_table(columns, lines, stdout, whole=["job"], lists=["experiment"])
     # the counts and the cost go to stderr, so that stdout in a pipe is the table alone
     stderr.print(f"{len(rows)} jobs: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
     stderr.print(

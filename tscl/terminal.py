@@ -36,10 +36,16 @@ def print_table(
     rows: Iterable[Sequence[object]],
     console: Console | None = None,
     whole: Sequence[str] = (),
+    lists: Sequence[str] = (),
 ) -> None:
-    """`whole`: columns never broken across lines (ids to copy); the others fold."""
+    """`whole`: columns never broken across lines (ids to copy); the others fold. `lists`:
+    columns of comma-separated names, which a terminal breaks after a comma, not inside a
+    name (a pipe gets them as they are, for `cut`)."""
     console = console or Console(soft_wrap=True)
     rows = [[_plain(v) for v in row] for row in rows]
+    if console.is_terminal:
+        at = [columns.index(name) for name in lists if name in columns]
+        rows = [[v.replace(",", ", ") if i in at else v for i, v in enumerate(r)] for r in rows]
     if not console.is_terminal:
         out = console.file if console.file is not None else sys.stdout
         for line in (columns, *rows):

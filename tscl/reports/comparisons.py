@@ -10,6 +10,7 @@ import csv
 import dataclasses
 import io
 import math
+import textwrap
 from collections.abc import Sequence
 from itertools import combinations
 from pathlib import Path
@@ -127,8 +128,10 @@ def profile_figure(
     figure and the columns left out (a task without runs)."""
     scores = column_run_scores(spec, jobs, results, scale)
     blocks = [b for b, _ in spec.blocks]
+    width = max(7.0, 5.5 * len(blocks))
+    # constrained layout keeps the (wrapped) title inside the figure
     fig, axes = plt.subplots(
-        1, len(blocks), figsize=(max(7.0, 5.5 * len(blocks)), 4.5), squeeze=False
+        1, len(blocks), figsize=(width, 4.5), squeeze=False, layout="constrained"
     )
     left_out = []
     for ax, block in zip(axes[0], blocks, strict=True):
@@ -142,10 +145,17 @@ def profile_figure(
             ax.fill_between(THRESHOLDS, low, high, color=line.get_color(), alpha=0.2)
         ax.set_xlabel("score threshold (mean evaluation return)")
         ax.set_ylabel("fraction of runs x tasks above")
-        ax.set_title(block or spec.title)
+        if block:
+            ax.set_title(block)
         ax.set_ylim(0, 1)
         if ax.lines:
             ax.legend(fontsize="small")
-    fig.suptitle(f"Performance profiles ({spec.name}, {spec.label}, scale {scale})")
-    fig.tight_layout()
+    fig.suptitle(profile_title(spec, scale, int(width * 11)))
     return fig, left_out
+
+
+def profile_title(spec: TableSpec, scale: str, width: int) -> str:
+    """The profile figure's title, wrapped to `width` characters: the table's title, with the
+    thesis's label where it has one (an experiment's table is named by its title alone)."""
+    label = f"{spec.label}, " if spec.label.startswith("tab:") else ""
+    return textwrap.fill(f"Performance profiles: {spec.title} ({label}scale {scale})", width)

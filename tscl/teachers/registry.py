@@ -88,7 +88,14 @@ def teacher_class(name: str) -> type:
     try:
         found = getattr(importlib.import_module(module), attribute)
     except ImportError as error:
-        raise PluginError(f"teacher {name!r}: cannot import {module!r}: {error}") from None
+        hint = ""
+        if isinstance(error, ModuleNotFoundError) and module.startswith(error.name or "\0"):
+            # the plugin's own module (not one it imports) is not on the path
+            hint = (
+                "; a plugin's module must be importable where tscl runs: put its folder on "
+                "PYTHONPATH (e.g. `PYTHONPATH=. tscl run ...`) or install its package"
+            )
+        raise PluginError(f"teacher {name!r}: cannot import {module!r}: {error}{hint}") from None
     except AttributeError:
         raise PluginError(f"teacher {name!r}: module {module!r} has no {attribute!r}") from None
     if not isinstance(found, type):
