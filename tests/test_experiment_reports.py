@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import duckdb
+import numpy as np
 import pytest
 from helpers import tscl, write_grid
 
@@ -111,3 +112,28 @@ def test_teacher_sampling_draws_the_job_only_chooses_and_its_title_names_it(mine
     assert (tmp_path / "sampling.png").stat().st_size > 10_000
     table = report(mine, "--only", "teacher=uniform")
     assert table.returncode == 2 and "--only chooses the jobs of a figure" in table.stderr
+
+
+def test_power_of_an_own_experiment_comes_from_its_stores_difference_and_spread(mine):
+    from tscl.reports.power import seeds_needed
+
+    done = report(mine, "--power")
+    assert done.returncode == 0, done.stderr
+    db = duckdb.connect()
+    base = str(mine / "r" / "jobs" / "*")
+    totals = {
+        teacher: [t for (t,) in db.execute(
+            f"SELECT sum(e.mean_return) FROM '{base}/evals.parquet' e JOIN '{base}/job.parquet' j "
+            f"USING (job_id) WHERE j.teacher = '{teacher}' AND e.step = 1 GROUP BY j.seed"
+        ).fetchall()]
+        for teacher in ("uniform", "ppo")
+    }  # fmt: skip
+    (x, y) = sorted(totals, key=lambda t: -np.mean(totals[t]))
+    difference = np.mean(totals[x]) - np.mean(totals[y])
+    sigma = np.sqrt((np.var(totals[x], ddof=1) + np.var(totals[y], ddof=1)) / 2)
+    row = next(line for line in done.stdout.splitlines() if line.startswith(f"| {x} | {y} |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[2] == f"{difference:+.2f}" and cells[3].startswith(f"{sigma:.2f} (store")
+    needed = seeds_needed(difference, sigma) if difference else None
+    assert cells[4] == ("more than 10,000" if needed is None else str(needed))
+    assert "store difference" in done.stdout

@@ -715,8 +715,9 @@ def report(
         bool,
         typer.Option(
             "--power",
-            help="With --table: how many seeds per column a t-test needs to separate each pair "
-            "of neighbouring columns at the thesis's difference with 80% power.",
+            help="How many seeds per column a t-test needs to separate each pair of "
+            "neighbouring columns with 80% power: with --table at the thesis's difference, with "
+            "--experiment at the store's own difference and spread.",
         ),
     ] = False,
     profile: Annotated[
@@ -765,6 +766,7 @@ def report(
       tscl report --table gridworld-best --compare-columns CMDP,LP,Uniform
       tscl report --table gridworld-best --profile --out figures/profiles
       tscl report --table gridworld-transfer --power
+      tscl report --experiment my-curriculum --experiments mine.toml --power
       tscl report --figure teacher-sampling --only teacher=ppo --only seed=2 --out sampling
       tscl report --table gridworld-best --results results/published/previous \\
           --algorithm-version 2
@@ -790,7 +792,7 @@ def report(
             request = _selected(request, only, figure)
         built = None
         if power:
-            built = power_report(request, table)
+            built = power_report(request, table, experiment)
         elif compare_columns is not None or profile:
             built = comparison_report(request, table, experiment, compare_columns, profile, out)
         elif experiment is not None:

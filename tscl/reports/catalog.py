@@ -140,14 +140,25 @@ def _sample_efficiency(request: Request) -> Built:
 # ---------------------------------------------------------------- reports beside the catalog's
 
 
-def power_report(request: Request, table: str | None) -> Built:
-    """`--power`: the seeds per column a t-test needs for each pair of neighbouring columns."""
-    from tscl.reports.power import markdown, power_rows
+def power_report(request: Request, table: str | None, experiment: str | None = None) -> Built:
+    """`--power`: the seeds per column a t-test needs for each pair of neighbouring columns
+    (a thesis table at the thesis's differences; an experiment at its store's own)."""
+    from tscl.reports.power import markdown, own_power_rows, power_rows
     from tscl.reports.tables import TABLES
 
     check_format(request, "--power", ("md",))
+    if experiment is not None:
+        from tscl.reports.experiment import experiment_table
+
+        spec = experiment_table(request.jobs, experiment)
+        rows = own_power_rows(spec, request.jobs, request.results, request.scale)
+        short = [r for r in rows if r.seeds is not None and r.seeds > r.seeds_declared]
+        notes = f"{len(short)} of {len(rows)} column pairs need more seeds than declared\n"
+        return Built(
+            text=markdown(spec, request.scale, rows, own=True), notes=notes if short else ""
+        )
     if table not in TABLES:
-        raise UsageError(f"--power needs --table, one of {', '.join(TABLES)}")
+        raise UsageError(f"--power needs --table (one of {', '.join(TABLES)}) or --experiment")
     spec = TABLES[table]
     rows = power_rows(spec, request.jobs, request.results, request.scale)
     short = [r for r in rows if r.seeds is not None and r.seeds > r.seeds_declared]

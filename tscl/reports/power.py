@@ -73,7 +73,7 @@ class PowerRow:
     block: str
     x: str
     y: str
-    difference: float  # the thesis's total of x minus y
+    difference: float  # the total of x minus y: the thesis's, or the store's own means
     sigma: float | None
     sigma_source: str  # "store (n seeds)", "thesis" or "none"
     seeds: int | None  # needed per column
@@ -116,20 +116,55 @@ def power_rows(
     return rows
 
 
+def own_power_rows(
+    spec: TableSpec, jobs: Sequence[PlannedJob], results: Path | str, scale: str
+) -> list[PowerRow]:
+    """For a table without thesis numbers (an experiment's): per block, each column against
+    the next in the order of its mean per-seed total in the store, at the store's own
+    difference and pooled spread (both columns need 2+ seeds for a spread)."""
+    table = build_table(spec, jobs, results, scale, "max")
+    data, _ = per_job_returns(Path(results), scale, spec.source)
+    rows = []
+    for block, _ in spec.blocks:
+        totals = []
+        for column, _ in spec.columns:
+            cell = table.cell(block, "total", column)
+            seeds = _per_seed_totals(cell.used, data, spec.tasks)
+            if seeds:
+                totals.append((column, float(np.mean(seeds)), _spread(seeds), cell))
+        totals.sort(key=lambda item: -item[1])
+        for (x, mx, sx, cx), (y, my, sy, cy) in pairwise(totals):
+            if sx is not None and sy is not None:
+                sigma = math.sqrt((sx**2 + sy**2) / 2)
+                source = f"store ({min(len(cx.seeds), len(cy.seeds))}+ seeds)"
+                needed = seeds_needed(mx - my, sigma) if mx != my else None
+            else:
+                sigma, source, needed = None, "none", None
+            declared = min(len(cx.needed), len(cy.needed))
+            rows.append(PowerRow(block, x, y, mx - my, sigma, source, needed, declared))
+    return rows
+
+
 def _per_seed_totals(job_ids: Sequence[str], data: dict, tasks: Sequence[str]) -> list[float]:
     """The per-seed totals behind a total cell (its jobs' sums over the table's tasks)."""
     totals = (row_value("total", data[job_id], tasks) for job_id in job_ids)
     return [t for t in totals if t is not None]
 
 
-def markdown(spec: TableSpec, scale: str, rows: Sequence[PowerRow]) -> str:
+def markdown(spec: TableSpec, scale: str, rows: Sequence[PowerRow], own: bool = False) -> str:
+    """The power table; `own`: differences and spreads are the store's (own_power_rows)."""
     blocks = spec.blocks[0][0] != ""
+    difference = (
+        "the store's mean per-seed totals; sigma: their per-seed std (pooled), where both "
+        "columns have 2+ seeds" if own
+        else "the thesis's totals; sigma: the per-seed std of the total (pooled), from the "
+        "store where both columns have 2+ seeds, else the thesis's ± std"
+    )  # fmt: skip
     out = [
         f"### Seeds needed to tell columns apart: {spec.title} ({spec.label}, scale {scale})", "",
         f"Two-sided two-sample t-test on per-seed totals, alpha {ALPHA}, power {POWER:.0%}; "
-        "difference: the thesis's totals; sigma: the per-seed std of the total (pooled), from the "
-        "store where both columns have 2+ seeds, else the thesis's ± std.", "",
-        "| " + ("block | " if blocks else "") + "X | Y | thesis difference | sigma (from) | seeds needed per column | declared |",
+        f"difference: {difference}.", "",
+        "| " + ("block | " if blocks else "") + f"X | Y | {'store' if own else 'thesis'} difference | sigma (from) | seeds needed per column | declared |",
         "|" + "---|" * (7 if blocks else 6),
     ]  # fmt: skip
     for r in rows:
