@@ -11,7 +11,7 @@ who changes the PPO code (docs/ppo.md has its last table).
 Each run trains one learner on one task alone for the task's budget, evaluating every 10,240
 steps (`--episodes` episodes); its score is the mean of its last three evaluations. Per task
 the summary gives each learner's mean score and the probability that a tscl run beats an SB3
-run, P(tscl > SB3), with its 95% bootstrap interval over the seeds (tscl.reports.runs, the
+run, P(tscl > SB3), with its 95% bootstrap interval over the seeds (tscl.reports.statistics, the
 statistic of `tscl report --compare-columns`). The target: every interval contains 0.5 or lies
 above it.
 
@@ -130,7 +130,7 @@ COMPARISONS = (("tscl", "sb3"), ("tscl", "tscl-halved-value-loss"), ("sb3", "sb3
 
 
 def summary(runs: dict[tuple[str, str], list[dict]], tasks: list[str]) -> str:
-    from tscl.reports.runs import probability_of_improvement
+    from tscl.reports.statistics import probability_of_improvement
 
     learners = [name for name in LEARNERS if any(key[0] == name for key in runs)]
     pairs = [(x, y) for x, y in COMPARISONS if x in learners and y in learners]

@@ -154,7 +154,7 @@ def zoo(jobs, results: Path) -> list[str]:
     performance profiles (docs/figures/zoo_profiles.png, written by `main`), and the seeds
     that would separate the closest pair."""
     from tscl.reports.power import seeds_needed
-    from tscl.reports.runs import estimate, iqm, probability_of_improvement
+    from tscl.reports.statistics import estimate, iqm, probability_of_improvement
 
     spec = TABLES["teacher-zoo"]
     scores = _zoo_scores(jobs, results)
@@ -265,7 +265,7 @@ def learned_verdict(jobs, results: Path) -> list[str]:
     """The learned-teacher issue's verdict: does the learned teacher of docs/teachers.md beat
     uniform and the best heuristic at the thesis's budget, as far as the finished seeds say;
     why tab:teacherPPO collapses; what stays unexplained about the thesis's 4.44."""
-    from tscl.reports.runs import estimate, iqm, probability_of_improvement
+    from tscl.reports.statistics import estimate, iqm, probability_of_improvement
 
     totals = _zoo_totals(jobs, results)
     scores = _zoo_scores(jobs, results)

@@ -137,7 +137,7 @@ def load(out: Path) -> dict[str, dict[int, dict]]:
 
 def summary(runs: dict[str, dict[int, dict]], steps: int) -> str:
     from tscl.collapse import median_step
-    from tscl.reports.runs import probability_of_improvement
+    from tscl.reports.statistics import probability_of_improvement
     from tscl.simulated_student import SimulatedStudent, greedy_oracle
 
     uniform = [r["total"] for r in runs.get("uniform", {}).values()]

@@ -1,4 +1,4 @@
-"""Aggregates over runs x tasks with stratified-bootstrap intervals (tscl/reports/runs.py),
+"""Aggregates over runs x tasks with stratified-bootstrap intervals (tscl/reports/statistics.py),
 against their published definitions: hand computations, properties only stratification has,
 and rliable's own outputs.
 
@@ -14,7 +14,7 @@ interval ends are Monte Carlo estimates from different generators, so they agree
 import numpy as np
 import pytest
 
-from tscl.reports import runs
+from tscl.reports import statistics as runs
 
 X = np.array(
     [

@@ -1,10 +1,13 @@
-"""The per-seed aggregates of a report cell (tscl/reports/stats.py) on values whose answers are
-known: by hand, by enumerating every resample, or by the normal approximation."""
+"""The per-seed aggregates of a report cell (tscl/reports/statistics.py: the seeds are one
+stratum of its bootstrap) on values whose answers are known: by hand, by enumerating every
+resample, or by the normal approximation."""
 
 import numpy as np
 import pytest
 
-from tscl.reports.stats import STATISTICS, interquartile_mean, maximum, mean
+from tscl.reports.statistics import STATISTICS, maximum
+from tscl.reports.statistics import seed_iqm as interquartile_mean
+from tscl.reports.statistics import seed_mean as mean
 
 
 def test_max_is_the_best_seed_with_the_sample_standard_deviation():
@@ -54,7 +57,7 @@ def test_iqm_drops_a_quarter_at_each_end():
 def test_every_statistic_is_registered_by_its_cli_name():
     assert {"max": maximum, "mean": mean, "iqm": interquartile_mean} == STATISTICS
     from tscl.cli import StatisticName
-    from tscl.reports.runs import RUN_LABELS, RUN_STATISTICS
+    from tscl.reports.statistics import RUN_LABELS, RUN_STATISTICS
 
     # the CLI lists its --stat choices without importing scipy; they must be the registries'
     assert [s.value for s in StatisticName] == [*STATISTICS, *RUN_STATISTICS]

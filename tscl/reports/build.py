@@ -11,8 +11,7 @@ import numpy as np
 
 from tscl.errors import UsageError
 from tscl.plan import matches
-from tscl.reports.runs import RUN_STATISTICS, estimate, fraction_above
-from tscl.reports.stats import STATISTICS, Aggregate
+from tscl.reports.statistics import RUN_STATISTICS, STATISTICS, Aggregate, estimate, fraction_above
 from tscl.reports.tables import TableSpec, generality_filters
 from tscl.spec import PlannedJob, differing_keys
 from tscl.store import connect
@@ -134,7 +133,7 @@ def _run_scores(
 
 
 def _by_runs(row: str, stat: str, scores: dict[str, list[float]]) -> Aggregate | None:
-    """A cell under a runs x tasks statistic (tscl/reports/runs.py): "total" the statistic over
+    """A cell under a runs x tasks statistic (tscl/reports/statistics.py): "total" the statistic over
     every task's runs, "solved" the fraction of runs x tasks above 0, a task row the statistic
     over that task's runs. Like the per-seed cells, the first two need every task."""
     if row in ("total", "solved"):

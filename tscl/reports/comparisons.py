@@ -1,4 +1,4 @@
-"""Reports over a table's runs x tasks (tscl/reports/runs.py): the probability that one column
+"""Reports over a table's runs x tasks (tscl/reports/statistics.py): the probability that one column
 improves on another (`tscl report --table NAME --compare-columns A,B`) and performance profiles
 (`tscl report --table NAME --profile --out FILE`), Agarwal et al. 2021's tools for telling
 teachers apart.
@@ -23,7 +23,7 @@ import numpy as np
 
 from tscl.errors import UsageError
 from tscl.reports.build import column_run_scores
-from tscl.reports.runs import REPS, performance_profile, probability_of_improvement
+from tscl.reports.statistics import REPS, performance_profile, probability_of_improvement
 from tscl.reports.tables import TableSpec
 from tscl.spec import PlannedJob
 

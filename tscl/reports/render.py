@@ -10,7 +10,7 @@ from collections.abc import Callable, Sequence
 from tscl import ALGORITHM_VERSION
 from tscl.plan import shortest_selection
 from tscl.reports.build import Cell, TableResult
-from tscl.reports.runs import LOWER_IS_BETTER, RUN_LABELS
+from tscl.reports.statistics import LOWER_IS_BETTER, RUN_LABELS
 from tscl.reports.thesis import thesis_cells
 from tscl.spec import NO_SCALE_LABEL, PlannedJob
 
@@ -18,7 +18,7 @@ ROW_LABELS = {"total": "Total mean return", "solved": "% environments solved"}
 
 
 def row_label(row: str, stat: str) -> str:
-    """Under a runs x tasks statistic (tscl/reports/runs.py) the aggregate rows mean something
+    """Under a runs x tasks statistic (tscl/reports/statistics.py) the aggregate rows mean something
     else, and say so."""
     if stat in RUN_LABELS:
         if row == "total":

@@ -7,7 +7,7 @@ the jobs of the expanded experiments.toml that match them are the jobs the cell 
 seed. A row is "total" (sum over all tasks of the mean evaluation return: the thesis's "total
 mean return"), "solved" (the fraction of tasks with mean return > 0) or a task name. Per seed the
 value comes from the job's evaluation after its last CMDP step (thesis: "at the end of 1'000
-teacher steps"), then the seeds are aggregated with the chosen statistic (tscl/reports/stats.py).
+teacher steps"), then the seeds are aggregated with the chosen statistic (tscl/reports/statistics.py).
 """
 
 from __future__ import annotations

@@ -1,18 +1,24 @@
-"""Aggregates over the runs x tasks scores of a report column, with stratified-bootstrap
-confidence intervals (Agarwal et al. 2021, "Deep Reinforcement Learning at the Edge of the
-Statistical Precipice", the methods of the rliable library, computed here with numpy).
+"""Every statistic of a report, one bootstrap (Agarwal et al. 2021, "Deep Reinforcement Learning
+at the Edge of the Statistical Precipice": the methods of the rliable library, computed here with
+numpy).
 
-A column's scores are, per task, the scores of its runs (seeds): after the last CMDP step, each
-run's mean evaluation return on the task. MiniGrid returns are already normalised (1 is the
-best possible, 0 a failure), so they are used as they are. Runs of different tasks need not be
-related (the None column's are separate single-task jobs) and tasks may have different numbers
-of runs: the stratified bootstrap resamples runs with replacement within each task, never across
-tasks, which is what makes it right for both.
+Over the runs x tasks scores of a report column (`--stat iqm-runs` and the others, the
+probability of improvement, the performance profiles). A column's scores are, per task, the
+scores of its runs (seeds): after the last CMDP step, each run's mean evaluation return on the
+task. MiniGrid returns are already normalised (1 is the best possible, 0 a failure), so they
+are used as they are. Runs of different tasks need not be related (the None column's are
+separate single-task jobs) and tasks may have different numbers of runs: the stratified
+bootstrap resamples runs with replacement within each task, never across tasks, which is what
+makes it right for both.
 
     iqm-runs        interquartile mean of all runs x tasks scores (trims 25% at each end)
     mean-runs       mean of all scores
     median-runs     median over tasks of each task's mean score
     optimality-gap  gamma - mean(min(score, gamma)), gamma = 1: how far below perfect (lower is better)
+
+Over the seeds of one report cell (`--stat max`, `mean`, `iqm`): `max` is the thesis's
+convention ("maximum ± standard deviation" over the three seeds; the sample standard deviation,
+ddof=1); `mean` and `iqm` come with the same bootstrap's interval, the seeds as one stratum.
 
 Intervals are 95% percentile intervals of `REPS` stratified-bootstrap resamples from a fixed
 generator, so a report is reproducible. `probability_of_improvement` is the Mann-Whitney
@@ -169,3 +175,45 @@ def performance_profile(
     above = (resampled[:, None, :] > thresholds[None, :, None]).mean(axis=2)  # (reps, T)
     low, high = _interval(above)
     return value, low, high
+
+
+# ---------------------------------------------------------------- over the seeds of one cell
+
+
+@dataclass(frozen=True)
+class Aggregate:
+    value: float
+    spread: float | None = None  # the standard deviation (stat "max")
+    low: float | None = None  # the confidence interval (stats "mean", "iqm")
+    high: float | None = None
+
+
+def _over_seeds(values: np.ndarray, statistic: Statistic) -> Aggregate:
+    """`statistic` of one cell's per-seed values with the bootstrap's interval, the seeds as
+    one stratum (one seed, or identical seeds: a point interval)."""
+    values = np.asarray(values, dtype=float)
+    if len(values) < 2 or np.all(values == values[0]):
+        point = float(values[0]) if len(values) else None
+        return Aggregate(point if point is not None else float("nan"), low=point, high=point)
+    found = estimate({"seeds": values}, statistic)
+    return Aggregate(found.value, low=found.low, high=found.high)
+
+
+def maximum(values: np.ndarray) -> Aggregate:
+    spread = float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
+    return Aggregate(float(np.max(values)), spread=spread)
+
+
+def seed_mean(values: np.ndarray) -> Aggregate:
+    return _over_seeds(values, mean)
+
+
+def seed_iqm(values: np.ndarray) -> Aggregate:
+    return _over_seeds(values, iqm)
+
+
+STATISTICS: dict[str, Callable[[np.ndarray], Aggregate]] = {
+    "max": maximum,
+    "mean": seed_mean,
+    "iqm": seed_iqm,
+}
