@@ -26,9 +26,10 @@ from pathlib import Path
 
 import torch
 
+from tscl.dsl import suite_student
 from tscl.envs.suite import get_suite
 from tscl.rl.evaluate import evaluate
-from tscl.rl.student import make_student, suite_student_config, train
+from tscl.rl.student import make_student, train
 from tscl.seeding import int_seeds, torch_generator
 
 OUT = Path(__file__).resolve().parents[1] / "tscl" / "cost_model.json"
@@ -44,7 +45,7 @@ CASES = {
 def measure(suite_name: str, network: str, limit: int, episodes: int, rollouts: int, task: str):
     start = time.perf_counter()
     suite = get_suite(suite_name, episode_limit=limit)
-    config = suite_student_config(suite, network=network)
+    config = suite_student(suite.name, network=network)
     student = make_student(suite, config, torch_generator(0, "init"))
     env = suite.make_vec(
         [task] * config.number_of_actors, int_seeds(0, "env", count=config.number_of_actors)

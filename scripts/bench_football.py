@@ -21,8 +21,9 @@ import time
 import numpy as np
 import torch
 
+from tscl.dsl import suite_student
 from tscl.envs.football.suite import FOOTBALL_SCENARIOS, FootballSuite
-from tscl.rl.student import make_student, suite_student_config, train
+from tscl.rl.student import make_student, train
 from tscl.seeding import int_seeds
 
 
@@ -48,7 +49,7 @@ def env_steps_per_second(
 
 def training_steps_per_second(task: str, actors: int, unroll: int, updates: int) -> float:
     suite = FootballSuite()
-    config = suite_student_config(suite, number_of_actors=actors, unroll_length=unroll)
+    config = suite_student(suite.name, number_of_actors=actors, unroll_length=unroll)
     student = make_student(suite, config, torch.Generator().manual_seed(0))
     env = suite.make_vec([task] * actors, int_seeds(0, "bench-train", count=actors))
     start = time.perf_counter()

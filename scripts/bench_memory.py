@@ -41,10 +41,11 @@ import json, resource, sys, time, numpy as np, torch
 torch.set_num_threads(1)
 from tscl.envs import get_suite
 from tscl.rl.ppo import Batch, _minibatch_losses
-from tscl.rl.student import make_student, suite_student_config
+from tscl.dsl import suite_student
+from tscl.rl.student import make_student
 micro = int(sys.argv[1])
 suite = get_suite("football")
-config = suite_student_config(suite, micro_batch=micro)
+config = suite_student(suite.name, micro_batch=micro)
 student = make_student(suite, config, torch.Generator().manual_seed(0))
 n, size = config.batch_size, int(np.prod(suite.obs_shape))
 rng = np.random.default_rng(0)

@@ -17,8 +17,7 @@ import time
 import torch
 
 from tscl.curriculum import learning_curve
-from tscl.envs import get_suite
-from tscl.rl.student import suite_student_config
+from tscl.dsl import suite_student
 from tscl.spec import JobSpec
 
 
@@ -39,9 +38,7 @@ def main() -> None:
     student = None
     if args.actors or args.unroll:
         changes = {"number_of_actors": args.actors, "unroll_length": args.unroll}
-        config = suite_student_config(
-            get_suite(args.suite), **{k: v for k, v in changes.items() if v}
-        )
+        config = suite_student(args.suite, **{k: v for k, v in changes.items() if v})
         student = JobSpec(student=config)
         print(f"student: {config}", flush=True)
     for task in args.tasks:

@@ -72,10 +72,10 @@ def test_a_local_job_evaluates_on_its_share_of_the_cores(monkeypatch):
 def test_football_evaluation_shards_give_the_same_rows():
     """Football's engines run in each shard's own server process; the rows do not change."""
     pytest.importorskip("envpool", reason="the envpool backend needs: pip install 'tscl[football]'")
-    from tscl.rl.student import suite_student_config
+    from tscl.dsl import suite_student
 
     suite = get_suite("football", "", episode_limit=12)
-    model = make_student(suite, suite_student_config(suite), torch.Generator().manual_seed(0))
+    model = make_student(suite, suite_student(suite.name), torch.Generator().manual_seed(0))
     plan = episode_plan(suite, ["Empty Goal Close", "Run to Score"], 2, seed=4)
     alone = episode_returns(model.model, suite, plan)
     with EvalPool(2) as pool:

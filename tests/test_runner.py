@@ -504,10 +504,9 @@ def test_a_checkpoint_keeps_the_success_rates_and_an_older_one_reads_as_nan():
 def test_a_learning_curve_without_a_student_uses_the_suites_own():
     """MiniGrid's student (tab:FixedHyperparameters): 40 actors x 256 steps = 10,240 samples
     per rollout, so a curve of one 10,240-step interval is one point after one rollout."""
-    from tscl.envs.suite import get_suite
-    from tscl.rl.student import suite_student_config
+    from tscl.dsl import suite_student
 
-    config = suite_student_config(get_suite("minigrid"))
+    config = suite_student("minigrid")
     batch = config.number_of_actors * config.unroll_length
     assert batch == 10240
     (point,) = curriculum.learning_curve(

@@ -26,11 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from tscl.envs.suite import get_suite
+from tscl.dsl import suite_student
 from tscl.rl.eval_shards import EvalPool
 from tscl.rl.evaluate import TaskEval, evaluate
 from tscl.rl.networks import ActorCritic
-from tscl.rl.student import Student, TrainStats, make_student, suite_student_config, train
+from tscl.rl.student import Student, TrainStats, make_student, train
 from tscl.seeding import int_seeds, numpy_generator, torch_generator
 from tscl.spec import JobSpec, resolve
 from tscl.teachers import Teacher, make_teacher
@@ -299,7 +299,7 @@ def learning_curve(
     evaluated task; with every minigrid task (18) and 100 episodes that evaluation is a few
     seconds per point on one core (docs/evaluation.md), so pass `tasks=[...]` for a quick curve.
     """
-    config = student.student if student is not None else suite_student_config(get_suite(suite))
+    config = student.student if student is not None else suite_student(suite)
     spec = JobSpec(
         suite=suite, teacher="none", task=task, seed=seed, eval_episodes=eval_episodes,
         teacher_steps=max(1, steps // eval_interval), student_steps=eval_interval,

@@ -73,6 +73,8 @@ _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
 # tscl's own budget presets (smoke, mini, thesis), for every file; a file's [scale.NAME] replaces
 # the preset of that name.
 BUILTIN_SCALES = Path(__file__).with_name("scales.toml")
+# each built-in suite's job defaults (football's student), the lowest layer of a job
+SUITE_PRESETS = Path(__file__).with_name("suites.toml")
 # The scale label of jobs run without --scale (no preset applied). Reserved: a file cannot
 # define [scale.none].
 NO_SCALE = NO_SCALE_LABEL
@@ -227,7 +229,35 @@ def _suite_defaults(document: Document, name: str, values: dict[str, Any]) -> di
             ("experiment", name, "backend"),
             f"unknown backend {backend!r} of suite {suite!r}; allowed: {', '.join(backends)}",
         )
-    return dict(get_suite(suite, backend).job_defaults)
+    return suite_defaults(suite)
+
+
+@functools.cache
+def _suite_presets() -> Document:
+    return Document.load(SUITE_PRESETS)
+
+
+def suite_defaults(suite: str) -> dict[str, Any]:
+    """The built-in suite's job defaults ({dotted key: value}, tscl/suites.toml), checked as
+    any experiment file's values are; {} for a suite without any."""
+    return dict(_suite_values(suite))
+
+
+@functools.cache
+def _suite_values(suite: str) -> tuple[tuple[str, Any], ...]:
+    presets = _suite_presets()
+    if suite not in _table(presets, ("suite",)):
+        return ()
+    return tuple(_flat_values(presets, ("suite", suite), _table(presets, ("suite", suite))).items())
+
+
+def suite_student(suite: str, **overrides: Any) -> StudentConfig:
+    """The suite's own student (tscl/suites.toml: tab:FixedHyperparameters for football;
+    tab:studentGWPPO where it has none), with `overrides`."""
+    values = {
+        k.split(".", 1)[1]: v for k, v in suite_defaults(suite).items() if k.startswith("student.")
+    }
+    return StudentConfig(**{**values, **overrides})
 
 
 def load_jobs(

@@ -8,9 +8,8 @@ sees `obs_shape`, `num_actions` and batched `VecEnv`s; nothing grid-specific lea
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Mapping, Sequence
-from types import MappingProxyType
-from typing import Any, Protocol, runtime_checkable
+from collections.abc import Callable, Sequence
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -67,8 +66,8 @@ class Suite(Protocol):
 
     name, tasks (in the teacher's order), obs_shape, num_actions: the spaces the student sees.
     backend: the engine in use; episode_limit: the job's cut-off (0 = each task's own limit).
-    job_defaults: dotted JobSpec keys applied below an experiment's own values (e.g. the suite's
-    student hyperparameters). eval_batch: the most environments an evaluation keeps alive at
+    (A built-in suite's job defaults, such as football's student, are the parser's data:
+    tscl/suites.toml.) eval_batch: the most environments an evaluation keeps alive at
     once (0 = no cap). frame_shape, extra_inputs: for an observation that is an image
     (frame_shape) followed by a vector of extra_inputs entries (None, 0 for a plain one).
     """
@@ -79,7 +78,6 @@ class Suite(Protocol):
     num_actions: int
     backend: str
     episode_limit: int
-    job_defaults: Mapping[str, Any]
     eval_batch: int
     frame_shape: tuple[int, ...] | None
     extra_inputs: int
@@ -104,7 +102,6 @@ class SuiteDefaults:
     backends: tuple[str, ...] = ()  # a built-in suite's engines, the default first
     same_results: bool = False  # every backend gives the same rows (not part of a job's id)
     episode_limit: int = 0
-    job_defaults: Mapping[str, Any] = MappingProxyType({})
     eval_batch: int = 0
     frame_shape: tuple[int, ...] | None = None
     extra_inputs: int = 0

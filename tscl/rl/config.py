@@ -51,8 +51,8 @@ class PPOConfig:
 @dataclass(frozen=True)
 class StudentConfig(PPOConfig):
     """The student: PPO plus its network. Defaults are the grid-world student's
-    (tab:studentGWPPO); the football suite's `job_defaults` (tscl/envs/football/suite.py) set
-    tab:FixedHyperparameters and its network for football jobs.
+    (tab:studentGWPPO); the football suite's defaults (tscl/suites.toml, `tscl.dsl.suite_student`)
+    set tab:FixedHyperparameters and its network for football jobs.
 
     network: "mlp" (thesis "Experimental Setup", fig:studentNetwork), "cnn" (appendix
     "Grid World CNN Architecture") or "gfootball-cnn" (the football student,

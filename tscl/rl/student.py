@@ -29,14 +29,6 @@ class Student:
         self.optimizer.load_state_dict(state["optimizer"])
 
 
-def suite_student_config(suite: Suite, **overrides) -> StudentConfig:
-    """The suite's own student (its `job_defaults`, e.g. tab:FixedHyperparameters for football;
-    tab:studentGWPPO where it has none), with `overrides`."""
-    defaults = suite.job_defaults
-    values = {k.split(".", 1)[1]: v for k, v in defaults.items() if k.startswith("student.")}
-    return StudentConfig(**{**values, **overrides})
-
-
 def make_student(suite: Suite, config: StudentConfig, generator: torch.Generator) -> Student:
     """A freshly initialised student for `suite` (weights drawn from `generator`)."""
     model = make_network(

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from typing import Any, ClassVar
 
 import numpy as np
 
@@ -67,7 +66,7 @@ DEFAULT_BACKEND = "envpool"
 # about 50-60 MB, so 1,100 evaluation episodes cannot all run together. 40, as many as training
 # keeps (tab:FixedHyperparameters' actors), so evaluation never needs more engine memory than
 # training. It changes the speed and the memory only: every episode has its own action stream
-# (tscl/rl/evaluate.py). (It was 100, about 6 GB of engines, before the streams made it free.)
+# (tscl/rl/evaluate.py).
 EVAL_BATCH = 40
 INSTALL_HINT = {
     "envpool": "pip install 'tscl[football]'  (or: pip install envpool)",
@@ -305,27 +304,6 @@ class FootballSuite(SuiteDefaults):
     eval_batch = EVAL_BATCH
     # The football student of tab:FixedHyperparameters and its network; tscl.dsl applies these
     # under [defaults] for every football job (backend "" is the default, envpool).
-    job_defaults: ClassVar[dict[str, Any]] = {  # type: ignore[misc]
-        "task": "Empty Goal Close",
-        "target": "11 vs 11 hard",
-        "student.learning_rate": 0.0011879,
-        "student.discount": 0.997,
-        "student.entropy_loss_coefficient": 0.00155,
-        "student.gradient_norm_clip": 0.76,
-        "student.value_loss_coefficient": 0.5,
-        "student.gae_lambda": 0.95,
-        "student.clipping_range": 0.115,
-        "student.normalize_advantage": True,
-        "student.minibatches": 4,
-        "student.epochs": 2,
-        "student.unroll_length": 512,
-        "student.number_of_actors": 40,
-        "student.network": "gfootball-cnn",
-        # Not the thesis's: its minibatch of 5,120 stacked frames through the CNN peaked at 15 GB;
-        # 128 at a time with accumulated gradients peaks at 2.95 GB, the same update up to float
-        # rounding (scripts/bench_memory.py).
-        "student.micro_batch": 128,
-    }
 
     def __init__(self, backend: str = DEFAULT_BACKEND, episode_limit: int = 0):
         self.backend = backend
