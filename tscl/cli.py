@@ -128,10 +128,9 @@ def _require_store(results: Path) -> None:
 def _report_scale(results: Path, asked: str | None) -> str:
     """The scale label a report reads ("none" for jobs run without --scale): the one asked
     for, or the only one in the store."""
-    from tscl.store import connect
+    from tscl.store import distinct_values
 
-    present = [row[0] for row in connect(results).execute(
-        "SELECT DISTINCT scale FROM jobs ORDER BY scale").fetchall()]  # fmt: skip
+    present = distinct_values(results, "scale")
     shown = ", ".join(present)
     if asked is not None:
         label = asked
@@ -151,10 +150,9 @@ def _report_version(results: Path, asked: int | None) -> int:
     """The algorithm version a report reads: the one asked for, else this tscl's; a store with
     rows of older versions only is refused with the option that reads it."""
     from tscl import ALGORITHM_VERSION
-    from tscl.store import connect
+    from tscl.store import distinct_values
 
-    present = [row[0] for row in connect(results).execute(
-        "SELECT DISTINCT algorithm_version FROM jobs ORDER BY 1").fetchall()]  # fmt: skip
+    present = distinct_values(results, "algorithm_version")
     shown = ", ".join(map(str, present))
     if asked is not None:
         if asked not in present:

@@ -308,3 +308,12 @@ def connect(root: Path | str = "results") -> duckdb.DuckDBPyConnection:
             connection.register(f"_empty_{table}", SCHEMAS[table].empty_table())
             connection.execute(f"CREATE VIEW {table} AS SELECT * FROM _empty_{table}")
     return connection
+
+
+def distinct_values(root: Path | str, column: str) -> list[Any]:
+    """The distinct values of a column of the jobs table (`scale`, `algorithm_version`), sorted:
+    what a store holds, for a report's choice of scale and version."""
+    if column not in SCHEMAS["jobs"].names:
+        raise ValueError(f"the jobs table has no column {column!r}")
+    rows = connect(root).execute(f'SELECT DISTINCT "{column}" FROM jobs ORDER BY 1').fetchall()
+    return [row[0] for row in rows]

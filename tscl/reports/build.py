@@ -11,22 +11,10 @@ import numpy as np
 
 from tscl.errors import UsageError
 from tscl.plan import matches
+from tscl.reports.queries import final_returns, last_step_returns
 from tscl.reports.statistics import RUN_STATISTICS, STATISTICS, Aggregate, estimate, fraction_above
 from tscl.reports.tables import TableSpec, generality_filters
 from tscl.spec import PlannedJob, differing_keys
-from tscl.store import connect
-
-# The declared queries: per done job of the scale, the per-task mean returns behind its cells.
-LAST_STEP = """
-SELECT e.job_id, e.task, e.mean_return
-FROM evals e JOIN jobs j USING (job_id)
-WHERE j.status = 'done' AND j.scale = ? AND e.step = j.teacher_steps - 1
-"""
-FINAL = """
-SELECT f.job_id, f.eval_seed, f.task, f.mean_return
-FROM final f JOIN jobs j USING (job_id)
-WHERE j.status = 'done' AND j.scale = ?
-"""
 
 
 @dataclass(frozen=True)
@@ -73,16 +61,15 @@ class TableResult:
 
 
 def per_job_returns(results: Path, scale: str, source: str) -> tuple[dict, dict[str, int]]:
-    connection = connect(results)
     counts: dict[str, int] = defaultdict(int)
     if source == "last":
         data: dict = defaultdict(dict)
-        for job_id, task, value in connection.execute(LAST_STEP, [scale]).fetchall():
+        for job_id, task, value in last_step_returns(results, scale):
             data[job_id][task] = value
             counts[job_id] += 1
         return data, counts
     data = defaultdict(lambda: defaultdict(dict))
-    for job_id, eval_seed, task, value in connection.execute(FINAL, [scale]).fetchall():
+    for job_id, eval_seed, task, value in final_returns(results, scale):
         data[job_id][eval_seed][task] = value
         counts[job_id] += 1
     return data, counts

@@ -23,19 +23,12 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 
 from tscl.plan import matches
+from tscl.reports import queries
 from tscl.reports.drawn import Drawn
 from tscl.reports.tables import OBSERVATION_COLUMNS, TASKS, TRANSFERS, ppo_filters
 from tscl.rows import distribution_summary
 from tscl.spec import PlannedJob, teacher_tasks
-from tscl.store import connect
 from tscl.teachers.observations import OBSERVATIONS
-
-CURVES = """
-SELECT e.job_id, e.step, any_value(e.total_student_steps) AS total_student_steps, e.task, e.mean_return
-FROM evals e JOIN jobs j USING (job_id)
-WHERE j.scale = ? AND j.job_id IN (SELECT unnest(?))
-GROUP BY ALL ORDER BY e.job_id, e.step
-"""
 
 
 @dataclass(frozen=True)
@@ -103,9 +96,7 @@ def job_curves(
     data: dict = defaultdict(dict)
     if not job_ids:
         return data
-    for job_id, step, steps, task, value in (
-        connect(results).execute(CURVES, [scale, list(job_ids)]).fetchall()
-    ):
+    for job_id, step, steps, task, value in queries.curves(results, scale, job_ids):
         data[job_id].setdefault(step, (steps, {}))[1][task] = value
     return data
 
@@ -229,14 +220,7 @@ def teacher_sampling(
         candidates = [j for j in jobs if matches(j, ppo_filters("ptr", transfer="policy"))]
     planned = {j.job_id: j for j in candidates}
     candidates = list(planned)
-    connection = connect(results)
-    rows = []
-    if candidates:
-        rows = connection.execute(
-            "SELECT s.job_id, s.step, s.action_probabilities, s.teacher_reward FROM steps s JOIN jobs j USING (job_id) "
-            "WHERE j.scale = ? AND s.job_id IN (SELECT unnest(?)) ORDER BY s.job_id, s.step",
-            [scale, candidates],
-        ).fetchall()
+    rows = queries.sampling(results, scale, candidates) if candidates else []
     by_job: dict[str, list] = defaultdict(list)
     for job_id, step, probabilities, reward in rows:
         by_job[job_id].append((step, probabilities, reward))

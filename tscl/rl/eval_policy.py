@@ -32,7 +32,6 @@ from typing import Protocol
 import numba
 import numpy as np
 import torch
-from torch import nn
 from torch.nn import functional as F
 
 from tscl.rl.networks import ActorCritic, MLPActorCritic
@@ -241,7 +240,8 @@ class IncrementalMLPPolicy:
     """
 
     def __init__(self, model: MLPActorCritic, slots: int, memo_entries: int = MEMO_ENTRIES):
-        layers = [m for m in model.torso if isinstance(m, nn.Linear)]
+        layers = model.torso_layers()
+        self.activation = model.activation
         first = layers[0]
         weight = first.weight.detach()
         self.inputs = weight.shape[1]
@@ -327,14 +327,14 @@ class IncrementalMLPPolicy:
         return self.cached[slots]
 
     def _tail(self, h: torch.Tensor) -> torch.Tensor:
-        h = torch.relu(h)
+        h = self.activation(h)
         for weight, bias in self.hidden:
-            h = torch.relu(F.linear(h, weight, bias))
+            h = self.activation(F.linear(h, weight, bias))
         return F.linear(h, *self.head)
 
 
 def row_policy(model: ActorCritic, slots: int) -> RowPolicy:
     """The evaluation forward pass for `model` with room for `slots` concurrent episodes."""
-    if isinstance(model, MLPActorCritic) and len(model.torso) > 1:
+    if isinstance(model, MLPActorCritic) and model.torso_layers():
         return IncrementalMLPPolicy(model, slots)
     return ChunkedPolicy(model)

@@ -72,6 +72,14 @@ class MLPActorCritic(ActorCritic):
         self.torso, self.feature_size = _mlp_torso(obs_shape, hidden_sizes)
         self._build_heads(num_actions, generator)
 
+    # the torso's nonlinearity after every linear layer, as _mlp_torso builds it
+    activation = staticmethod(torch.relu)
+
+    def torso_layers(self) -> list[nn.Linear]:
+        """The torso's linear layers in order, each followed by `activation`: what a faster
+        evaluation path (tscl/rl/eval_policy.py) computes by itself."""
+        return [m for m in self.torso if isinstance(m, nn.Linear)]
+
 
 class SeparateMLPActorCritic(ActorCritic):
     """Two MLP torsos of `hidden_sizes`, one under each head: the policy reads `torso`, the
