@@ -5,6 +5,8 @@ experiments.toml declares at the thesis scale under its version, each finished, 
 reader can query. The report tests below read the complete version-2 store: they check the
 reports on real rows, whatever version wrote them."""
 
+import csv
+import io
 import subprocess
 import sys
 from pathlib import Path
@@ -123,19 +125,28 @@ def test_explain_goes_to_stderr_so_csv_stays_valid():
 
 @needs_previous
 @pytest.mark.parametrize(
-    ("args", "report", "formats"),
+    "args",
     [
-        (("--table", "sample-efficiency", "--format", "latex"), "sample-efficiency", "md"),
-        (("--table", "gridworld-best", "--power", "--format", "csv"), "--power", "md"),
-        (("--table", "gridworld-best", "--compare-columns", "LP,Uniform", "--format", "latex"),
-         "--compare-columns", "md or csv"),
+        ("--table", "sample-efficiency"),
+        ("--table", "gridworld-best", "--power"),
+        ("--table", "gridworld-best", "--compare-columns", "LP,Uniform"),
     ],
-)  # fmt: skip
-def test_a_format_a_report_cannot_render_is_refused_not_ignored(args, report, formats):
+)
+def test_every_report_renders_in_every_format(args):
+    """One renderer for every table (tscl.reports.render.plain_table): --format is never
+    ignored, as it was for sample-efficiency, nor refused."""
     command = [str(Path(sys.executable).parent / "tscl"), "report", *args, *PREVIOUS_ARGS]
-    result = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
-    assert result.returncode == 2 and result.stdout == "", result.stdout
-    assert f"{report} is rendered as {formats}; --format" in result.stderr, result.stderr
+    shown = {}
+    for fmt in ("md", "latex", "csv"):
+        result = subprocess.run(
+            [*command, "--format", fmt], cwd=ROOT, capture_output=True, text=True
+        )
+        assert result.returncode in (0, 1), result.stderr  # 1: a table with missing cells
+        shown[fmt] = result.stdout
+    assert shown["md"].startswith("### ") and "|---|" in shown["md"]
+    assert r"\begin{tabular}" in shown["latex"] and "|" not in shown["latex"].split("\n")[2]
+    rows = list(csv.reader(io.StringIO(shown["csv"])))
+    assert len(rows) >= 2 and len({len(r) for r in rows}) == 1
 
 
 @needs_previous

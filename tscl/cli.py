@@ -636,8 +636,8 @@ def report(
         typer.Option(
             "--format",
             "-f",
-            help="md, latex or csv for tables; --compare-columns: md or csv; --power and "
-            "sample-efficiency: md.",
+            help="md, latex or csv, for every table (--power, --compare-columns and "
+            "sample-efficiency included).",
         ),
     ] = ReportFormat.md,
     stat: Annotated[

@@ -114,26 +114,15 @@ def built_figure(figure: Figure, drawn: Any, scale: str, name: str) -> Built:
     )
 
 
-def check_format(request: Request, report: str, formats: Sequence[str]) -> None:
-    """A report that renders only `formats` refuses another `--format` (instead of printing
-    Markdown under a latex or csv request)."""
-    if request.format not in formats:
-        raise UsageError(
-            f"{report} is rendered as {' or '.join(formats)}; --format {request.format} is not "
-            "available for it (tables take md, latex or csv)"
-        )
-
-
 def _sample_efficiency(request: Request) -> Built:
     from tscl.reports.efficiency import markdown, sample_efficiency
-
-    check_format(request, "sample-efficiency", ("md",))
 
     rows, missing = sample_efficiency(
         request.jobs, request.results, request.scale, request.threshold
     )
     return Built(
-        text=markdown(rows, missing, request.scale, request.threshold), incomplete=bool(missing)
+        text=markdown(rows, missing, request.scale, request.threshold, request.format),
+        incomplete=bool(missing),
     )
 
 
@@ -146,7 +135,6 @@ def power_report(request: Request, table: str | None, experiment: str | None = N
     from tscl.reports.power import markdown, own_power_rows, power_rows
     from tscl.reports.tables import TABLES
 
-    check_format(request, "--power", ("md",))
     if experiment is not None:
         from tscl.reports.experiment import experiment_table
 
@@ -155,7 +143,8 @@ def power_report(request: Request, table: str | None, experiment: str | None = N
         short = [r for r in rows if r.seeds is not None and r.seeds > r.seeds_declared]
         notes = f"{len(short)} of {len(rows)} column pairs need more seeds than declared\n"
         return Built(
-            text=markdown(spec, request.scale, rows, own=True), notes=notes if short else ""
+            text=markdown(spec, request.scale, rows, own=True, fmt=request.format),
+            notes=notes if short else "",
         )
     if table not in TABLES:
         raise UsageError(f"--power needs --table (one of {', '.join(TABLES)}) or --experiment")
@@ -165,7 +154,7 @@ def power_report(request: Request, table: str | None, experiment: str | None = N
     notes = (
         f"{len(short)} of {len(rows)} column pairs need more seeds than declared\n" if short else ""
     )
-    return Built(text=markdown(spec, request.scale, rows), notes=notes)
+    return Built(text=markdown(spec, request.scale, rows, fmt=request.format), notes=notes)
 
 
 def comparison_report(
@@ -199,11 +188,9 @@ def comparison_report(
         notes = "".join(f"left out: {c} (a task without done runs)\n" for c in left_out)
         return Built(figure=fig, incomplete=bool(left_out), notes=notes)
     assert compare_columns is not None
-    check_format(request, "--compare-columns", ("md", "csv"))
     text = improvement_table(
-        spec, request.jobs, request.results, request.scale, compare_columns,
-        "csv" if request.format == "csv" else "md",
-    )  # fmt: skip
+        spec, request.jobs, request.results, request.scale, compare_columns, request.format
+    )
     return Built(text=text)
 
 

@@ -98,16 +98,18 @@ def improvement_table(
             values = ("", "", "") if found is None else (found.value, *_interval(found))
             writer.writerow([spec.name, scale, block, x, y, *values, tasks, rx, ry])
         return buffer.getvalue()
+    from tscl.reports.render import plain_table
+
     blocks = spec.blocks[0][0] != ""
-    out = [
-        f"### Probability of improvement: {spec.title} ({spec.label}, scale {scale})", "",
+    intro = (
         f"P(X > Y): the chance that a run of X scores higher than a run of Y on a task drawn "
         f"uniformly (ties count half), with a 95% stratified-bootstrap interval ({REPS} "
         "resamples). An interval above 0.5 says X is better; one containing 0.5 says the runs "
-        "cannot tell them apart.", "",
-        "| " + ("block | " if blocks else "") + "X | Y | P(X > Y) | 95% CI | tasks | runs x tasks X | runs x tasks Y |",
-        "|" + "---|" * (8 if blocks else 7),
-    ]  # fmt: skip
+        "cannot tell them apart."
+    )
+    header = [*(["block"] if blocks else []), "X", "Y", "P(X > Y)", "95% CI", "tasks",
+              "runs x tasks X", "runs x tasks Y"]  # fmt: skip
+    lines = []
     for block, x, y, found, tasks, rx, ry in rows:
         if found is None:
             shown = ("no shared task", "")
@@ -115,9 +117,9 @@ def improvement_table(
             shown = (f"{found.value:.2f}", "none: 1 run per task")
         else:
             shown = (f"{found.value:.2f}", f"[{found.low:.2f}, {found.high:.2f}]")
-        cells = [*([block] if blocks else []), x, y, *shown, str(tasks), str(rx), str(ry)]
-        out.append("| " + " | ".join(cells) + " |")
-    return "\n".join(out) + "\n"
+        lines.append([*([block] if blocks else []), x, y, *shown, tasks, rx, ry])
+    title = f"Probability of improvement: {spec.title} ({spec.label}, scale {scale})"
+    return plain_table(title, intro, header, lines, fmt)
 
 
 def profile_figure(

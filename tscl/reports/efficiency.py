@@ -88,21 +88,25 @@ def sample_efficiency(
 
 
 def markdown(
-    rows: Sequence[Efficiency], missing: Sequence[str], scale: str, threshold: float
+    rows: Sequence[Efficiency],
+    missing: Sequence[str],
+    scale: str,
+    threshold: float,
+    fmt: str = "md",
 ) -> str:
+    """The sample-efficiency table (md, latex or csv: tscl.reports.render.plain_table)."""
+    from tscl.reports.render import plain_table
+
     def steps(value: int | None) -> str:
         return "never" if value is None else f"{value:,}"
 
-    out = [
-        f"### Sample efficiency: PPO teacher (PTR) vs the task alone (fig:sampleEfficiency, scale {scale})", "",
-        f"| task | seed | jumpstart | asymptotic | area between curves | steps to {threshold} (curriculum) | steps to {threshold} (alone) |",
-        "|---|---|---|---|---|---|---|",
-    ]  # fmt: skip
-    out += [
-        f"| {r.task} | {r.seed} | {r.jumpstart:+.3f} | {r.asymptotic:+.3f} | {r.area:+.3f} | "
-        f"{steps(r.curriculum_threshold_steps)} | {steps(r.alone_threshold_steps)} |"
+    header = ["task", "seed", "jumpstart", "asymptotic", "area between curves",
+              f"steps to {threshold} (curriculum)", f"steps to {threshold} (alone)"]  # fmt: skip
+    lines = [
+        [r.task, r.seed, f"{r.jumpstart:+.3f}", f"{r.asymptotic:+.3f}", f"{r.area:+.3f}",
+         steps(r.curriculum_threshold_steps), steps(r.alone_threshold_steps)]
         for r in rows
-    ]
-    if missing:
-        out += ["", "Missing: " + "; ".join(missing)]
-    return "\n".join(out) + "\n"
+    ]  # fmt: skip
+    title = f"Sample efficiency: PPO teacher (PTR) vs the task alone (fig:sampleEfficiency, scale {scale})"
+    footer = ("Missing: " + "; ".join(missing)) if missing else ""
+    return plain_table(title, "", header, lines, fmt, footer)

@@ -151,8 +151,13 @@ def _per_seed_totals(job_ids: Sequence[str], data: dict, tasks: Sequence[str]) -
     return [t for t in totals if t is not None]
 
 
-def markdown(spec: TableSpec, scale: str, rows: Sequence[PowerRow], own: bool = False) -> str:
-    """The power table; `own`: differences and spreads are the store's (own_power_rows)."""
+def markdown(
+    spec: TableSpec, scale: str, rows: Sequence[PowerRow], own: bool = False, fmt: str = "md"
+) -> str:
+    """The power table (md, latex or csv: tscl.reports.render.plain_table); `own`: the
+    differences and spreads are the store's (own_power_rows)."""
+    from tscl.reports.render import plain_table
+
     blocks = spec.blocks[0][0] != ""
     difference = (
         "the store's mean per-seed totals; sigma: their per-seed std (pooled), where both "
@@ -160,13 +165,14 @@ def markdown(spec: TableSpec, scale: str, rows: Sequence[PowerRow], own: bool = 
         else "the thesis's totals; sigma: the per-seed std of the total (pooled), from the "
         "store where both columns have 2+ seeds, else the thesis's ± std"
     )  # fmt: skip
-    out = [
-        f"### Seeds needed to tell columns apart: {spec.title} ({spec.label}, scale {scale})", "",
+    intro = (
         f"Two-sided two-sample t-test on per-seed totals, alpha {ALPHA}, power {POWER:.0%}; "
-        f"difference: {difference}.", "",
-        "| " + ("block | " if blocks else "") + f"X | Y | {'store' if own else 'thesis'} difference | sigma (from) | seeds needed per column | declared |",
-        "|" + "---|" * (7 if blocks else 6),
-    ]  # fmt: skip
+        f"difference: {difference}."
+    )
+    header = [*(["block"] if blocks else []), "X", "Y",
+              f"{'store' if own else 'thesis'} difference", "sigma (from)",
+              "seeds needed per column", "declared"]  # fmt: skip
+    lines = []
     for r in rows:
         sigma = "–" if r.sigma is None else f"{r.sigma:.2f} ({r.sigma_source})"
         needed = (
@@ -175,7 +181,7 @@ def markdown(spec: TableSpec, scale: str, rows: Sequence[PowerRow], own: bool = 
             else str(r.seeds)
         )  # fmt: skip
         warn = " (too few)" if r.seeds is not None and r.seeds > r.seeds_declared else ""
-        cells = [*([r.block] if blocks else []), r.x, r.y, f"{r.difference:+.2f}", sigma, needed,
-                 f"{r.seeds_declared}{warn}"]  # fmt: skip
-        out.append("| " + " | ".join(cells) + " |")
-    return "\n".join(out) + "\n"
+        lines.append([*([r.block] if blocks else []), r.x, r.y, f"{r.difference:+.2f}", sigma,
+                      needed, f"{r.seeds_declared}{warn}"])  # fmt: skip
+    title = f"Seeds needed to tell columns apart: {spec.title} ({spec.label}, scale {scale})"
+    return plain_table(title, intro, header, lines, fmt)

@@ -190,6 +190,45 @@ def csv_text(result: TableResult, compare: bool = False) -> str:
 
 
 RENDERERS = {"md": markdown, "latex": latex, "csv": csv_text}
+FORMATS = tuple(RENDERERS)
+
+
+def _latex_text(text: str) -> str:
+    return (
+        text.replace("\\", r"\textbackslash{}").replace("%", r"\%").replace("&", r"\&")
+        .replace("_", r"\_").replace("#", r"\#").replace("±", r"$\pm$").replace("–", "-")
+    )  # fmt: skip
+
+
+def plain_table(
+    title: str,
+    intro: str,
+    header: Sequence[str],
+    rows: Sequence[Sequence[object]],
+    fmt: str = "md",
+    footer: str = "",
+) -> str:
+    """A report table that is not a grid of cells (power, comparisons, sample efficiency) in
+    any of the formats: md (a heading, `intro`, the table, `footer`), latex (a tabular with the
+    title as a comment) or csv (the header and the rows only)."""
+    cells = [[str(v) for v in row] for row in rows]
+    if fmt == "csv":
+        buffer = io.StringIO()
+        writer = csv.writer(buffer)
+        writer.writerow(header)
+        writer.writerows(cells)
+        return buffer.getvalue()
+    if fmt == "latex":
+        out = [f"% {title}", r"\begin{tabular}{" + "l" * len(header) + "}", r"\hline",
+               " & ".join(rf"\textbf{{{_latex_text(h)}}}" for h in header) + r" \\", r"\hline\hline"]  # fmt: skip
+        out += [" & ".join(_latex_text(c) for c in row) + r" \\" for row in cells]
+        out += [r"\end{tabular}"] + ([f"% {footer}"] if footer else [])
+        return "\n".join(out) + "\n"
+    out = [f"### {title}", ""] + ([intro, ""] if intro else [])
+    out += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(c.replace("|", "\\|") for c in row) + " |" for row in cells]
+    out += ["", footer] if footer else []
+    return "\n".join(out) + "\n"
 
 
 def summary(
