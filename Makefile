@@ -38,14 +38,14 @@ test: install
 	TSCL_QUICK_TEST_LIMIT_S=5 $(BIN)/pytest -m "not slow" -n 2 --dist loadgroup --durations=0 --durations-min=5
 	$(BIN)/pytest -m slow -n 2 --dist loadgroup --durations=0 --durations-min=5
 
-# Mutation testing of the pure core against the fast tests (scripts/mutation.py): the score per
+# Mutation testing of the pure core against the fast tests (scripts/maintenance/mutation.py): the score per
 # module and every surviving mutant. Not in CI (tens of minutes on 2 cores); resumes if stopped.
 mutation: install
-	$(BIN)/python scripts/mutation.py
+	$(BIN)/python scripts/maintenance/mutation.py
 
-# The seam bugs of docs/testing.md planted one at a time in a scratch copy (scripts/seam_audit.py).
+# The seam bugs of docs/testing.md planted one at a time in a scratch copy (scripts/maintenance/seam_audit.py).
 seam-audit: install
-	$(BIN)/python scripts/seam_audit.py
+	$(BIN)/python scripts/maintenance/seam_audit.py
 
 lint: install
 	$(BIN)/ruff check tscl tests scripts
@@ -54,25 +54,25 @@ lint: install
 # Observation paths on all 18 tasks, tscl vs Stable-Baselines3 PPO, one thesis-scale CMDP step.
 bench: install
 	$(BIN)/python -m pip install --quiet -e ".[bench]"
-	$(BIN)/python scripts/bench.py --all-tasks --sb3 --cmdp-step
+	$(BIN)/python scripts/benchmarks/bench.py --all-tasks --sb3 --cmdp-step
 
 # Evaluation and CMDP step before/after the evaluation engine, 1 and 2 cores (docs/evaluation.md).
 bench-eval: install
-	$(BIN)/python scripts/bench_eval.py
+	$(BIN)/python scripts/benchmarks/bench_eval.py
 
 # The numpy minigrid backend against the reference for 1,000,000 random steps per task family.
 parity: install
-	$(BIN)/python scripts/minigrid_parity.py --steps 1000000
+	$(BIN)/python scripts/studies/minigrid_parity.py --steps 1000000
 
 # tscl's student beside Stable-Baselines3's PPO on 4 tasks x 8 seeds (docs/ppo.md); resumable.
 learning-parity: install
 	$(BIN)/python -m pip install --quiet -e ".[reference]"
-	$(BIN)/python scripts/learning_parity.py --jobs 2 --figure docs/figures/learning_parity.png
+	$(BIN)/python scripts/studies/learning_parity.py --jobs 2 --figure docs/figures/learning_parity.png
 
 # Google's original football engine (the `gfootball` backend), built from source for .venv.
 gfootball: install
-	scripts/install_gfootball.sh
+	scripts/maintenance/install_gfootball.sh
 
 # Football: engine steps/s per backend and thread count, student training, thesis-scale estimate.
 bench-football: install
-	$(BIN)/python scripts/bench_football.py --train --estimate
+	$(BIN)/python scripts/benchmarks/bench_football.py --train --estimate

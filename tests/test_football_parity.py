@@ -1,6 +1,6 @@
 """Parity between the football backends: EnvPool's engine against Google's original gfootball.
 
-Skipped where gfootball is not installed (scripts/install_gfootball.sh builds it). Both
+Skipped where gfootball is not installed (scripts/maintenance/install_gfootball.sh builds it). Both
 backends run the same engine, so given the same engine seed an episode under the same actions
 must give the same Super Mini Map, rewards and episode end at every frame.
 """
@@ -15,7 +15,7 @@ from tscl.envs.football.suite import FOOTBALL_SCENARIOS, FootballSuite, GFootbal
 envpool = pytest.importorskip("envpool", reason="needs the envpool backend: tscl[football]")
 pytest.importorskip(
     "gfootball.env.football_env",
-    reason="Google's gfootball is not installed (build it with scripts/install_gfootball.sh)",
+    reason="Google's gfootball is not installed (build it with scripts/maintenance/install_gfootball.sh)",
 )
 
 TASKS = list(FOOTBALL_SCENARIOS)

@@ -1,7 +1,7 @@
 """The `arrays` backend of the minigrid suite against the reference (`minigrid`) backend:
 identical observations, rewards, episode ends and changed-cell hints at every step, under
 random actions on all 18 tasks and in scripted cases for every pickup, drop and toggle outcome.
-(scripts/minigrid_parity.py runs the same random check for 1,000,000 steps per task family.)"""
+(scripts/studies/minigrid_parity.py runs the same random check for 1,000,000 steps per task family.)"""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""scripts/mutation.py's bookkeeping, on a SYNTHETIC mutants/ folder written here (made-up
+"""scripts/maintenance/mutation.py's bookkeeping, on a SYNTHETIC mutants/ folder written here
 mutmut results, never a real run): what counts as killed after `--confirm`, and which test
 files a survivor is re-run against."""
 
@@ -10,7 +10,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def load_script():
-    spec = importlib.util.spec_from_file_location("mutation", ROOT / "scripts" / "mutation.py")
+    spec = importlib.util.spec_from_file_location(
+        "mutation", ROOT / "scripts" / "maintenance" / "mutation.py"
+    )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

@@ -78,7 +78,7 @@ def test_docs_results_is_what_the_script_makes_of_the_published_store():
     import importlib.util
 
     spec = importlib.util.spec_from_file_location(
-        "results_doc", ROOT / "scripts" / "results_doc.py"
+        "results_doc", ROOT / "scripts" / "maintenance" / "results_doc.py"
     )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

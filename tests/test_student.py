@@ -47,7 +47,7 @@ def test_train_rounds_up_to_whole_rollouts(steps, updates):
 # Scaled configuration for CI: the thesis settings (40 actors x 256 steps, 2 epochs of one
 # minibatch, gamma 0.999) make one gradient step pair per 10,240 samples and need millions of
 # steps; 16 actors x 128 steps, 4 epochs of 4 minibatches, lr 5e-4, gamma 0.99 learns these two
-# tasks in about 10 s and 60 s on one core. scripts/learn.py runs the thesis settings.
+# tasks in about 10 s and 60 s on one core. scripts/studies/learn.py runs the thesis settings.
 FAST = StudentConfig(
     number_of_actors=16,
     unroll_length=128,

@@ -5,7 +5,7 @@ more than `CONFIRM_ABOVE_CORE_HOURS` (tscl/cli.py), and the progress ETA is the 
 cost, scaled by how fast this run has gone so far (tscl/progress.py).
 
 The model (docs/experiments.md, "What a run costs"): per (suite, student network), measured by
-scripts/bench_cost.py into tscl/cost_model.json,
+scripts/benchmarks/bench_cost.py into tscl/cost_model.json,
 
     cost = overhead + CMDP steps x student steps (whole rollouts) x train_s_per_step
          + evaluations x episodes x sum over the evaluated tasks of their episode limit

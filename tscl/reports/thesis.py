@@ -1,5 +1,5 @@
 """The thesis's published numbers for each table (transcribed from its LaTeX source by
-scripts/transcribe_thesis.py into thesis_numbers.json, shipped with the package)."""
+scripts/maintenance/transcribe_thesis.py into thesis_numbers.json, shipped with the package)."""
 
 from __future__ import annotations
 

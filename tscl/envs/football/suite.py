@@ -17,7 +17,7 @@ Backends (the `backend` key of experiments.toml):
   multithreaded stepping. Each environment is seeded once at creation (`env_seed`) and draws
   every later episode's engine seed from its own generator, so results do not depend on the
   batch or on the thread count (TSCL_FOOTBALL_THREADS, default 1; tests/test_football_suite.py).
-- `gfootball`: Google's original package (scripts/install_gfootball.sh builds it), driven
+- `gfootball`: Google's original package (scripts/maintenance/install_gfootball.sh builds it), driven
   through `football_env.FootballEnv` directly (its gym wrappers break on gym 0.26). The SMM is
   made from the raw observation by gfootball's own `observation_preprocessing.generate_smm`.
 """
@@ -70,7 +70,7 @@ DEFAULT_BACKEND = "envpool"
 EVAL_BATCH = 40
 INSTALL_HINT = {
     "envpool": "pip install 'tscl[football]'  (or: pip install envpool)",
-    "gfootball": "scripts/install_gfootball.sh  (builds Google's gfootball for this Python)",
+    "gfootball": "scripts/maintenance/install_gfootball.sh  (builds Google's gfootball for this Python)",
 }
 
 

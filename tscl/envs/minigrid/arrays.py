@@ -26,7 +26,7 @@ about 130 us per batch step even with one live episode, and evaluation is a sequ
 the per-call overhead of numpy. numba compiles once and caches the machine code on disk.
 tests/test_minigrid_arrays.py holds this backend to the reference backend
 (tscl/envs/minigrid/reference.py) observation for observation on all 18 tasks, and
-scripts/minigrid_parity.py runs the long random-action check.
+scripts/studies/minigrid_parity.py runs the long random-action check.
 """
 
 from __future__ import annotations

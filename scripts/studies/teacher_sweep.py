@@ -2,11 +2,11 @@
 beside the heuristic teachers and a greedy oracle: which configuration of a learned teacher, if
 any, beats uniform sampling (docs/teachers.md, "A learned teacher that works").
 
-    .venv/bin/python scripts/teacher_sweep.py --jobs 2                  # resumable
-    .venv/bin/python scripts/teacher_sweep.py --grid extended --jobs 2  # the second round
-    .venv/bin/python scripts/teacher_sweep.py --grid per-task --jobs 2  # the per-task network
-    .venv/bin/python scripts/teacher_sweep.py --grid progress --jobs 2  # the progress reward
-    .venv/bin/python scripts/teacher_sweep.py --summary
+    .venv/bin/python scripts/studies/teacher_sweep.py --jobs 2                  # resumable
+    .venv/bin/python scripts/studies/teacher_sweep.py --grid extended --jobs 2  # the second round
+    .venv/bin/python scripts/studies/teacher_sweep.py --grid per-task --jobs 2  # the per-task network
+    .venv/bin/python scripts/studies/teacher_sweep.py --grid progress --jobs 2  # the progress reward
+    .venv/bin/python scripts/studies/teacher_sweep.py --summary
 
 Every configuration is tab:teacherPPO with some of: learning rate (0.03, 0.01, 0.003, 0.001,
 0.0003), one torso shared by policy and value or one each (`shared_torso`), value-target

@@ -2,10 +2,10 @@
 tscl's own evaluation protocol, beside tscl's curve for the same task (issue: published results,
 "compare learning curves with SB3 under identical settings").
 
-    python scripts/sb3_curve.py --task DoorKey-6x6 --steps 3000000 --every 1024000 \
+    python scripts/studies/sb3_curve.py --task DoorKey-6x6 --steps 3000000 --every 1024000 \
         --compare results/published --out sb3-doorkey-6x6.json
 
-SB3 trains with scripts/sb3_baseline.py's setup (the same padded 25x25x3 observation, 6 actions,
+SB3 trains with scripts/studies/sb3_baseline.py's setup (the same padded 25x25x3 observation, 6 actions,
 tab:studentGWPPO hyperparameters, the 1875-192-192 shared torso). Every `--every` steps its
 weights are copied into tscl's MLP student network (the same architecture, parameter for
 parameter) and evaluated by tscl.rl.evaluate.evaluate on the task with `--episodes` episodes

@@ -4,7 +4,7 @@ Runs the `first-result` experiment of experiments.toml through the engine (resum
 again to continue) and prints, per teacher and seed, the total mean return and the fraction of
 tasks solved after the last CMDP step, then the mean and max over seeds.
 
-    .venv/bin/python scripts/first_result.py [--scale mini] [--results results] [--jobs 2]
+    .venv/bin/python scripts/studies/first_result.py [--scale mini] [--results results] [--jobs 2]
 """
 
 from __future__ import annotations

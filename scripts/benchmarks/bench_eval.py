@@ -11,7 +11,7 @@ student and of one trained on Empty-8x8, on:
 then one thesis-scale CMDP step (10,000 student steps on DoorKey-8x8 + that evaluation) and the
 cost of every thesis-scale grid-world job of experiments.toml estimated from these numbers.
 
-    .venv/bin/python scripts/bench_eval.py [--train-steps 200000] [--repeats 2] [--before bdbb3fe]
+    .venv/bin/python scripts/benchmarks/bench_eval.py [--train-steps 200000] [--repeats 2] [--before bdbb3fe]
 
 Run it on an otherwise idle machine: the numbers are wall times.
 """
@@ -39,7 +39,7 @@ from tscl.rl.evaluate import evaluate, total_mean_return
 from tscl.rl.student import make_student, train
 from tscl.seeding import int_seeds, torch_generator
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 EPISODES = 100
 
 # Run inside the archived commit: load the weights, evaluate as that code did, print seconds.

@@ -3,7 +3,7 @@ Stable-Baselines3's PPO with the same settings, observation (PTR) and seeds, on 
 synthetic CMDPs of tscl/simulated_student.py (docs/teachers.md has its last table).
 
     pip install -e ".[reference]"
-    .venv/bin/python scripts/teacher_reference.py --jobs 2               # both CMDPs, 10 seeds
+    .venv/bin/python scripts/studies/teacher_reference.py --jobs 2               # both CMDPs, 10 seeds
 
 For each implementation, network (one torso shared by policy and value, the thesis's; or one
 each) and seed it prints the first CMDP step whose task distribution put more than 95% on one

@@ -7,13 +7,13 @@ changed function. A mutant the tests do not notice ("survived") is a behaviour n
 down. This script runs mutmut, then prints the mutation score per module (killed out of
 checked) and every surviving mutant; `--show` prints each survivor's diff.
 
-    .venv/bin/python scripts/mutation.py              # run (resumes an interrupted run) + report
-    .venv/bin/python scripts/mutation.py --report     # the report of the last run only
-    .venv/bin/python scripts/mutation.py --show       # ... with the diff of every survivor
-    .venv/bin/python scripts/mutation.py --recheck    # re-run mutmut on the survivors
-    .venv/bin/python scripts/mutation.py --recheck 'tscl.dsl.*'   # ... of one module
-    .venv/bin/python scripts/mutation.py --confirm    # after adding tests: survivors vs every test
-    .venv/bin/python scripts/mutation.py --confirm 'tscl.dsl.x__check*'   # ... some of them
+    .venv/bin/python scripts/maintenance/mutation.py              # run (resumes an interrupted run) + report
+    .venv/bin/python scripts/maintenance/mutation.py --report     # the report of the last run only
+    .venv/bin/python scripts/maintenance/mutation.py --show       # ... with the diff of every survivor
+    .venv/bin/python scripts/maintenance/mutation.py --recheck    # re-run mutmut on the survivors
+    .venv/bin/python scripts/maintenance/mutation.py --recheck 'tscl.dsl.*'   # ... of one module
+    .venv/bin/python scripts/maintenance/mutation.py --confirm    # after adding tests: survivors vs every test
+    .venv/bin/python scripts/maintenance/mutation.py --confirm 'tscl.dsl.x__check*'   # ... some of them
 
 mutmut runs a mutant only against the tests that called the mutated function during its first,
 recording run. A module-scoped fixture calls it once, while setting up the module's first test,
@@ -47,7 +47,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from fnmatch import fnmatch
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 MUTMUT = Path(sys.executable).parent / "mutmut"
 
 # mutmut's exit codes per mutant (mutmut.stats.status_by_exit_code), folded to four outcomes.

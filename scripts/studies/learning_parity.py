@@ -4,9 +4,9 @@ evaluation (the same levels and action streams at every point). A standing check
 who changes the PPO code (docs/ppo.md has its last table).
 
     pip install -e ".[reference]"
-    .venv/bin/python scripts/learning_parity.py --jobs 2                 # 64 runs, resumable
-    .venv/bin/python scripts/learning_parity.py --learners sb3-no-bootstrap --tasks DoorKey-5x5
-    .venv/bin/python scripts/learning_parity.py --summary --figure docs/figures/learning_parity.png
+    .venv/bin/python scripts/studies/learning_parity.py --jobs 2                 # 64 runs, resumable
+    .venv/bin/python scripts/studies/learning_parity.py --learners sb3-no-bootstrap --tasks DoorKey-5x5
+    .venv/bin/python scripts/studies/learning_parity.py --summary --figure docs/figures/learning_parity.png
 
 Each run trains one learner on one task alone for the task's budget, evaluating every 10,240
 steps (`--episodes` episodes); its score is the mean of its last three evaluations. Per task
@@ -17,7 +17,7 @@ above it.
 
 Learners: `tscl` (tscl.curriculum.learning_curve, the "None" job's fold),
 `tscl-halved-value-loss` (the same with c1 / 2: algorithm version 2's update, docs/ppo.md), `sb3`
-(scripts/sb3_baseline.py) and `sb3-no-bootstrap` (SB3 with truncations as terminations, as
+(scripts/studies/sb3_baseline.py) and `sb3-no-bootstrap` (SB3 with truncations as terminations, as
 tscl treats them). Settings (`--settings fast`, the default): 8 actors x 128 steps, 4 epochs,
 4 minibatches, learning rate 1e-3, discount 0.99, the rest tab:studentGWPPO, so that DoorKey
 learns in minutes; `--settings thesis` is tab:studentGWPPO itself (40 x 256, 2 epochs, 1

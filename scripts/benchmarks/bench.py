@@ -5,7 +5,7 @@ observation path alone (random actions, 40 envs in one MiniGridVecEnv), and tscl
 training end to end with the thesis settings (tab:studentGWPPO: 40 actors x 256 steps, 2 epochs,
 MLP); plus batched evaluation of an untrained student.
 
-    .venv/bin/python scripts/bench.py [--seconds 3] [--tasks Empty-5x5 DoorKey-8x8 ...]
+    .venv/bin/python scripts/benchmarks/bench.py [--seconds 3] [--tasks Empty-5x5 DoorKey-8x8 ...]
 """
 
 from __future__ import annotations
@@ -119,7 +119,7 @@ def thesis_cmdp_step() -> tuple[float, float]:
 
 
 def sb3_steps_per_second(task: str, updates: int = 3) -> tuple[float, int]:
-    sys.path.insert(0, str(Path(__file__).parent))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))  # sb3_baseline
     from sb3_baseline import make_sb3_ppo, parameter_count
 
     model = make_sb3_ppo(task)

@@ -3,7 +3,7 @@
 Run once from the repository, given the thesis's LaTeX source (the source is not part of the
 repository; the transcribed numbers are):
 
-    .venv/bin/python scripts/transcribe_thesis.py path/to/thesis.tex
+    .venv/bin/python scripts/maintenance/transcribe_thesis.py path/to/thesis.tex
 
 It reads each labelled tabular, strips the markup (bold, math, %), maps the thesis's row, block
 and column names onto the report's cells, and writes value and standard deviation per cell.
@@ -117,14 +117,14 @@ def reference(tex: str, label: str) -> dict:
 
 def main() -> None:
     if len(sys.argv) != 2:
-        sys.exit("usage: scripts/transcribe_thesis.py path/to/thesis.tex")
+        sys.exit("usage: scripts/maintenance/transcribe_thesis.py path/to/thesis.tex")
     tex = Path(sys.argv[1]).read_text()
     data = {
         name: {"label": label, "cells": transcribe(tex, name, label)}
         for name, label in TABLES.items()
     }
     data["reference"] = {name: reference(tex, label) for name, label in REFERENCE.items()}
-    out = Path(__file__).parents[1] / "tscl" / "reports" / "thesis_numbers.json"
+    out = Path(__file__).resolve().parents[2] / "tscl" / "reports" / "thesis_numbers.json"
     out.write_text(json.dumps(data, indent=1) + "\n")
     print(
         f"wrote {out}: "

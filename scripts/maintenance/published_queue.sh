@@ -4,20 +4,20 @@
 # finished jobs and resumes unfinished ones from their last checkpoint, so this script can be
 # started again at any time (the checkpoints stay in RESULTS, on this machine).
 #
-#   nohup nice -n 19 scripts/published_queue.sh results/thesis > results/queue.log 2>&1 &
+#   nohup nice -n 19 scripts/maintenance/published_queue.sh results/thesis > results/queue.log 2>&1 &
 #
 # To keep editing this checkout while the queue runs for hours, run it from a worktree of a
 # fixed commit, so that no job starts on half-edited code (RESULTS stays in the checkout):
 #
 #   git worktree add --detach ../queue-tree HEAD && cd ../queue-tree
 #   PYTHONPATH=$PWD TSCL=$OLDPWD/.venv/bin/tscl nohup nice -n 19 \
-#       scripts/published_queue.sh $OLDPWD/results/thesis >> $OLDPWD/results/queue.log 2>&1 &
+#       scripts/maintenance/published_queue.sh $OLDPWD/results/thesis >> $OLDPWD/results/queue.log 2>&1 &
 #
-# Publish what finished with scripts/publish_rows.py RESULTS results/published, then
-# scripts/results_doc.py. One job at a time: on a 2-core machine that is one per free core but
+# Publish what finished with scripts/maintenance/publish_rows.py RESULTS results/published, then
+# scripts/maintenance/results_doc.py. One job at a time: on a 2-core machine that is one per free core but
 # one (a job evaluates on the cores it finds idle).
 set -uo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 RESULTS=${1:-results/thesis}
 TSCL=${TSCL:-.venv/bin/tscl}
 run() { "$TSCL" run experiments.toml --scale thesis --results "$RESULTS" --jobs 1 --yes "$@"; }

@@ -1,7 +1,7 @@
 """Time the reports on a SYNTHETIC thesis-scale store (random numbers, written through the real
 store API into a temporary folder; never mixed with real results).
 
-    .venv/bin/python scripts/report_bench.py [--steps 240]
+    .venv/bin/python scripts/benchmarks/report_bench.py [--steps 240]
 
 Every thesis-scale job of experiments.toml gets `--steps` evaluated CMDP steps x 18 tasks of
 random returns (255 jobs x 240 steps x 18 tasks = about 1.1 million evaluation rows), then each

@@ -1,5 +1,5 @@
 """Stable-Baselines3 PPO on the thesis's student setup: the reference learner of
-scripts/learning_parity.py, scripts/sb3_curve.py and scripts/bench.py (never a test dependency:
+scripts/studies/learning_parity.py, scripts/studies/sb3_curve.py and scripts/benchmarks/bench.py (never a test dependency:
 `pip install -e '.[reference]'`).
 
 Same environments (minigrid's FullyObsWrapper encoding padded to 25x25x3 with (1, 0, 0), the 6

@@ -4,8 +4,8 @@ Trains the MLP student on each task alone for --steps environment steps and prin
 curve (mean evaluation return on that task every --interval steps). The thesis trains 10 million
 steps per task ("No Curriculum Experiments"); the default here is 2 million.
 
-    .venv/bin/python scripts/learn.py --tasks DoorKey-8x8 Empty-16x16 FourRooms --steps 2000000
-    .venv/bin/python scripts/learn.py --suite football --tasks "Empty Goal Close" --steps 204800 \
+    .venv/bin/python scripts/studies/learn.py --tasks DoorKey-8x8 Empty-16x16 FourRooms --steps 2000000
+    .venv/bin/python scripts/studies/learn.py --suite football --tasks "Empty Goal Close" --steps 204800 \
         --interval 20480 --episodes 50   # the football student (tab:FixedHyperparameters)
 """
 

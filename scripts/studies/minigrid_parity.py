@@ -2,7 +2,7 @@
 steps as you ask: observations, rewards, terminated, truncated and changed cells identical at
 every step, with automatic resets. tests/test_minigrid_arrays.py runs a short version of this.
 
-    .venv/bin/python scripts/minigrid_parity.py [--steps 1000000] [--envs 16] [--tasks ...]
+    .venv/bin/python scripts/studies/minigrid_parity.py [--steps 1000000] [--envs 16] [--tasks ...]
 
 Prints, per task family, the steps compared, the episodes ended and the rewarded ones.
 """

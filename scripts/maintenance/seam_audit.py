@@ -7,9 +7,9 @@ each, the script copies the committed tree to a scratch folder (never touching t
 whose code running jobs may import), applies the one-line change, runs the test files that
 cover the changed module and says whether a test failed.
 
-    .venv/bin/python scripts/seam_audit.py              # every bug (make seam-audit), ~6 minutes
-    .venv/bin/python scripts/seam_audit.py --list
-    .venv/bin/python scripts/seam_audit.py --only 3 7
+    .venv/bin/python scripts/maintenance/seam_audit.py              # every bug (make seam-audit), ~6 minutes
+    .venv/bin/python scripts/maintenance/seam_audit.py --list
+    .venv/bin/python scripts/maintenance/seam_audit.py --only 3 7
 
 The bugs here are the ones the seams tests were written against, so a score here is a floor
 check, not the measure: a reviewer's fresh set is (the seams issue's target: 13 of 14).
@@ -24,7 +24,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @dataclass(frozen=True)

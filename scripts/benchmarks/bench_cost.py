@@ -1,8 +1,8 @@
 """Measure the cost model behind `tscl plan`'s estimates and `tscl run`'s confirmation and ETA
 (tscl/cost.py), and write it to tscl/cost_model.json.
 
-    python scripts/bench_cost.py                    # minigrid mlp and cnn, football: ~10 min
-    python scripts/bench_cost.py --only minigrid/mlp
+    python scripts/benchmarks/bench_cost.py                    # minigrid mlp and cnn, football: ~10 min
+    python scripts/benchmarks/bench_cost.py --only minigrid/mlp
 
 For each (suite, student network) it measures, on one core with an untrained student:
 - train_s_per_step: seconds per student environment step of `train` (rollouts and PPO updates,
@@ -32,7 +32,7 @@ from tscl.rl.evaluate import evaluate
 from tscl.rl.student import make_student, train
 from tscl.seeding import int_seeds, torch_generator
 
-OUT = Path(__file__).resolve().parents[1] / "tscl" / "cost_model.json"
+OUT = Path(__file__).resolve().parents[2] / "tscl" / "cost_model.json"
 # (suite, network, episode limit used to bound the measurement, evaluation episodes per task,
 #  training rollouts, training task)
 CASES = {
@@ -79,7 +79,7 @@ def main() -> None:
         model["costs"][name] = {key: float(f"{value:.4g}") for key, value in costs.items()}
         print(name, model["costs"][name], flush=True)
     model["measured"] = (
-        f"{dt.date.today()} by scripts/bench_cost.py on {platform.machine()}, "
+        f"{dt.date.today()} by scripts/benchmarks/bench_cost.py on {platform.machine()}, "
         f"{os.cpu_count()} cores, torch {torch.__version__}, one thread"
     )
     args.out.write_text(json.dumps(model, indent=2, sort_keys=True) + "\n")

@@ -2,8 +2,8 @@
 # Build and install Google's original Research Football package (the `gfootball` backend of the
 # `football` suite) into a Python environment, by default the project's .venv.
 #
-#   scripts/install_gfootball.sh            # into .venv (run `make install` first)
-#   PYTHON=/path/to/python scripts/install_gfootball.sh
+#   scripts/maintenance/install_gfootball.sh            # into .venv (run `make install` first)
+#   PYTHON=/path/to/python scripts/maintenance/install_gfootball.sh
 #
 # What it does, and why:
 # - installs the engine's Debian build dependencies (needs root or sudo): CMake, SDL2, OpenGL/EGL,
@@ -17,7 +17,7 @@
 #   on gym 0.26, so nothing of gym's API is used.
 set -euo pipefail
 
-ROOT="$(cd "$(dirname "$0")/.." && pwd)"
+ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
 PYTHON="${PYTHON:-$ROOT/.venv/bin/python}"
 VERSION="${GFOOTBALL_VERSION:-2.10.2}"
 

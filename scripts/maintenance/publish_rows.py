@@ -1,7 +1,7 @@
 """Copy the finished jobs of a store into a compact, row-only store (no checkpoints, logs or
 locks), e.g. the published results under results/published/ that the repository ships.
 
-    .venv/bin/python scripts/publish_rows.py results/thesis results/published
+    .venv/bin/python scripts/maintenance/publish_rows.py results/thesis results/published
 
 Only jobs whose status is "done" are copied (a job's compacted tables and its spec.json), each
 table rewritten in today's schema (tscl/rows.py; columns renamed since are renamed); copying

@@ -6,7 +6,7 @@ seed it prints the first CMDP step at which the teacher put more than 95% of its
 one task (None: not within --steps). Used in docs/results.md to explain the PPO teacher's
 seed-1 result.
 
-    .venv/bin/python scripts/teacher_collapse.py [--steps 40] [--seeds 5]
+    .venv/bin/python scripts/studies/teacher_collapse.py [--steps 40] [--seeds 5]
 """
 
 from __future__ import annotations

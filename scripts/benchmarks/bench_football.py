@@ -1,9 +1,9 @@
 """Football benchmark: engine steps/s per backend and thread count, student training steps/s,
 and the estimated wall time of one thesis-scale football job on this machine.
 
-    python scripts/bench_football.py                      # envpool, 1 and 2 threads
-    python scripts/bench_football.py --backend gfootball  # needs scripts/install_gfootball.sh
-    python scripts/bench_football.py --train --estimate   # also the student and the job estimate
+    python scripts/benchmarks/bench_football.py                      # envpool, 1 and 2 threads
+    python scripts/benchmarks/bench_football.py --backend gfootball  # needs scripts/maintenance/install_gfootball.sh
+    python scripts/benchmarks/bench_football.py --train --estimate   # also the student and the job estimate
 
 Steps/s count environment steps (frames) of the tscl VecEnv (SMM frame stack and previous
 action included) under uniformly random actions. The estimate multiplies measured costs by the

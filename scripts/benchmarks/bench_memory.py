@@ -17,7 +17,7 @@
   sampled twice a second; the peak of the summed proportional set size (PSS: shared pages
   counted once) is the job's memory, and each process's own peak RSS is shown beside it.
 
-    .venv/bin/python scripts/bench_memory.py [--micro-batches 0 256 128] [--skip-minigrid]
+    .venv/bin/python scripts/benchmarks/bench_memory.py [--micro-batches 0 256 128] [--skip-minigrid]
         [--football-job {one,all}]
 
 Without --football-job the numbers are the worker process alone, not the football engine's
