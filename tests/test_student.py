@@ -82,3 +82,19 @@ def test_student_learns(task, steps, threshold):
     assert [e.task for e in curve[-1].evals] == [task]  # evaluated on the asked tasks only
     assert curve[-1].total_student_steps == steps
     assert final.mean_return >= threshold, [p.evals[0].mean_return for p in curve]
+
+
+def test_student_on_task_is_a_fresh_seeded_student_with_one_environment_per_actor():
+    from tscl.envs.suite import get_suite
+    from tscl.rl.config import StudentConfig
+    from tscl.rl.student import student_on_task
+
+    suite = get_suite("minigrid")
+    config = StudentConfig(number_of_actors=3, unroll_length=8, hidden_sizes=(8,))
+    (a, env_a), (b, env_b) = (student_on_task(suite, "Empty-5x5", config) for _ in range(2))
+    try:
+        for x, y in zip(a.model.parameters(), b.model.parameters(), strict=True):
+            assert torch.equal(x, y)
+        assert (env_a.reset() == env_b.reset()).all() and len(env_a.reset()) == 3
+    finally:
+        env_a.close(), env_b.close()

@@ -74,10 +74,13 @@ def _evaluation_steps(suite_name: str, episode_limit: int, tasks: tuple[str, ...
     return sum(suite.max_steps(task) for task in tasks)
 
 
-def job_core_seconds(spec: JobSpec, from_step: int = 0) -> float | None:
+def job_core_seconds(
+    spec: JobSpec, from_step: int = 0, costs: StepCosts | None = None
+) -> float | None:
     """Estimated core-seconds of `spec` from CMDP step `from_step` to the end (None: no costs
-    measured for its suite and network)."""
-    costs = step_costs(spec.suite, spec.student.network)
+    measured for its suite and network). `costs`: per-step costs to use instead of the model's
+    (a benchmark's fresh measurement: the one formula of a job's cost either way)."""
+    costs = costs or step_costs(spec.suite, spec.student.network)
     if costs is None:
         return None
     remaining = max(0, spec.teacher_steps - from_step)

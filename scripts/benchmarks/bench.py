@@ -27,7 +27,7 @@ from tscl.envs import get_suite
 from tscl.envs.minigrid.encoding import MINIGRID_TASKS
 from tscl.rl.config import StudentConfig
 from tscl.rl.evaluate import evaluate
-from tscl.rl.student import make_student, train
+from tscl.rl.student import make_student, student_on_task, train
 from tscl.seeding import int_seeds, torch_generator
 
 DEFAULT_TASKS = ["Empty-5x5", "DoorKey-8x8", "MultiRoom-N6-S10", "KeyCorridor-S3R3"]
@@ -63,10 +63,7 @@ def tscl_obs_steps_per_second(task: str, seconds: float, num_envs: int = 40) -> 
 def training_steps_per_second(task: str, updates: int = 3) -> float:
     suite = get_suite("minigrid")
     config = StudentConfig()
-    student = make_student(suite, config, torch_generator(0, "init"))
-    env = suite.make_vec(
-        [task] * config.number_of_actors, int_seeds(0, "env", count=config.number_of_actors)
-    )
+    student, env = student_on_task(suite, task, config)
     train(student, env, config.batch_size, torch_generator(0, "warmup"))  # warm up allocations
     start = time.perf_counter()
     stats = train(student, env, updates * config.batch_size, torch_generator(0, "train"))
@@ -105,11 +102,7 @@ def thesis_cmdp_step() -> tuple[float, float]:
     each of the 18 tasks. Returns (training seconds, evaluation seconds)."""
     suite = get_suite("minigrid")
     config = StudentConfig()
-    student = make_student(suite, config, torch_generator(0, "init"))
-    env = suite.make_vec(
-        ["DoorKey-8x8"] * config.number_of_actors,
-        int_seeds(0, "env", count=config.number_of_actors),
-    )
+    student, env = student_on_task(suite, "DoorKey-8x8", config)
     start = time.perf_counter()
     train(student, env, 10_000, torch_generator(0, "train"))
     training = time.perf_counter() - start

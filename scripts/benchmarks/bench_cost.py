@@ -29,8 +29,8 @@ import torch
 from tscl.dsl import suite_student
 from tscl.envs.suite import get_suite
 from tscl.rl.evaluate import evaluate
-from tscl.rl.student import make_student, train
-from tscl.seeding import int_seeds, torch_generator
+from tscl.rl.student import student_on_task, train
+from tscl.seeding import torch_generator
 
 OUT = Path(__file__).resolve().parents[2] / "tscl" / "cost_model.json"
 # (suite, network, episode limit used to bound the measurement, evaluation episodes per task,
@@ -46,10 +46,7 @@ def measure(suite_name: str, network: str, limit: int, episodes: int, rollouts: 
     start = time.perf_counter()
     suite = get_suite(suite_name, episode_limit=limit)
     config = suite_student(suite.name, network=network)
-    student = make_student(suite, config, torch_generator(0, "init"))
-    env = suite.make_vec(
-        [task] * config.number_of_actors, int_seeds(0, "env", count=config.number_of_actors)
-    )
+    student, env = student_on_task(suite, task, config)
     train(student, env, config.batch_size, torch_generator(0, "warmup"))
     overhead = time.perf_counter() - start
     start = time.perf_counter()

@@ -36,8 +36,8 @@ from tscl.envs import get_suite
 from tscl.rl.config import StudentConfig
 from tscl.rl.eval_shards import EvalPool
 from tscl.rl.evaluate import evaluate, total_mean_return
-from tscl.rl.student import make_student, train
-from tscl.seeding import int_seeds, torch_generator
+from tscl.rl.student import make_student, student_on_task, train
+from tscl.seeding import torch_generator
 
 ROOT = Path(__file__).resolve().parents[2]
 EPISODES = 100
@@ -97,12 +97,9 @@ def best_of(repeats: int, function) -> tuple[float, object]:
 def trained_student(steps: int):
     suite = get_suite("minigrid")
     config = StudentConfig()
-    student = make_student(suite, config, torch_generator(0, "bench-trained"))
-    env = suite.make_vec(
-        ["Empty-8x8"] * config.number_of_actors,
-        int_seeds(0, "bench-trained-env", count=config.number_of_actors),
-    )
+    student, env = student_on_task(suite, "Empty-8x8", config, stream="bench-trained")
     train(student, env, steps, torch_generator(0, "bench-trained-train"))
+    env.close()
     return student
 
 
@@ -148,11 +145,7 @@ def evaluation_row(label: str, model, args, pool: EvalPool) -> dict[str, float]:
 def training_seconds(backend: str, repeats: int, network: str = "mlp") -> float:
     suite = get_suite("minigrid", backend)
     config = StudentConfig(network=network)
-    student = make_student(suite, config, torch_generator(0, "init"))
-    env = suite.make_vec(
-        ["DoorKey-8x8"] * config.number_of_actors,
-        int_seeds(0, "env", count=config.number_of_actors),
-    )
+    student, env = student_on_task(suite, "DoorKey-8x8", config)
     train(student, env, 10_000, torch_generator(0, "warm"))
     seconds, _ = best_of(repeats, lambda: train(student, env, 10_000, torch_generator(0, "train")))
     return seconds

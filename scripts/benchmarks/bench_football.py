@@ -21,8 +21,10 @@ import time
 import numpy as np
 import torch
 
-from tscl.dsl import suite_student
+from tscl.cost import StepCosts, job_core_seconds
+from tscl.dsl import load_jobs, suite_student
 from tscl.envs.football.suite import FOOTBALL_SCENARIOS, FootballSuite
+from tscl.envs.suite import get_suite
 from tscl.rl.student import make_student, train
 from tscl.seeding import int_seeds
 
@@ -87,26 +89,29 @@ def main() -> None:
 
 
 def estimate(rates: dict[str, float], train_rate: float) -> None:
-    """Thesis scale, one job: 1,000 x (training 20,480 steps + evaluation 100 x 11 episodes).
-
-    Evaluation cost per CMDP step assumes the full games and the lazy 11 vs 11 scenario run their
-    3,000 frames (they end only at the time limit, barring early goals in the lazy one) and the 7
-    academy scenarios run at most 400; it is an upper bound with those lengths.
+    """One thesis-scale football job at the rates just measured, by the cost model's own
+    formula (tscl.cost.job_core_seconds): training at `train_rate`, every evaluation episode at
+    its scenario's time limit (an upper bound: the full games and the lazy 11 vs 11 run their
+    3,000 frames), the academy scenarios at the Empty Goal Close rate, the games at 11 vs 11's.
     """
     academy_rate = rates.get("Empty Goal Close")
     game_rate = rates.get("11 vs 11 easy")
     if academy_rate is None or game_rate is None:
         print("estimate needs --tasks 'Empty Goal Close' '11 vs 11 easy'")
         return
-    train_s = 20_480 / train_rate
-    academy_s = 7 * 100 * 400 / academy_rate
-    game_s = 4 * 100 * 3000 / game_rate
-    step_s = train_s + academy_s + game_s
+    (job,) = [
+        j for j in load_jobs("experiments.toml", "thesis")
+        if j.spec.suite == "football" and j.spec.teacher == "uniform"
+    ][:1]  # fmt: skip
+    suite = get_suite("football")
+    limits = {task: suite.max_steps(task) for task in suite.tasks}
+    eval_s = sum(n / (game_rate if n >= 3000 else academy_rate) for n in limits.values())
+    costs = StepCosts(1 / train_rate, eval_s / sum(limits.values()), 0.0)
+    seconds = job_core_seconds(job.spec, costs=costs)
     print(
-        f"thesis-scale CMDP step (upper bound): training {train_s:.0f} s + evaluation "
-        f"{academy_s + game_s:.0f} s (academy {academy_s:.0f} s, 11 vs 11 {game_s:.0f} s; "
-        f"environment stepping only) = {step_s:.0f} s; x 1,000 steps = {step_s * 1000 / 3600:.0f} h "
-        f"= {step_s * 1000 / 86400:.1f} days on one core"
+        f"thesis-scale football job {job.job_id} (uniform teacher; upper bound, environment "
+        f"stepping and training only): {seconds / 3600:.0f} core-hours = "
+        f"{seconds / 86400:.1f} days on one core"
     )
 
 

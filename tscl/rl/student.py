@@ -13,6 +13,7 @@ from tscl.rl.config import PPOConfig, StudentConfig
 from tscl.rl.networks import ActorCritic, make_network
 from tscl.rl.ppo import explained_variance, make_optimizer, ppo_update
 from tscl.rl.rollout import EpisodeTracker, RewardBonus, collect_rollout
+from tscl.seeding import int_seeds, torch_generator
 
 
 @dataclass
@@ -36,6 +37,20 @@ def make_student(suite: Suite, config: StudentConfig, generator: torch.Generator
         frame_shape=suite.frame_shape,
     )  # fmt: skip
     return Student(model, make_optimizer(model, config), config)
+
+
+def student_on_task(
+    suite: Suite, task: str, config: StudentConfig, seed: int = 0, stream: str = "student"
+) -> tuple[Student, VecEnv]:
+    """A fresh student of `config` and one `task` environment per actor, seeded from (seed,
+    stream): the setup of a training measurement (scripts/benchmarks/). Close the environments
+    after use."""
+    student = make_student(suite, config, torch_generator(seed, stream, "init"))
+    env = suite.make_vec(
+        [task] * config.number_of_actors,
+        int_seeds(seed, stream, "env", count=config.number_of_actors),
+    )
+    return student, env
 
 
 @dataclass(frozen=True)
