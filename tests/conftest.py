@@ -8,6 +8,25 @@ import torch
 def _one_torch_thread():
     # Jobs run with one torch thread per worker; tests do the same so results match.
     torch.set_num_threads(1)
+    if QUICK_LIMIT_S > 0:
+        _compile_kernels()
+
+
+def _compile_kernels() -> None:
+    """Compile the numba kernels (the MiniGrid step, the evaluation's first layer) before the
+    first test, so that a test's time is its own: on a fresh clone the first one to step a
+    level would otherwise pay seconds of compiling (cached after, tscl/envs/minigrid/kernel.py)."""
+    from tscl.envs.suite import get_suite
+    from tscl.rl.config import StudentConfig
+    from tscl.rl.evaluate import evaluate
+    from tscl.rl.student import student_on_task
+
+    suite = get_suite("minigrid")
+    student, env = student_on_task(
+        suite, "Empty-5x5", StudentConfig(number_of_actors=1, hidden_sizes=(8,))
+    )
+    env.close()
+    evaluate(student.model, suite, ["Empty-5x5"], 1, seed=0)
 
 
 # The quick part's promise (docs/testing.md): every test not marked slow runs in under

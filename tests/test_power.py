@@ -42,6 +42,7 @@ def test_edge_cases():
     assert math.isclose(power(-0.5, 1.0, 64), power(0.5, 1.0, 64))
 
 
+@pytest.mark.slow  # `tscl plan` as a subprocess over a synthetic store: 3-4 s
 def test_plan_warns_when_an_experiments_seeds_cannot_separate_its_columns(tmp_path):
     """gridworld-transfer declares 3 seeds per column; at the thesis's differences and spreads
     only ALP vs RH (+1.01, sigma 0.29: 3 seeds) can be told apart (docs/reports.md)."""

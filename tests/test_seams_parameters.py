@@ -274,8 +274,9 @@ def pool():
         yield shared
 
 
-# the CNN student's micro jobs take 18 s of the module's 45: in the slow part
-SLOW_KEYS = ("student.network",)
+# the CNN student's micro jobs take 18 s of the module's 45, and the reference backend's 3-6 s
+# (a fresh clone's first MiniGrid levels): in the slow part
+SLOW_KEYS = ("student.network", "backend")
 
 
 @pytest.mark.parametrize(
