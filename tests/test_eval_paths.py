@@ -113,7 +113,7 @@ def test_every_path_gives_the_reference_returns(
 
 @pytest.mark.slow
 @pytest.mark.skipif(
-    importlib.util.find_spec("gfootball") is None, reason="needs the football extra"
+    importlib.util.find_spec("envpool") is None, reason="needs the football extra (envpool)"
 )
 def test_the_football_network_gives_the_reference_returns(pool):
     suite = get_suite("football", episode_limit=12)

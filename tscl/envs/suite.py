@@ -45,12 +45,13 @@ class IncrementalVecEnv(VecEnv, Protocol):
     (tscl/rl/evaluate.py, tscl/rl/eval_policy.py): both MiniGrid backends are one.
 
     `observations` is every environment's current observation, one buffer updated in place;
-    after a step, `changed_cells` (one row per stepped environment whose episode goes on) names
-    the two flat cells (x * width + y) whose observation may differ from the step before, and
-    `step(..., observe=False)` skips copying the stepped rows out (the returned obs is None).
+    after a step, `changed_cells` (one row per stepped environment) names the two flat cells
+    (x * width + y) whose observation may differ from the step before, or is None where any
+    input may have changed (`BufferedVecEnv`); `step(..., observe=False)` skips copying the
+    stepped rows out (the returned obs is None).
     """
 
-    changed_cells: np.ndarray
+    changed_cells: np.ndarray | None
 
     @property
     def observations(self) -> np.ndarray: ...
@@ -58,6 +59,46 @@ class IncrementalVecEnv(VecEnv, Protocol):
     def step(
         self, actions: np.ndarray, env_ids: np.ndarray | None = None, observe: bool = True
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+class BufferedVecEnv:
+    """Any VecEnv as an IncrementalVecEnv, so that the evaluation has one loop: it keeps every
+    environment's current observation in one buffer and names no changed cells (None: any
+    input may have changed). The football engines are read this way."""
+
+    changed_cells: np.ndarray | None = None
+
+    def __init__(self, env: VecEnv):
+        self.env = env
+        self.num_envs = env.num_envs
+        self._observations: np.ndarray | None = None
+
+    @property
+    def observations(self) -> np.ndarray:
+        if self._observations is None:
+            raise RuntimeError("reset the environments first")
+        return self._observations
+
+    def reset(self) -> np.ndarray:
+        obs = self.env.reset()
+        self._observations = np.array(obs)
+        return obs
+
+    def step(
+        self, actions: np.ndarray, env_ids: np.ndarray | None = None, observe: bool = True
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        obs, rewards, terminated, truncated = self.env.step(actions, env_ids)
+        ids = slice(None) if env_ids is None else env_ids
+        self.observations[ids] = obs
+        return (obs if observe else None), rewards, terminated, truncated  # type: ignore[return-value]
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def incremental(env: VecEnv) -> IncrementalVecEnv:
+    """`env` itself where it says what each step changed, else a BufferedVecEnv over it."""
+    return env if isinstance(env, IncrementalVecEnv) else BufferedVecEnv(env)  # type: ignore[return-value]
 
 
 class Suite(Protocol):

@@ -21,7 +21,7 @@ import numba
 import numpy as np
 import torch
 
-from tscl.envs.suite import IncrementalVecEnv, Suite, check_task
+from tscl.envs.suite import Suite, check_task, incremental
 from tscl.rl.eval_policy import row_policy
 from tscl.rl.networks import ActorCritic
 from tscl.seeding import int_seeds, numpy_generator
@@ -146,35 +146,23 @@ def _play(model: ActorCritic, suite: Suite, plan: Sequence[Episode], greedy: boo
     returns = np.zeros(count, dtype=np.float64)
     live = np.arange(count)
     tasks, seeds = [e.task for e in plan], [e.level_seed for e in plan]
-    with closing(suite.make_vec(tasks, seeds, autoreset=False)) as env:
-        obs = env.reset()
-        policy.start(live, obs)
-        # An environment that says what each step changed and keeps all observations in one
-        # buffer (IncrementalVecEnv: minigrid's backends) is read in place, no copy per step
-        incremental = isinstance(env, IncrementalVecEnv)
-        buffer = env.observations if incremental else None
-        changed = np.zeros((count, 2), dtype=np.int64) if incremental else None
+    # All observations in one buffer, read in place: minigrid's backends keep one and say what
+    # each step changed (IncrementalVecEnv); any other VecEnv is wrapped (BufferedVecEnv)
+    with closing(incremental(suite.make_vec(tasks, seeds, autoreset=False))) as env:
+        policy.start(live, env.reset())
+        changed = None if env.changed_cells is None else np.zeros((count, 2), dtype=np.int64)
         t = 0
         while live.size:
-            if incremental:
-                logits = policy.logits(live, buffer, changed, by_slot=True)
-            else:
-                logits = policy.logits(live, obs)
+            logits = policy.logits(live, env.observations, changed, by_slot=True)
             if greedy:
                 actions = logits.argmax(axis=1)
             else:
                 actions = sample_from_uniforms(logits, uniforms[live, t])
-            if incremental:
-                obs, rewards, terminated, truncated = env.step(actions, live, observe=False)
-            else:
-                obs, rewards, terminated, truncated = env.step(actions, live)
+            _, rewards, terminated, truncated = env.step(actions, live, observe=False)
             returns[live] += rewards
             running = ~(terminated | truncated)
             live = live[running]
-            if incremental:
-                changed = env.changed_cells[running]
-            else:
-                obs = obs[running]
+            changed = None if env.changed_cells is None else env.changed_cells[running]
             t += 1
     return returns
 
