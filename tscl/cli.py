@@ -19,6 +19,7 @@ from tscl import __version__
 from tscl.cost import CONFIRM_ABOVE_CORE_HOURS, CostEstimate, format_core_hours
 from tscl.errors import UsageError
 from tscl.interrupt import Interrupted, stop_on_signals
+from tscl.reports.statistic_names import PER_RUN, PER_SEED
 from tscl.spec import NO_SCALE_LABEL
 from tscl.terminal import print_table, reader_may_stop
 
@@ -580,14 +581,10 @@ class ReportFormat(StrEnum):
     csv = "csv"
 
 
-class StatisticName(StrEnum):
-    max = "max"
-    mean = "mean"
-    iqm = "iqm"
-    iqm_runs = "iqm-runs"
-    mean_runs = "mean-runs"
-    median_runs = "median-runs"
-    optimality_gap = "optimality-gap"
+# the --stat choices: the statistics' names (tscl/reports/statistic_names.py, no scipy import)
+StatisticName = StrEnum(
+    "StatisticName", {name.replace("-", "_"): name for name in (*PER_SEED, *PER_RUN)}
+)
 
 
 def _emit(text: str, out: Path | None) -> None:

@@ -34,6 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from tscl.reports.statistic_names import PER_RUN, PER_SEED
+
 REPS = 2000
 CONFIDENCE = 0.95
 GAMMA = 1.0  # the optimality gap's target score
@@ -217,3 +219,6 @@ STATISTICS: dict[str, Callable[[np.ndarray], Aggregate]] = {
     "mean": seed_mean,
     "iqm": seed_iqm,
 }
+
+# one name per statistic (tscl/reports/statistic_names.py, which the CLI lists)
+assert tuple(STATISTICS) == PER_SEED and tuple(RUN_STATISTICS) == PER_RUN
