@@ -50,3 +50,19 @@ def test_the_shipped_model_covers_the_thesis_suites_and_networks():
     for name in ("minigrid/mlp", "minigrid/cnn", "football/gfootball-cnn"):
         measured = cost.cost_model()["costs"][name]
         assert all(measured[key] > 0 for key in ("train_s_per_step", "eval_s_per_step"))
+
+
+def test_the_run_summary_says_when_the_cost_model_is_off_by_more_than_30_percent():
+    """SYNTHETIC wall times around the model's own estimate of a real spec."""
+    from tscl.cost import calibration, job_core_seconds
+    from tscl.spec import JobSpec
+
+    spec = JobSpec(teacher="uniform", teacher_steps=10)
+    estimate = job_core_seconds(spec)
+    assert calibration([(spec, 1.2 * estimate, 1.0)]) is None  # within 30%
+    assert calibration([(spec, 0.75 * estimate, 1.0)]) is None
+    line = calibration([(spec, estimate, 1.0), (spec, 3 * estimate, 1.0)])
+    assert line is not None and "the 2 finished jobs took" in line and "(2.00x)" in line
+    # a job that asked for 2 cpus used up to twice its wall time in core-seconds
+    assert "(2.00x)" in calibration([(spec, estimate, 2.0)])
+    assert calibration([]) is None

@@ -302,10 +302,25 @@ def run(
         raise typer.Exit(stop.exit_code) from None
     failed = [job_id for job_id, status in outcomes.items() if status != "done"]
     stderr.print(f"{len(outcomes) - len(failed)} done, {len(failed)} failed")
+    if note := _calibration_note(planned.todo, outcomes, results):
+        stderr.print(note, highlight=False)
     for job_id in failed:
         stderr.print(f"  failed: {job_id}  (log: {results}/jobs/{job_id}/log.txt)")
     if failed:
         raise typer.Exit(1)
+
+
+def _calibration_note(todo, outcomes: dict[str, str], results: Path) -> str | None:
+    """The cost model against the wall times the finished jobs' rows recorded."""
+    from tscl.cost import calibration
+    from tscl.store import JobStore
+
+    finished = []
+    for job in todo:
+        if outcomes.get(job.job_id) == "done":
+            row = JobStore(results, job.job_id).job_row() or {}
+            finished.append((job.spec, row.get("wall_s"), job.resources.cpus))
+    return calibration(finished)
 
 
 def _confirm_cost(cost: CostEstimate, workers: int) -> None:

@@ -130,3 +130,32 @@ def format_core_hours(hours: float) -> str:
     if hours < 10:
         return f"{hours:.2f}"
     return f"{hours:,.0f}"
+
+
+# A run's measured core-hours this far from the model's estimate make the summary say so.
+CALIBRATION_TOLERANCE = 0.3
+
+
+def calibration(finished: Iterable[tuple[JobSpec, float, float]]) -> str | None:
+    """What the run summary says of the cost model, from the jobs a run finished: (spec, wall
+    seconds over all its attempts, the cpus it asked for). None while the measured core-hours
+    are within CALIBRATION_TOLERANCE of the estimate (or nothing was measured); else one line
+    with both, so that a stale tscl/cost_model.json (or a loaded machine) shows."""
+    measured = estimated = 0.0
+    jobs = 0
+    for spec, wall_s, cpus in finished:
+        estimate_s = job_core_seconds(spec)
+        if estimate_s is None or not estimate_s > 0 or wall_s is None:
+            continue
+        measured += wall_s * cpus
+        estimated += estimate_s
+        jobs += 1
+    if not jobs or abs(measured / estimated - 1) <= CALIBRATION_TOLERANCE:
+        return None
+    return (
+        f"cost model: the {jobs} finished job{'s' if jobs != 1 else ''} took "
+        f"{format_core_hours(measured / 3600)} core-hours against an estimate of "
+        f"{format_core_hours(estimated / 3600)} ({measured / estimated:.2f}x) on this machine as "
+        "it was loaded; re-measure tscl/cost_model.json with scripts/benchmarks/bench_cost.py "
+        "on an idle machine if that persists"
+    )
