@@ -130,3 +130,34 @@ def test_bad_resources_are_refused_with_their_location(resources):
     text = f'[experiment.a]\nteacher = "uniform"\nresources = {resources}\n'
     with pytest.raises(DSLError, match=r"experiment\.a\.resources"):
         expand(Document.parse(text, "grid.toml"), None)
+
+
+def test_a_football_job_evaluates_on_no_more_processes_than_fit_in_its_declared_memory(
+    monkeypatch,
+):
+    """An 8-core, 16 GB laptop: 6.0 GB for the job and 3.4 GB per further evaluation process
+    (docs/football.md) leave room for 3 processes, not 8; an explicit count wins; MiniGrid's
+    are not limited by memory."""
+    from tscl.executors import local
+
+    monkeypatch.setattr(local.os, "cpu_count", lambda: 8)
+    text = """
+    [experiment.kick]
+    suite = "football"
+    teacher = "uniform"
+    resources = {memory_gb = 16}
+    [experiment.counted]
+    suite = "football"
+    teacher = "uniform"
+    seed = 2
+    resources = {eval_processes = 2}
+    [experiment.grid]
+    teacher = "uniform"
+    resources = {memory_gb = 16}
+    """
+    jobs = {j.experiment: j for j in expand(Document.parse(text), None)}
+    assert local.eval_processes(jobs["kick"], workers=1) == 3  # 6.0 + 2 x 3.4 = 12.8 <= 16
+    assert jobs["kick"].evaluation_processes(2) == 2  # never more than offered
+    assert local.eval_processes(jobs["counted"], workers=1) == 2
+    assert local.eval_processes(jobs["grid"], workers=1) == 8  # every core, as before
+    assert local.eval_processes(jobs["grid"], workers=4) == 2

@@ -170,11 +170,17 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
             resources = Resources(
                 **{k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("resources.")}
             )
-            if resources.cpus <= 0 or resources.gpus < 0 or resources.memory_gb < 0:
+            if (
+                resources.cpus <= 0
+                or resources.gpus < 0
+                or resources.memory_gb < 0
+                or resources.eval_processes < 0
+            ):
                 raise document.error(
                     ("experiment", name, "resources"),
-                    "expected cpus > 0, gpus >= 0 and memory_gb >= 0, found "
-                    f"cpus={resources.cpus}, gpus={resources.gpus}, memory_gb={resources.memory_gb}",
+                    "expected cpus > 0, gpus >= 0, memory_gb >= 0 and eval_processes >= 0, "
+                    f"found cpus={resources.cpus}, gpus={resources.gpus}, "
+                    f"memory_gb={resources.memory_gb}, eval_processes={resources.eval_processes}",
                 )
             values = {k: v for k, v in values.items() if not k.startswith("resources.")}
             spec = _build_spec(document, ("experiment", name), values, scale, used)

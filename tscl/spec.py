@@ -39,12 +39,16 @@ class Resources:
 
     Not part of the job's identity: it changes where a job runs, not its results. The Ray
     executor reserves these per job (`memory_gb` > 0 becomes Ray's `memory`, so a node runs only
-    as many jobs as fit); a job's evaluations run on `cpus` processes (tscl/rl/eval_shards.py).
+    as many jobs as fit); a job's evaluations run on `cpus` processes or more on an idle
+    machine (tscl/rl/eval_shards.py), never more than `eval_processes` when it is set, nor than
+    fit in `memory_gb` (PlannedJob.evaluation_processes).
     """
 
     cpus: float = 1.0
     gpus: float = 0.0
     memory_gb: float = 0.0
+    # the processes a job's evaluations use (0: the executor's choice, within memory_gb)
+    eval_processes: int = 0
 
 
 # The scale label of a job planned without a `[scale.NAME]` preset (tscl.dsl).
@@ -301,6 +305,20 @@ class PlannedJob:
     @property
     def job_id(self) -> str:
         return self.spec.job_id
+
+    def evaluation_processes(self, offered: int) -> int:
+        """The processes this job's evaluations use when an executor offers `offered`: its
+        `resources.eval_processes` if set, else `offered`, cut to what fits in a declared
+        `resources.memory_gb` by its suite's memory per evaluation process (a football
+        evaluation process holds 3.4 GB of engines); at least 1. The rows never depend on it."""
+        wanted = self.resources.eval_processes or offered
+        suite = resolve(self.spec).suite
+        if not self.resources.eval_processes and self.resources.memory_gb > 0:
+            per_process = getattr(suite, "eval_process_memory_gb", 0.0)
+            if per_process > 0:
+                room = self.resources.memory_gb - getattr(suite, "job_memory_gb", 0.0)
+                wanted = min(wanted, 1 + max(0, int(room // per_process)))
+        return max(1, wanted)
 
 
 def teacher_tasks(spec: JobSpec) -> tuple[str, ...]:

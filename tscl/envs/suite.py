@@ -109,7 +109,8 @@ class Suite(Protocol):
     backend: the engine in use; episode_limit: the job's cut-off (0 = each task's own limit).
     (A built-in suite's job defaults, such as football's student, are the parser's data:
     tscl/suites.toml.) eval_batch: the most environments an evaluation keeps alive at
-    once (0 = no cap). frame_shape, extra_inputs: for an observation that is an image
+    once (0 = no cap). job_memory_gb, eval_process_memory_gb: a job's footprint with one
+    evaluation process and each further one's (0 = no limit). frame_shape, extra_inputs: for an observation that is an image
     (frame_shape) followed by a vector of extra_inputs entries (None, 0 for a plain one).
     """
 
@@ -120,6 +121,8 @@ class Suite(Protocol):
     backend: str
     episode_limit: int
     eval_batch: int
+    job_memory_gb: float
+    eval_process_memory_gb: float
     frame_shape: tuple[int, ...] | None
     extra_inputs: int
 
@@ -144,6 +147,11 @@ class SuiteDefaults:
     same_results: bool = False  # every backend gives the same rows (not part of a job's id)
     episode_limit: int = 0
     eval_batch: int = 0
+    # A job's memory with one evaluation process, and what each further one adds (0: small
+    # enough not to limit them): a job that declares resources.memory_gb evaluates on no more
+    # processes than fit in it (tscl.spec.PlannedJob.evaluation_processes).
+    job_memory_gb: float = 0.0
+    eval_process_memory_gb: float = 0.0
     frame_shape: tuple[int, ...] | None = None
     extra_inputs: int = 0
 

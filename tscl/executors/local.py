@@ -54,9 +54,11 @@ def _worker(
 
 def eval_processes(job: PlannedJob, workers: int) -> int:
     """The cores a job's evaluations use: its `resources.cpus`, or its share of this machine's
-    cores when that is more (`--jobs 1` on an idle machine evaluates on every core)."""
+    cores when that is more (`--jobs 1` on an idle machine evaluates on every core), within
+    its `resources.eval_processes` and `memory_gb` (PlannedJob.evaluation_processes)."""
     cores = os.cpu_count() or 1
-    return max(1, min(cores, max(int(job.resources.cpus), cores // max(workers, 1))))
+    offered = max(1, min(cores, max(int(job.resources.cpus), cores // max(workers, 1))))
+    return min(cores, job.evaluation_processes(offered))
 
 
 def _run_batch(

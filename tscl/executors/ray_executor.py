@@ -112,7 +112,7 @@ def run_ray(
                     job.spec.canonical_json(),
                     list(job.experiments),
                     str(results),
-                    max(1, int(job.resources.cpus)),
+                    job.evaluation_processes(max(1, int(job.resources.cpus))),
                 ): job
                 for job in todo
             }

@@ -302,8 +302,11 @@ class FootballSuite(SuiteDefaults):
     extra_inputs = NUM_ACTIONS  # the one-hot previous action after it
     num_actions = NUM_ACTIONS
     eval_batch = EVAL_BATCH
-    # The football student of tab:FixedHyperparameters and its network; tscl.dsl applies these
-    # under [defaults] for every football job (backend "" is the default, envpool).
+    # Measured (docs/football.md, scripts/benchmarks/bench_memory.py --football-job all): a job
+    # training and evaluating on one core peaked at 5.87 GB (worker and engine server); each
+    # further evaluation process adds about 3.4 GB (a shard and its 40 engines).
+    job_memory_gb = 6.0
+    eval_process_memory_gb = 3.4
 
     def __init__(self, backend: str = DEFAULT_BACKEND, episode_limit: int = 0):
         self.backend = backend
