@@ -340,7 +340,7 @@ def _confirm_cost(cost: CostEstimate, workers: int) -> None:
 def _resume_line(stop: Interrupted, todo: list, results: Path) -> str:
     """One line after an interrupt: what will resume from where, and the command that does it."""
     from tscl.plan import job_status
-    from tscl.teachers.registry import TEACHERS
+    from tscl.teachers.registry import is_builtin
 
     statuses = {j.job_id: job_status(results, j) for j in todo}
     done = [i for i, s in statuses.items() if s.status == "done"]
@@ -362,7 +362,7 @@ def _resume_line(stop: Interrupted, todo: list, results: Path) -> str:
     if fresh:
         parts.append(f"{fresh} not started yet")
     command = shlex.join(["tscl", *sys.argv[1:]])
-    if os.environ.get("PYTHONPATH") and any(j.spec.teacher not in TEACHERS for j in todo):
+    if os.environ.get("PYTHONPATH") and any(not is_builtin(j.spec.teacher) for j in todo):
         # a plugin teacher was imported through PYTHONPATH: the resume needs it too
         command = f"PYTHONPATH={shlex.quote(os.environ['PYTHONPATH'])} {command}"
     return f"stopped by {stop}: " + "; ".join(parts) + f". Resume with: {command}"

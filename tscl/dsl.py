@@ -118,7 +118,7 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
             raise document.error((key,), f"unknown top-level key; allowed: {', '.join(_TOP_LEVEL)}")
     defaults = _flat_values(document, ("defaults",), _table(document, ("defaults",)))
     own = _table(document, ("scale",))
-    builtin = _builtin_scales()
+    builtin = _data_file(BUILTIN_SCALES)
     # where each scale is defined: the file's own, else tscl's
     scales = {name: builtin for name in _table(builtin, ("scale",))} | dict.fromkeys(own, document)
     if NO_SCALE in own:
@@ -129,8 +129,6 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
     if scale == NO_SCALE:
         scale = None  # `--scale none` is no preset, as its label says
     if scale is not None and scale not in scales:
-        # only the file's own presets: a job is labelled with a scale only when that scale's
-        # budget was applied to it, so a label never claims a budget the job did not run
         own_names = f"; the file's own: {', '.join(sorted(own))}" if own else ""
         raise DSLError(
             document.path, None, None,
@@ -203,8 +201,9 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
 
 
 @functools.cache
-def _builtin_scales() -> Document:
-    return Document.load(BUILTIN_SCALES)
+def _data_file(path: Path) -> Document:
+    """One of tscl's own TOML files (scales.toml, suites.toml), read once."""
+    return Document.load(path)
 
 
 def _unused(key: str, teachers: set[str]) -> str:
@@ -238,11 +237,6 @@ def _suite_defaults(document: Document, name: str, values: dict[str, Any]) -> di
     return suite_defaults(suite)
 
 
-@functools.cache
-def _suite_presets() -> Document:
-    return Document.load(SUITE_PRESETS)
-
-
 def suite_defaults(suite: str) -> dict[str, Any]:
     """The built-in suite's job defaults ({dotted key: value}, tscl/suites.toml), checked as
     any experiment file's values are; {} for a suite without any."""
@@ -251,7 +245,7 @@ def suite_defaults(suite: str) -> dict[str, Any]:
 
 @functools.cache
 def _suite_values(suite: str) -> tuple[tuple[str, Any], ...]:
-    presets = _suite_presets()
+    presets = _data_file(SUITE_PRESETS)
     if suite not in _table(presets, ("suite",)):
         return ()
     return tuple(_flat_values(presets, ("suite", suite), _table(presets, ("suite", suite))).items())
@@ -318,13 +312,12 @@ def _grid(document: Document, name: str) -> list[dict[str, Any]]:
             seen = [json.dumps(v, sort_keys=True, default=list) for v in axes[key]]
             if twice := sorted({v for v in seen if seen.count(v) > 1}):
                 # one job per value: a value written twice (`seed = [1, 1]`) is one job
-                located = document.error((*where, *_path(key)), "")
-                warnings.warn(
-                    f"{str(located).removesuffix(': ')}: {', '.join(twice)} given twice in the "
-                    "axis; each value is one job, so the grid has fewer jobs than values",
-                    DSLWarning,
-                    stacklevel=2,
+                located = document.error(
+                    (*where, *_path(key)),
+                    f"{', '.join(twice)} given twice in the axis; each value is one job, so the "
+                    "grid has fewer jobs than values",
                 )
+                warnings.warn(str(located), DSLWarning, stacklevel=2)
         else:
             scalars[key] = _check(document, (*where, *_path(key)), key, value)
     description = table.get("description", "")

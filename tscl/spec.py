@@ -311,14 +311,13 @@ class PlannedJob:
         `resources.eval_processes` if set, else `offered`, cut to what fits in a declared
         `resources.memory_gb` by its suite's memory per evaluation process (a football
         evaluation process holds 3.4 GB of engines); at least 1. The rows never depend on it."""
-        wanted = self.resources.eval_processes or offered
+        if self.resources.eval_processes:
+            return self.resources.eval_processes
         suite = resolve(self.spec).suite
-        if not self.resources.eval_processes and self.resources.memory_gb > 0:
-            per_process = getattr(suite, "eval_process_memory_gb", 0.0)
-            if per_process > 0:
-                room = self.resources.memory_gb - getattr(suite, "job_memory_gb", 0.0)
-                wanted = min(wanted, 1 + max(0, int(room // per_process)))
-        return max(1, wanted)
+        if self.resources.memory_gb > 0 and suite.eval_process_memory_gb > 0:
+            room = self.resources.memory_gb - suite.job_memory_gb
+            offered = min(offered, 1 + max(0, int(room // suite.eval_process_memory_gb)))
+        return max(1, offered)
 
 
 def teacher_tasks(spec: JobSpec) -> tuple[str, ...]:

@@ -43,20 +43,22 @@ def print_table(
     name (a pipe gets them as they are, for `cut`)."""
     console = console or Console(soft_wrap=True)
     rows = [[_plain(v) for v in row] for row in rows]
-    if console.is_terminal:
-        at = [columns.index(name) for name in lists if name in columns]
-        rows = [[v.replace(",", ", ") if i in at else v for i, v in enumerate(r)] for r in rows]
     if not console.is_terminal:
         out = console.file if console.file is not None else sys.stdout
         for line in (columns, *rows):
-            out.write("\t".join(_plain(v) for v in line) + "\n")
+            out.write("\t".join(line) + "\n")
         out.flush()
         return
-    table = Table(box=None, header_style="bold")
+    table = Table(box=None, header_style="bold", collapse_padding=True, pad_edge=False)
     for index, name in enumerate(columns):
         if name in whole:
             width = max([len(name), *(len(row[index]) for row in rows)])
             table.add_column(name, no_wrap=True, min_width=width)
+        elif name in lists:  # as wide as its longest name, broken after a comma
+            width = max([len(name), *(len(n) + 1 for row in rows for n in row[index].split(","))])
+            table.add_column(name, overflow="fold", min_width=width)
+            for row in rows:
+                row[index] = row[index].replace(",", ", ")
         else:
             table.add_column(name, overflow="fold")
     for row in rows:

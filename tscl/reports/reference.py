@@ -4,8 +4,6 @@ the Google Research Football baseline per scenario)."""
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 from pathlib import Path
 
@@ -22,28 +20,12 @@ def reference_table(name: str) -> dict:
 
 
 def render_reference(name: str, fmt: str) -> str:
+    """The thesis's own table `name` as md, latex or csv (tscl.reports.render.plain_table)."""
+    from tscl.reports.render import plain_table
+
     table = reference_table(name)
-    columns, rows = table["columns"], table["rows"]
-    if fmt == "csv":
-        buffer = io.StringIO()
-        writer = csv.writer(buffer)
-        writer.writerow(columns)
-        writer.writerows(rows)
-        return buffer.getvalue()
-    if fmt == "latex":
-        lines = [
-            r"\begin{tabular}{l" + "c" * (len(columns) - 1) + "}",
-            r"\hline",
-            " & ".join(rf"\textbf{{{c}}}" for c in columns) + r" \\",
-            r"\hline",
-        ]
-        lines += [" & ".join(str(v) for v in row) + r" \\" for row in rows]
-        return "\n".join([*lines, r"\end{tabular}", f"% {table['label']} (thesis numbers)"]) + "\n"
-    lines = [
-        f"### {TITLES[name]} ({table['label']})",
-        "",
-        "| " + " | ".join(columns) + " |",
-        "|" + "|".join(["---"] * len(columns)) + "|",
-    ]
-    lines += ["| " + " | ".join(str(v) for v in row) + " |" for row in rows]
-    return "\n".join(lines) + "\n"
+    label = table["label"]
+    footer = f"{label} (thesis numbers)" if fmt == "latex" else ""
+    return plain_table(
+        f"{TITLES[name]} ({label})", "", table["columns"], table["rows"], fmt, footer
+    )

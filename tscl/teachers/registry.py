@@ -7,10 +7,8 @@ names it chooses among. Its other parameters come from one place, the job's `tea
 sees its own parameters and nothing else of the job. A few parameters describe the job rather
 than the teacher and are passed from the spec by name (JOB_PARAMETERS: the single-task
 teacher's `task`, the PPO teacher's `observation`, `teacher_ppo`, `seed`, `teacher_steps`),
-and one is built here: `pca_basis`,
-the PCA observation's basis (tscl/teachers/pca.py), fitted from the spec (or read back from
-the job's folder) when the job observes "pca".
-"""
+and one is built here: `pca_basis`, the PCA observation's basis (tscl/teachers/pca.py), fitted
+from the spec (or read back from the job's folder) when the job observes "pca"."""
 
 from __future__ import annotations
 
