@@ -57,8 +57,9 @@ def test_the_run_summary_says_when_the_cost_model_is_off_by_more_than_30_percent
     from tscl.cost import calibration, job_core_seconds
     from tscl.spec import JobSpec
 
-    spec = JobSpec(teacher="uniform", teacher_steps=10)
+    spec = JobSpec(teacher="uniform", teacher_steps=1000)
     estimate = job_core_seconds(spec)
+    assert estimate > 600
     assert calibration([(spec, 1.2 * estimate, 1.0)]) is None  # within 30%
     assert calibration([(spec, 0.75 * estimate, 1.0)]) is None
     line = calibration([(spec, estimate, 1.0), (spec, 3 * estimate, 1.0)])
@@ -66,3 +67,5 @@ def test_the_run_summary_says_when_the_cost_model_is_off_by_more_than_30_percent
     # a job that asked for 2 cpus used up to twice its wall time in core-seconds
     assert "(2.00x)" in calibration([(spec, estimate, 2.0)])
     assert calibration([]) is None
+    small = JobSpec(teacher="uniform", teacher_steps=2)  # seconds: start-up decides, no line
+    assert calibration([(small, 10 * job_core_seconds(small), 1.0)]) is None

@@ -132,14 +132,17 @@ def format_core_hours(hours: float) -> str:
     return f"{hours:,.0f}"
 
 
-# A run's measured core-hours this far from the model's estimate make the summary say so.
+# A run's measured core-hours this far from the model's estimate make the summary say so, for
+# runs estimated at CALIBRATION_MINIMUM_S or more (below, start-up and noise decide).
 CALIBRATION_TOLERANCE = 0.3
+CALIBRATION_MINIMUM_S = 600.0
 
 
 def calibration(finished: Iterable[tuple[JobSpec, float, float]]) -> str | None:
     """What the run summary says of the cost model, from the jobs a run finished: (spec, wall
     seconds over all its attempts, the cpus it asked for). None while the measured core-hours
-    are within CALIBRATION_TOLERANCE of the estimate (or nothing was measured); else one line
+    are within CALIBRATION_TOLERANCE of the estimate, or the estimate is below
+    CALIBRATION_MINIMUM_S (a few small jobs: start-up and noise decide); else one line
     with both, so that a stale tscl/cost_model.json (or a loaded machine) shows."""
     measured = estimated = 0.0
     jobs = 0
@@ -150,7 +153,7 @@ def calibration(finished: Iterable[tuple[JobSpec, float, float]]) -> str | None:
         measured += wall_s * cpus
         estimated += estimate_s
         jobs += 1
-    if not jobs or abs(measured / estimated - 1) <= CALIBRATION_TOLERANCE:
+    if estimated < CALIBRATION_MINIMUM_S or abs(measured / estimated - 1) <= CALIBRATION_TOLERANCE:
         return None
     return (
         f"cost model: the {jobs} finished job{'s' if jobs != 1 else ''} took "
