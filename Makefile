@@ -9,14 +9,17 @@ EXTRAS ?= dev,ray,football
 # The demo needs MiniGrid only: no test tools, no Ray, no football engine (0.7 GB of EnvPool
 # and its assets), so a first `make demo` downloads the least.
 DEMO_EXTRAS ?=
+# No bytecode at install time (uv's default too): Python writes it on first import, for the
+# modules a run imports only, instead of 260 MB for every module of every package.
+PIP_FLAGS ?= --no-compile
 
 .PHONY: install demo test mutation seam-audit lint bench bench-eval parity learning-parity bench-football gfootball clean-results
 
 $(VENV)/.installed-$(EXTRAS): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet "$(TORCH)"
-	$(BIN)/python -m pip install --quiet -e ".$(if $(EXTRAS),[$(EXTRAS)])"
+	$(BIN)/python -m pip install --quiet $(PIP_FLAGS) "$(TORCH)"
+	$(BIN)/python -m pip install --quiet $(PIP_FLAGS) -e ".$(if $(EXTRAS),[$(EXTRAS)])"
 	touch $@
 
 install: $(VENV)/.installed-$(EXTRAS)

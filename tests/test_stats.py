@@ -54,12 +54,25 @@ def test_iqm_drops_a_quarter_at_each_end():
     assert -100 < result.low <= result.value <= result.high < 100
 
 
+@pytest.mark.parametrize("runs", [1, 2, 3, 4, 5, 8, 13, 54])
+def test_the_iqm_is_scipys_trim_mean_bit_for_bit(runs):
+    # scipy (the stats extra, in dev) is the reference; tscl computes it with numpy alone
+    from scipy import stats
+
+    from tscl.reports.statistics import iqm
+
+    rng = np.random.default_rng(runs)
+    per_task = [rng.normal(size=(50, runs)), rng.normal(size=(50, 2 * runs))]
+    expected = stats.trim_mean(np.concatenate(per_task, axis=-1), 0.25, axis=-1)
+    assert np.array_equal(iqm(per_task), expected)
+
+
 def test_every_statistic_is_registered_by_its_cli_name():
     assert {"max": maximum, "mean": mean, "iqm": interquartile_mean} == STATISTICS
     from tscl.cli import StatisticName
     from tscl.reports.statistics import RUN_LABELS, RUN_STATISTICS
 
-    # the CLI lists its --stat choices without importing scipy; they must be the registries'
+    # the CLI lists its --stat choices without importing the statistics; they must be the registries'
     assert [s.value for s in StatisticName] == [*STATISTICS, *RUN_STATISTICS]
     assert set(RUN_LABELS) == set(RUN_STATISTICS)
 

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
+from rich.text import Text
 
 from tscl import __version__
 from tscl.cost import CONFIRM_ABOVE_CORE_HOURS, CostEstimate, format_core_hours
@@ -36,8 +37,10 @@ app = typer.Typer(
     # text, and no "<bool>"-style type labels on flags.
     rich_markup_mode=None,
 )
-stdout = Console(soft_wrap=True)
-stderr = Console(stderr=True, soft_wrap=True)
+# no markup: messages carry TOML tables, extras and paths in brackets ("[scale.NAME]",
+# "'tscl[stats]'"), which Rich would take for style tags and drop
+stdout = Console(soft_wrap=True, markup=False)
+stderr = Console(stderr=True, soft_wrap=True, markup=False)
 _state = {"debug": False}
 
 FileArg = Annotated[
@@ -87,7 +90,7 @@ class PlanFormat(StrEnum):
 def _fail(error: Exception) -> typer.Exit:
     if _state["debug"]:
         raise error
-    stderr.print(f"[bold red]error:[/bold red] {error}", highlight=False)
+    stderr.print(Text.assemble(("error:", "bold red"), f" {error}"), highlight=False)
     return typer.Exit(2)
 
 
@@ -478,18 +481,22 @@ def _power_warnings(
     when given): how many of its neighbouring column pairs the declared seeds cannot tell apart
     at the thesis's differences (80% power, tscl/reports/power.py)."""
     from tscl.dsl import load_jobs
-    from tscl.reports.power import power_rows
+    from tscl.reports import power
     from tscl.reports.tables import TABLES
 
     experiments = {e for job in selected for e in job.experiments}
     names = sorted((experiments & chosen if chosen else experiments) & set(TABLES))
     if not names:
         return []
+    if not power.available():
+        return [f"note: the seeds' power check needs scipy: {power.INSTALL_HINT}"]
     jobs = load_jobs(file, scale)
     label = jobs[0].spec.scale if jobs else NO_SCALE_LABEL
     warnings = []
     for name in names:
-        rows = [r for r in power_rows(TABLES[name], jobs, results, label) if r.sigma is not None]
+        rows = [
+            r for r in power.power_rows(TABLES[name], jobs, results, label) if r.sigma is not None
+        ]
         short = [r for r in rows if r.seeds is None or r.seeds > r.seeds_declared]
         if short:
             declared = sorted({r.seeds_declared for r in short})
@@ -548,40 +555,27 @@ def query(
     """
     import duckdb
 
+    from tscl import query_output
     from tscl.store import connect
 
     try:
         _require_store(results)
-        frame = connect(results).sql(sql)
-        if frame is None:
+        answer = connect(results).execute(sql)
+        if answer.description is None:
             return
-        data = frame.pl()
+        columns = [described[0] for described in answer.description]
+        rows = query_output.fetched_rows(answer)
+        with reader_may_stop():
+            if format == TableFormat.csv:
+                query_output.write_csv(columns, rows, sys.stdout)
+            elif format == TableFormat.json:
+                query_output.write_json(columns, rows, sys.stdout)
+            else:
+                print_table(columns, ([_cell(v) for v in row] for row in rows), stdout)
     except duckdb.Error as error:
         raise _fail(UsageError(f"query failed: {error}")) from None
     except UsageError as error:
         raise _fail(error) from None
-    with reader_may_stop():
-        if format == TableFormat.csv:
-            sys.stdout.write(_nested_as_json(data).write_csv())
-        elif format == TableFormat.json:
-            sys.stdout.write(data.write_json() + "\n")
-        else:
-            rows = ([_cell(v) for v in row] for row in data.iter_rows())
-            print_table(data.columns, rows, stdout)
-
-
-def _nested_as_json(data):
-    """CSV has no lists or structs: write those columns as JSON text (e.g. "[0.5, 0.25]")."""
-    import polars as pl
-
-    nested = [name for name, kind in data.schema.items() if kind.is_nested()]
-    return data.with_columns(
-        pl.col(name).map_elements(
-            lambda value: json.dumps(value.to_list() if isinstance(value, pl.Series) else value),
-            return_dtype=pl.String,
-        )
-        for name in nested
-    )
 
 
 def _cell(value: object) -> str:

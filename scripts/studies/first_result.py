@@ -28,6 +28,13 @@ SELECT teacher, seed, round(sum(mean_return), 3) AS total_mean_return,
        round(avg(CASE WHEN mean_return > 0 THEN 1 ELSE 0 END), 3) AS fraction_solved
 FROM last GROUP BY teacher, seed ORDER BY teacher, seed
 """
+# over the seeds of each teacher (`per_seed` is the query above, as a relation)
+SUMMARY = """
+SELECT teacher, round(avg(total_mean_return), 3) AS mean_total,
+       max(total_mean_return) AS max_total, round(stddev(total_mean_return), 3) AS std_total,
+       round(avg(fraction_solved), 3) AS mean_solved
+FROM per_seed GROUP BY teacher ORDER BY teacher
+"""
 
 
 def main() -> None:
@@ -43,21 +50,11 @@ def main() -> None:
     if any(status != "done" for status in outcomes.values()):
         sys.exit(f"some jobs failed: {outcomes}")
     ids = ", ".join(f"'{j.job_id}'" for j in jobs)
-    frame = connect(args.results).sql(QUERY.format(ids=ids)).pl()
+    connection = connect(args.results)
+    per_seed = connection.sql(QUERY.format(ids=ids))
     print(f"scale {args.scale}: total mean return and fraction solved after the last CMDP step")
-    print(frame)
-    print(_summary(frame))
-
-
-def _summary(frame):
-    import polars as pl
-
-    return frame.group_by("teacher", maintain_order=True).agg(
-        pl.col("total_mean_return").mean().round(3).alias("mean_total"),
-        pl.col("total_mean_return").max().alias("max_total"),
-        pl.col("total_mean_return").std().round(3).alias("std_total"),
-        pl.col("fraction_solved").mean().round(3).alias("mean_solved"),
-    )
+    per_seed.show()
+    connection.sql(SUMMARY).show()
 
 
 if __name__ == "__main__":

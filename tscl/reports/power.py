@@ -21,8 +21,8 @@ from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
+from tscl.errors import UsageError
 from tscl.reports.build import build_table, per_job_returns, row_value
 from tscl.reports.tables import TableSpec
 from tscl.reports.thesis import thesis_cells
@@ -31,6 +31,23 @@ from tscl.spec import PlannedJob
 ALPHA = 0.05
 POWER = 0.8
 MAX_SEEDS = 10_000
+INSTALL_HINT = "pip install 'tscl[stats]' (make install includes it)"
+
+
+def available() -> bool:
+    """Whether scipy, which the noncentral t needs, is installed (the `stats` extra: the
+    MiniGrid demo's install leaves out its 140 MB)."""
+    import importlib.util
+
+    return importlib.util.find_spec("scipy") is not None
+
+
+def _scipy_stats():
+    try:
+        from scipy import stats
+    except ImportError:
+        raise UsageError(f"the power analysis needs scipy: {INSTALL_HINT}") from None
+    return stats
 
 
 def power(effect: float, sigma: float, seeds: int, alpha: float = ALPHA) -> float:
@@ -41,6 +58,7 @@ def power(effect: float, sigma: float, seeds: int, alpha: float = ALPHA) -> floa
         return 1.0 if effect != 0 else 0.0
     df = 2 * seeds - 2
     noncentrality = abs(effect) / sigma * math.sqrt(seeds / 2)
+    stats = _scipy_stats()
     critical = stats.t.ppf(1 - alpha / 2, df)
     return float(
         stats.nct.sf(critical, df, noncentrality) + stats.nct.cdf(-critical, df, noncentrality)

@@ -1,5 +1,5 @@
 """The names of the report statistics (`tscl report --stat`), in one place and without the
-statistics themselves (scipy), so that the CLI can list them cheaply; tscl/reports/statistics.py
+statistics themselves (numpy and the bootstrap), so that the CLI can list them cheaply; tscl/reports/statistics.py
 registers one function under each."""
 
 # over the seeds of a report cell

@@ -32,7 +32,6 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from tscl.reports.statistic_names import PER_RUN, PER_SEED
 
@@ -49,7 +48,15 @@ def _flat(scores: Sequence[np.ndarray]) -> np.ndarray:
 
 
 def iqm(scores: Sequence[np.ndarray]) -> np.ndarray:
-    return stats.trim_mean(_flat(scores), 0.25, axis=-1)
+    """The mean of the middle half: int(n / 4) runs cut from each end, as scipy's and
+    rliable's trim_mean(x, 0.25) cut them (the same partition and mean, so the same bits)."""
+    flat = _flat(scores)
+    runs = flat.shape[-1]
+    if runs == 0:
+        return np.full(flat.shape[:-1], np.nan)
+    cut = int(0.25 * runs)
+    middle = np.partition(flat, (cut, runs - cut - 1), axis=-1)[..., cut : runs - cut]
+    return middle.mean(axis=-1)
 
 
 def mean(scores: Sequence[np.ndarray]) -> np.ndarray:
