@@ -11,7 +11,7 @@ PACKAGE = Path(__file__).resolve().parent.parent / "tscl"
 # Lowest first: the pipeline's order, TOML -> specs -> one job's fold -> rows -> store -> reports.
 LAYERS = (
     ("foundation", ("tscl", "tscl.errors", "tscl.seeding", "tscl.atomic", "tscl.terminal",
-                    "tscl.lifetime", "tscl.interrupt", "tscl.fault_injection")),
+                    "tscl.lifetime", "tscl.interrupt", "tscl.fault_injection", "tscl.plugins")),
     ("environments", ("tscl.envs", "tscl.envs.*")),
     ("student", ("tscl.rl", "tscl.rl.*")),
     ("spec", ("tscl.spec",)),
@@ -26,7 +26,7 @@ LAYERS = (
     ("executors", ("tscl.executors", "tscl.executors.*")),
     ("grid", ("tscl.grid",)),
     ("reports", ("tscl.reports", "tscl.reports.*")),
-    ("command line", ("tscl.cli", "tscl.__main__")),
+    ("command line", ("tscl.cli", "tscl.query_output", "tscl.__main__")),
 )  # fmt: skip
 
 

@@ -207,6 +207,8 @@ def test_evaluation_returns_are_the_same_with_and_without_the_memo(monkeypatch):
     plan = evaluation.episode_plan(SUITE, ["DoorKey-6x6", "FourRooms", "KeyCorridor-S3R1"], 8, 3)
     with_memo = evaluation.episode_returns(model, SUITE, plan)
     monkeypatch.setattr(
-        evaluation, "row_policy", lambda m, slots: IncrementalMLPPolicy(m, slots, memo_entries=0)
+        evaluation,
+        "row_policy",
+        lambda m, slots, dtype: IncrementalMLPPolicy(m, slots, memo_entries=0),
     )
     assert np.array_equal(evaluation.episode_returns(model, SUITE, plan), with_memo)

@@ -37,7 +37,9 @@ def test_unknown_names_list_the_valid_ones():
         ValueError, match=r"unknown task 'Empty-4x4'.*valid tasks: Empty-5x5, Empty-6x6"
     ):
         check_task(suite, "Empty-4x4")
-    with pytest.raises(ValueError, match="unknown suite 'atari'; valid suites: football, minigrid"):
+    with pytest.raises(
+        ValueError, match="unknown suite 'atari'; valid suites: football, gymnasium, minigrid"
+    ):
         get_suite("atari")
 
 

@@ -38,6 +38,7 @@ import torch
 from tscl import curriculum
 from tscl.cost import job_core_seconds
 from tscl.dsl import parameter_names
+from tscl.envs.suite import TaskDefinition
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
 from tscl.rl.eval_shards import EvalPool
 from tscl.simulated_student import TASKS, SimulatedStudent, simulate
@@ -61,6 +62,13 @@ BASE = JobSpec(
     teacher_ppo=TeacherPPOConfig(unroll_length=2, hidden_sizes=(8,)),
 )
 PPO = {"teacher": "ppo"}
+# the micro job's two tasks through the gymnasium suite, under the names the simulated student
+# knows (minigrid's dict observations: the agent's 7x7 view)
+GYM_TASKS = (
+    TaskDefinition("Empty-5x5", "MiniGrid-Empty-5x5-v0"),
+    TaskDefinition("Empty-6x6", "MiniGrid-Empty-6x6-v0"),
+)
+GYMNASIUM = {"suite": "gymnasium", "task_definitions": GYM_TASKS}
 SEQUENCE = {"sequence": ("Empty-5x5", "Empty-6x6"), "switch_every": 2}
 SIMULATED_STEPS = 24  # CMDP steps of a teacher on the simulated student
 
@@ -95,6 +103,14 @@ FIELDS: dict[str, Field] = {
     "suite": placed("football", "id", "dsl", "cost", context={"tasks": ()}, unchecked=FOOTBALL),
     # minigrid's two backends give the same rows: the id, and every consumer, ignore it
     "backend": placed("minigrid", "dsl"),
+    # the tasks of a suite that takes them from the experiment (written as `tasks` tables):
+    # another environment behind the same task name is another job, on every evaluation shard
+    # (the simulated student knows tasks by name only: the teacher consumer cannot see it)
+    "task_definitions": placed((GYM_TASKS[0], TaskDefinition("Empty-6x6", "MiniGrid-Empty-5x5-v0",
+                                                             (("size", 8),))),
+                               "id", "job", context=GYMNASIUM),
+    # a plugin suite's version: a label of the suite's code, which this tscl does not run
+    "suite_version": placed("2", "id"),
     # the teacher
     "teacher": placed("window", *TEACHER_PARAMETER),
     "teacher_params": placed((("gamma", 0.9),), *TEACHER_PARAMETER,

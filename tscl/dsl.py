@@ -23,7 +23,16 @@ from pathlib import Path
 from typing import Any
 
 from tscl import ALGORITHM_VERSION
-from tscl.envs.suite import get_suite, suite_backends, suite_names
+from tscl.envs.suite import (
+    TaskDefinition,
+    get_suite,
+    is_suite_plugin,
+    suite_backends,
+    suite_class,
+    suite_names,
+    suite_version,
+    takes_tasks_from_experiment,
+)
 from tscl.errors import DSLError, DSLWarning, did_you_mean
 from tscl.rl.config import STUDENT_NETWORKS, TEACHER_NETWORKS, StudentConfig, TeacherPPOConfig
 from tscl.spec import (
@@ -54,7 +63,15 @@ from tscl.teachers.registry import (
 SUBTABLES: dict[str, type] = {"student": StudentConfig, "teacher_ppo": TeacherPPOConfig}
 # not plain keys: `teacher_params` is the teachers' table (checked against each teacher's
 # constructor), `teacher_version` is read from the teacher's class
-_RESERVED = {"scale", "algorithm_version", "teacher_params", "teacher_version", *SUBTABLES}
+_RESERVED = {
+    "scale",
+    "algorithm_version",
+    "teacher_params",
+    "teacher_version",
+    "task_definitions",  # from `tasks` entries (a suite that takes them)
+    "suite_version",
+    *SUBTABLES,
+}
 PARAMS = "teacher_params"
 # The thesis teachers' parameters may also be written as top-level keys (`epsilon = 0.1`, as
 # before teacher_params was their home): aliases of `teacher_params.KEY`, typed by their default.
@@ -224,11 +241,20 @@ def _suite_defaults(document: Document, name: str, values: dict[str, Any]) -> di
     the lowest layer, under `[defaults]`. Checks the suite and backend names first."""
     suite = values.get("suite", JobSpec.suite)
     backend = values.get("backend", "")
-    if suite not in suite_names():
+    if not isinstance(suite, str):
+        raise document.error(
+            ("experiment", name, "suite"), f"expected a string, found {_describe(suite)}"
+        )
+    if suite not in suite_names() and ":" not in suite:
         raise document.error(
             ("experiment", name, "suite"),
-            f"unknown value {suite!r}; allowed: {', '.join(suite_names())}",
+            f"unknown value {suite!r}{did_you_mean(suite, suite_names())}; allowed: "
+            f'{", ".join(suite_names())}, or a suite of your own as "package.module:ClassName"',
         )
+    try:
+        suite_class(suite)
+    except PluginError as error:
+        raise document.error(("experiment", name, "suite"), str(error)) from None
     if backend and backend not in (backends := suite_backends(suite)):
         raise document.error(
             ("experiment", name, "backend"),
@@ -466,7 +492,10 @@ def _is_task_list(key: str) -> bool:
 
 
 def _is_set_of_tasks(key: str, value: list) -> bool:
-    return _is_task_list(key) and all(isinstance(v, str) for v in value)
+    """A list of task names, or for `tasks`/`eval_tasks` also task tables (`{id = ...}`,
+    the tasks of a suite that takes them from the experiment)."""
+    entry = str | dict if key in ("tasks", "eval_tasks") else str
+    return _is_task_list(key) and all(isinstance(v, entry) for v in value)
 
 
 def _check(document: Document, where: tuple[str, ...], key: str, value: Any) -> Any:
@@ -484,6 +513,15 @@ def _check(document: Document, where: tuple[str, ...], key: str, value: Any) -> 
             return value
         raise document.error(
             where, f"expected a string, number or boolean, found {_describe(value)}"
+        )
+    if (
+        key in ("tasks", "eval_tasks")
+        and isinstance(value, list)
+        and any(isinstance(v, dict) for v in value)
+    ):
+        return tuple(
+            v if isinstance(v, str) else _task_table(document, where, i, v)
+            for i, v in enumerate(value)
         )
     expected = _expected_type(key)
     if expected is bool:
@@ -515,6 +553,129 @@ def _check(document: Document, where: tuple[str, ...], key: str, value: Any) -> 
     return value
 
 
+_TASK_TABLE_KEYS = ("id", "name", "kwargs")
+
+
+def _task_table(
+    document: Document, where: tuple[str, ...], index: int, table: dict[str, Any]
+) -> dict[str, Any]:
+    """A task table of `tasks` (`{id = "CartPole-v1", kwargs = {...}, name = "..."}`), checked:
+    an id, an optional name, keyword arguments of numbers, strings, booleans or lists."""
+    entry = f"entry {index + 1}"
+    if unknown := sorted(set(table) - set(_TASK_TABLE_KEYS)):
+        raise document.error(
+            where,
+            f"{entry}: unknown key {unknown[0]!r}{did_you_mean(unknown[0], _TASK_TABLE_KEYS)}; "
+            f"a task table has {', '.join(_TASK_TABLE_KEYS)}",
+        )
+    if not isinstance(table.get("id"), str) or not table["id"]:
+        raise document.error(
+            where, f'{entry}: expected an environment id (id = "CartPole-v1"), found {table!r}'
+        )
+    if "name" in table and (not isinstance(table["name"], str) or not table["name"]):
+        raise document.error(where, f"{entry}: expected a task name, found {table['name']!r}")
+    kwargs = table.get("kwargs", {})
+    if not isinstance(kwargs, dict):
+        raise document.error(
+            where, f"{entry}: expected a table of keyword arguments, found {kwargs!r}"
+        )
+
+    def plain(value: Any) -> bool:
+        if isinstance(value, list):
+            return all(plain(v) for v in value)
+        return isinstance(value, str | int | float | bool)
+
+    for name, value in kwargs.items():
+        if not plain(value):
+            raise document.error(
+                where,
+                f"{entry}: keyword argument {name!r}: expected a number, string, boolean or a "
+                f"list of them, found {_describe(value)}",
+            )
+    return dict(table)
+
+
+def task_definition(entry: str | dict[str, Any]) -> TaskDefinition:
+    """The TaskDefinition of a `tasks` entry: an id alone, or a table. A table without a name
+    is named by its id and keyword arguments, e.g. `MiniGrid-Empty-5x5-v0(size=8)`."""
+    if isinstance(entry, str):
+        return TaskDefinition(entry, entry)
+    kwargs = entry.get("kwargs", {})
+    shown = ", ".join(f"{k}={json.dumps(v)}" for k, v in sorted(kwargs.items()))
+    name = entry.get("name") or (f"{entry['id']}({shown})" if kwargs else entry["id"])
+    return TaskDefinition.from_dict({"name": name, "env_id": entry["id"], "kwargs": kwargs})
+
+
+def _experiment_tasks(values: dict[str, Any], fail) -> dict[str, Any]:
+    """A suite that takes its tasks from the experiment: `tasks` (and `eval_tasks`) entries
+    become the suite's task definitions (tasks first, then the evaluated ones beyond them),
+    the two keys their names; the single-task default `task` the first task."""
+    if "tasks" not in values:
+        raise fail(
+            "tasks",
+            f"suite {values['suite']!r} takes its tasks from the experiment: give tasks = "
+            '["Env-v0", { id = "Env-v0", kwargs = { ... }, name = "..." }] (docs/suites.md)',
+        )
+    definitions: dict[str, TaskDefinition] = {}
+    names: dict[str, tuple[str, ...]] = {}
+    for key in ("tasks", "eval_tasks"):
+        if key not in values:
+            continue
+        listed = [task_definition(entry) for entry in values[key]]
+        for definition in listed:
+            known = definitions.setdefault(definition.name, definition)
+            if known != definition:
+                raise fail(
+                    key,
+                    f"two tasks are named {definition.name!r} with different environments; "
+                    "give each a name of its own",
+                )
+        names[key] = tuple(d.name for d in listed)
+    values = {**values, **names, "task_definitions": tuple(definitions.values())}
+    return _own_task_defaults(values, names["tasks"])
+
+
+def _own_task_defaults(values: dict[str, Any], tasks: tuple[str, ...]) -> dict[str, Any]:
+    """A suite not built in: the single-task default `task` is its first task, the target
+    reward's default `target` its last (JobSpec's defaults are MiniGrid's), and its version is
+    recorded."""
+    values = {"task": tasks[0], "target": tasks[-1], **values}
+    values["suite_version"] = suite_version(values["suite"])
+    return values
+
+
+def _network_problem(spec: JobSpec) -> str | None:
+    """Why the student's network cannot read the suite's observations (a suite not built in:
+    any shape), or None: the network is built and given one observation."""
+    return _network_fits(
+        spec.suite, spec.backend, spec.episode_limit, spec.task_definitions,
+        spec.student.network, spec.student.hidden_sizes,
+    )  # fmt: skip
+
+
+@functools.cache
+def _network_fits(suite_name, backend, episode_limit, definitions, network, hidden) -> str | None:
+    import torch
+
+    from tscl.rl.networks import make_network
+    from tscl.seeding import torch_generator
+
+    suite = get_suite(suite_name, backend, episode_limit, definitions)
+    shape = "x".join(map(str, suite.obs_shape))
+    try:
+        with warnings.catch_warnings(), torch.no_grad():
+            warnings.simplefilter("ignore")  # torch on a layer of no elements: the error follows
+            model = make_network(
+                network, suite.obs_shape, suite.num_actions, hidden,
+                torch_generator(0, "network-check"), suite.frame_shape,
+            )  # fmt: skip
+            model(torch.zeros((1, *suite.obs_shape), dtype=torch.float32))
+    except (ValueError, RuntimeError) as error:
+        first = str(error).splitlines()[0]
+        return f"network {network!r} cannot read the suite's {shape} observations ({first})"
+    return None
+
+
 _NON_NEGATIVE = (
     "final_eval_seeds",
     "episode_limit",
@@ -525,7 +686,6 @@ _CHOICES: dict[str, Any] = {
     "observation": lambda: OBSERVATIONS,
     "reward": lambda: REWARDS,
     "transfer": lambda: TRANSFERS,
-    "suite": suite_names,
     "student.network": lambda: STUDENT_NETWORKS,
     "teacher_ppo.network": lambda: TEACHER_NETWORKS,
     "student.optimizer": lambda: ("adam",),
@@ -574,6 +734,19 @@ def _build_spec(
             raise fail(key, f"expected a positive number, found {value}")
         if key in _NON_NEGATIVE and value < 0:
             raise fail(key, f"expected an integer >= 0, found {value}")
+    suite = values.get("suite", JobSpec.suite)
+    if takes_tasks_from_experiment(suite):
+        values = _experiment_tasks(values, fail)
+    elif is_suite_plugin(suite):
+        values = _own_task_defaults(values, get_suite(suite, values.get("backend", "")).tasks)
+    if not takes_tasks_from_experiment(suite):
+        for key in ("tasks", "eval_tasks"):
+            if any(isinstance(entry, dict) for entry in values.get(key, ())):
+                raise fail(
+                    key,
+                    f"task tables define the tasks of a suite that takes them from the "
+                    f"experiment (gymnasium); suite {suite!r} has its own: name them",
+                )
     top = {k: v for k, v in values.items() if "." not in k}
     top["teacher_params"] = params
     top["teacher_version"] = (
@@ -589,7 +762,15 @@ def _build_spec(
         scale=scale,
         **top,
     )
-    suite_tasks = get_suite(spec.suite, spec.backend).tasks
+    try:
+        suite_tasks = get_suite(
+            spec.suite, spec.backend, spec.episode_limit, spec.task_definitions
+        ).tasks
+    except ValueError as error:  # a suite that cannot be built from its tasks, or a plugin's
+        raise fail("tasks" if spec.task_definitions else "suite", str(error)) from None
+    own_spaces = is_suite_plugin(spec.suite) or takes_tasks_from_experiment(spec.suite)
+    if own_spaces and (problem := _network_problem(spec)):
+        raise fail("student.network", problem)
     for key in ("tasks", "eval_tasks"):
         for name in getattr(spec, key):
             if name not in suite_tasks:

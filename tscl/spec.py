@@ -18,7 +18,7 @@ from functools import cached_property
 from typing import Any
 
 from tscl import ALGORITHM_VERSION
-from tscl.envs.suite import Suite, backends_give_same_results, get_suite
+from tscl.envs.suite import Suite, TaskDefinition, backends_give_same_results, get_suite
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
 
 # The keys of a job that are its axes in reports and `--only` (teachers and observations are
@@ -89,7 +89,15 @@ LIST_PARAMETERS = ("sequence",)
 # Keys added after the version-2 job ids were first published: at their default they are left
 # out of the id, so adding them did not change the id of any job that does not use them.
 _OMITTED_AT_DEFAULT = {
-    "": ("tasks", "eval_tasks", "teacher_params", "teacher_version"),  # top-level keys
+    # top-level keys
+    "": (
+        "tasks",
+        "eval_tasks",
+        "teacher_params",
+        "teacher_version",
+        "task_definitions",
+        "suite_version",
+    ),
     "student": ("micro_batch",),
     "teacher_ppo": ("micro_batch", "shared_torso", "value_normalization"),
 }
@@ -110,6 +118,10 @@ class JobSpec:
     they include `tasks`, whose observations and rewards come from their evaluations.
     backend: the suite's engine ("" = its default; minigrid: "arrays" or "minigrid", which give
     identical rows and so are not part of the job id; football: "envpool" or "gfootball").
+    task_definitions: the tasks of a suite that takes them from the experiment (gymnasium, a
+    plugin suite; tscl/envs/suite.py TaskDefinition), in the suite's order: part of the id, so
+    a changed environment id or keyword argument is another job; suite_version: a plugin
+    suite's declared version (docs/suites.md).
     scale: the `[scale.NAME]` preset the job was planned with ("none" when no preset: the
     store's `scale` column and every title say so); a label, but part of the id, so that
     results of different scales never mix (an unscaled job hashes it as "", as published).
@@ -127,6 +139,8 @@ class JobSpec:
 
     suite: str = "minigrid"
     backend: str = ""
+    task_definitions: tuple[TaskDefinition, ...] = ()
+    suite_version: str = ""
     teacher: str = "none"
     teacher_params: tuple[tuple[str, Any], ...] = ()
     teacher_version: str = ""
@@ -233,6 +247,10 @@ class JobSpec:
         for key in ("tasks", "eval_tasks"):
             if key in data:
                 data[key] = tuple(data[key])
+        if "task_definitions" in data:
+            data["task_definitions"] = tuple(
+                TaskDefinition.from_dict(d) for d in data["task_definitions"]
+            )
         params = dict(data.pop("teacher_params", ()))
         # the stored layout: a thesis teacher's parameters are top-level keys (stored_dict)
         top_level = {k: data.pop(k) for k in TOP_LEVEL_TEACHER_KEYS if k in data}
@@ -344,6 +362,6 @@ class ResolvedJob:
 @functools.lru_cache(maxsize=256)
 def resolve(spec: JobSpec) -> ResolvedJob:
     """The resolved job of `spec` (cached: every CMDP step of a job asks for it)."""
-    suite = get_suite(spec.suite, spec.backend, spec.episode_limit)
+    suite = get_suite(spec.suite, spec.backend, spec.episode_limit, spec.task_definitions)
     tasks = spec.tasks or suite.tasks
     return ResolvedJob(spec, suite, tuple(tasks), tuple(spec.eval_tasks or tasks))

@@ -7,11 +7,13 @@ sees `obs_shape`, `num_actions` and batched `VecEnv`s; nothing grid-specific lea
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Sequence
-from typing import Protocol, runtime_checkable
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+
+from tscl.plugins import PluginError, import_class, installed_plugins
 
 
 class VecEnv(Protocol):
@@ -112,6 +114,10 @@ class Suite(Protocol):
     once (0 = no cap). job_memory_gb, eval_process_memory_gb: a job's footprint with one
     evaluation process and each further one's (0 = no limit). frame_shape, extra_inputs: for an observation that is an image
     (frame_shape) followed by a vector of extra_inputs entries (None, 0 for a plain one).
+    obs_dtype: uint8 (the default: images, grid encodings, one-hot codes) or float32 (vectors
+    such as CartPole's). tasks_from_experiment: the suite's tasks are the experiment's own
+    (`tasks = [...]` entries, each a TaskDefinition), passed to the constructor as `tasks`.
+    version: a plugin suite's version, part of its jobs' ids (docs/suites.md).
     """
 
     name: str
@@ -125,6 +131,7 @@ class Suite(Protocol):
     eval_process_memory_gb: float
     frame_shape: tuple[int, ...] | None
     extra_inputs: int
+    obs_dtype: type
 
     def make_vec(
         self, tasks: Sequence[str], seeds: Sequence[int], autoreset: bool = True
@@ -154,6 +161,42 @@ class SuiteDefaults:
     eval_process_memory_gb: float = 0.0
     frame_shape: tuple[int, ...] | None = None
     extra_inputs: int = 0
+    obs_dtype: type = np.uint8
+    tasks_from_experiment: bool = False
+
+
+@dataclass(frozen=True)
+class TaskDefinition:
+    """A task the experiment file defines (a suite with `tasks_from_experiment`): its name in
+    the teacher's list, the store and the reports; the environment's id (a Gymnasium id for the
+    gymnasium suite); the keyword arguments its constructor gets (sorted (name, value) pairs,
+    values numbers, strings, booleans or lists of them, lists held as tuples)."""
+
+    name: str
+    env_id: str
+    kwargs: tuple[tuple[str, Any], ...] = ()
+
+    def kwargs_dict(self) -> dict[str, Any]:
+        return {key: _as_lists(value) for key, value in self.kwargs}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TaskDefinition:
+        """From the stored form (kwargs as [name, value] pairs, or a table)."""
+        kwargs = data.get("kwargs", ())
+        items = kwargs.items() if isinstance(kwargs, dict) else kwargs
+        return cls(
+            str(data["name"]),
+            str(data["env_id"]),
+            tuple(sorted((str(k), _as_tuples(v)) for k, v in items)),
+        )
+
+
+def _as_tuples(value: Any) -> Any:
+    return tuple(_as_tuples(v) for v in value) if isinstance(value, list | tuple) else value
+
+
+def _as_lists(value: Any) -> Any:
+    return [_as_lists(v) for v in value] if isinstance(value, list | tuple) else value
 
 
 def episode_cutoff(own_limit: int, episode_limit: int) -> int:
@@ -163,59 +206,130 @@ def episode_cutoff(own_limit: int, episode_limit: int) -> int:
     return min(own_limit, episode_limit) if episode_limit > 0 else own_limit
 
 
-# name -> (factory(backend, episode_limit), the valid backends; the first is the default)
-_REGISTRY: dict[str, tuple[Callable[[str, int], Suite], tuple[str, ...]]] = {}
-_CACHE: dict[tuple[str, str, int], Suite] = {}
+# name -> (factory(backend, episode_limit, tasks), the valid backends; the first is the default)
+Factory = Callable[[str, int, tuple[TaskDefinition, ...]], Suite]
+_REGISTRY: dict[str, tuple[Factory, tuple[str, ...]]] = {}
+_CACHE: dict[tuple[str, str, int, tuple[TaskDefinition, ...]], Suite] = {}
 # suites whose backends all give identical results (tested), so a job's id leaves them out
 _SAME_RESULTS: set[str] = set()
+# suites whose tasks the experiment file defines (TaskDefinition), e.g. gymnasium
+_TASKS_FROM_EXPERIMENT: set[str] = set()
+_VERSIONS: dict[str, str] = {}
+ENTRY_POINT_GROUP = "tscl.suites"
+# what a suite class must have (the Suite protocol's methods; its attributes are checked on
+# the object it builds, tscl.envs.suite.check_suite)
+PROTOCOL = ("make_vec", "max_steps")
 
 
 def register_suite(
     name: str,
-    factory: Callable[[str, int], Suite],
+    factory: Factory,
     backends: Sequence[str],
     same_results: bool = False,
+    tasks_from_experiment: bool = False,
+    version: str = "",
 ) -> None:
     """`same_results`: every backend gives the same observations, rewards and episode ends
     (the backend is a way of computing, not part of the experiment)."""
-    _REGISTRY[name] = (factory, tuple(backends))
+    _REGISTRY[name] = (factory, tuple(backends) or ("",))
     if same_results:
         _SAME_RESULTS.add(name)
+    if tasks_from_experiment:
+        _TASKS_FROM_EXPERIMENT.add(name)
+    _VERSIONS[name] = version
 
 
 def backends_give_same_results(name: str) -> bool:
-    _load_builtin()
+    _load(name)
     return name in _SAME_RESULTS
+
+
+def takes_tasks_from_experiment(name: str) -> bool:
+    """Whether suite `name`'s tasks are the experiment file's (TaskDefinition entries)."""
+    _load(name)
+    return name in _TASKS_FROM_EXPERIMENT
+
+
+def suite_version(name: str) -> str:
+    """A plugin suite's declared version ("" for a built-in suite): part of its jobs' ids."""
+    _load(name)
+    return _VERSIONS[name]
 
 
 def suite_backends(name: str) -> tuple[str, ...]:
     """The engine backends of suite `name`, the default first."""
-    _load_builtin()
+    _load(name)
     return _REGISTRY[name][1]
 
 
 def suite_names() -> tuple[str, ...]:
-    _load_builtin()
-    return tuple(sorted(_REGISTRY))
+    """The built-in suites and the installed plugins' (entry points of group tscl.suites)."""
+    return tuple(sorted({*BUILTIN_SUITES, *installed_plugins(ENTRY_POINT_GROUP)}))
 
 
-def get_suite(name: str, backend: str = "", episode_limit: int = 0) -> Suite:
-    """The suite called `name` on `backend` ("" = its default); with `episode_limit` > 0 its
-    episodes are truncated after that many steps. An unknown name or backend raises ValueError
-    listing the valid ones."""
-    _load_builtin()
-    if name not in _REGISTRY:
-        raise ValueError(f"unknown suite {name!r}; valid suites: {', '.join(sorted(_REGISTRY))}")
+def is_suite_plugin(name: str) -> bool:
+    return name not in BUILTIN_SUITES
+
+
+def get_suite(
+    name: str,
+    backend: str = "",
+    episode_limit: int = 0,
+    tasks: tuple[TaskDefinition, ...] = (),
+) -> Suite:
+    """The suite called `name` (built-in, an installed plugin's entry-point name or
+    "package.module:Class") on `backend` ("" = its default); with `episode_limit` > 0 its
+    episodes are truncated after that many steps; `tasks`: the experiment's task definitions,
+    for a suite that takes them. An unknown name or backend raises ValueError listing the
+    valid ones (a PluginError for a plugin that cannot be used); a suite that cannot be built
+    from `tasks` raises ValueError saying why."""
+    _load(name)
     factory, backends = _REGISTRY[name]
     backend = backend or backends[0]
     if backend not in backends:
         raise ValueError(
             f"unknown backend {backend!r} of suite {name!r}; valid backends: {', '.join(backends)}"
         )
-    key = (name, backend, episode_limit)
+    if name in _TASKS_FROM_EXPERIMENT and not tasks:
+        raise ValueError(f"suite {name!r} takes its tasks from the experiment: give `tasks`")
+    if tasks and name not in _TASKS_FROM_EXPERIMENT:
+        raise ValueError(
+            f"suite {name!r} has its own tasks; task tables are for suites that take them"
+        )
+    key = (name, backend, episode_limit, tuple(tasks))
     if key not in _CACHE:
-        _CACHE[key] = factory(backend, episode_limit)
+        suite = factory(backend, episode_limit, tuple(tasks))
+        if name not in BUILTIN_SUITES:
+            for attribute, default in vars(SuiteDefaults).items():  # the optional attributes
+                if not attribute.startswith("_") and not hasattr(suite, attribute):
+                    setattr(suite, attribute, default)
+            check_suite(name, suite)
+        suite.registry_key = key  # type: ignore[attr-defined]  # how a worker rebuilds it
+        _CACHE[key] = suite
     return _CACHE[key]
+
+
+def check_suite(name: str, suite: Suite) -> None:
+    """A plugin suite's object has the protocol's attributes (a PluginError says which not)."""
+    problems = []
+    tasks = getattr(suite, "tasks", None)
+    if not isinstance(tasks, tuple) or not tasks or not all(isinstance(t, str) for t in tasks):
+        problems.append("`tasks`, a non-empty tuple of task names")
+    elif len(set(tasks)) != len(tasks):
+        problems.append("`tasks` without a name twice")
+    shape = getattr(suite, "obs_shape", None)
+    if not isinstance(shape, tuple) or not all(isinstance(d, int) and d > 0 for d in shape):
+        problems.append("`obs_shape`, a tuple of positive integers")
+    actions = getattr(suite, "num_actions", None)
+    if not isinstance(actions, int) or actions < 1:
+        problems.append("`num_actions`, a positive integer")
+    if getattr(suite, "obs_dtype", np.uint8) not in (np.uint8, np.float32):
+        problems.append("`obs_dtype`, numpy.uint8 or numpy.float32")
+    if problems:
+        raise PluginError(
+            f"suite {name!r} lacks the suite protocol's {'; '.join(problems)} "
+            "(tscl/envs/suite.py, docs/suites.md)"
+        )
 
 
 def check_task(suite: Suite, task: str) -> int:
@@ -234,17 +348,52 @@ def check_task(suite: Suite, task: str) -> int:
 BUILTIN_SUITES = {
     "minigrid": "tscl.envs.minigrid.suite:MiniGridSuite",
     "football": "tscl.envs.football.suite:FootballSuite",
+    "gymnasium": "tscl.envs.gymnasium.suite:GymnasiumSuite",
 }
 
 
-def _load_builtin() -> None:
-    for name, path in BUILTIN_SUITES.items():
-        if name not in _REGISTRY:
-            module, _, attribute = path.partition(":")
-            cls = getattr(importlib.import_module(module), attribute)
-            register_suite(
-                name,
-                lambda backend, limit, cls=cls: cls(backend=backend, episode_limit=limit),
-                cls.backends,
-                same_results=cls.same_results,
-            )
+def suite_class(name: str) -> type:
+    """The class of suite `name`: built-in, an installed plugin or "package.module:Class"
+    (checked for the protocol's methods and, for a plugin, a declared version)."""
+    path = BUILTIN_SUITES.get(name) or installed_plugins(ENTRY_POINT_GROUP).get(name)
+    if path is None and ":" not in name:
+        raise ValueError(
+            f"unknown suite {name!r}; valid suites: {', '.join(suite_names())}, or a class of "
+            'your own as "package.module:ClassName" (docs/suites.md)'
+        )
+    cls = import_class("suite", name, path or name)
+    if missing := [m for m in PROTOCOL if not callable(getattr(cls, m, None))]:
+        raise PluginError(
+            f"suite {name!r} lacks the suite protocol's {', '.join(missing)} "
+            "(tscl/envs/suite.py, docs/suites.md)"
+        )
+    version = getattr(cls, "version", None)
+    if name not in BUILTIN_SUITES and (
+        not isinstance(version, str | int) or isinstance(version, bool) or version == ""
+    ):
+        raise PluginError(
+            f'suite {name!r} declares no version: give the class `version = "1"` and change it '
+            "whenever its environments change, so results of different versions never mix"
+        )
+    return cls
+
+
+def _load(name: str) -> None:
+    """Register suite `name` on first use (a ValueError or PluginError if it cannot be)."""
+    if name in _REGISTRY:
+        return
+    cls = suite_class(name)
+    takes_tasks = bool(getattr(cls, "tasks_from_experiment", False))
+
+    def factory(backend: str, limit: int, tasks: tuple[TaskDefinition, ...]) -> Suite:
+        extra = {"tasks": tasks} if takes_tasks else {}
+        return cls(backend=backend, episode_limit=limit, **extra)
+
+    register_suite(
+        name,
+        factory,
+        getattr(cls, "backends", ()),
+        same_results=bool(getattr(cls, "same_results", False)),
+        tasks_from_experiment=takes_tasks,
+        version="" if name in BUILTIN_SUITES else str(cls.version),
+    )

@@ -333,8 +333,10 @@ class IncrementalMLPPolicy:
         return F.linear(h, *self.head)
 
 
-def row_policy(model: ActorCritic, slots: int) -> RowPolicy:
-    """The evaluation forward pass for `model` with room for `slots` concurrent episodes."""
-    if isinstance(model, MLPActorCritic) and model.torso_layers():
+def row_policy(model: ActorCritic, slots: int, obs_dtype: type = np.uint8) -> RowPolicy:
+    """The evaluation forward pass for `model` with room for `slots` concurrent episodes. The
+    exact incremental first layer needs integer inputs of at most 255 (uint8 observations);
+    float observations (a Gymnasium vector) go through the chunked forward pass."""
+    if isinstance(model, MLPActorCritic) and model.torso_layers() and obs_dtype == np.uint8:
         return IncrementalMLPPolicy(model, slots)
     return ChunkedPolicy(model)

@@ -30,13 +30,15 @@ def _start_worker(parent_pid: int) -> None:
     torch.set_num_threads(1)  # one core per shard, as the job's own process
 
 
-def _suite_key(suite: Suite) -> tuple[str, str, int]:
-    return (suite.name, suite.backend, suite.episode_limit)
+def _suite_key(suite: Suite) -> tuple:
+    """How a worker rebuilds `suite` with get_suite: the key it was built under (a suite made
+    directly, as tests do, by its name, backend and episode limit)."""
+    return getattr(suite, "registry_key", (suite.name, suite.backend, suite.episode_limit))
 
 
 def _play_shard(
     model_bytes: bytes,
-    suite_key: tuple[str, str, int],
+    suite_key: tuple,
     plan: Sequence[Episode],
     greedy: bool,
     batch_cap: int | None,

@@ -142,7 +142,7 @@ def _play(model: ActorCritic, suite: Suite, plan: Sequence[Episode], greedy: boo
     if not greedy:
         for i, episode in enumerate(plan):
             uniforms[i, : limits[i]] = numpy_generator(episode.action_seed).random(limits[i])
-    policy = row_policy(model, count)
+    policy = row_policy(model, count, suite.obs_dtype)
     returns = np.zeros(count, dtype=np.float64)
     live = np.arange(count)
     tasks, seeds = [e.task for e in plan], [e.level_seed for e in plan]

@@ -12,12 +12,12 @@ from the spec (or read back from the job's folder) when the job observes "pca"."
 
 from __future__ import annotations
 
-import importlib
 import inspect
 from pathlib import Path
 from typing import Any
 
-from tscl import ALGORITHM_VERSION
+from tscl import ALGORITHM_VERSION, plugins
+from tscl.plugins import PluginError
 from tscl.spec import LIST_PARAMETERS, JobSpec
 from tscl.teachers.base import Teacher
 
@@ -45,35 +45,24 @@ PROTOCOL = ("choose", "update", "state_dict", "load_state_dict")
 ENTRY_POINT_GROUP = "tscl.teachers"
 
 
-class PluginError(ValueError):
-    """A teacher that cannot be used as declared: its import, methods, parameters or version.
-    `key`: the teacher_params key at fault, where there is one."""
-
-    def __init__(self, message: str, key: str | None = None):
-        super().__init__(message)
-        self.key = key
-
-
 def is_builtin(name: str) -> bool:
     return name in TEACHERS
 
 
 def installed_plugins() -> dict[str, str]:
     """Entry points of installed packages, group `tscl.teachers`: {name: "module:Class"}."""
-    from importlib.metadata import entry_points
-
-    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    return plugins.installed_plugins(ENTRY_POINT_GROUP)
 
 
 def teacher_path(name: str) -> str:
     """ "module:Class" of a built-in name, an installed plugin's name or a path as given."""
     if name in TEACHERS:
         return TEACHERS[name]
-    plugins = installed_plugins() if ":" not in name else {}
-    if name in plugins:
-        return plugins[name]
+    installed_names = installed_plugins() if ":" not in name else {}
+    if name in installed_names:
+        return installed_names[name]
     if ":" not in name:
-        installed = f"; installed: {', '.join(plugins)}" if plugins else ""
+        installed = f"; installed: {', '.join(installed_names)}" if installed_names else ""
         raise PluginError(
             f"unknown teacher {name!r}; built-in: {', '.join(TEACHERS)}{installed}; or a class "
             'of your own as "package.module:ClassName"'
@@ -82,23 +71,7 @@ def teacher_path(name: str) -> str:
 
 
 def teacher_class(name: str) -> type:
-    module, _, attribute = teacher_path(name).partition(":")
-    try:
-        found = getattr(importlib.import_module(module), attribute)
-    except ImportError as error:
-        hint = ""
-        if isinstance(error, ModuleNotFoundError) and module.startswith(error.name or "\0"):
-            # the plugin's own module (not one it imports) is not on the path
-            hint = (
-                "; a plugin's module must be importable where tscl runs: put its folder on "
-                "PYTHONPATH (e.g. `PYTHONPATH=. tscl run ...`) or install its package"
-            )
-        raise PluginError(f"teacher {name!r}: cannot import {module!r}: {error}{hint}") from None
-    except AttributeError:
-        raise PluginError(f"teacher {name!r}: module {module!r} has no {attribute!r}") from None
-    if not isinstance(found, type):
-        raise PluginError(f"teacher {name!r}: {attribute!r} is not a class")
-    return found
+    return plugins.import_class("teacher", name, teacher_path(name))
 
 
 def check_plugin(name: str) -> tuple[type, str]:

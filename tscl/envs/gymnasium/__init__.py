@@ -1,0 +1,1 @@
+"""The `gymnasium` suite: any Gymnasium task set (tscl/envs/gymnasium/suite.py)."""
