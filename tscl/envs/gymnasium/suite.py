@@ -25,6 +25,8 @@ explicit seed before reuse.
 
 from __future__ import annotations
 
+import contextlib
+import io
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -95,7 +97,7 @@ def _own_limit(env: gymnasium.Env) -> int | None:
     if env.spec is not None and env.spec.max_episode_steps:
         return int(env.spec.max_episode_steps)
     if getattr(env.unwrapped, "max_steps", None) == 0:
-        env.reset(seed=0)
+        _quiet_reset(env, 0)
     limit = getattr(env.unwrapped, "max_steps", None)
     return int(limit) if isinstance(limit, int) and limit > 0 else None
 
@@ -187,6 +189,13 @@ class GymnasiumSuite(SuiteDefaults):
         return self._limits[task]
 
 
+def _quiet_reset(env: gymnasium.Env, seed: int | None = None) -> tuple:
+    """env.reset, its prints dropped: BabyAI prints every rejected level sample on stdout, which
+    carries tscl's data (`tscl query`) and a run's progress."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        return env.reset(seed=seed)
+
+
 def _described(encoding: Encoding, actions: int) -> str:
     shape = "x".join(map(str, encoding.shape))
     return f"{shape} {encoding.kind} observations and {actions} actions"
@@ -226,7 +235,7 @@ class GymnasiumVecEnv:
 
     def reset(self) -> np.ndarray:
         for i, env in enumerate(self.envs):
-            observation, _ = env.reset(seed=self._seeds[i])
+            observation, _ = _quiet_reset(env, self._seeds[i])
             self._encode(observation, self._obs[i])
             self._steps[i] = 0
         return self._obs
@@ -245,7 +254,7 @@ class GymnasiumVecEnv:
             self._terminated[slot] = terminated
             self._truncated[slot] = truncated
             if (terminated or truncated) and self.autoreset:
-                observation, _ = env.reset()  # continues the env's own generator
+                observation, _ = _quiet_reset(env)  # continues the env's own generator
                 self._steps[i] = 0
             self._encode(observation, self._obs[i])
         if env_ids is None:
