@@ -43,3 +43,16 @@ def test_a_finished_job_is_named_by_what_it_uses():
     named = {job.spec.teacher: counts.describe(job.job_id) for job in jobs}
     assert "task=" in named["none"] and "target=" not in named["none"]
     assert "task=" not in named["uniform"]  # the single-task default says nothing of it
+
+
+def test_jobs_without_a_cost_model_get_the_pace_of_their_steps(clock):
+    """A suite the cost model does not know (gymnasium): the ETA is the steps left at the pace
+    of the steps this process ran; none before the first step."""
+    own = '[experiment.a]\nsuite = "gymnasium"\nteacher = "uniform"\ntasks = ["CartPole-v1"]\n'
+    (job,) = expand(Document.parse(own + "teacher_steps = 40\n"), None)
+    assert progress.job_core_seconds(job.spec) is None
+    counts = progress._Counts([job], {job.job_id: 0})
+    assert counts.eta_seconds() is None
+    clock[0] = 20.0
+    counts.update(job.job_id, 5)  # resumed at step 4: one step in 20 s
+    assert counts.eta_seconds() == pytest.approx(35 * 20.0)

@@ -4,7 +4,8 @@ Both count CMDP steps across all jobs and jobs by outcome (done, running, failed
 the cost model's remaining core-seconds (tscl/cost.py) scaled by this run's own pace: the wall
 time so far over the modelled cost of the steps this process ran (a resumed job's steps from
 before its checkpoint are no progress of this run; before the first step, the modelled cost
-shared by the workers).
+shared by the workers). Where no job left has a modelled cost (a suite of one's own), the
+pace of the CMDP steps this process ran.
 """
 
 from __future__ import annotations
@@ -119,7 +120,22 @@ class _Counts:
         advanced = self.advanced_cost()
         if advanced > 0:
             return remaining * (time.monotonic() - self.start) / advanced
-        return remaining / self.workers if remaining else None
+        if remaining:
+            return remaining / self.workers
+        return self._eta_from_steps()
+
+    def _eta_from_steps(self) -> float | None:
+        """Without a cost model for any job left (a suite of one's own): the pace of the CMDP
+        steps this process ran, over the steps left (None before the first)."""
+        advanced = sum(self.steps[job_id] - base for job_id, base in self.base.items())
+        left = sum(
+            job.spec.teacher_steps - self.steps.get(job_id, 0)
+            for job_id, job in self.jobs.items()
+            if self.outcomes.get(job_id) not in ("done", "failed")
+        )
+        if advanced <= 0 or left <= 0:
+            return None
+        return left * (time.monotonic() - self.start) / advanced
 
 
 class RichReporter:
