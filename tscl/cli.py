@@ -932,15 +932,21 @@ def prune(results: ResultsOpt = Path("results")) -> None:
 @app.command()
 def tasks(
     suite: Annotated[
-        str, typer.Argument(metavar="SUITE", help="minigrid or football.")
+        str,
+        typer.Argument(
+            metavar="SUITE",
+            help='minigrid, football, or a suite of your own ("package.module:Class").',
+        ),
     ] = "minigrid",
 ) -> None:
-    """List the tasks of a suite with their episode limits.
+    """List the tasks of a suite with their episode limits. The gymnasium suite's tasks are an
+    experiment's own (`tscl plan FILE` lists its jobs; docs/suites.md).
 
     \b
     Examples:
       tscl tasks
       tscl tasks football
+      PYTHONPATH=examples tscl tasks corridor_suite:CorridorSuite
     """
     from tscl.envs import get_suite
 

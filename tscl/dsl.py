@@ -738,7 +738,11 @@ def _build_spec(
     if takes_tasks_from_experiment(suite):
         values = _experiment_tasks(values, fail)
     elif is_suite_plugin(suite):
-        values = _own_task_defaults(values, get_suite(suite, values.get("backend", "")).tasks)
+        try:
+            own = get_suite(suite, values.get("backend", ""), values.get("episode_limit", 0))
+        except ValueError as error:  # the object the plugin builds lacks the protocol's parts
+            raise fail("suite", str(error)) from None
+        values = _own_task_defaults(values, own.tasks)
     if not takes_tasks_from_experiment(suite):
         for key in ("tasks", "eval_tasks"):
             if any(isinstance(entry, dict) for entry in values.get(key, ())):
