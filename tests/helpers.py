@@ -197,3 +197,13 @@ def replay_alone(model, suite, task: str, level_seed: int, action_seed: int) -> 
                 return total, t
     finally:
         env.close()
+
+
+def install_entry_points(folder: Path, package: str, entry_points: str) -> None:
+    """What `pip install` leaves for a package declaring entry points: a .dist-info folder with
+    entry_points.txt (`entry_points`, its text), found on sys.path (`folder`) by
+    importlib.metadata."""
+    info = folder / f"{package}-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {package}\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(entry_points)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import install_entry_points
 
 from tscl.dsl import Document, expand
 from tscl.errors import DSLError
@@ -361,12 +362,11 @@ def test_an_installed_package_names_its_teacher_through_an_entry_point(plugin):
     # What `pip install` leaves for a package declaring `[project.entry-points."tscl.teachers"]`:
     # a .dist-info folder with entry_points.txt, found on sys.path by importlib.metadata. Its
     # console script, in another group, is not a teacher.
-    info = plugin / "my_teachers-1.0.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-teachers\nVersion: 1.0\n")
-    (info / "entry_points.txt").write_text(
+    install_entry_points(
+        plugin,
+        "my_teachers",
         "[tscl.teachers]\nfirst = my_teachers:First\nbare = my_teachers:Bare\n\n"
-        "[console_scripts]\nmy-tool = my_teachers:NoUpdate\n"
+        "[console_scripts]\nmy-tool = my_teachers:NoUpdate\n",
     )
     from tscl.teachers import registry
 

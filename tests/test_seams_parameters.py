@@ -290,9 +290,10 @@ def pool():
         yield shared
 
 
-# the CNN student's micro jobs take 18 s of the module's 45, and the reference backend's 3-6 s
-# (a fresh clone's first MiniGrid levels): in the slow part
-SLOW_KEYS = ("student.network", "backend")
+# the CNN student's micro jobs take 18 s of the module's 45, the reference backend's 3-6 s (a
+# fresh clone's first MiniGrid levels), and the gymnasium suite's (minigrid's Python objects,
+# partial views) 4-8 s: in the slow part
+SLOW_KEYS = ("student.network", "backend", "task_definitions")
 
 
 @pytest.mark.parametrize(

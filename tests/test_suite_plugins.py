@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import install_entry_points
 
 from tscl.dsl import Document, expand
 from tscl.errors import DSLError
@@ -109,11 +110,8 @@ def test_a_suite_that_cannot_work_is_an_error_at_its_key(suites, suite, message)
 
 
 def test_an_installed_package_names_its_suite_through_an_entry_point(suites):
-    info = suites / "my_suites-1.0.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: my-suites\nVersion: 1.0\n")
-    (info / "entry_points.txt").write_text(
-        "[tscl.suites]\ncorridor = corridor_suite:CorridorSuite\n"
+    install_entry_points(
+        suites, "my_suites", "[tscl.suites]\ncorridor = corridor_suite:CorridorSuite\n"
     )
     from tscl.envs.suite import suite_names
 

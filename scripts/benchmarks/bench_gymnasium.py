@@ -27,16 +27,21 @@ from tscl.envs.suite import TaskDefinition, get_suite
 TASKS = ("CartPole-v1", "Acrobot-v1", "MiniGrid-DoorKey-5x5-v0", "BabyAI-GoToRedBallGrey-v0")
 
 
-def time_tscl(env_id: str, envs: int, actions: np.ndarray) -> float:
-    suite = get_suite("gymnasium", tasks=(TaskDefinition(env_id, env_id),))
-    batch = suite.make_vec([env_id] * envs, list(range(envs)))
-    batch.reset()
+def stepping_time(batch, actions: np.ndarray) -> float:
+    """Seconds to step a reset batch through `actions`, one row per batch step; closes it."""
     start = time.perf_counter()
     for row in actions:
         batch.step(row)
     elapsed = time.perf_counter() - start
     batch.close()
     return elapsed
+
+
+def time_tscl(env_id: str, envs: int, actions: np.ndarray) -> float:
+    suite = get_suite("gymnasium", tasks=(TaskDefinition(env_id, env_id),))
+    batch = suite.make_vec([env_id] * envs, list(range(envs)))
+    batch.reset()
+    return stepping_time(batch, actions)
 
 
 def time_sync(env_id: str, envs: int, actions: np.ndarray) -> float:
@@ -45,12 +50,7 @@ def time_sync(env_id: str, envs: int, actions: np.ndarray) -> float:
         autoreset_mode=AutoresetMode.SAME_STEP,
     )
     batch.reset(seed=list(range(envs)))
-    start = time.perf_counter()
-    for row in actions:
-        batch.step(row)
-    elapsed = time.perf_counter() - start
-    batch.close()
-    return elapsed
+    return stepping_time(batch, actions)
 
 
 def main() -> None:
