@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 
 import numpy as np
@@ -167,3 +168,36 @@ def test_same_max_pool_matches_tensorflow_same_padding():
     assert y[0, 0, 0, 0] == x[0, 0, 0, 0]
     assert y[0, 0, 1, 1] == x[0, 0, 1, 2]
     assert torch.isfinite(y).all()  # a padded cell is never the maximum
+
+
+def explicit_same_max_pool(x: torch.Tensor) -> torch.Tensor:
+    """SAME max pooling as TensorFlow defines it: pad with -inf (the extra cell of an even
+    side at its end), then a plain 3x3 stride-2 pool."""
+    pads = []
+    for size in (x.shape[3], x.shape[2]):  # F.pad wants the last axis first
+        total = max((math.ceil(size / 2) - 1) * 2 + 3 - size, 0)
+        pads += [total // 2, total - total // 2]
+    return torch.nn.functional.max_pool2d(torch.nn.functional.pad(x, pads, value=-math.inf), 3, 2)
+
+
+@pytest.mark.parametrize(
+    "shape", [(2, 4, 72, 96), (2, 8, 36, 48), (2, 8, 9, 12), (2, 3, 5, 6), (1, 2, 7, 8)]
+)
+@pytest.mark.parametrize("values", ["random", "ties"])
+def test_same_max_pool_is_the_explicitly_padded_pool_bit_for_bit(shape, values):
+    """Forward and backward: the football student's rows do not change with the faster pool,
+    also where windows hold equal maxima (frames of 0 and 255)."""
+    from tscl.rl.networks import _same_max_pool
+
+    generator = torch.Generator().manual_seed(sum(shape))
+    if values == "random":
+        base = torch.rand(shape, generator=generator)
+    else:
+        base = torch.randint(0, 2, shape, generator=generator).float()
+    ours, reference = base.clone().requires_grad_(), base.clone().requires_grad_()
+    out, expected = _same_max_pool(ours), explicit_same_max_pool(reference)
+    assert torch.equal(out, expected)
+    weights = torch.rand(out.shape, generator=generator)
+    (out * weights).sum().backward()
+    (expected * weights).sum().backward()
+    assert torch.equal(ours.grad, reference.grad)

@@ -24,6 +24,7 @@ from typing import Any
 
 from tscl import ALGORITHM_VERSION
 from tscl.envs.suite import (
+    BUILTIN_SUITES,
     TaskDefinition,
     get_suite,
     is_suite_plugin,
@@ -245,7 +246,7 @@ def _suite_defaults(document: Document, name: str, values: dict[str, Any]) -> di
         raise document.error(
             ("experiment", name, "suite"), f"expected a string, found {_describe(suite)}"
         )
-    if suite not in suite_names() and ":" not in suite:
+    if suite not in BUILTIN_SUITES and ":" not in suite and suite not in suite_names():
         raise document.error(
             ("experiment", name, "suite"),
             f"unknown value {suite!r}{did_you_mean(suite, suite_names())}; allowed: "

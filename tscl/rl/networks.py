@@ -138,12 +138,15 @@ class GridCNNActorCritic(ActorCritic):
 
 def _same_max_pool(x: torch.Tensor) -> torch.Tensor:
     """TensorFlow's max_pool(3x3, stride 2, padding="SAME"): output ceil(n / 2), the padding
-    split with the extra cell at the end (bottom/right), padded cells never the maximum."""
-    pads = []
-    for size in (x.shape[3], x.shape[2]):  # F.pad wants the last axis first
-        total = max((math.ceil(size / 2) - 1) * 2 + 3 - size, 0)
-        pads += [total // 2, total - total // 2]
-    return nn.functional.max_pool2d(nn.functional.pad(x, pads, value=-math.inf), 3, 2)
+    split with the extra cell at the end (bottom/right), padded cells never the maximum.
+
+    SAME pads an even side by one cell at the end and an odd side by one at each end: that is
+    PyTorch's implicit padding (ignored cells) of n % 2 on both ends plus ceil_mode's last
+    window. The same maxima and the same gradients as padding with -inf explicitly
+    (tests/test_football_suite.py), without writing a padded copy of every feature map (a
+    quarter of the football CNN's evaluation time; scripts/benchmarks/bench_football_cnn.py)."""
+    padding = (x.shape[2] % 2, x.shape[3] % 2)
+    return nn.functional.max_pool2d(x, 3, 2, padding=padding, ceil_mode=True)
 
 
 class _ResidualBlock(nn.Module):
@@ -202,7 +205,7 @@ class GFootballCNNActorCritic(ActorCritic):
 
     def features(self, obs: torch.Tensor) -> torch.Tensor:
         frames = obs[:, : self.frame_size].reshape(-1, *self.frame_shape)
-        x = frames.permute(0, 3, 1, 2).float() / 255.0
+        x = frames.permute(0, 3, 1, 2).float().div_(255.0)  # in place: one copy, the same bits
         for stage in self.stages:
             x = stage["blocks"](_same_max_pool(stage["conv"](x)))
         x = torch.relu(x).flatten(1)

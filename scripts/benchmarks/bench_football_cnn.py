@@ -1,0 +1,150 @@
+"""The football student's CNN on CPU: where one evaluation chunk's time goes, and what keeps
+its outputs bit for bit while costing less.
+
+The evaluation runs the network on chunks of exactly 64 rows (tscl/rl/eval_policy.py), one
+thread per process. For one such chunk of random Super Mini Map frames this script profiles
+the current forward pass by layer kind (torch.profiler), then times variants side by side in
+alternating rounds and compares each one's logits and values with the current ones, bit for
+bit (a variant that changes a bit would change a job's rows, so it is reported, not adopted):
+
+- before: the forward pass before this benchmark's changes (the SAME pool through an
+  explicitly padded copy of each feature map, the frames scaled into a second copy);
+- current: the network as tscl runs it (channels first after the frames' permute);
+- channels_last: the convolutions' input and weights in channels-last memory format;
+- inference_mode: torch.inference_mode instead of no_grad;
+- two threads: torch.set_num_threads(2) (an evaluation process has one core);
+- compiled: torch.compile of the features (inductor), where the machine can compile.
+
+    .venv/bin/python scripts/benchmarks/bench_football_cnn.py [--rounds 7] [--no-compile]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import time
+
+import torch
+
+from tscl.envs.football.spaces import FRAME_SHAPE, FRAME_SIZE, NUM_ACTIONS, OBS_SIZE
+from tscl.rl.networks import GFootballCNNActorCritic
+from tscl.seeding import torch_generator
+
+CHUNK = 64
+
+
+def football_network() -> GFootballCNNActorCritic:
+    """The football student's network with fixed weights (the same for every call)."""
+    extra = OBS_SIZE - FRAME_SIZE  # the previous action's one-hot
+    return GFootballCNNActorCritic(FRAME_SHAPE, extra, NUM_ACTIONS, torch_generator(0, "bench"))
+
+
+def padded_max_pool(x: torch.Tensor) -> torch.Tensor:
+    """SAME max pooling by padding with -inf explicitly (tscl before this benchmark)."""
+    pads = []
+    for size in (x.shape[3], x.shape[2]):
+        total = max((math.ceil(size / 2) - 1) * 2 + 3 - size, 0)
+        pads += [total // 2, total - total // 2]
+    return torch.nn.functional.max_pool2d(torch.nn.functional.pad(x, pads, value=-math.inf), 3, 2)
+
+
+def timed(function, inputs, rounds: int, threads: int = 1, mode=torch.no_grad) -> float:
+    """Best seconds of `rounds` calls after one warm-up."""
+    torch.set_num_threads(threads)
+    best = float("inf")
+    with mode():
+        function(inputs)
+        for _ in range(rounds):
+            start = time.perf_counter()
+            function(inputs)
+            best = min(best, time.perf_counter() - start)
+    torch.set_num_threads(1)
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rounds", type=int, default=7)
+    parser.add_argument("--no-compile", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    model = football_network()
+    generator = torch.Generator().manual_seed(0)
+    obs = torch.randint(0, 256, (CHUNK, OBS_SIZE), generator=generator, dtype=torch.uint8)
+    with torch.no_grad():
+        reference = model(obs)
+
+    from torch.profiler import ProfilerActivity, profile
+
+    with torch.no_grad(), profile(activities=[ProfilerActivity.CPU]) as profiled:
+        model(obs)
+    print(f"profile of one {CHUNK}-row chunk, one thread (self CPU time by operator):")
+    print(profiled.key_averages().table(sort_by="self_cpu_time_total", row_limit=8))
+
+    last = football_network()
+    last = last.to(memory_format=torch.channels_last)
+    original_features = last.features
+
+    def channels_last_features(batch):
+        frames = batch[:, : last.frame_size].reshape(-1, *last.frame_shape)
+        x = frames.permute(0, 3, 1, 2).float().contiguous(memory_format=torch.channels_last)
+        x = x / 255.0
+        from tscl.rl.networks import _same_max_pool
+
+        for stage in last.stages:
+            x = stage["blocks"](_same_max_pool(stage["conv"](x)))
+        x = torch.relu(x).flatten(1)
+        extra = batch[:, last.frame_size :].float()
+        return torch.relu(last.dense(torch.cat([x, extra], dim=1)))
+
+    last.features = channels_last_features  # type: ignore[method-assign]
+    before = football_network()
+
+    def features_before(batch):
+        """The forward pass before this script's findings: an explicitly padded copy of each
+        feature map for the SAME pool, and a second copy of the frames for the scaling."""
+        frames = batch[:, : before.frame_size].reshape(-1, *before.frame_shape)
+        x = frames.permute(0, 3, 1, 2).float() / 255.0
+        for stage in before.stages:
+            x = stage["blocks"](padded_max_pool(stage["conv"](x)))
+        x = torch.relu(x).flatten(1)
+        extra = batch[:, before.frame_size :].float()
+        return torch.relu(before.dense(torch.cat([x, extra], dim=1)))
+
+    before.features = features_before  # type: ignore[method-assign]
+    variants = {
+        "before": (before, 1, torch.no_grad),
+        "current": (model, 1, torch.no_grad),
+        "channels_last": (last, 1, torch.no_grad),
+        "inference_mode": (model, 1, torch.inference_mode),
+        "two threads": (model, 2, torch.no_grad),
+    }
+    if not args.no_compile:
+        try:
+            compiled = torch.compile(model)
+            with torch.no_grad():
+                compiled(obs)
+            variants["compiled"] = (compiled, 1, torch.no_grad)
+        except Exception as error:  # no compiler on the machine, or an unsupported op
+            print(f"compiled: not available here ({type(error).__name__}: {str(error)[:120]})")
+    times: dict[str, list[float]] = {name: [] for name in variants}
+    for _ in range(args.rounds):  # alternate, so that the machine's noise falls on all alike
+        for name, (network, threads, mode) in variants.items():
+            times[name].append(timed(network, obs, 1, threads, mode))
+    base = min(times["current"])
+    print(f"{'variant':16} {'ms per chunk':>13} {'vs current':>11}  identical outputs")
+    for name, (network, threads, mode) in variants.items():
+        torch.set_num_threads(threads)
+        with mode():
+            logits, value = network(obs)
+        torch.set_num_threads(1)
+        same = torch.equal(logits, reference[0]) and torch.equal(value, reference[1])
+        best = min(times[name])
+        print(f"{name:16} {best * 1e3:>13.1f} {best / base:>11.2f}  {'yes' if same else 'no'}")
+    last.features = original_features  # type: ignore[method-assign]
+
+
+if __name__ == "__main__":
+    with contextlib.suppress(KeyboardInterrupt):
+        main()
