@@ -42,7 +42,8 @@ class StepCosts:
 
 @functools.cache
 def cost_model() -> dict:
-    """tscl/cost_model.json: {"measured": where and when, "costs": {"suite/network": {...}}}."""
+    """tscl/cost_model.json: {"measured": {"suite/network": where and when}, "costs":
+    {"suite/network": {...}}}."""
     return json.loads(resources.files("tscl").joinpath("cost_model.json").read_text())
 
 

@@ -68,17 +68,25 @@ def main() -> None:
     )
     parser.add_argument("--only", nargs="+", choices=sorted(CASES), default=sorted(CASES))
     parser.add_argument("--out", type=Path, default=OUT)
+    parser.add_argument("--note", default="", help='how the machine was, e.g. "idle"')
     args = parser.parse_args()
     torch.set_num_threads(1)
     model = json.loads(args.out.read_text()) if args.out.exists() else {"costs": {}}
+    # where and when each case was measured (a run of --only keeps the others' notes)
+    measured = model.get("measured", {})
+    if isinstance(measured, str):  # one note for every case, as the model first had it
+        measured = dict.fromkeys(model["costs"], measured)
+    note = (
+        f"{dt.date.today()} by scripts/benchmarks/bench_cost.py on {platform.machine()}, "
+        f"{os.cpu_count()} cores, torch {torch.__version__}, one thread"
+        + (f"; {args.note}" if args.note else "")
+    )
     for name in args.only:
         costs = measure(*CASES[name])
         model["costs"][name] = {key: float(f"{value:.4g}") for key, value in costs.items()}
+        measured[name] = note
         print(name, model["costs"][name], flush=True)
-    model["measured"] = (
-        f"{dt.date.today()} by scripts/benchmarks/bench_cost.py on {platform.machine()}, "
-        f"{os.cpu_count()} cores, torch {torch.__version__}, one thread"
-    )
+    model["measured"] = measured
     args.out.write_text(json.dumps(model, indent=2, sort_keys=True) + "\n")
     print(f"wrote {args.out}")
 
