@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 PUBLISHED = ROOT / "results" / "published"
 HIDE_EXTRAS = (
@@ -22,10 +24,9 @@ def tscl_without_extras(*args: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.slow  # a whole thesis table over the published store: 3 s, 7 s on a loaded machine
 def test_reports_need_no_scipy():
-    table = tscl_without_extras(
-        "report", "--table", "gridworld-best", "--results", str(PUBLISHED), "--stat", "iqm"
-    )
+    table = tscl_without_extras("report", "--table", "gridworld-best", "--results", str(PUBLISHED))
     assert table.returncode == 0, table.stderr
     assert "| Empty-5x5 |" in table.stdout
 
@@ -40,11 +41,12 @@ def test_queries_need_no_polars():
     assert [sorted(row) for row in rows] == [["job_id", "teacher"]] * 2
 
 
-def test_the_plan_says_its_power_check_needs_the_stats_extra():
-    plan = tscl_without_extras(
-        "plan", "experiments.toml", "--scale", "smoke", "--only", "experiment=gridworld-best"
-    )
-    assert plan.returncode == 0
+def test_the_plan_says_its_power_check_needs_the_stats_extra(tmp_path):
+    # an experiment named like a thesis table: the plan checks its seeds' power
+    grid = tmp_path / "experiments.toml"
+    grid.write_text('[experiment.gridworld-best]\nteacher = "uniform"\nseed = [1, 2]\n')
+    plan = tscl_without_extras("plan", str(grid), "--scale", "smoke")
+    assert plan.returncode == 0, plan.stderr
     assert "the seeds' power check needs scipy: pip install 'tscl[stats]'" in plan.stderr
 
 

@@ -5,7 +5,6 @@ do."""
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import entry_points
 
 
 class PluginError(ValueError):
@@ -19,6 +18,8 @@ class PluginError(ValueError):
 
 def installed_plugins(group: str) -> dict[str, str]:
     """Entry points of installed packages in `group` (e.g. tscl.teachers): {name: "module:Class"}."""
+    from importlib.metadata import entry_points  # 50 ms: only where a name is not built in
+
     return {ep.name: ep.value for ep in entry_points(group=group)}
 
 

@@ -18,7 +18,7 @@
   counted once) is the job's memory, and each process's own peak RSS is shown beside it.
 
     .venv/bin/python scripts/benchmarks/bench_memory.py [--micro-batches 0 256 128] [--skip-minigrid]
-        [--football-job {one,all}]
+        [--football-job {one,all}] [--memory-gb 0 8 ...]
 
 Without --football-job the numbers are the worker process alone, not the football engine's
 server process.
@@ -123,13 +123,20 @@ def _memory_kb(pid: int) -> tuple[int, int, str]:
     return fields.get("Rss:", 0), fields.get("Pss:", 0), command
 
 
-def football_job(cores: str) -> None:
+def football_job(cores: str, memory_gb: float = 0.0) -> None:
     """One whole football job through `tscl run`, its process tree sampled for memory; on one
-    core ("one") or on every core of the machine ("all")."""
+    core ("one") or on every core of the machine ("all"); `memory_gb` > 0 declares the job's
+    memory (`resources.memory_gb`), which caps its evaluation processes."""
     workers = str(os.cpu_count() or 1) if cores == "one" else "1"
+    declared = f"resources = {{ memory_gb = {memory_gb} }}\n" if memory_gb > 0 else ""
     with tempfile.TemporaryDirectory() as folder:
         grid = Path(folder) / "experiments.toml"
-        grid.write_text(_FOOTBALL_JOB)
+        grid.write_text(_FOOTBALL_JOB + declared)
+        from tscl.dsl import load_jobs
+        from tscl.executors.local import eval_processes
+
+        (planned,) = load_jobs(grid, "memory")
+        processes = eval_processes(planned, int(workers))  # what `tscl run` will give it
         command = [
             sys.executable, "-m", "tscl", "run", str(grid), "--scale", "memory", "--yes",
             "--results", str(Path(folder) / "results"), "--jobs", workers,
@@ -152,9 +159,10 @@ def football_job(cores: str) -> None:
         if job.returncode != 0:
             logs = "".join(p.read_text() for p in Path(folder).glob("results/jobs/*/log.txt"))
             raise SystemExit(f"the football job failed:\n{job.stderr.read().decode()}\n{logs}")
+    limit = f", resources.memory_gb = {memory_gb}" if memory_gb > 0 else ""
     print(
-        f"football job, one CMDP step at tab:FixedHyperparameters, {cores} core(s) "
-        f"({seconds:.0f} s): "
+        f"football job, one CMDP step at tab:FixedHyperparameters, {cores} core(s){limit}, "
+        f"{processes} evaluation process(es) ({seconds:.0f} s): "
         f"peak {peak_pss / 2**20:.2f} GB in all (summed PSS of its processes)"
     )
     for rss, name in sorted(peak_rss.values(), reverse=True):
@@ -173,6 +181,13 @@ def main() -> None:
         choices=("one", "all"),
         help="a whole football job too, on one core or all",
     )
+    parser.add_argument(
+        "--memory-gb",
+        type=float,
+        nargs="*",
+        default=[0.0],
+        help="with --football-job: the job's declared memory, one job per value (0: none)",
+    )
     args = parser.parse_args()
     print("peak resident memory of the worker process (GB = 2**30 bytes)")
     for micro in args.micro_batches:
@@ -187,7 +202,8 @@ def main() -> None:
             found = measure(_MINIGRID, network)
             print(f"minigrid thesis-scale CMDP step, {network} student: {found['peak_gb']:5.2f} GB")
     if args.football_job:
-        football_job(args.football_job)
+        for memory_gb in args.memory_gb:
+            football_job(args.football_job, memory_gb)
 
 
 if __name__ == "__main__":
