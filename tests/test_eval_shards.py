@@ -38,6 +38,7 @@ def test_one_two_and_three_shards_give_identical_rows(decisive_model):
             assert evaluate(decisive_model, suite, tasks, 7, seed=11, pool=pool) == reference
 
 
+@pytest.mark.slow  # two fresh shard processes on minigrid's objects: 2-5 s, 5.3 s on a busy VM
 def test_shards_evaluate_on_the_reference_backend_too(decisive_model):
     suite = get_suite("minigrid", "minigrid")
     plan = episode_plan(suite, ["Empty-6x6", "FourRooms"], 3, seed=2)

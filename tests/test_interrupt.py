@@ -180,6 +180,7 @@ def test_yes_starts_an_expensive_run(tmp_path):
     assert "estimated " in (tmp_path / "run.log").read_text()
 
 
+@pytest.mark.slow  # a terminal, the whole experiments file and a question: 5.4 s on a busy VM
 def test_on_a_terminal_an_expensive_run_asks_first_and_no_means_nothing_runs(tmp_path):
     results = tmp_path / "results"
     pid, fd = pty.fork()

@@ -35,7 +35,13 @@ from tscl.envs.suite import (
     takes_tasks_from_experiment,
 )
 from tscl.errors import DSLError, DSLWarning, did_you_mean
-from tscl.rl.config import STUDENT_NETWORKS, TEACHER_NETWORKS, StudentConfig, TeacherPPOConfig
+from tscl.rl.config import (
+    STUDENT_NETWORKS,
+    TEACHER_NETWORKS,
+    StudentConfig,
+    TeacherPPOConfig,
+    network_problem,
+)
 from tscl.spec import (
     LIST_PARAMETERS,
     NO_SCALE_LABEL,
@@ -647,34 +653,15 @@ def _own_task_defaults(values: dict[str, Any], tasks: tuple[str, ...]) -> dict[s
 
 def _network_problem(spec: JobSpec) -> str | None:
     """Why the student's network cannot read the suite's observations (a suite not built in:
-    any shape), or None: the network is built and given one observation."""
-    return _network_fits(
-        spec.suite, spec.backend, spec.episode_limit, spec.task_definitions,
-        spec.student.network, spec.student.hidden_sizes,
-    )  # fmt: skip
-
-
-@functools.cache
-def _network_fits(suite_name, backend, episode_limit, definitions, network, hidden) -> str | None:
-    import torch
-
-    from tscl.rl.networks import make_network
-    from tscl.seeding import torch_generator
-
-    suite = get_suite(suite_name, backend, episode_limit, definitions)
+    any shape), or None; from the shapes alone (no torch: checking a file imports none)."""
+    suite = get_suite(spec.suite, spec.backend, spec.episode_limit, spec.task_definitions)
+    problem = network_problem(spec.student.network, suite.obs_shape, suite.frame_shape)
+    if problem is None:
+        return None
     shape = "x".join(map(str, suite.obs_shape))
-    try:
-        with warnings.catch_warnings(), torch.no_grad():
-            warnings.simplefilter("ignore")  # torch on a layer of no elements: the error follows
-            model = make_network(
-                network, suite.obs_shape, suite.num_actions, hidden,
-                torch_generator(0, "network-check"), suite.frame_shape,
-            )  # fmt: skip
-            model(torch.zeros((1, *suite.obs_shape), dtype=torch.float32))
-    except (ValueError, RuntimeError) as error:
-        first = str(error).splitlines()[0]
-        return f"network {network!r} cannot read the suite's {shape} observations ({first})"
-    return None
+    return (
+        f"network {spec.student.network!r} cannot read the suite's {shape} observations ({problem})"
+    )
 
 
 _NON_NEGATIVE = (

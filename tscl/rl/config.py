@@ -13,6 +13,29 @@ from dataclasses import dataclass
 # The networks a config may name (built by tscl/rl/networks.py; listed here so that checking an
 # experiment file does not import torch).
 STUDENT_NETWORKS = ("cnn", "gfootball-cnn", "mlp")
+# The appendix's grid CNN ("Grid World CNN Architecture"): (channels, kernel, stride) of its
+# four unpadded convolutions, the one definition tscl/rl/networks.py builds from and the plan's
+# check of an observation's size reads (without importing torch).
+GRID_CNN_LAYERS = ((16, 2, 1), (16, 3, 1), (32, 3, 1), (64, 3, 3))
+
+
+def network_problem(network: str, obs_shape: tuple[int, ...], frame_shape) -> str | None:
+    """Why a student `network` cannot read observations of `obs_shape` (None: it can). The MLP
+    reads any shape; the grid CNN an (H, W, C) image large enough for its convolutions; the
+    football CNN a suite with image frames."""
+    if network == "cnn":
+        if len(obs_shape) != 3:
+            return "the grid CNN reads (height, width, channels) images"
+        height, width = obs_shape[:2]
+        for _, kernel, stride in GRID_CNN_LAYERS:
+            height, width = (height - kernel) // stride + 1, (width - kernel) // stride + 1
+            if height < 1 or width < 1:
+                return "too small an image for the grid CNN's unpadded convolutions"
+    if network == "gfootball-cnn" and frame_shape is None:
+        return "the football CNN needs a suite with image frames (football)"
+    return None
+
+
 TEACHER_NETWORKS = ("mlp", "lstm", "per-task")
 
 

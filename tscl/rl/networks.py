@@ -14,7 +14,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from tscl.rl.config import STUDENT_NETWORKS
+from tscl.rl.config import GRID_CNN_LAYERS, STUDENT_NETWORKS
 
 
 def _init_linear_and_conv(module: nn.Module, gain: float, generator: torch.Generator) -> None:
@@ -113,16 +113,13 @@ class GridCNNActorCritic(ActorCritic):
     Input (N, H, W, C) channels-last, as the suites produce it; no padding in the convolutions.
     """
 
-    CHANNELS = (16, 16, 32, 64)
-    KERNELS = (2, 3, 3, 3)
-    STRIDES = (1, 1, 1, 3)
     DENSE = 128
 
     def __init__(self, obs_shape: Sequence[int], num_actions: int, generator: torch.Generator):
         super().__init__()
         height, width, in_channels = obs_shape
         layers: list[nn.Module] = []
-        for channels, kernel, stride in zip(self.CHANNELS, self.KERNELS, self.STRIDES, strict=True):
+        for channels, kernel, stride in GRID_CNN_LAYERS:
             layers += [nn.Conv2d(in_channels, channels, kernel, stride), nn.ReLU()]
             in_channels = channels
             height, width = (height - kernel) // stride + 1, (width - kernel) // stride + 1
