@@ -13,7 +13,7 @@ DEMO_EXTRAS ?=
 # modules a run imports only, instead of 260 MB for every module of every package.
 PIP_FLAGS ?= --no-compile
 
-.PHONY: install demo test mutation seam-audit lint bench bench-eval parity learning-parity bench-football gfootball clean-results
+.PHONY: install demo test mutation seam-audit lint bench bench-eval parity learning-parity bench-football bench-football-cnn bench-gymnasium gfootball clean-results
 
 $(VENV)/.installed-$(EXTRAS): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -79,3 +79,11 @@ gfootball: install
 # Football: engine steps/s per backend and thread count, student training, thesis-scale estimate.
 bench-football: install
 	$(BIN)/python scripts/benchmarks/bench_football.py --train --estimate
+
+# The football CNN's evaluation chunk: profile, variants, bits compared (docs/cluster.md).
+bench-football-cnn: install
+	$(BIN)/python scripts/benchmarks/bench_football_cnn.py
+
+# Gymnasium environments through the gymnasium suite against SyncVectorEnv (docs/suites.md).
+bench-gymnasium: install
+	$(BIN)/python scripts/benchmarks/bench_gymnasium.py

@@ -225,8 +225,12 @@ def test_report_reads_the_stores_only_scale_and_an_empty_figure_says_so(tmp_path
     assert figure.returncode == 1, figure.stderr
     assert "figure teacher-sampling: no data (no done job at scale tiny)" in figure.stderr
     assert (tmp_path / "f.png").exists()
-    # without --scale the file's own values hold: the built-in (thesis) budget, so it is refused
-    assert tscl("run", str(grid), "-r", str(results)).returncode == 2
+    # without --scale the file's own values hold: the built-in (thesis) budget, so it is
+    # refused (four such jobs: above 2 core-hours whatever the cost model's per-step costs)
+    (tmp_path / "big").mkdir()
+    big = write_grid(tmp_path / "big", steps=2, seeds="[1, 2, 3, 4]")
+    refused = tscl("run", str(big), "-r", str(results))
+    assert refused.returncode == 2 and "core-hours" in refused.stderr, refused.stderr
     # a second scale in the store: the report asks which
     other = tmp_path / "other.toml"
     other.write_text(grid.read_text().replace("[scale.tiny]", "[scale.tiny2]").replace(

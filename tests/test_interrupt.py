@@ -154,7 +154,7 @@ def test_ctrl_c_on_a_terminal_restores_the_cursor(tmp_path):
 
 
 # ---------------------------------------------------------------- the cost confirmation
-EXPENSIVE = "--scale", "thesis", "--only", "experiment=gridworld-best"  # 15 jobs, ~28 core-hours
+EXPENSIVE = "--scale", "thesis", "--only", "experiment=gridworld-best"  # 15 jobs, ~10 core-hours
 
 
 def test_an_expensive_run_off_a_terminal_is_refused_with_its_estimate(tmp_path):
