@@ -159,7 +159,11 @@ EXPENSIVE = "--scale", "thesis", "--only", "experiment=gridworld-best"  # 15 job
 
 def test_an_expensive_run_off_a_terminal_is_refused_with_its_estimate(tmp_path):
     results = tmp_path / "results"
-    refused = tscl("run", str(REPO / "experiments.toml"), *EXPENSIVE, "-r", str(results))
+    # eight curriculum jobs at the thesis's budget (about 5.4 core-hours): a small file, so
+    # that the test reads little besides the question
+    grid = tmp_path / "expensive.toml"
+    grid.write_text('[experiment.a]\nteacher = "uniform"\nseed = [1, 2, 3, 4, 5, 6, 7, 8]\n')
+    refused = tscl("run", str(grid), "--scale", "thesis", "-r", str(results))
     assert refused.returncode == 2, refused.stderr
     assert "core-hours" in refused.stderr and "add --yes" in refused.stderr, refused.stderr
     assert not results.exists(), "a refused run must not touch the store"

@@ -28,6 +28,7 @@ A new JobSpec field fails `test_every_field_is_placed` until it has a row here.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -232,6 +233,13 @@ def changed(key: str, row: Field) -> tuple[JobSpec, JobSpec]:
     return before, dataclasses.replace(before, **{table: sub})
 
 
+@functools.cache
+def rows_in_process(spec: JobSpec) -> str:
+    """job_rows evaluated in this process, once per spec: most keys' context is BASE itself,
+    whose rows every key compares with (the module's micro jobs halve)."""
+    return job_rows(spec)
+
+
 def job_rows(spec: JobSpec, pool: EvalPool | None = None) -> str:
     """Every CMDP step's record and the final evaluation, printed exactly."""
     steps = list(curriculum.run(spec, pool=pool))
@@ -262,7 +270,7 @@ def answer(consumer: str, spec: JobSpec, key: str) -> Any:
     if consumer == "cost":
         return job_core_seconds(spec)
     if consumer == "job":
-        return job_rows(spec)
+        return rows_in_process(spec)
     if consumer == "teacher":
         return teacher_behaviour(spec)
     raise AssertionError(consumer)
@@ -316,4 +324,4 @@ def test_the_consumers_that_must_see_it_do(key, pool):
                 f"{key}: {consumer} changes, but the table says it reads nothing of it"
             )
     if "job" not in skipped:  # a shard sees what the job's own process sees
-        assert job_rows(after, pool) == job_rows(after), f"{key}: a shard does not see it"
+        assert job_rows(after, pool) == rows_in_process(after), f"{key}: a shard does not see it"
