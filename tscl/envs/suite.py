@@ -240,6 +240,11 @@ def register_suite(
 
 
 def backends_give_same_results(name: str) -> bool:
+    """Only a built-in suite's backends can be ways of computing the same rows (tested for
+    each); a plugin's backend is always part of its jobs' ids, so an id never needs the
+    plugin imported."""
+    if name not in BUILTIN_SUITES:
+        return False
     _load(name)
     return name in _SAME_RESULTS
 
@@ -393,7 +398,7 @@ def _load(name: str) -> None:
         name,
         factory,
         getattr(cls, "backends", ()),
-        same_results=bool(getattr(cls, "same_results", False)),
+        same_results=name in BUILTIN_SUITES and bool(getattr(cls, "same_results", False)),
         tasks_from_experiment=takes_tasks,
         version="" if name in BUILTIN_SUITES else str(cls.version),
     )
