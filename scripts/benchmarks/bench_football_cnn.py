@@ -28,7 +28,7 @@ import time
 import torch
 
 from tscl.envs.football.spaces import FRAME_SHAPE, FRAME_SIZE, NUM_ACTIONS, OBS_SIZE
-from tscl.rl.networks import GFootballCNNActorCritic
+from tscl.rl.networks import GFootballCNNActorCritic, _same_max_pool
 from tscl.seeding import torch_generator
 
 CHUNK = 64
@@ -49,18 +49,42 @@ def padded_max_pool(x: torch.Tensor) -> torch.Tensor:
     return torch.nn.functional.max_pool2d(torch.nn.functional.pad(x, pads, value=-math.inf), 3, 2)
 
 
-def timed(function, inputs, rounds: int, threads: int = 1, mode=torch.no_grad) -> float:
-    """Best seconds of `rounds` calls after one warm-up."""
+def variant_network(
+    pool, scale_in_place: bool = True, channels_last: bool = False
+) -> GFootballCNNActorCritic:
+    """The football network (same weights) with its features computed another way: `pool`
+    as the SAME max pool, the frames scaled into a second copy (scale_in_place False, as
+    before this benchmark), the convolutions in channels-last memory format."""
+    network = football_network()
+    if channels_last:
+        network = network.to(memory_format=torch.channels_last)
+
+    def features(batch: torch.Tensor) -> torch.Tensor:
+        frames = batch[:, : network.frame_size].reshape(-1, *network.frame_shape)
+        x = frames.permute(0, 3, 1, 2).float()
+        if channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
+        x = x.div_(255.0) if scale_in_place else x / 255.0
+        for stage in network.stages:
+            x = stage["blocks"](pool(stage["conv"](x)))
+        x = torch.relu(x).flatten(1)
+        extra = batch[:, network.frame_size :].float()
+        return torch.relu(network.dense(torch.cat([x, extra], dim=1)))
+
+    network.features = features  # type: ignore[method-assign]
+    return network
+
+
+def timed(function, inputs, threads: int = 1, mode=torch.no_grad) -> float:
+    """Seconds of one call after a warm-up call, on `threads` threads under `mode`."""
     torch.set_num_threads(threads)
-    best = float("inf")
     with mode():
         function(inputs)
-        for _ in range(rounds):
-            start = time.perf_counter()
-            function(inputs)
-            best = min(best, time.perf_counter() - start)
+        start = time.perf_counter()
+        function(inputs)
+        elapsed = time.perf_counter() - start
     torch.set_num_threads(1)
-    return best
+    return elapsed
 
 
 def main() -> None:
@@ -82,37 +106,8 @@ def main() -> None:
     print(f"profile of one {CHUNK}-row chunk, one thread (self CPU time by operator):")
     print(profiled.key_averages().table(sort_by="self_cpu_time_total", row_limit=8))
 
-    last = football_network()
-    last = last.to(memory_format=torch.channels_last)
-    original_features = last.features
-
-    def channels_last_features(batch):
-        frames = batch[:, : last.frame_size].reshape(-1, *last.frame_shape)
-        x = frames.permute(0, 3, 1, 2).float().contiguous(memory_format=torch.channels_last)
-        x = x / 255.0
-        from tscl.rl.networks import _same_max_pool
-
-        for stage in last.stages:
-            x = stage["blocks"](_same_max_pool(stage["conv"](x)))
-        x = torch.relu(x).flatten(1)
-        extra = batch[:, last.frame_size :].float()
-        return torch.relu(last.dense(torch.cat([x, extra], dim=1)))
-
-    last.features = channels_last_features  # type: ignore[method-assign]
-    before = football_network()
-
-    def features_before(batch):
-        """The forward pass before this script's findings: an explicitly padded copy of each
-        feature map for the SAME pool, and a second copy of the frames for the scaling."""
-        frames = batch[:, : before.frame_size].reshape(-1, *before.frame_shape)
-        x = frames.permute(0, 3, 1, 2).float() / 255.0
-        for stage in before.stages:
-            x = stage["blocks"](padded_max_pool(stage["conv"](x)))
-        x = torch.relu(x).flatten(1)
-        extra = batch[:, before.frame_size :].float()
-        return torch.relu(before.dense(torch.cat([x, extra], dim=1)))
-
-    before.features = features_before  # type: ignore[method-assign]
+    before = variant_network(padded_max_pool, scale_in_place=False)
+    last = variant_network(_same_max_pool, channels_last=True)
     variants = {
         "before": (before, 1, torch.no_grad),
         "current": (model, 1, torch.no_grad),
@@ -131,7 +126,7 @@ def main() -> None:
     times: dict[str, list[float]] = {name: [] for name in variants}
     for _ in range(args.rounds):  # alternate, so that the machine's noise falls on all alike
         for name, (network, threads, mode) in variants.items():
-            times[name].append(timed(network, obs, 1, threads, mode))
+            times[name].append(timed(network, obs, threads, mode))
     base = min(times["current"])
     print(f"{'variant':16} {'ms per chunk':>13} {'vs current':>11}  identical outputs")
     for name, (network, threads, mode) in variants.items():
@@ -142,7 +137,6 @@ def main() -> None:
         same = torch.equal(logits, reference[0]) and torch.equal(value, reference[1])
         best = min(times[name])
         print(f"{name:16} {best * 1e3:>13.1f} {best / base:>11.2f}  {'yes' if same else 'no'}")
-    last.features = original_features  # type: ignore[method-assign]
 
 
 if __name__ == "__main__":
