@@ -29,7 +29,6 @@ from tscl.envs.suite import (
     get_suite,
     is_suite_plugin,
     suite_backends,
-    suite_class,
     suite_names,
     suite_version,
     takes_tasks_from_experiment,
@@ -258,11 +257,11 @@ def _suite_defaults(document: Document, name: str, values: dict[str, Any]) -> di
             f"unknown value {suite!r}{did_you_mean(suite, suite_names())}; allowed: "
             f'{", ".join(suite_names())}, or a suite of your own as "package.module:ClassName"',
         )
-    try:
-        suite_class(suite)
-    except PluginError as error:
+    try:  # loads it once: a plugin's import, methods and version are checked here
+        backends = suite_backends(suite)
+    except ValueError as error:  # PluginError included
         raise document.error(("experiment", name, "suite"), str(error)) from None
-    if backend and backend not in (backends := suite_backends(suite)):
+    if backend and backend not in backends:
         raise document.error(
             ("experiment", name, "backend"),
             f"unknown backend {backend!r} of suite {suite!r}; allowed: {', '.join(backends)}",
@@ -651,19 +650,6 @@ def _own_task_defaults(values: dict[str, Any], tasks: tuple[str, ...]) -> dict[s
     return values
 
 
-def _network_problem(spec: JobSpec) -> str | None:
-    """Why the student's network cannot read the suite's observations (a suite not built in:
-    any shape), or None; from the shapes alone (no torch: checking a file imports none)."""
-    suite = get_suite(spec.suite, spec.backend, spec.episode_limit, spec.task_definitions)
-    problem = network_problem(spec.student.network, suite.obs_shape, suite.frame_shape)
-    if problem is None:
-        return None
-    shape = "x".join(map(str, suite.obs_shape))
-    return (
-        f"network {spec.student.network!r} cannot read the suite's {shape} observations ({problem})"
-    )
-
-
 _NON_NEGATIVE = (
     "final_eval_seeds",
     "episode_limit",
@@ -725,13 +711,7 @@ def _build_spec(
     suite = values.get("suite", JobSpec.suite)
     if takes_tasks_from_experiment(suite):
         values = _experiment_tasks(values, fail)
-    elif is_suite_plugin(suite):
-        try:
-            own = get_suite(suite, values.get("backend", ""), values.get("episode_limit", 0))
-        except ValueError as error:  # the object the plugin builds lacks the protocol's parts
-            raise fail("suite", str(error)) from None
-        values = _own_task_defaults(values, own.tasks)
-    if not takes_tasks_from_experiment(suite):
+    else:
         for key in ("tasks", "eval_tasks"):
             if any(isinstance(entry, dict) for entry in values.get(key, ())):
                 raise fail(
@@ -739,6 +719,12 @@ def _build_spec(
                     f"task tables define the tasks of a suite that takes them from the "
                     f"experiment (gymnasium); suite {suite!r} has its own: name them",
                 )
+        if is_suite_plugin(suite):
+            try:
+                own = get_suite(suite, values.get("backend", ""), values.get("episode_limit", 0))
+            except ValueError as error:  # the object the plugin builds lacks the protocol's
+                raise fail("suite", str(error)) from None
+            values = _own_task_defaults(values, own.tasks)
     top = {k: v for k, v in values.items() if "." not in k}
     top["teacher_params"] = params
     top["teacher_version"] = (
@@ -755,14 +741,20 @@ def _build_spec(
         **top,
     )
     try:
-        suite_tasks = get_suite(
-            spec.suite, spec.backend, spec.episode_limit, spec.task_definitions
-        ).tasks
+        resolved = get_suite(spec.suite, spec.backend, spec.episode_limit, spec.task_definitions)
     except ValueError as error:  # a suite that cannot be built from its tasks, or a plugin's
         raise fail("tasks" if spec.task_definitions else "suite", str(error)) from None
-    own_spaces = is_suite_plugin(spec.suite) or takes_tasks_from_experiment(spec.suite)
-    if own_spaces and (problem := _network_problem(spec)):
-        raise fail("student.network", problem)
+    suite_tasks = resolved.tasks
+    if is_suite_plugin(spec.suite) or takes_tasks_from_experiment(spec.suite):
+        # spaces of any shape: can the student's network read them?
+        problem = network_problem(spec.student.network, resolved.obs_shape, resolved.frame_shape)
+        if problem:
+            shape = "x".join(map(str, resolved.obs_shape))
+            raise fail(
+                "student.network",
+                f"network {spec.student.network!r} cannot read the suite's {shape} "
+                f"observations ({problem})",
+            )
     for key in ("tasks", "eval_tasks"):
         for name in getattr(spec, key):
             if name not in suite_tasks:

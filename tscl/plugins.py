@@ -42,3 +42,23 @@ def import_class(kind: str, name: str, path: str) -> type:
     if not isinstance(found, type):
         raise PluginError(f"{kind} {name!r}: {attribute!r} is not a class")
     return found
+
+
+def check_methods(kind: str, name: str, cls: type, methods: tuple[str, ...], docs: str) -> None:
+    """A PluginError naming the protocol's methods `cls` lacks (`docs`: where it is written)."""
+    if missing := [m for m in methods if not callable(getattr(cls, m, None))]:
+        raise PluginError(
+            f"{kind} {name!r} lacks the {kind} protocol's {', '.join(missing)} ({docs})"
+        )
+
+
+def declared_version(kind: str, name: str, cls: type, changes: str) -> str:
+    """The plugin class's `version` as text (part of its jobs' ids); a PluginError where it
+    declares none. `changes`: what a new version marks (e.g. "its choices change")."""
+    version = getattr(cls, "version", None)
+    if not isinstance(version, str | int) or isinstance(version, bool) or version == "":
+        raise PluginError(
+            f'{kind} {name!r} declares no version: give the class `version = "1"` and change it '
+            f"whenever {changes}, so results of different versions never mix"
+        )
+    return str(version)

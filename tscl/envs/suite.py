@@ -13,7 +13,13 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from tscl.plugins import PluginError, import_class, installed_plugins
+from tscl.plugins import (
+    PluginError,
+    check_methods,
+    declared_version,
+    import_class,
+    installed_plugins,
+)
 
 
 class VecEnv(Protocol):
@@ -367,19 +373,9 @@ def suite_class(name: str) -> type:
             'your own as "package.module:ClassName" (docs/suites.md)'
         )
     cls = import_class("suite", name, path or name)
-    if missing := [m for m in PROTOCOL if not callable(getattr(cls, m, None))]:
-        raise PluginError(
-            f"suite {name!r} lacks the suite protocol's {', '.join(missing)} "
-            "(tscl/envs/suite.py, docs/suites.md)"
-        )
-    version = getattr(cls, "version", None)
-    if name not in BUILTIN_SUITES and (
-        not isinstance(version, str | int) or isinstance(version, bool) or version == ""
-    ):
-        raise PluginError(
-            f'suite {name!r} declares no version: give the class `version = "1"` and change it '
-            "whenever its environments change, so results of different versions never mix"
-        )
+    check_methods("suite", name, cls, PROTOCOL, "tscl/envs/suite.py, docs/suites.md")
+    if name not in BUILTIN_SUITES:
+        declared_version("suite", name, cls, "its environments change")
     return cls
 
 
@@ -400,5 +396,5 @@ def _load(name: str) -> None:
         getattr(cls, "backends", ()),
         same_results=name in BUILTIN_SUITES and bool(getattr(cls, "same_results", False)),
         tasks_from_experiment=takes_tasks,
-        version="" if name in BUILTIN_SUITES else str(cls.version),
+        version="" if name in BUILTIN_SUITES else str(cls.version),  # checked by suite_class
     )

@@ -78,19 +78,8 @@ def check_plugin(name: str) -> tuple[type, str]:
     """The plugin's class and its declared version, once its methods are checked (its
     parameters: `complete_parameters`); a PluginError says what is wrong."""
     cls = teacher_class(name)
-    missing = [m for m in PROTOCOL if not callable(getattr(cls, m, None))]
-    if missing:
-        raise PluginError(
-            f"teacher {name!r} lacks the teacher protocol's {', '.join(missing)} "
-            "(tscl/teachers/base.py, docs/teachers.md)"
-        )
-    version = getattr(cls, "version", None)
-    if not isinstance(version, str | int) or isinstance(version, bool) or version == "":
-        raise PluginError(
-            f'teacher {name!r} declares no version: give the class `version = "1"` and change '
-            "it whenever its choices change, so results of different versions never mix"
-        )
-    return cls, str(version)
+    plugins.check_methods("teacher", name, cls, PROTOCOL, "tscl/teachers/base.py, docs/teachers.md")
+    return cls, plugins.declared_version("teacher", name, cls, "its choices change")
 
 
 def builtin_version(name: str, algorithm_version: int = ALGORITHM_VERSION) -> str:

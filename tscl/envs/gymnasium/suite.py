@@ -143,15 +143,15 @@ class GymnasiumSuite(SuiteDefaults):
             self._limits[definition.name] = episode_cutoff(own or episode_limit, episode_limit)
             if first is None:
                 first = (definition.name, encoding, actions)
-            elif (encoding.shape, encoding.dtype, actions) != (
-                first[1].shape,
-                first[1].dtype,
-                first[2],
-            ):
+            first_name, first_encoding, first_actions = first
+            if (encoding.shape, encoding.dtype, actions) != (
+                first_encoding.shape, first_encoding.dtype, first_actions,
+            ):  # fmt: skip
                 raise ValueError(
                     f"task {definition.name!r} gives {_described(encoding, actions)}, task "
-                    f"{first[0]!r} {_described(first[1], first[2])}: one student network needs "
-                    "one observation shape and one action count (no padding; docs/suites.md)"
+                    f"{first_name!r} {_described(first_encoding, first_actions)}: one student "
+                    "network needs one observation shape and one action count (no padding; "
+                    "docs/suites.md)"
                 )
         if first is None:
             raise ValueError("suite 'gymnasium' needs at least one task")
