@@ -32,18 +32,49 @@ class EngineServerError(RuntimeError):
     pass
 
 
+class EngineProcessEnded(EngineServerError):
+    """The engine's process died (a crash of the engine, not a Python error in it)."""
+
+
+# How many times a batch's engine is started before its crash is the caller's error. EnvPool
+# builds a pool's environments on parallel threads, and each one opens its font through
+# SDL_ttf's one FreeType library per process, which is not thread-safe: now and then a start
+# dies with "Could not load font ... signal 11" (seen once in CI, 2026-12-17). A start consumes
+# nothing but the seeds it is given, so starting again gives the same batch, bit for bit.
+START_ATTEMPTS = 3
+
+
+def server_command(fd: int) -> list[str]:
+    """The command line of the engine's process, serving over socket `fd`."""
+    return [sys.executable, "-m", "tscl.envs.football.engine_server", str(fd)]
+
+
 class EngineClient:
     """The parent's end: `call(method, *args)` runs `EnvPoolEngine.method(*args)` in the child."""
 
     def __init__(self, scenarios: Sequence[str], seeds: Sequence[int], threads: int):
+        for attempt in range(1, START_ATTEMPTS + 1):
+            self._spawn()
+            try:
+                self.call("start", list(scenarios), list(seeds), threads)
+                return
+            except EngineProcessEnded as error:
+                self.close()
+                if attempt == START_ATTEMPTS:
+                    raise EngineProcessEnded(
+                        f"{error} (the engine failed to start {START_ATTEMPTS} times)"
+                    ) from None
+                print(
+                    f"tscl: the football engine crashed while starting ({error}); "
+                    f"starting it again ({attempt + 1} of {START_ATTEMPTS})",
+                    file=sys.stderr,
+                )
+
+    def _spawn(self) -> None:
         parent, child = socket.socketpair()
-        self._process = subprocess.Popen(
-            [sys.executable, "-m", "tscl.envs.football.engine_server", str(child.fileno())],
-            pass_fds=(child.fileno(),),
-        )
+        self._process = subprocess.Popen(server_command(child.fileno()), pass_fds=(child.fileno(),))
         child.close()
         self._connection: Connection | None = Connection(parent.detach())
-        self.call("start", list(scenarios), list(seeds), threads)
 
     def call(self, method: str, *args: Any) -> Any:
         if self._connection is None:
@@ -52,8 +83,11 @@ class EngineClient:
             self._connection.send((method, args))
             status, value = self._connection.recv()
         except (EOFError, OSError) as error:
-            code = self._process.poll()
-            raise EngineServerError(
+            try:  # the socket can close before the process is reaped: give it a moment
+                code = self._process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                code = None
+            raise EngineProcessEnded(
                 f"the EnvPool engine process ended (exit code {code}): {error}"
             ) from None
         if status == "error":
