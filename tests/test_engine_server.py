@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tscl.envs.football import engine_server
-from tscl.envs.football.engine_server import START_ATTEMPTS, EngineClient, EngineProcessEnded
+from tscl.envs.football.engine_server import START_ATTEMPTS, EngineClient, EngineProcessError
 
 CRASH = [sys.executable, "-c", f"import os; os.kill(os.getpid(), {int(signal.SIGSEGV)})"]
 
@@ -22,7 +22,7 @@ def test_an_engine_that_always_crashes_while_starting_fails_after_its_attempts(m
         return CRASH
 
     monkeypatch.setattr(engine_server, "server_command", crashing)
-    with pytest.raises(EngineProcessEnded, match=f"failed to start {START_ATTEMPTS} times"):
+    with pytest.raises(EngineProcessError, match=f"failed to start {START_ATTEMPTS} times"):
         EngineClient(["academy_empty_goal_close"], [1], 1)
     assert len(started) == START_ATTEMPTS
     err = capfd.readouterr().err

@@ -32,7 +32,7 @@ class EngineServerError(RuntimeError):
     pass
 
 
-class EngineProcessEnded(EngineServerError):
+class EngineProcessError(EngineServerError):
     """The engine's process died (a crash of the engine, not a Python error in it)."""
 
 
@@ -58,10 +58,10 @@ class EngineClient:
             try:
                 self.call("start", list(scenarios), list(seeds), threads)
                 return
-            except EngineProcessEnded as error:
+            except EngineProcessError as error:
                 self.close()
                 if attempt == START_ATTEMPTS:
-                    raise EngineProcessEnded(
+                    raise EngineProcessError(
                         f"{error} (the engine failed to start {START_ATTEMPTS} times)"
                     ) from None
                 print(
@@ -87,7 +87,7 @@ class EngineClient:
                 code = self._process.wait(timeout=5)
             except subprocess.TimeoutExpired:
                 code = None
-            raise EngineProcessEnded(
+            raise EngineProcessError(
                 f"the EnvPool engine process ended (exit code {code}): {error}"
             ) from None
         if status == "error":
