@@ -83,12 +83,12 @@ def scenario_env(task="Empty-8x8", seed=0):
 
 
 def load(reference, arrays, edit):
-    """Apply `edit(env)` to both backends' minigrid environment, then read the level again."""
-    for vec in (reference, arrays):
-        env = vec.envs[0]
-        edit(env)
+    """Apply `edit(env)` to the reference's minigrid environment, then read that level into
+    both backends."""
+    env = reference.envs[0]
+    edit(env)
     reference._draw_episode(0)
-    arrays._load_level(0)
+    arrays.read_minigrid_level(0, env)
     np.testing.assert_array_equal(arrays._obs, reference._obs)
 
 
@@ -191,10 +191,10 @@ def test_time_out_truncates_at_the_episode_limit_and_at_max_steps():
 def test_unsupported_objects_are_refused():
     from minigrid.core.world_object import Lava
 
-    _, arrays = scenario_env()
-    arrays.envs[0].grid.set(3, 3, Lava())
+    reference, arrays = scenario_env()
+    reference.envs[0].grid.set(3, 3, Lava())
     with pytest.raises(ValueError, match="not supported"):
-        arrays._load_level(0)
+        arrays.read_minigrid_level(0, reference.envs[0])
 
 
 def test_numpy_is_the_default_backend_and_minigrid_the_reference():

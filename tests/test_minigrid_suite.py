@@ -5,6 +5,7 @@ from minigrid.wrappers import FullyObsWrapper
 
 from tscl.envs import get_suite, suite_names
 from tscl.envs.minigrid.encoding import GRID_SIZE, MINIGRID_TASKS, THESIS_PAD_VALUE
+from tscl.envs.minigrid.levels import level_spec
 from tscl.envs.suite import check_task
 
 THESIS_TASKS = [
@@ -44,9 +45,12 @@ def test_unknown_names_list_the_valid_ones():
 
 
 def test_multiroom_n4_has_four_rooms():
-    env = get_suite("minigrid").make_vec(["MultiRoom-N4-S5"], [0]).envs[0]
+    env = get_suite("minigrid", "minigrid").make_vec(["MultiRoom-N4-S5"], [0]).envs[0]
     env.reset(seed=0)
     assert len(env.rooms) == 4
+    # the arrays backend's generator reads the same environment: 4 to 4 rooms of size <= 5
+    spec = level_spec(get_suite("minigrid").env_id("MultiRoom-N4-S5"))
+    assert spec is not None and spec.params == (4, 4, 5)
 
 
 @pytest.mark.parametrize("task", THESIS_TASKS)
@@ -93,7 +97,7 @@ def test_vec_env_seeds_each_env_and_resets_automatically():
     for _ in range(200):  # max_steps is 40: every env ends at least 4 times
         _obs, _, term, trunc = env.step(np.zeros(2, dtype=np.int64))  # keep turning left
         ended += int((term | trunc).sum())
-        assert all(e.step_count < e.max_steps for e in env.envs)
+        assert (env._steps < env._max_steps).all()
     assert ended == 10
 
 

@@ -1,10 +1,13 @@
-"""The `arrays` backend of the minigrid suite: minigrid's levels, stepped as array code.
+"""The `arrays` backend of the minigrid suite: minigrid's levels, built and stepped as array code.
 
-Levels come from minigrid itself: each slot keeps a minigrid environment whose `reset` (with the
-same seed, and afterwards continuing its own generator, exactly as in the reference backend)
-builds the level; the level is then read into arrays and every step of the whole batch runs as
-a few numpy operations on them. The grid's own encoding (object, color, state per cell, padded
-to 25x25) *is* the state, so the observation is that array with the agent drawn in.
+Levels: each slot keeps its own random generator, seeded as minigrid's `reset(seed=...)` seeds
+its `np_random` and afterwards continued exactly as minigrid continues it (the next episode's
+level comes from the same generator), and builds each level with minigrid's generator written
+over arrays (tscl/envs/minigrid/levels.py: the same level, agent and generator state as
+minigrid's own, for every environment class of the suite). An environment without an array
+generator there falls back to a minigrid environment per slot, whose level is read into the
+arrays after its `reset`. The grid's own encoding (object, color, state per cell, padded to
+25x25) *is* the state, so the observation is that array with the agent drawn in.
 
 The dynamics are minigrid 3's `MiniGridEnv.step` for what these 18 tasks contain (walls, empty
 cells, goals, doors, keys, balls) plus KeyCorridor's rule (picking up the ball ends the episode
@@ -25,7 +28,8 @@ about 130 us per batch step even with one live episode, and evaluation is a sequ
 2,560 batch steps (DoorKey-16x16); the compiled loop costs a few microseconds. torch would have
 the per-call overhead of numpy. numba compiles once and caches the machine code on disk.
 tests/test_minigrid_arrays.py holds this backend to the reference backend
-(tscl/envs/minigrid/reference.py) observation for observation on all 18 tasks, and
+(tscl/envs/minigrid/reference.py) observation for observation on all 18 tasks,
+tests/test_minigrid_levels.py its levels to minigrid's over thousands of seeds, and
 scripts/studies/minigrid_parity.py runs the long random-action check.
 """
 
@@ -36,6 +40,7 @@ from collections.abc import Sequence
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.utils import seeding
 from minigrid.core.constants import IDX_TO_OBJECT
 
 from tscl.envs.minigrid.encoding import (
@@ -47,6 +52,7 @@ from tscl.envs.minigrid.encoding import (
     make_minigrid_env,
 )
 from tscl.envs.minigrid.kernel import BALL, DOOR, EMPTY, GOAL, KEY, NOTHING, WALL, step_batch
+from tscl.envs.minigrid.levels import LevelSpec, generate, level_spec
 from tscl.envs.suite import episode_cutoff
 
 SUPPORTED_OBJECTS = frozenset((EMPTY, WALL, DOOR, KEY, BALL, GOAL))
@@ -55,8 +61,8 @@ _SUPPORTED = np.isin(np.arange(256), list(SUPPORTED_OBJECTS))  # by object index
 # KeyCorridorEnv.step compares the carried object with the level's one ball).
 _PICKUP_BALL_ENDS = "KeyCorridor"
 
-# Reset-only minigrid environments, kept per environment id between batches: constructing one
-# costs about 190 us (a third of a second per thesis-scale evaluation), and `reset(seed=...)`
+# Reset-only minigrid environments for the environments without an array generator, kept per
+# environment id between batches: constructing one costs about 190 us, and `reset(seed=...)`
 # re-seeds it completely, so a reused one builds exactly the level a new one would.
 _POOL: dict[str, list[gym.Env]] = defaultdict(list)
 
@@ -87,7 +93,13 @@ class ArrayMiniGridVecEnv:
         self.env_ids = list(env_ids)
         self.episode_limit = episode_limit
         self.autoreset = autoreset
-        self.envs = [_borrow(env_id) for env_id in env_ids]
+        self._specs: list[LevelSpec | None] = [level_spec(env_id) for env_id in env_ids]
+        # the minigrid environments of the slots without an array generator (None elsewhere)
+        self.envs: list[gym.Env | None] = [
+            _borrow(env_id) if spec is None else None
+            for env_id, spec in zip(env_ids, self._specs, strict=True)
+        ]
+        self._rngs: list[np.random.Generator | None] = [None] * n
         self._seeds = [int(s) for s in seeds]
         self._pad = np.array(pad_value, dtype=np.uint8)
         self._grid = np.zeros((n, GRID_SIZE, GRID_SIZE, 3), dtype=np.uint8)  # without agent
@@ -98,7 +110,13 @@ class ArrayMiniGridVecEnv:
         self._carry_type = np.zeros(n, dtype=np.uint8)
         self._carry_color = np.zeros(n, dtype=np.uint8)
         self._steps = np.zeros(n, dtype=np.int64)
-        self._max_steps = np.array([env.max_steps for env in self.envs], dtype=np.int64)
+        self._max_steps = np.array(
+            [
+                env.max_steps if spec is None else spec.max_steps
+                for env, spec in zip(self.envs, self._specs, strict=True)
+            ],
+            dtype=np.int64,
+        )
         self._limit = np.array(
             [episode_cutoff(int(m), episode_limit) for m in self._max_steps], dtype=np.int64
         )
@@ -106,17 +124,36 @@ class ArrayMiniGridVecEnv:
         self._all = np.arange(n)
         self.changed_cells = np.zeros((0, 2), dtype=np.int64)
 
-    # ------------------------------------------------------------------ levels from minigrid
+    # ------------------------------------------------------------------ levels
     def reset(self) -> np.ndarray:
-        for i, env in enumerate(self.envs):
-            env.reset(seed=self._seeds[i])
-            self._load_level(i)
+        for i in range(self.num_envs):
+            env = self.envs[i]
+            if env is None:
+                # minigrid's reset(seed=...) seeds np_random so (gymnasium.utils.seeding)
+                self._rngs[i] = seeding.np_random(self._seeds[i])[0]
+                self._next_level(i)
+            else:
+                env.reset(seed=self._seeds[i])
+                self.read_minigrid_level(i, env)
         return self._obs
 
-    def _load_level(self, i: int) -> None:
-        """Read env i's freshly generated level into the arrays (the reference backend's
-        _draw_episode, into the state arrays)."""
-        env, grid = self.envs[i], self.envs[i].grid
+    def _next_level(self, i: int) -> None:
+        """Slot i's next level: from its array generator, continuing its random generator (as
+        minigrid's reset() without a seed), or from its minigrid environment's reset()."""
+        env = self.envs[i]
+        if env is not None:
+            env.reset()
+            self.read_minigrid_level(i, env)
+            return
+        layout = self._grid[i]
+        layout[:, :] = self._pad
+        self._x[i], self._y[i], self._dir[i] = generate(self._rngs[i], self._specs[i], layout)
+        self._start_episode(i)
+
+    def read_minigrid_level(self, i: int, env: gym.Env) -> None:
+        """Put minigrid environment `env`'s current level (grid, agent) into slot i (the
+        reference backend's _draw_episode, into the state arrays)."""
+        grid = env.grid
         if env.carrying is not None:
             raise ValueError(f"{self.env_ids[i]}: levels that start carrying are not supported")
         layout = self._grid[i]
@@ -128,9 +165,12 @@ class ArrayMiniGridVecEnv:
             raise ValueError(f"{self.env_ids[i]}: objects {names} are not supported")
         self._x[i], self._y[i] = env.agent_pos
         self._dir[i] = env.agent_dir
+        self._start_episode(i)
+
+    def _start_episode(self, i: int) -> None:
         self._carry_type[i] = NOTHING
         self._steps[i] = 0
-        self._obs[i] = layout
+        self._obs[i] = self._grid[i]
         self._obs[i, self._x[i], self._y[i]] = (AGENT_OBJECT, AGENT_COLOR, self._dir[i])
 
     # ------------------------------------------------------------------ the dynamics
@@ -161,8 +201,7 @@ class ArrayMiniGridVecEnv:
         done = terminated | truncated
         if self.autoreset and done.any():
             for i in ids[done].tolist():
-                self.envs[i].reset()  # continues the env's own generator, as the reference
-                self._load_level(i)
+                self._next_level(i)  # continues the slot's own generator, as the reference
         if env_ids is None:
             return obs, rewards, terminated, truncated
         return (obs[ids] if observe else None), rewards, terminated, truncated
@@ -170,5 +209,6 @@ class ArrayMiniGridVecEnv:
     def close(self) -> None:
         """Return the minigrid environments to the pool for the next batch."""
         for env_id, env in zip(self.env_ids, self.envs, strict=True):
-            _POOL[env_id].append(env)
+            if env is not None:
+                _POOL[env_id].append(env)
         self.envs = []
