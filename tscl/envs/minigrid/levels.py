@@ -2,9 +2,9 @@
 building minigrid's Python objects.
 
 A thesis-scale evaluation builds 1,800 levels (100 per task); minigrid's own `reset` builds each
-one as a grid of Python objects, and KeyCorridor's `connect_all` alone draws some 150 random
-numbers per level through Python calls: about 0.4 s of a 2 s CMDP step went into level
-generation. Here each generator family of the suite (minigrid 3.x's EmptyEnv, FourRoomsEnv,
+one as a grid of Python objects, drawing its random numbers one Python call at a time (110 to
+140 draws per KeyCorridor level, 245 per MultiRoom-N6 level, measured over 200 seeds): about
+0.4 s of a 2 s CMDP step went into level generation, 0.05 s here. Here each generator family of the suite (minigrid 3.x's EmptyEnv, FourRoomsEnv,
 DoorKeyEnv, MultiRoomEnv and KeyCorridorEnv with its RoomGrid base) is a numba-compiled
 function that writes the level's encoding straight into the (25, 25, 3) layout of the arrays
 backend. Each one consumes minigrid's random stream exactly as minigrid does: the same
