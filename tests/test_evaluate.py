@@ -124,6 +124,20 @@ def test_sampling_equals_the_numpy_inverse_cdf_on_every_row():
     assert np.array_equal(sample_from_uniforms(logits, u), expected)
 
 
+def test_the_compiled_shift_is_numpys_including_nan_and_infinities():
+    """The compiled per-row `logits - max` equals numpy's, NaN propagating through the maximum
+    as in numpy (a diverged student's rows sample as they did with numpy's formula)."""
+    from tscl.rl.evaluate import _shifted
+
+    logits = np.random.default_rng(2).standard_normal((50, 6)).astype(np.float32)
+    logits[1, 3] = logits[2, 0] = np.nan
+    logits[3] = np.nan
+    logits[4, 5], logits[5, 0] = np.inf, -np.inf
+    with np.errstate(invalid="ignore"):  # inf - inf
+        expected = logits.astype(np.float64) - logits.max(axis=1, keepdims=True)
+    np.testing.assert_array_equal(_shifted(logits), expected)
+
+
 def test_summary_metrics_follow_the_evaluation_protocol():
     results = [
         TaskEval("a", 0.5, 0.1, 10),

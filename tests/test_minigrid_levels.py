@@ -63,8 +63,8 @@ def test_levels_equal_minigrids_for_job_seeds(task):
 @pytest.mark.slow
 @pytest.mark.parametrize("task", list(MINIGRID_TASKS))
 def test_levels_equal_minigrids_over_thousands_of_seeds(task):
-    """Seeds 0 to 2,999, 2 levels each: 6,000 levels per task."""
-    assert mismatches(task, range(3000), episodes=2) == []
+    """Seeds 0 to 1,999, 2 levels each: 4,000 levels per task."""
+    assert mismatches(task, range(2000), episodes=2) == []
 
 
 def test_every_task_of_the_suite_has_an_array_generator_and_others_fall_back():

@@ -229,6 +229,38 @@ def _hidden_rows(slots, pre_activation, scale, bias, out, padded):
     out[slots.shape[0] : padded] = 0
 
 
+@numba.njit(cache=True, nogil=True)
+def _rows_to_run(
+    slots, flat, rows, cells, channels, previous, weight, pre_activation, fingerprint, moved,
+    memo, memo_keys, memo_filled, memo_logits, cached, missing, scale, bias, out,
+):  # fmt: skip
+    """One batch step's work before the float32 layers, in one call: apply the changed inputs
+    (`_apply_changes`), take remembered logits where the memo has them (`_recall`), and write
+    the first layer's rows of the slots still to run into `out` (`_hidden_rows`, zero-padded
+    to whole chunks). Those slots are missing[:count]; returns count."""
+    count = _apply_changes(
+        slots, flat, rows, cells, channels, previous, weight, pre_activation, fingerprint, moved
+    )
+    if memo:
+        count = _recall(
+            moved[:count], fingerprint, memo_keys, memo_filled, memo_logits, cached, missing
+        )
+    else:
+        missing[:count] = moved[:count]
+    padded = -(-count // CHUNK_ROWS) * CHUNK_ROWS
+    _hidden_rows(missing[:count], pre_activation, scale, bias, out, padded)
+    return count
+
+
+@numba.njit(cache=True, nogil=True)
+def _store_logits(slots, logits, cached, memo, fingerprint, memo_keys, memo_filled, memo_logits):
+    """logits[k] becomes slot slots[k]'s current logits (and enters its memo)."""
+    for k in range(slots.shape[0]):
+        cached[slots[k]] = logits[k]
+    if memo:
+        _remember(slots, fingerprint, memo_keys, memo_filled, memo_logits, cached)
+
+
 class IncrementalMLPPolicy:
     """The MLP with an exact fixed-point first layer updated from the changed inputs only, and
     a per-slot memo of the logits of observations the slot has already seen.
@@ -273,8 +305,10 @@ class IncrementalMLPPolicy:
         self.memo_keys = np.zeros((slots, entries, _FINGERPRINT_STREAMS), dtype=np.uint64)
         self.memo_filled = np.zeros((slots, entries), dtype=bool)
         self.memo_logits = np.zeros((slots, entries, actions), dtype=np.float32)
-        # the padded float32 input of the layers after the first, reused by every step
+        # the padded float32 input of the layers after the first, reused by every step (a
+        # tensor view of the same memory, so no step creates one)
         self._rows = np.zeros((padded_size(slots), weight.shape[0]), dtype=np.float32)
+        self._rows_tensor = torch.from_numpy(self._rows)
         self._no_cells = np.zeros((0, 0), dtype=np.int64)
 
     def start(self, slots: np.ndarray, obs: np.ndarray) -> None:
@@ -292,14 +326,21 @@ class IncrementalMLPPolicy:
             return
         padded = padded_size(slots.size)
         _hidden_rows(slots, self.pre_activation, self.scale, self.bias, self._rows, padded)
+        self._run_rows(slots)
+
+    def _run_rows(self, slots: np.ndarray) -> None:
+        """The layers after the first on self._rows[:len(slots)] (whole chunks), as the new
+        logits of `slots`."""
+        padded = padded_size(slots.size)
         with torch.no_grad():
-            logits = _in_chunks(self._tail, torch.from_numpy(self._rows[:padded]))
-        self.cached[slots] = logits[: slots.size].numpy()
-        if self.memo:
-            _remember(
-                slots, self.fingerprint, self.memo_keys, self.memo_filled, self.memo_logits,
-                self.cached,
-            )  # fmt: skip
+            if padded == CHUNK_ROWS:  # most steps: one chunk, nothing to concatenate
+                logits = self._tail(self._rows_tensor[:CHUNK_ROWS])
+            else:
+                logits = _in_chunks(self._tail, self._rows_tensor[:padded])
+        _store_logits(
+            slots, logits.numpy(), self.cached, self.memo, self.fingerprint, self.memo_keys,
+            self.memo_filled, self.memo_logits,
+        )  # fmt: skip
 
     def logits(
         self,
@@ -312,18 +353,14 @@ class IncrementalMLPPolicy:
         slots = np.asarray(slots, dtype=np.int64)
         rows = slots if by_slot else np.arange(len(slots))
         cells = self._no_cells if changed_cells is None else changed_cells
-        count = _apply_changes(
+        count = _rows_to_run(
             slots, flat, rows, np.ascontiguousarray(cells, dtype=np.int64), obs.shape[-1],
             self.previous, self.weight, self.pre_activation, self.fingerprint, self._moved,
+            self.memo, self.memo_keys, self.memo_filled, self.memo_logits, self.cached,
+            self._missing, self.scale, self.bias, self._rows,
         )  # fmt: skip
-        moved = self._moved[:count]
-        if self.memo:
-            count = _recall(
-                moved, self.fingerprint, self.memo_keys, self.memo_filled, self.memo_logits,
-                self.cached, self._missing,
-            )  # fmt: skip
-            moved = self._missing[:count]
-        self._recompute(moved.copy())
+        if count:
+            self._run_rows(self._missing[:count])
         return self.cached[slots]
 
     def _tail(self, h: torch.Tensor) -> torch.Tensor:

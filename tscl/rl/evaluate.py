@@ -90,10 +90,27 @@ def episode_plan(suite: Suite, tasks: Sequence[str], episodes: int, seed: int) -
 def sample_from_uniforms(logits: np.ndarray, uniforms: np.ndarray) -> np.ndarray:
     """Inverse-CDF sampling, row by row: the action a with cdf(a-1) <= u < cdf(a) of
     softmax(logits), computed in float64 so each row is independent of the others."""
-    shifted = logits.astype(np.float64) - logits.max(axis=1, keepdims=True)
+    shifted = _shifted(logits)
     # numpy's exp, the rest compiled: the sums and comparisons are the same in either, but an
     # exp's last bit can differ between libraries
-    return _invert_cdf(np.exp(shifted), uniforms)
+    return _invert_cdf(np.exp(shifted, out=shifted), uniforms)
+
+
+@numba.njit(cache=True, nogil=True)
+def _shifted(logits):
+    """Per row, logits - their maximum in float64 (exact: a float32 maximum and float32 values
+    widened to float64), in one pass instead of numpy's three."""
+    rows, actions = logits.shape
+    shifted = np.empty((rows, actions), dtype=np.float64)
+    for i in range(rows):
+        largest = logits[i, 0]
+        for a in range(1, actions):
+            value = logits[i, a]
+            if value > largest or value != value:  # a NaN propagates, as in numpy's max
+                largest = value
+        for a in range(actions):
+            shifted[i, a] = np.float64(logits[i, a]) - np.float64(largest)
+    return shifted
 
 
 @numba.njit(cache=True, nogil=True)

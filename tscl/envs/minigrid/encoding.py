@@ -1,7 +1,8 @@
 """The thesis's MiniGrid tasks and their observation (thesis "State & Observations",
 "Actions"): minigrid's fully observable grid encoding (object, color, state) per cell, padded to
 25x25x3 so one network fits every task; the 6 actions left, right, forward, pickup, drop,
-toggle. Levels come from the minigrid package itself (`make_minigrid_env`), for both backends.
+toggle. The reference backend's levels come from the minigrid package itself
+(`make_minigrid_env`); the arrays backend builds the same ones (tscl/envs/minigrid/levels.py).
 """
 
 from __future__ import annotations
