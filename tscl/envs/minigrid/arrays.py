@@ -129,7 +129,7 @@ class ArrayMiniGridVecEnv:
         for i in range(self.num_envs):
             env = self.envs[i]
             if env is None:
-                # minigrid's reset(seed=...) seeds np_random so (gymnasium.utils.seeding)
+                # seeded as minigrid's reset(seed=...) seeds its np_random (gymnasium.utils.seeding)
                 self._rngs[i] = seeding.np_random(self._seeds[i])[0]
                 self._next_level(i)
             else:
