@@ -99,6 +99,7 @@ def test_ctrl_c_stops_a_69_job_grid_and_the_next_run_finishes_it(tmp_path):
     assert code == 130, log
     assert stopped_in < 10, f"took {stopped_in:.1f} s"
     assert "Traceback" not in log and "KeyboardInterrupt" not in log, log
+    assert "leaked semaphore" not in log, log
     [line] = [line for line in log.splitlines() if line.startswith("stopped by SIGINT")]
     assert "Resume with: tscl run " in line and "--only experiment=gridworld-best" in line, line
 
@@ -112,8 +113,10 @@ def test_ctrl_c_stops_a_69_job_grid_and_the_next_run_finishes_it(tmp_path):
 @pytest.mark.slow
 def test_sigterm_exits_143_and_ends_the_workers(tmp_path):
     grid = write_grid(tmp_path, steps=400)
+    # one worker: on a machine of 2 or more cores its job evaluates on a pool of processes,
+    # whose semaphores the worker releases as it exits (tscl.interrupt.exit_on_sigterm)
     run = tscl_background("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r"),
-                          log=tmp_path / "run.log")  # fmt: skip
+                          "--jobs", "1", log=tmp_path / "run.log")  # fmt: skip
     try:
         _wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
         run.send_signal(signal.SIGTERM)  # the main process only, as a scheduler would
@@ -124,6 +127,7 @@ def test_sigterm_exits_143_and_ends_the_workers(tmp_path):
     log = (tmp_path / "run.log").read_text()
     assert code == 143, log
     assert "Traceback" not in log, log
+    assert "leaked semaphore" not in log, log  # multiprocessing's resource tracker, at exit
     # (how many of the two jobs had finished a step by then depends on the machine's load)
     assert (
         "stopped by SIGTERM: " in log and "will resume from" in log and "last checkpoint" in log

@@ -71,3 +71,21 @@ def sigint_ignored() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def exit_on_sigterm() -> None:
+    """From now on SIGTERM ends this process as SystemExit (exit code 143) instead of at once.
+
+    For a job's worker process, which its `tscl run` ends with SIGTERM on an interrupt: the
+    job's `finally` then closes its evaluation pool, whose queues' semaphores are released
+    before the process exits. Killed outright, the worker left them registered with
+    multiprocessing's resource tracker, which then printed "There appear to be 5 leaked
+    semaphore objects to clean up at shutdown" after every Ctrl-C. The job is left as SIGKILL
+    leaves it: running, resumed from its last checkpoint by the next `tscl run`.
+    """
+
+    def handler(signum: int, frame: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one exit, however many signals
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, handler)

@@ -21,7 +21,7 @@ from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
 from tscl.fault_injection import fault_point
-from tscl.interrupt import sigint_ignored
+from tscl.interrupt import exit_on_sigterm, sigint_ignored
 from tscl.lifetime import exit_with_parent
 from tscl.progress import Reporter
 from tscl.rows import FAILED
@@ -36,6 +36,7 @@ def _worker(
     worker_id: int, jobs: mp.Queue, events: Connection, results: str, parent_pid: int
 ) -> None:
     exit_with_parent(parent_pid)
+    exit_on_sigterm()
     import torch
 
     torch.set_num_threads(1)
