@@ -13,9 +13,15 @@ def _one_torch_thread():
 
 
 def _compile_kernels() -> None:
-    """Compile the numba kernels (the MiniGrid step, the evaluation's first layer) before the
-    first test, so that a test's time is its own: on a fresh clone the first one to step a
-    level would otherwise pay seconds of compiling (cached after, tscl/envs/minigrid/kernel.py)."""
+    """Compile the numba kernels (the MiniGrid step and level generators, the evaluation's
+    first layer) before the first test, so that a test's time is its own: on a fresh clone the
+    first one to step a level would otherwise pay seconds of compiling (cached after,
+    tscl/envs/minigrid/kernel.py; MultiRoom's generator alone takes about 5 s)."""
+    import numpy as np
+    from gymnasium.utils import seeding
+
+    from tscl.envs.minigrid.encoding import MINIGRID_TASKS
+    from tscl.envs.minigrid.levels import generate, level_spec
     from tscl.envs.suite import get_suite
     from tscl.rl.config import StudentConfig
     from tscl.rl.evaluate import evaluate
@@ -27,6 +33,9 @@ def _compile_kernels() -> None:
     )
     env.close()
     evaluate(student.model, suite, ["Empty-5x5"], 1, seed=0)
+    layout = np.zeros((25, 25, 3), dtype=np.uint8)
+    for env_id in MINIGRID_TASKS.values():  # every generator family of the suite
+        generate(seeding.np_random(0)[0], level_spec(env_id), layout)
 
 
 # The quick part's promise (docs/testing.md): every test not marked slow runs in under
