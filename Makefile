@@ -36,10 +36,13 @@ demo:
 # The quick part first, exactly as the README gives it (so it keeps collecting), then the slow
 # part. A module with module fixtures runs in one worker (xdist_group), so each fixture is
 # computed once. Every test over 5 s is listed; in the quick part one over 5 s that is not
-# marked slow fails (tests/conftest.py).
+# marked slow fails (tests/conftest.py). The tests start hundreds of Python processes (runs,
+# workers, shards, Ray): Python may cache the bytecode of what they import in .venv (the
+# install writes none, PIP_FLAGS), whatever PYTHONDONTWRITEBYTECODE says; without the cache
+# each start compiles torch's modules again (4.4 s against 2.2 s per start, measured).
 test: install
-	TSCL_QUICK_TEST_LIMIT_S=5 $(BIN)/pytest -m "not slow" -n 2 --dist loadgroup --durations=0 --durations-min=5
-	$(BIN)/pytest -m slow -n 2 --dist loadgroup --durations=0 --durations-min=5
+	env -u PYTHONDONTWRITEBYTECODE TSCL_QUICK_TEST_LIMIT_S=5 $(BIN)/pytest -m "not slow" -n 2 --dist loadgroup --durations=0 --durations-min=5
+	env -u PYTHONDONTWRITEBYTECODE $(BIN)/pytest -m slow -n 2 --dist loadgroup --durations=0 --durations-min=5
 
 # Mutation testing of the pure core against the fast tests (scripts/maintenance/mutation.py): the score per
 # module and every surviving mutant. Not in CI (tens of minutes on 2 cores); resumes if stopped.
