@@ -105,6 +105,9 @@ def test_ctrl_c_stops_a_69_job_grid_and_the_next_run_finishes_it(tmp_path):
 
     again = tscl(*args)
     assert again.returncode == 0, again.stderr
+    # a run that ends normally lets its workers exit by themselves (none is interrupted in its
+    # atexit callbacks: "Exception ignored in atexit callback ... SystemExit: 143")
+    assert "Traceback" not in again.stderr and "Exception ignored" not in again.stderr
     done = connect(results).execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0]
     assert done == 69
     _no_duplicate_rows(results)

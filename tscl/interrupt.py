@@ -73,19 +73,27 @@ def sigint_ignored() -> Iterator[None]:
         signal.signal(signal.SIGINT, previous)
 
 
-def exit_on_sigterm() -> None:
-    """From now on SIGTERM ends this process as SystemExit (exit code 143) instead of at once.
+@contextlib.contextmanager
+def exit_on_sigterm() -> Iterator[None]:
+    """Within the block SIGTERM ends this process as SystemExit (exit code 143) instead of at
+    once; after it, at once again.
 
     For a job's worker process, which its `tscl run` ends with SIGTERM on an interrupt: the
     job's `finally` then closes its evaluation pool, whose queues' semaphores are released
     before the process exits. Killed outright, the worker left them registered with
     multiprocessing's resource tracker, which then printed "There appear to be 5 leaked
     semaphore objects to clean up at shutdown" after every Ctrl-C. The job is left as SIGKILL
-    leaves it: running, resumed from its last checkpoint by the next `tscl run`.
+    leaves it: running, resumed from its last checkpoint by the next `tscl run`. Outside the
+    block (a worker already exiting, running its atexit callbacks) a SystemExit would only
+    interrupt those callbacks with a traceback, so there SIGTERM ends the process as before.
     """
 
     def handler(signum: int, frame: object) -> None:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one exit, however many signals
         raise SystemExit(128 + signum)
 
-    signal.signal(signal.SIGTERM, handler)
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -36,7 +36,6 @@ def _worker(
     worker_id: int, jobs: mp.Queue, events: Connection, results: str, parent_pid: int
 ) -> None:
     exit_with_parent(parent_pid)
-    exit_on_sigterm()
     import torch
 
     torch.set_num_threads(1)
@@ -44,13 +43,14 @@ def _worker(
     def report(job_id: str, done: int, total: int) -> None:
         events.send(("progress", worker_id, job_id, done, total))
 
-    while (item := jobs.get()) is not None:
-        spec_json, experiments, eval_processes = item
-        spec = JobSpec.from_dict(json.loads(spec_json))
-        fault_point("taken", spec.job_id)
-        events.send(("take", worker_id, spec.job_id))
-        status = run_job(spec, results, tuple(experiments), report, eval_processes)
-        events.send(("end", worker_id, spec.job_id, status))
+    with exit_on_sigterm():
+        while (item := jobs.get()) is not None:
+            spec_json, experiments, eval_processes = item
+            spec = JobSpec.from_dict(json.loads(spec_json))
+            fault_point("taken", spec.job_id)
+            events.send(("take", worker_id, spec.job_id))
+            status = run_job(spec, results, tuple(experiments), report, eval_processes)
+            events.send(("end", worker_id, spec.job_id, status))
 
 
 def eval_processes(job: PlannedJob, workers: int) -> int:
@@ -119,6 +119,7 @@ def _run_batch(
             if event[3] != BUSY:
                 reporter.finished(job_id, event[3])
 
+    finished = False
     try:
         while len(outcomes) < len(jobs):
             ready = wait(list(readers.values()), timeout=0.2)
@@ -149,14 +150,18 @@ def _run_batch(
                     message = "lost: its worker died before starting it"
                     record_crash(results, job.spec, job.experiments, message)
                     reporter.finished(job_id, FAILED)
+        finished = True
     finally:
         # On an interrupt (tscl/interrupt.py) or any error: end the workers (their evaluation
         # shards follow them, tscl/lifetime.py) and do not wait for jobs still in the queue's
-        # pipe, which would block the exit (the queue's feeder thread joins at exit).
+        # pipe, which would block the exit (the queue's feeder thread joins at exit). When every
+        # job is done, the workers are taking their stop signals: let them exit by themselves.
         job_queue.cancel_join_thread()
         for reader in readers.values():
             reader.close()
         for process in processes.values():
+            if finished:
+                process.join(timeout=10)
             if process.is_alive():
                 process.terminate()
         for process in processes.values():
