@@ -35,7 +35,7 @@ _COSTS = """
 SELECT CASE WHEN teacher = 'none' THEN task ELSE 'curriculum' END AS task, teacher, seed,
        steps_done, wall_s, host, algorithm_version
 FROM jobs WHERE status = 'done' AND scale = 'thesis'
-ORDER BY teacher, task, seed
+ORDER BY teacher, task, seed, job_id  -- two PPO configurations share teacher and seed
 """
 
 
@@ -477,11 +477,11 @@ def differences(db) -> list[str]:
 
 
 _CHOICES = """
-SELECT j.teacher, j.seed, s.task, count(*) AS n,
+SELECT j.job_id, j.teacher, j.experiments, j.seed, s.task, count(*) AS n,
        min(s.step) FILTER (WHERE list_max(s.action_probabilities) > 0.95) AS collapsed_at
 FROM steps s JOIN jobs j USING (job_id)
 WHERE j.teacher <> 'none' AND j.transfer = 'policy'
-GROUP BY ALL ORDER BY j.teacher, j.seed, n DESC, s.task
+GROUP BY ALL ORDER BY j.job_id, n DESC, s.task
 """
 
 
@@ -499,16 +499,19 @@ def curricula(db, version: str, explanation: list[str]) -> list[str]:
         "ppo": "CMDP",
     }
     totals = dict(
-        ((teacher, seed), total)
-        for teacher, seed, total in db.execute(
-            "SELECT j.teacher, j.seed, sum(e.mean_return) FROM evals e JOIN jobs j USING (job_id) "
+        db.execute(
+            "SELECT j.job_id, sum(e.mean_return) FROM evals e JOIN jobs j USING (job_id) "
             "WHERE j.teacher <> 'none' AND e.step = j.teacher_steps - 1 GROUP BY ALL"
         ).fetchall()
     )
+    # one row per job: the thesis's PPO teacher and the learned-teacher issue's configuration
+    # are both teacher "ppo" at seed 1, told apart by the experiment that declares the latter
     by_job: dict = {}
-    for teacher, seed, task, n, collapsed in db.execute(_CHOICES).fetchall():
+    for job_id, teacher, experiments, seed, task, n, collapsed in db.execute(_CHOICES).fetchall():
+        learned = "gridworld-learned-teacher" in experiments.split(",")
+        column = "Learned" if learned else header.get(teacher, teacher)
         entry = by_job.setdefault(
-            (teacher, seed), {"top": (task, n), "steps": 0, "collapsed": None}
+            (column, seed, job_id), {"top": (task, n), "steps": 0, "collapsed": None}
         )
         entry["steps"] += n
         if collapsed is not None:
@@ -524,9 +527,8 @@ def curricula(db, version: str, explanation: list[str]) -> list[str]:
         "| teacher | seed | total | thesis | Δ | most chosen task | its steps | > 95% on one task from step |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]  # fmt: skip
-    for (teacher, seed), entry in sorted(by_job.items()):
-        column = header.get(teacher, teacher)
-        total, reference = totals.get((teacher, seed)), thesis.get(column)
+    for (column, seed, job_id), entry in sorted(by_job.items()):
+        total, reference = totals.get(job_id), thesis.get(column)
         delta = "" if total is None or reference is None else f"{total - reference:+.2f}"
         task, n = entry["top"]
         collapsed = "never" if entry["collapsed"] is None else str(entry["collapsed"])
