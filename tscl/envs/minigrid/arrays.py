@@ -50,6 +50,7 @@ from tscl.envs.minigrid.encoding import (
     THESIS_PAD_VALUE,
     draw_layout,
     make_minigrid_env,
+    minigrid_max_steps,
 )
 from tscl.envs.minigrid.kernel import BALL, DOOR, EMPTY, GOAL, KEY, NOTHING, WALL, step_batch
 from tscl.envs.minigrid.levels import LevelSpec, generate, level_spec
@@ -110,13 +111,7 @@ class ArrayMiniGridVecEnv:
         self._carry_type = np.zeros(n, dtype=np.uint8)
         self._carry_color = np.zeros(n, dtype=np.uint8)
         self._steps = np.zeros(n, dtype=np.int64)
-        self._max_steps = np.array(
-            [
-                env.max_steps if spec is None else spec.max_steps
-                for env, spec in zip(self.envs, self._specs, strict=True)
-            ],
-            dtype=np.int64,
-        )
+        self._max_steps = np.array([minigrid_max_steps(e) for e in env_ids], dtype=np.int64)
         self._limit = np.array(
             [episode_cutoff(int(m), episode_limit) for m in self._max_steps], dtype=np.int64
         )

@@ -7,6 +7,7 @@ toggle. The reference backend's levels come from the minigrid package itself
 
 from __future__ import annotations
 
+from functools import cache
 from itertools import chain
 
 import gymnasium as gym
@@ -79,3 +80,10 @@ def make_minigrid_env(env_id: str) -> gym.Env:
     env = gym.make(env_id).unwrapped
     env.gen_obs = _skip_partial_view
     return env
+
+
+@cache
+def minigrid_max_steps(env_id: str) -> int:
+    """Environment `env_id`'s own episode limit (minigrid's `max_steps`), read once from a
+    constructed instance: the one definition both backends and the suite use."""
+    return int(make_minigrid_env(env_id).max_steps)

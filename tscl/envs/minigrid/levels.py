@@ -52,7 +52,6 @@ class LevelSpec:
     kind: int
     width: int
     height: int
-    max_steps: int
     params: tuple[int, ...] = ()
 
 
@@ -74,7 +73,7 @@ def level_spec(env_id: str) -> LevelSpec | None:
     kind = type(env)
 
     def spec(kind: int, *params: int) -> LevelSpec:
-        return LevelSpec(kind, env.width, env.height, int(env.max_steps), params)
+        return LevelSpec(kind, env.width, env.height, params)
 
     if kind is EmptyEnv:
         start = env.agent_start_pos

@@ -17,7 +17,7 @@ from tscl.envs.minigrid.encoding import (
     MINIGRID_TASKS,
     NUM_ACTIONS,
     THESIS_PAD_VALUE,
-    make_minigrid_env,
+    minigrid_max_steps,
 )
 from tscl.envs.minigrid.reference import MiniGridVecEnv
 from tscl.envs.suite import SuiteDefaults, check_task, episode_cutoff
@@ -49,7 +49,6 @@ class MiniGridSuite(SuiteDefaults):
         self.pad_value = pad_value
         self.episode_limit = episode_limit
         self.backend = backend
-        self._max_steps: dict[str, int] = {}
 
     def env_id(self, task: str) -> str:
         check_task(self, task)
@@ -84,7 +83,4 @@ class MiniGridSuite(SuiteDefaults):
         return cells, observations, (grid.width, grid.height)
 
     def max_steps(self, task: str) -> int:
-        if task not in self._max_steps:
-            self._max_steps[task] = int(make_minigrid_env(self.env_id(task)).max_steps)
-        limit = self._max_steps[task]
-        return episode_cutoff(limit, self.episode_limit)
+        return episode_cutoff(minigrid_max_steps(self.env_id(task)), self.episode_limit)
