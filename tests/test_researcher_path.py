@@ -72,6 +72,10 @@ def test_the_resume_line_carries_the_pythonpath_a_plugin_needed(tmp_path, monkey
     assert line.endswith("Resume with: PYTHONPATH=examples tscl run mine.toml")
     builtin = expand(Document.parse('[experiment.a]\nteacher = "lp"\n'))
     assert cli._resume_line("SIGINT", builtin, tmp_path).endswith("Resume with: tscl run mine.toml")
+    # a plugin suite with built-in teachers needs its module as much as a plugin teacher does
+    corridor = expand(Document.parse('[experiment.a]\nsuite = "corridor_suite:CorridorSuite"\n'))
+    line = cli._resume_line("SIGINT", corridor, tmp_path)
+    assert line.endswith("Resume with: PYTHONPATH=examples tscl run mine.toml")
 
 
 def test_a_terminal_breaks_a_list_of_experiments_after_commas_not_inside_names():

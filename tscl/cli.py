@@ -26,6 +26,7 @@ from tscl.terminal import print_table, reader_may_stop
 
 if TYPE_CHECKING:  # the reports import matplotlib: only the commands that need them do
     from tscl.reports.catalog import Report, Request
+    from tscl.spec import JobSpec
 
 app = typer.Typer(
     help="Teacher-student curriculum learning: declare experiments as TOML grids, run them as "
@@ -343,7 +344,6 @@ def _confirm_cost(cost: CostEstimate, workers: int) -> None:
 def _resume_line(stop: Interrupted, todo: list, results: Path) -> str:
     """One line after an interrupt: what will resume from where, and the command that does it."""
     from tscl.plan import job_status
-    from tscl.teachers.registry import is_builtin
 
     statuses = {j.job_id: job_status(results, j) for j in todo}
     done = [i for i, s in statuses.items() if s.status == "done"]
@@ -365,13 +365,26 @@ def _resume_line(stop: Interrupted, todo: list, results: Path) -> str:
     if fresh:
         parts.append(f"{fresh} not started yet")
     command = shlex.join(["tscl", *sys.argv[1:]])
-    if os.environ.get("PYTHONPATH") and any(not is_builtin(j.spec.teacher) for j in todo):
-        # a plugin teacher was imported through PYTHONPATH: the resume needs it too
+    if os.environ.get("PYTHONPATH") and any(_imports_user_code(j.spec) for j in todo):
+        # a plugin was imported through PYTHONPATH: the resume needs it too
         command = f"PYTHONPATH={shlex.quote(os.environ['PYTHONPATH'])} {command}"
     return f"stopped by {stop}: " + "; ".join(parts) + f". Resume with: {command}"
 
 
 _RESUME_LISTED = 3
+
+
+def _imports_user_code(spec: JobSpec) -> bool:
+    """Whether `spec`'s job imports a module of the user's: a plugin teacher or suite, or a
+    Gymnasium id of the "module:Env-v0" form (gymnasium imports the module first)."""
+    from tscl.envs.suite import is_suite_plugin
+    from tscl.teachers.registry import is_builtin
+
+    return (
+        not is_builtin(spec.teacher)
+        or is_suite_plugin(spec.suite)
+        or any(":" in task.env_id for task in spec.task_definitions)
+    )
 
 
 def _require_ray() -> None:
