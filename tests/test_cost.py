@@ -43,7 +43,19 @@ def test_an_unmeasured_network_has_unknown_cost_and_is_counted_apart(made_up_cos
     total = cost.estimate([(known, 0), (unknown, 0)])
     assert (total.jobs, total.unknown) == (2, 1)
     assert total.core_hours == pytest.approx(cost.job_core_seconds(known) / 3600)
-    assert "1 jobs of unknown cost" in total.describe()
+    # priced roughly as its training alone at MiniGrid's MLP cost (MiniGrid has no cnn here)
+    assert total.rough_core_hours == pytest.approx(10_240 * 1e-4 / 3600)
+    assert "(+ 1 job of unknown cost; their training alone about" in total.describe()
+
+
+def test_hours_of_jobs_of_unknown_cost_need_confirmation_too(made_up_costs):
+    """Twenty thesis-budget jobs of a suite with no model: 20 x 1,000 x 10,240 steps at the
+    made-up 1e-4 s train for 5.7 core-hours, though their modelled cost is zero."""
+    unknown = JobSpec(teacher_steps=1000, student=StudentConfig(network="cnn"))
+    many = cost.estimate([(unknown, 0)] * 20)
+    assert many.core_hours == 0 and many.rough_core_hours == pytest.approx(20 * 1024 / 3600)
+    assert many.needs_confirmation
+    assert not cost.estimate([(unknown, 0)]).needs_confirmation  # 0.28 core-hours
 
 
 def test_the_shipped_model_covers_the_thesis_suites_and_networks():

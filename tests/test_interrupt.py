@@ -176,6 +176,21 @@ def test_an_expensive_run_off_a_terminal_is_refused_with_its_estimate(tmp_path):
     assert not results.exists(), "a refused run must not touch the store"
 
 
+def test_hours_of_a_suite_without_a_cost_model_are_refused_off_a_terminal_too(tmp_path):
+    results = tmp_path / "results"
+    # twenty gymnasium jobs at the thesis's budget: the cost model has no gymnasium costs, their
+    # training alone at MiniGrid's cost per step is about 3.4 core-hours
+    grid = tmp_path / "own.toml"
+    grid.write_text(
+        '[experiment.a]\nsuite = "gymnasium"\ntasks = ["CartPole-v1"]\nteacher = "uniform"\n'
+        f"seed = {list(range(1, 21))}\n"
+    )
+    refused = tscl("run", str(grid), "-r", str(results))
+    assert refused.returncode == 2, refused.stderr
+    assert "20 jobs of unknown cost; their training alone about" in refused.stderr
+    assert "add --yes" in refused.stderr and not results.exists()
+
+
 @pytest.mark.slow
 def test_yes_starts_an_expensive_run(tmp_path):
     grid = write_grid(tmp_path, steps=200_000)  # tiny steps, but so many that it costs hours

@@ -278,7 +278,7 @@ def run(
         stderr.print(f"all {len(selected)} selected jobs are done; nothing to run")
         return
     workers = min(jobs, len(planned.todo))
-    if planned.cost.core_hours > CONFIRM_ABOVE_CORE_HOURS and not yes:
+    if planned.cost.needs_confirmation and not yes:
         _confirm_cost(planned.cost, workers)
     try:
         discard_for_rerun(results, again)
@@ -329,7 +329,7 @@ def _calibration_note(todo, outcomes: dict[str, str], results: Path) -> str | No
 
 def _confirm_cost(cost: CostEstimate, workers: int) -> None:
     """Ask before a run above the threshold; refuse (exit 2) where nobody can be asked."""
-    wall = format_core_hours(cost.core_hours / max(workers, 1))
+    wall = format_core_hours((cost.core_hours + cost.rough_core_hours) / max(workers, 1))
     message = (
         f"this run is estimated at {cost.describe()} (about {wall} h on {workers} workers; "
         f"tscl plan shows the cost per experiment)"
@@ -421,7 +421,7 @@ def plan(
         selected = _load(file, scale, only)
     except UsageError as error:
         raise _fail(error) from None
-    from tscl.cost import job_core_seconds
+    from tscl.cost import job_core_seconds, rough_core_seconds
 
     rows = []
     for job in selected:
@@ -436,6 +436,10 @@ def plan(
                 "status": status.status, "steps_done": status.steps_done,
                 "teacher_steps": job.spec.teacher_steps, "error": status.error,
                 "core_hours": None if remaining is None else remaining / 3600,
+                "rough_core_hours": (
+                    rough_core_seconds(job.spec, status.steps_done) / 3600
+                    if remaining is None else None
+                ),
             }
         )  # fmt: skip
     counts = {s: sum(r["status"] == s for r in rows) for s in STATUSES}
@@ -469,7 +473,7 @@ def plan(
     # the counts and the cost go to stderr, so that stdout in a pipe is the table alone
     stderr.print(f"{len(rows)} jobs: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
     stderr.print(
-        f"estimated core-hours still to run: {_cost_text(cost['total'], cost['unknown'])}; an "
+        f"estimated core-hours still to run: {_cost_text(cost, cost['total'])}; an "
         'upper bound for students that learn (docs/experiments.md, "What a run costs")',
         highlight=False,
     )
@@ -479,9 +483,7 @@ def plan(
             highlight=False,
         )
         for name, entry in cost["experiments"].items():
-            stderr.print(
-                f"  {name}  {_cost_text(entry['core_hours'], entry['unknown'])}", highlight=False
-            )
+            stderr.print(f"  {name}  {_cost_text(entry, entry['core_hours'])}", highlight=False)
     chosen = parse_only(only or []).get("experiment")
     for warning in _power_warnings(file, scale, selected, results, chosen):
         stderr.print(warning, highlight=False)
@@ -529,18 +531,24 @@ def _cost_by_experiment(rows: list[dict], chosen: set[str] | None) -> dict:
         for name in row["experiments"]:
             if chosen and name not in chosen:
                 continue
-            entry = experiments.setdefault(name, {"core_hours": 0.0, "unknown": 0})
+            entry = experiments.setdefault(
+                name, {"core_hours": 0.0, "unknown": 0, "rough_core_hours": 0.0}
+            )
             entry["core_hours"] += row["core_hours"] or 0.0
             entry["unknown"] += row["core_hours"] is None
-    total = sum(row["core_hours"] or 0.0 for row in rows)
-    unknown = sum(row["core_hours"] is None for row in rows)
-    return {"experiments": experiments, "total": total, "unknown": unknown}
+            entry["rough_core_hours"] += row["rough_core_hours"] or 0.0
+    return {
+        "experiments": experiments,
+        "total": sum(row["core_hours"] or 0.0 for row in rows),
+        "unknown": sum(row["core_hours"] is None for row in rows),
+        "rough_core_hours": sum(row["rough_core_hours"] or 0.0 for row in rows),
+    }
 
 
-def _cost_text(hours: float, unknown: int) -> str:
-    from tscl.cost import format_core_hours
+def _cost_text(entry: dict, hours: float) -> str:
+    from tscl.cost import format_core_hours, unknown_cost_text
 
-    return format_core_hours(hours) + (f" (+ {unknown} jobs of unknown cost)" if unknown else "")
+    return format_core_hours(hours) + unknown_cost_text(entry["unknown"], entry["rough_core_hours"])
 
 
 @app.command()

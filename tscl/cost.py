@@ -99,30 +99,62 @@ def job_core_seconds(
     return overhead + training + evaluating
 
 
+def rough_core_seconds(spec: JobSpec, from_step: int = 0) -> float:
+    """A guess at a job whose suite has no measured costs (a gymnasium task set, a plugin
+    suite): its student's training alone, priced at MiniGrid's measured training cost for the
+    same network (the MLP's where MiniGrid has none). It is only a size, so that `tscl run`
+    asks before hours of such jobs: the environment's own stepping and the evaluations are not
+    in it, and a small network on small observations trains faster than MiniGrid's."""
+    costs = step_costs("minigrid", spec.student.network) or step_costs("minigrid", "mlp")
+    assert costs is not None  # the model always has minigrid/mlp
+    remaining = max(0, spec.teacher_steps - from_step)
+    return remaining * _student_steps(spec) * costs.train_s_per_step
+
+
 @dataclass(frozen=True)
 class CostEstimate:
     core_hours: float  # of the jobs whose cost is known
     jobs: int
     unknown: int  # jobs with no measured costs (suite/network not in the model)
+    rough_core_hours: float = 0.0  # the unknown jobs' rough_core_seconds, in hours
 
     def describe(self) -> str:
-        text = f"{format_core_hours(self.core_hours)} core-hours"
-        if self.unknown:
-            text += f" (+ {self.unknown} jobs of unknown cost)"
-        return text
+        return (
+            format_core_hours(self.core_hours)
+            + " core-hours"
+            + unknown_cost_text(self.unknown, self.rough_core_hours)
+        )
+
+    @property
+    def needs_confirmation(self) -> bool:
+        """Whether `tscl run` asks first (rough guesses count: hours of a suite of one's own
+        must not start by surprise either)."""
+        return self.core_hours + self.rough_core_hours > CONFIRM_ABOVE_CORE_HOURS
+
+
+def unknown_cost_text(unknown: int, rough_core_hours: float) -> str:
+    """The words for jobs of unknown cost after a total ("" when there are none)."""
+    if not unknown:
+        return ""
+    return (
+        f" (+ {unknown} job{'s' if unknown != 1 else ''} of unknown cost; their training "
+        f"alone about {format_core_hours(rough_core_hours)} core-hours at MiniGrid's cost per "
+        "step)"
+    )
 
 
 def estimate(specs: Iterable[tuple[JobSpec, int]]) -> CostEstimate:
     """The total cost of (spec, steps already done) pairs."""
-    total, jobs, unknown = 0.0, 0, 0
+    total, rough, jobs, unknown = 0.0, 0.0, 0, 0
     for spec, done in specs:
         jobs += 1
         seconds = job_core_seconds(spec, done)
         if seconds is None:
             unknown += 1
+            rough += rough_core_seconds(spec, done)
         else:
             total += seconds
-    return CostEstimate(total / 3600, jobs, unknown)
+    return CostEstimate(total / 3600, jobs, unknown, rough / 3600)
 
 
 def format_core_hours(hours: float) -> str:
