@@ -78,3 +78,19 @@ def test_killing_the_driver_and_running_again_resumes_the_grid(tmp_path, local_r
         kill_session(run)
     assert again.returncode == 0, again.stderr
     assert all_rows(results) == expected
+
+
+def test_own_suites_on_ray_give_the_local_executors_rows(tmp_path):
+    """The gymnasium suite and a plugin suite (with a plugin teacher) under Ray: its workers
+    import the plugins through the driver's PYTHONPATH and compute the local executor's rows."""
+    from test_gymnasium_jobs import EXAMPLES, GRID
+
+    grid = tmp_path / "own.toml"
+    grid.write_text(GRID)
+    local = tscl("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "local"), "--jobs", "2",
+                 env=EXAMPLES)  # fmt: skip
+    assert local.returncode == 0, local.stderr
+    on_ray = tscl(*ray_args(grid, tmp_path / "ray"), env=EXAMPLES)
+    assert on_ray.returncode == 0, on_ray.stderr
+    assert "6 done, 0 failed" in on_ray.stderr
+    assert all_rows(tmp_path / "ray") == all_rows(tmp_path / "local")
