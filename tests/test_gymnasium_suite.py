@@ -8,6 +8,7 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
+from helpers import tscl
 
 from tscl.dsl import Document, expand
 from tscl.envs.suite import TaskDefinition, get_suite
@@ -155,3 +156,24 @@ def test_task_tables_belong_to_suites_that_take_them():
         expand(Document.parse('[experiment.e]\nteacher = "lp"\ntasks = [{ id = "Empty-5x5" }]'))
     with pytest.raises(DSLError, match="suite 'gymnasium' takes its tasks from the experiment"):
         expand(Document.parse('[experiment.e]\nsuite = "gymnasium"\nteacher = "lp"'))
+
+
+def test_tscl_tasks_lists_an_experiments_own_tasks_with_ids_limits_and_spaces(tmp_path):
+    grid = tmp_path / "mine.toml"
+    grid.write_text(
+        '[experiment.carts]\nsuite = "gymnasium"\nteacher = "lp"\nepisode_limit = 300\n'
+        'tasks = ["CartPole-v1", { id = "CartPole-v1", kwargs = { max_episode_steps = 60 }, '
+        'name = "CartPole-60" }]\n'
+    )
+    listed = tscl("tasks", "-x", "carts", "--experiments", str(grid))
+    assert listed.returncode == 0, listed.stderr
+    assert listed.stdout.splitlines() == [
+        "task\tmax_steps\tid\tkwargs",
+        "CartPole-v1\t300\tCartPole-v1\t{}",  # the job's episode_limit below the task's 500
+        'CartPole-60\t60\tCartPole-v1\t{"max_episode_steps": 60}',
+    ]
+    assert "2 tasks; observations 4 float32, 2 actions" in listed.stderr
+    both = tscl("tasks", "minigrid", "-x", "carts", "--experiments", str(grid))
+    assert both.returncode == 2 and "give a SUITE or --experiment, not both" in both.stderr
+    bare = tscl("tasks", "gymnasium")
+    assert bare.returncode == 2 and "tscl tasks --experiment NAME --experiments FILE" in bare.stderr

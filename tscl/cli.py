@@ -953,29 +953,99 @@ def prune(results: ResultsOpt = Path("results")) -> None:
 @app.command()
 def tasks(
     suite: Annotated[
-        str,
+        str | None,
         typer.Argument(
             metavar="SUITE",
-            help='minigrid, football, or a suite of your own ("package.module:Class").',
+            help='minigrid (the default), football, or a suite of your own ("package.module:Class").',
+            show_default=False,
         ),
-    ] = "minigrid",
+    ] = None,
+    experiment: Annotated[
+        str | None,
+        typer.Option(
+            "--experiment",
+            "-x",
+            metavar="NAME",
+            help="The tasks of this experiment's suite instead (a gymnasium suite's "
+            "tasks are an experiment's own), with their environment ids and arguments.",
+        ),
+    ] = None,
+    experiments: Annotated[
+        Path,
+        typer.Option(
+            "--experiments", metavar="FILE", help="The experiments file that declares --experiment."
+        ),
+    ] = Path("experiments.toml"),
+    scale: Annotated[
+        str | None,
+        typer.Option(
+            "--scale", "-s", metavar="NAME", help="The scale the experiment's jobs are read at."
+        ),
+    ] = None,
 ) -> None:
-    """List the tasks of a suite with their episode limits. The gymnasium suite's tasks are an
-    experiment's own (`tscl plan FILE` lists its jobs; docs/suites.md).
+    """List the tasks of a suite with their episode limits, and its observations and actions
+    (on stderr).
 
     \b
     Examples:
       tscl tasks
       tscl tasks football
       PYTHONPATH=examples tscl tasks corridor_suite:CorridorSuite
+      tscl tasks --experiment gymnasium-doorkey-sizes --experiments experiments.toml
     """
+    import numpy
+
     from tscl.envs import get_suite
 
     try:
-        found = get_suite(suite)
+        if experiment is not None:
+            if suite is not None:
+                raise UsageError("give a SUITE or --experiment, not both")
+            found, definitions = _experiment_suite(experiments, experiment, scale)
+        else:
+            found, definitions = get_suite(suite or "minigrid"), {}
     except ValueError as error:
+        if experiment is None and "takes its tasks from the experiment" in str(error):
+            error = ValueError(
+                f"suite {suite!r} takes its tasks from an experiment: tscl tasks --experiment "
+                "NAME --experiments FILE lists an experiment's"
+            )
         raise _fail(UsageError(str(error))) from None
-    print_table(["task", "max_steps"], [(t, found.max_steps(t)) for t in found.tasks], stdout)
+    except UsageError as error:
+        raise _fail(error) from None
+    rows = [(t, found.max_steps(t)) for t in found.tasks]
+    if definitions:
+        columns = ["task", "max_steps", "id", "kwargs"]
+        rows = [
+            (t, limit, definitions[t].env_id, json.dumps(definitions[t].kwargs_dict()))
+            for t, limit in rows
+        ]
+    else:
+        columns = ["task", "max_steps"]
+    with reader_may_stop():
+        print_table(columns, rows, stdout, whole=["task", "id"])
+    shape = "x".join(map(str, found.obs_shape))
+    dtype = numpy.dtype(getattr(found, "obs_dtype", numpy.uint8)).name
+    stderr.print(
+        f"{len(found.tasks)} tasks; observations {shape} {dtype}, {found.num_actions} actions",
+        highlight=False,
+    )
+
+
+def _experiment_suite(file: Path, name: str, scale: str | None) -> tuple:
+    """The suite of experiment `name`'s first job (one suite per experiment in practice) and
+    its task definitions by name ({} for a suite with tasks of its own)."""
+    from tscl.reports.experiment import experiment_jobs
+    from tscl.spec import resolve
+
+    jobs = experiment_jobs(_load(file, scale, None), name)
+    suites = sorted({j.spec.suite for j in jobs})
+    if len(suites) > 1:
+        raise UsageError(
+            f"--experiment {name!r} runs several suites ({', '.join(suites)}): name one"
+        )
+    spec = jobs[0].spec
+    return resolve(spec).suite, {d.name: d for d in spec.task_definitions}
 
 
 if __name__ == "__main__":
