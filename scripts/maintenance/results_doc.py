@@ -322,6 +322,12 @@ def learned_verdict(jobs, results: Path) -> list[str]:
         "4-sample batches with normalised advantages moves the policy by about one nat of KL per",
         "update, signal or not.",
         "",
+        "Where each finished seed's distribution goes, step by step (a row per task, darker =",
+        "more probable; docs/figures/ppo_teacher_sampling.png, from the `steps` table):",
+        "",
+        f"![The PPO teachers' task distributions](figures/{PPO_SAMPLING.name})",
+        "",
+        *ppo_choices(jobs, results),
         "What stays unexplained about the thesis's 4.44: under tscl every heuristic teacher scores",
         "far above the thesis's (version 2: LP 4.43, Thompson 4.33 best of three, against 2.71 and",
         "2.83), and the thesis's PPO teacher far below (2.59 against 4.44), while the thesis's own",
@@ -332,6 +338,103 @@ def learned_verdict(jobs, results: Path) -> list[str]:
         "",
     ]
     return lines
+
+
+PPO_SAMPLING = ROOT / "docs" / "figures" / "ppo_teacher_sampling.png"
+PPO_COLUMNS = ("CMDP", "Learned")  # the thesis's PPO teacher and the learned configuration
+
+
+def _column_jobs(jobs, results: Path, column: str) -> list:
+    """The finished thesis-scale jobs of teacher-zoo column `column`, by seed."""
+    from tscl.plan import matches
+
+    stored = {row[0] for row in connect(results).execute(
+        "SELECT job_id FROM jobs WHERE status = 'done'").fetchall()}  # fmt: skip
+    filters = dict(TABLES["teacher-zoo"].columns)[column]
+    found = [j for j in jobs if matches(j, filters) and j.job_id in stored]
+    return sorted(found, key=lambda j: j.spec.seed)
+
+
+_PPO_CHOICES = """
+SELECT count(*), avg(top), count(*) FILTER (WHERE top > 0.95), count(DISTINCT likeliest),
+       count(*) FILTER (WHERE changed)
+FROM (
+    SELECT *, likeliest <> lag(likeliest) OVER (ORDER BY step) AS changed
+    FROM (
+        SELECT step, teacher_max_probability AS top,
+               list_position(action_probabilities, list_max(action_probabilities)) AS likeliest
+        FROM steps WHERE job_id = $1
+    )
+)
+"""
+
+
+def ppo_choices(jobs, results: Path) -> list[str]:
+    """Per finished seed of the two PPO teachers: how concentrated and how changing its
+    distribution was (the numbers behind docs/figures/ppo_teacher_sampling.png)."""
+    db = connect(results)
+    lines = [
+        "| teacher | seed | mean largest probability | steps above 95% | tasks ever most likely "
+        "| changes of the most likely task |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for column in PPO_COLUMNS:
+        for job in _column_jobs(jobs, results, column):
+            steps, top, above, likeliest, changes = db.execute(
+                _PPO_CHOICES, [job.job_id]
+            ).fetchone()
+            lines.append(f"| {column} | {job.spec.seed} | {top:.2f} | {above:,} of {steps:,} "
+                         f"| {likeliest} | {changes:,} |")  # fmt: skip
+    return [*lines, ""] if len(lines) > 2 else []
+
+
+def ppo_sampling(results: Path) -> None:
+    """docs/figures/ppo_teacher_sampling.png: every finished seed of the thesis's PPO teacher
+    and of the learned teacher as a map of its task distribution over the CMDP steps (a row per
+    task, darker = more probable), so that a collapse onto one task shows where it starts."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from tscl.reports import queries
+    from tscl.spec import teacher_tasks
+
+    jobs = load_jobs(ROOT / "experiments.toml", "thesis")
+    chosen = {c: _column_jobs(jobs, results, c) for c in PPO_COLUMNS}
+    rows = max((len(v) for v in chosen.values()), default=0)
+    if not rows:
+        PPO_SAMPLING.unlink(missing_ok=True)
+        return
+    fig, axes = plt.subplots(
+        rows, 2, figsize=(13, 3.6 * rows + 0.6), squeeze=False, layout="constrained"
+    )
+    image = None
+    for col, column in enumerate(PPO_COLUMNS):
+        for row in range(rows):
+            ax = axes[row][col]
+            if row >= len(chosen[column]):
+                ax.set_axis_off()
+                continue
+            job = chosen[column][row]
+            found = queries.sampling(results, "thesis", [job.job_id])
+            probabilities = np.array([p for _, _, p, _ in found]).T  # tasks x steps
+            labels = teacher_tasks(job.spec)
+            image = ax.imshow(probabilities, aspect="auto", interpolation="nearest",
+                              cmap="Greys", vmin=0, vmax=1,
+                              extent=(-0.5, len(found) - 0.5, len(labels) - 0.5, -0.5))  # fmt: skip
+            ax.set_yticks(range(len(labels)), labels, fontsize="x-small")
+            ax.set_title(f"{column}: seed {job.spec.seed}, job {job.job_id}", fontsize="medium")
+            if row == rows - 1:
+                ax.set_xlabel("CMDP step")
+    if image is not None:
+        fig.colorbar(image, ax=axes, label="sampling probability", fraction=0.02, pad=0.01)
+    fig.suptitle("The PPO teachers' task distributions at the thesis's budget")
+    PPO_SAMPLING.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(PPO_SAMPLING, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    print(f"wrote {PPO_SAMPLING}")
 
 
 NONE_CURVES = ROOT / "docs" / "figures" / "none_far_from_thesis.png"
@@ -608,6 +711,7 @@ def main() -> None:
     atomic_write_bytes(args.out, page(args.results.resolve()).encode())
     profiles(args.results.resolve())
     none_curves(args.results.resolve())
+    ppo_sampling(args.results.resolve())
     print(f"wrote {args.out}")
 
 
