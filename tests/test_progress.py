@@ -22,19 +22,50 @@ def clock(monkeypatch):
     return now
 
 
+def _pace(elapsed: float, advanced: float, workers: int = 1) -> float:
+    """The ETA's documented pace: this run's, shrunk toward the model's by its prior."""
+    prior = progress.PRIOR_CORE_SECONDS
+    return (elapsed + prior / workers) / (advanced + prior)
+
+
 def test_a_resumed_jobs_earlier_steps_are_no_progress_of_this_run(clock):
-    """A job resumed from a checkpoint at step 5 whose first step here takes 10 s: the pace is
-    10 s a step, not 10 s for the six steps it stands at (the ETA of the issue: 16 s, then 15
-    minutes)."""
+    """A job resumed from a checkpoint at step 5 whose first step here takes 10 s: its pace is
+    one step's modelled cost in 10 s, not six steps' (the ETA of the issue: 16 s, then 15
+    minutes); and as more steps run at that pace, the ETA comes to it."""
     job = expand(Document.parse(GRID), None)[0]
     counts = progress._Counts([job], {job.job_id: 0})
+    cost = progress.job_core_seconds
     clock[0] = 10.0
     counts.update(job.job_id, 6)
+    per_step, remaining = cost(job.spec, 5) - cost(job.spec, 6), cost(job.spec, 6)
     eta = counts.eta_seconds()
-    per_step = progress.job_core_seconds(job.spec, 5) - progress.job_core_seconds(job.spec, 6)
-    remaining = progress.job_core_seconds(job.spec, 6)
-    assert eta == pytest.approx(remaining * 10.0 / per_step)
-    assert eta > 300  # 34 steps left at about 10 s each, where counting 6 gave about a minute
+    assert eta == pytest.approx(remaining * _pace(10.0, per_step))
+    counting_six = remaining * _pace(10.0, cost(job.spec, 0) - cost(job.spec, 6))
+    assert eta > counting_six * 1.15
+    clock[0] = 300.0  # 30 steps at 10 s each: 10 s a step, about 5 times the model's
+    counts.update(job.job_id, 35)
+    assert counts.eta_seconds() == pytest.approx(
+        cost(job.spec, 35) * _pace(300.0, cost(job.spec, 5) - cost(job.spec, 35))
+    )
+    assert counts.eta_seconds() > 5 * 5.0  # 5 steps left at about 10 s: not the model's 2 s
+
+
+def test_the_workers_start_does_not_make_a_short_run_read_as_a_long_one(clock):
+    """make demo's run: 69 small jobs on 2 workers; the first finishes after 8 s, most of it the
+    workers' start. Its ETA stays within a few times the model's, where the run's pace alone
+    (8 s for one job's 2.3 modelled seconds) read 12m43s for a run of 39 s."""
+    jobs = expand(Document.parse('[experiment.a]\nteacher = "none"\nseed = [1, 2, 3]\n'
+                                 'task = ["Empty-5x5", "Empty-6x6"]\nteacher_steps = 2\n'
+                                 "student_steps = 128\neval_episodes = 1\n"), None)  # fmt: skip
+    counts = progress._Counts(jobs, {}, workers=2)
+    model = counts.remaining_cost() / 2
+    clock[0] = 8.0
+    counts.update(jobs[0].job_id, 1)
+    counts.update(jobs[0].job_id, 2)
+    counts.finish(jobs[0].job_id, "done")
+    assert counts.eta_seconds() < 3 * model
+    advanced = counts.advanced_cost()
+    assert counts.remaining_cost() * 8.0 / advanced > 3 * model  # the unshrunk pace's reading
 
 
 def test_a_finished_job_is_named_by_what_it_uses():

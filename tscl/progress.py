@@ -3,8 +3,9 @@
 Both count CMDP steps across all jobs and jobs by outcome (done, running, failed). The ETA is
 the cost model's remaining core-seconds (tscl/cost.py) scaled by this run's own pace: the wall
 time so far over the modelled cost of the steps this process ran (a resumed job's steps from
-before its checkpoint are no progress of this run; before the first step, the modelled cost
-shared by the workers). Where no job left has a modelled cost (a suite of one's own), the
+before its checkpoint are no progress of this run), shrunk toward the model's own pace by
+PRIOR_CORE_SECONDS of modelled work (before the first step, the modelled cost shared by the
+workers). Where no job left has a modelled cost (a suite of one's own), the
 pace of the CMDP steps this process ran.
 """
 
@@ -27,6 +28,10 @@ from rich.progress import (
 
 from tscl.cost import job_core_seconds
 from tscl.spec import LABEL_KEYS, PlannedJob, differing_keys
+
+# How much modelled work the ETA's pace trusts the cost model for before this run's own pace
+# takes over (tscl/cost.py's core-seconds): a minute of a thesis job's CMDP steps.
+PRIOR_CORE_SECONDS = 60.0
 
 
 class Reporter(Protocol):
@@ -117,12 +122,17 @@ class _Counts:
 
     def eta_seconds(self) -> float | None:
         remaining = self.remaining_cost()
-        advanced = self.advanced_cost()
-        if advanced > 0:
-            return remaining * (time.monotonic() - self.start) / advanced
-        if remaining:
-            return remaining / self.workers
-        return self._eta_from_steps()
+        if not remaining:
+            return self._eta_from_steps()
+        # wall seconds per modelled core-second: this run's, shrunk toward the model's own
+        # (1 / workers) by PRIOR_CORE_SECONDS of modelled work, so that the first steps, which
+        # also pay the workers' start (a few seconds each), do not make a one-minute run read
+        # as a quarter of an hour
+        elapsed = time.monotonic() - self.start
+        pace = (elapsed + PRIOR_CORE_SECONDS / self.workers) / (
+            self.advanced_cost() + PRIOR_CORE_SECONDS
+        )
+        return remaining * pace
 
     def _eta_from_steps(self) -> float | None:
         """Without a cost model for any job left (a suite of one's own): the pace of the CMDP
@@ -133,7 +143,9 @@ class _Counts:
             for job_id, job in self.jobs.items()
             if self.outcomes.get(job_id) not in ("done", "failed")
         )
-        if advanced <= 0 or left <= 0:
+        if left <= 0:
+            return 0.0  # nothing left to run
+        if advanced <= 0:
             return None
         return left * (time.monotonic() - self.start) / advanced
 
