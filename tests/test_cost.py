@@ -45,7 +45,7 @@ def test_an_unmeasured_network_has_unknown_cost_and_is_counted_apart(made_up_cos
     assert total.core_hours == pytest.approx(cost.job_core_seconds(known) / 3600)
     # priced roughly as its training alone at MiniGrid's MLP cost (MiniGrid has no cnn here)
     assert total.rough_core_hours == pytest.approx(10_240 * 1e-4 / 3600)
-    assert "(+ 1 job of unknown cost; their training alone about" in total.describe()
+    assert "(+ 1 job of unknown cost: under 0.01 core-hours of training" in total.describe()
 
 
 def test_hours_of_jobs_of_unknown_cost_need_confirmation_too(made_up_costs):

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import pty
+import re
 import signal
 import sys
 import threading
@@ -178,16 +179,19 @@ def test_an_expensive_run_off_a_terminal_is_refused_with_its_estimate(tmp_path):
 
 def test_hours_of_a_suite_without_a_cost_model_are_refused_off_a_terminal_too(tmp_path):
     results = tmp_path / "results"
-    # twenty gymnasium jobs at the thesis's budget: the cost model has no gymnasium costs, their
-    # training alone at MiniGrid's cost per step is about 3.4 core-hours
+    # forty gymnasium jobs at the thesis's budget: the cost model has no gymnasium costs; their
+    # training alone at MiniGrid's cost per step is several core-hours (6.8 with the shipped
+    # model: the test holds while the model's training cost stays above a third of that)
     grid = tmp_path / "own.toml"
     grid.write_text(
         '[experiment.a]\nsuite = "gymnasium"\ntasks = ["CartPole-v1"]\nteacher = "uniform"\n'
-        f"seed = {list(range(1, 21))}\n"
+        f"seed = {list(range(1, 41))}\n"
     )
     refused = tscl("run", str(grid), "-r", str(results))
     assert refused.returncode == 2, refused.stderr
-    assert "20 jobs of unknown cost; their training alone about" in refused.stderr
+    assert re.search(
+        r"40 jobs of unknown cost: about [\d.]+ core-hours of training", refused.stderr
+    )
     assert "add --yes" in refused.stderr and not results.exists()
 
 

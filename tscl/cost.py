@@ -136,10 +136,12 @@ def unknown_cost_text(unknown: int, rough_core_hours: float) -> str:
     """The words for jobs of unknown cost after a total ("" when there are none)."""
     if not unknown:
         return ""
+    size = (
+        "under 0.01" if rough_core_hours < 0.01 else f"about {format_core_hours(rough_core_hours)}"
+    )
     return (
-        f" (+ {unknown} job{'s' if unknown != 1 else ''} of unknown cost; their training "
-        f"alone about {format_core_hours(rough_core_hours)} core-hours at MiniGrid's cost per "
-        "step)"
+        f" (+ {unknown} job{'s' if unknown != 1 else ''} of unknown cost: {size} core-hours of "
+        "training at MiniGrid's cost per step)"
     )
 
 
