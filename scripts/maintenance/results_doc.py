@@ -372,19 +372,35 @@ FROM (
 def ppo_choices(jobs, results: Path) -> list[str]:
     """Per finished seed of the two PPO teachers: how concentrated and how changing its
     distribution was (the numbers behind docs/figures/ppo_teacher_sampling.png)."""
+    import numpy as np
+
+    from tscl.collapse import longest_run
+    from tscl.spec import teacher_tasks
+
     db = connect(results)
     lines = [
-        "| teacher | seed | mean largest probability | steps above 95% | tasks ever most likely "
-        "| changes of the most likely task |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| teacher | seed | mean largest probability | steps above 95% | longest run above 95% "
+        "on one task | tasks ever most likely | changes of the most likely task |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
     ]
     for column in PPO_COLUMNS:
         for job in _column_jobs(jobs, results, column):
-            steps, top, above, likeliest, changes = db.execute(
-                _PPO_CHOICES, [job.job_id]
-            ).fetchone()
+            found = db.execute(_PPO_CHOICES, [job.job_id]).fetchone()
+            steps, top, above, likeliest, changes = found
+            rows = db.execute(
+                "SELECT step, action_probabilities FROM steps WHERE job_id = $1 ORDER BY step",
+                [job.job_id],
+            ).fetchall()
+            run = longest_run(
+                np.array([r[0] for r in rows]),
+                np.array([r[1] for r in rows], dtype=float),
+                teacher_tasks(job.spec),
+            )
+            longest = (
+                "none" if run is None else f"{run.steps:,} ({run.task}, from step {run.first_step})"
+            )
             lines.append(f"| {column} | {job.spec.seed} | {top:.2f} | {above:,} of {steps:,} "
-                         f"| {likeliest} | {changes:,} |")  # fmt: skip
+                         f"| {longest} | {likeliest} | {changes:,} |")  # fmt: skip
     return [*lines, ""] if len(lines) > 2 else []
 
 
