@@ -1033,8 +1033,8 @@ def tasks(
 
 
 def _experiment_suite(file: Path, name: str, scale: str | None) -> tuple:
-    """The suite of experiment `name`'s first job (one suite per experiment in practice) and
-    its task definitions by name ({} for a suite with tasks of its own)."""
+    """The suite of experiment `name`'s jobs (a UsageError if they run several) and its task
+    definitions by name ({} for a suite with tasks of its own)."""
     from tscl.reports.experiment import experiment_jobs
     from tscl.spec import resolve
 
