@@ -85,6 +85,22 @@ def test_docs_results_is_what_the_script_makes_of_the_published_store():
     assert (ROOT / "docs" / "results.md").read_text() == module.page(PUBLISHED.resolve())
 
 
+def test_every_figure_the_page_shows_is_committed_and_the_ppo_map_is_drawn(tmp_path):
+    import importlib.util
+    import re
+
+    shown = re.findall(r"\]\(figures/([^)]+)\)", (ROOT / "docs" / "results.md").read_text())
+    assert shown and all((ROOT / "docs" / "figures" / name).is_file() for name in shown), shown
+    spec = importlib.util.spec_from_file_location(
+        "results_doc", ROOT / "scripts" / "maintenance" / "results_doc.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.PPO_SAMPLING = tmp_path / "ppo.png"
+    module.ppo_sampling(PUBLISHED.resolve())
+    assert module.PPO_SAMPLING.stat().st_size > 10_000
+
+
 def _tscl(*args):
     command = [str(Path(sys.executable).parent / "tscl"), *args]
     return subprocess.run(command, cwd=ROOT, capture_output=True, text=True, check=True)
