@@ -1024,10 +1024,16 @@ def tasks(
         columns = ["task", "max_steps"]
     with reader_may_stop():
         print_table(columns, rows, stdout, whole=["task", "id"])
-    shape = "x".join(map(str, found.obs_shape))
     dtype = numpy.dtype(getattr(found, "obs_dtype", numpy.uint8)).name
+    frame = getattr(found, "frame_shape", None)
+    if frame:  # an image followed by a vector (football's frames and previous action)
+        observed = (
+            f"{'x'.join(map(str, frame))} {dtype} frames and {found.extra_inputs} more inputs"
+        )
+    else:
+        observed = f"{'x'.join(map(str, found.obs_shape))} {dtype}"
     stderr.print(
-        f"{len(found.tasks)} tasks; observations {shape} {dtype}, {found.num_actions} actions",
+        f"{len(found.tasks)} tasks; observations {observed}, {found.num_actions} actions",
         highlight=False,
     )
 
