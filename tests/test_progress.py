@@ -87,3 +87,28 @@ def test_jobs_without_a_cost_model_get_the_pace_of_their_steps(clock):
     clock[0] = 20.0
     counts.update(job.job_id, 5)  # resumed at step 4: one step in 20 s
     assert counts.eta_seconds() == pytest.approx(35 * 20.0)
+
+
+@pytest.mark.parametrize("width", [80, 120])
+def test_the_live_display_shows_every_number_whole_at_80_columns_and_up(width):
+    """At 80 columns the bar cut the step count and the elapsed time ("620/…", "0:00:…"); a
+    narrow terminal now gets the numbers without the bar."""
+    import io
+
+    from rich.console import Console
+
+    def terminal() -> Console:
+        return Console(width=width, force_terminal=True, color_system=None, record=True,
+                       file=io.StringIO())  # fmt: skip
+
+    jobs = expand(Document.parse(GRID), None)
+    reporter = progress.RichReporter(jobs, {}, terminal())
+    summary = "jobs 1131/2840 done, 16 running, 10 failed"  # a large grid's longest words
+    reporter.display.update(reporter.task, description=summary, completed=6200, total=13800)
+    screen = terminal()  # one frame of the display, as the live one draws it
+    screen.print(reporter.display.make_tasks_table(reporter.display.tasks))
+    reporter.close()
+    line = screen.export_text().rstrip("\n")
+    assert "…" not in line and len(line) <= width
+    assert line.startswith(summary) and "6200/13800" in line and "0:00:0" in line
+    assert ("━" in line) == (width >= progress.WIDE_TERMINAL)

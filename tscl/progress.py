@@ -20,7 +20,6 @@ from typing import Protocol
 from rich.console import Console
 from rich.progress import (
     BarColumn,
-    MofNCompleteColumn,
     Progress,
     TextColumn,
     TimeElapsedColumn,
@@ -32,6 +31,10 @@ from tscl.spec import LABEL_KEYS, PlannedJob, differing_keys
 # How much modelled work the ETA's pace trusts the cost model for before this run's own pace
 # takes over (tscl/cost.py's core-seconds): a minute of a thesis job's CMDP steps.
 PRIOR_CORE_SECONDS = 60.0
+
+# The terminal width from which the live display draws a bar (below, the numbers alone fit 80
+# columns for grids of thousands of jobs).
+WIDE_TERMINAL = 100
 
 
 class Reporter(Protocol):
@@ -160,11 +163,13 @@ class RichReporter:
         results: Path | None = None,
     ):
         self.counts = _Counts(jobs, steps_done, workers, results)
+        # On a narrow terminal the bar goes: with it, an 80-column line cut the step count and
+        # the elapsed time short ("620/…", "0:00:…"); the numbers say everything it says.
+        wide = console.width >= WIDE_TERMINAL
         self.display = Progress(
             TextColumn("{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("CMDP steps"),
+            *([BarColumn(bar_width=None)] if wide else []),
+            TextColumn("{task.completed}/{task.total} " + ("CMDP steps" if wide else "steps")),
             TimeElapsedColumn(),
             TextColumn("ETA {task.fields[eta]}"),
             console=console,
