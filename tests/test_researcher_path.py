@@ -96,3 +96,27 @@ def test_a_terminal_breaks_a_list_of_experiments_after_commas_not_inside_names()
     pipe = io.StringIO()
     print_table(columns, row, Console(file=pipe, width=80), whole=["job"], lists=["experiment"])
     assert pipe.getvalue().splitlines()[1].split("\t")[1] == names  # a pipe gets it as it is
+
+
+def test_a_query_table_on_a_terminal_keeps_ids_and_names_whole():
+    """`tscl query ... --format table` at 80 columns broke a job's experiments inside
+    first-result ("first-" / "result"); ids and comma lists are now told apart from the rows."""
+    import io
+
+    from rich.console import Console
+
+    from tscl import cli
+    from tscl.terminal import print_table
+
+    columns = ["job_id", "experiments", "teacher", "task"]
+    cells = [["0d69a17bd7dc0bfa", "gridworld-baselines,gridworld-best,first-result,teacher-zoo",
+              "uniform", "Empty-5x5"], ["21495ea4deb8b037", "gridworld-none", "none", "Empty-5x5"]]  # fmt: skip
+    assert cli._id_columns(columns) == ["job_id"]
+    assert cli._list_columns(columns, cells) == ["experiments"]
+    assert cli._list_columns(["note"], [["a, b"]]) == []  # prose with commas stays as it is
+    screen = io.StringIO()
+    console = Console(file=screen, width=80, force_terminal=True, color_system=None)
+    print_table(columns, cells, console, whole=cli._id_columns(columns),
+                lists=cli._list_columns(columns, cells))  # fmt: skip
+    words = screen.getvalue().replace(",", " ").split()
+    assert {"first-result", "0d69a17bd7dc0bfa", "gridworld-baselines"} <= set(words)

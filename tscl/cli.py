@@ -592,11 +592,27 @@ def query(
             elif format == TableFormat.json:
                 query_output.write_json(columns, rows, sys.stdout)
             else:
-                print_table(columns, ([_cell(v) for v in row] for row in rows), stdout)
+                cells = [[_cell(v) for v in row] for row in rows]
+                print_table(columns, cells, stdout, whole=_id_columns(columns),
+                            lists=_list_columns(columns, cells))  # fmt: skip
     except duckdb.Error as error:
         raise _fail(UsageError(f"query failed: {error}")) from None
     except UsageError as error:
         raise _fail(error) from None
+
+
+def _id_columns(columns: list[str]) -> list[str]:
+    """A query's id columns (job_id, ...): never broken on a terminal, so they can be copied."""
+    return [c for c in columns if c == "id" or c.endswith("_id")]
+
+
+def _list_columns(columns: list[str], cells: list[list[str]]) -> list[str]:
+    """A query's columns of comma-separated names (the jobs' `experiments`): a terminal breaks
+    them after a comma, not inside a name such as first-result."""
+    return [
+        name for i, name in enumerate(columns)
+        if any("," in row[i] for row in cells) and not any(", " in row[i] for row in cells)
+    ]  # fmt: skip
 
 
 def _cell(value: object) -> str:
