@@ -126,7 +126,7 @@ def test_help_keeps_brackets_shows_real_defaults_and_teaches_with_examples():
     assert "[scale.NAME]" in run_help and "'tscl[ray]'" in run_help  # not eaten as markup
     assert "[default: (the number of cores)" in " ".join(run_help.split())
     assert "--scale NAME" in run_help and "--only KEY=VALUE" in run_help
-    for command in ("run", "plan", "query", "report", "tasks"):
+    for command in ("run", "plan", "query", "report", "tasks", "prune"):
         text = tscl(command, "--help").stdout
         assert "Examples:" in text, command
         assert "<bool>" not in text and "<list[str]>" not in text, command
