@@ -70,6 +70,12 @@ OnlyOpt = Annotated[
 ResultsOpt = Annotated[
     Path, typer.Option("--results", "-r", metavar="FOLDER", help="The results folder.")
 ]
+ExperimentsFileOpt = Annotated[
+    Path,
+    typer.Option(
+        "--experiments", metavar="FILE", help="The experiments file that declares the jobs."
+    ),
+]
 
 
 class TableFormat(StrEnum):
@@ -710,12 +716,7 @@ def report(
             "--explain", help="List the jobs, seeds and rows behind every cell (on stderr)."
         ),
     ] = False,
-    experiments: Annotated[
-        Path,
-        typer.Option(
-            "--experiments", metavar="FILE", help="The experiments file that declares the jobs."
-        ),
-    ] = Path("experiments.toml"),
+    experiments: ExperimentsFileOpt = Path("experiments.toml"),
     compare: Annotated[
         str | None,
         typer.Option(
@@ -986,12 +987,7 @@ def tasks(
             "tasks are an experiment's own), with their environment ids and arguments.",
         ),
     ] = None,
-    experiments: Annotated[
-        Path,
-        typer.Option(
-            "--experiments", metavar="FILE", help="The experiments file that declares --experiment."
-        ),
-    ] = Path("experiments.toml"),
+    experiments: ExperimentsFileOpt = Path("experiments.toml"),
     scale: Annotated[
         str | None,
         typer.Option(
