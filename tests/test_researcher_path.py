@@ -120,3 +120,20 @@ def test_a_query_table_on_a_terminal_keeps_ids_and_names_whole():
                 lists=cli._list_columns(columns, cells))  # fmt: skip
     words = screen.getvalue().replace(",", " ").split()
     assert {"first-result", "0d69a17bd7dc0bfa", "gridworld-baselines"} <= set(words)
+
+
+def test_an_experiments_column_headers_name_only_what_tells_the_columns_apart():
+    """The teacher zoo's ten columns vary teacher, observation, reward and four PPO-teacher
+    settings; only the two PPO columns need more than their teacher to be told apart (every
+    header named all seven keys, hundreds of characters)."""
+    from tscl.dsl import load_jobs
+    from tscl.reports.experiment import experiment_table
+
+    jobs = load_jobs(Path(__file__).parent.parent / "experiments.toml", "smoke")
+    headers = [header for header, _ in experiment_table(jobs, "teacher-zoo").columns]
+    assert headers == [
+        "teacher=uniform", "teacher=lp", "teacher=thompson", "teacher=window",
+        "teacher=ppo, observation=ptr", "teacher=plr", "teacher=exp3", "teacher=exp3s",
+        "teacher=learnability", "teacher=ppo, observation=lp",
+    ]  # fmt: skip
+    assert len(set(headers)) == len(headers)

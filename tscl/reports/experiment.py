@@ -54,9 +54,24 @@ def _columns(jobs: Sequence[PlannedJob], keys: Sequence[str]) -> list[tuple[str,
         if len(keys) == 1:
             header = str(next(iter(filters.values())))
         else:
-            header = ", ".join(f"{k}={v}" for k, v in filters.items())
+            shown = _telling_keys(filters, list(combos.values()), keys)
+            header = ", ".join(f"{k}={filters[k]}" for k in shown)
         columns.append((header or "all", filters))
     return columns
+
+
+def _telling_keys(filters: dict, every: list[dict], keys: Sequence[str]) -> list[str]:
+    """The keys a column's header names: the first varying key, then each later one only where
+    it tells this column from the others that agree with it so far. The teacher zoo's uniform
+    column is "teacher=uniform", not also the PPO teacher's learning rate, discount and
+    network that vary only between the two PPO columns; headers stay unique (columns that agree
+    on every key named are the same column)."""
+    shown = list(keys[:1])
+    for key in keys[1:]:
+        peers = [f for f in every if all(repr(f[k]) == repr(filters[k]) for k in shown)]
+        if len({repr(f[key]) for f in peers}) > 1:
+            shown.append(key)
+    return shown
 
 
 def experiment_table(jobs: Sequence[PlannedJob], name: str) -> TableSpec:
