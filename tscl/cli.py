@@ -1008,20 +1008,21 @@ def tasks(
     import numpy
 
     from tscl.envs import get_suite
+    from tscl.envs.suite import takes_tasks_from_experiment
 
     try:
         if experiment is not None:
             if suite is not None:
                 raise UsageError("give a SUITE or --experiment, not both")
             found, definitions = _experiment_suite(experiments, experiment, scale)
-        else:
-            found, definitions = get_suite(suite or "minigrid"), {}
-    except ValueError as error:
-        if experiment is None and "takes its tasks from the experiment" in str(error):
-            error = ValueError(
+        elif takes_tasks_from_experiment(suite or "minigrid"):
+            raise UsageError(
                 f"suite {suite!r} takes its tasks from an experiment: tscl tasks --experiment "
                 "NAME --experiments FILE lists an experiment's"
             )
+        else:
+            found, definitions = get_suite(suite or "minigrid"), {}
+    except ValueError as error:
         raise _fail(UsageError(str(error))) from None
     except UsageError as error:
         raise _fail(error) from None
@@ -1036,12 +1037,10 @@ def tasks(
         columns = ["task", "max_steps"]
     with reader_may_stop():
         print_table(columns, rows, stdout, whole=["task", "id"])
-    dtype = numpy.dtype(getattr(found, "obs_dtype", numpy.uint8)).name
-    frame = getattr(found, "frame_shape", None)
-    if frame:  # an image followed by a vector (football's frames and previous action)
-        observed = (
-            f"{'x'.join(map(str, frame))} {dtype} frames and {found.extra_inputs} more inputs"
-        )
+    dtype = numpy.dtype(found.obs_dtype).name  # get_suite completes a plugin's defaults
+    if found.frame_shape:  # an image followed by a vector (football's frames, previous action)
+        shape = "x".join(map(str, found.frame_shape))
+        observed = f"{shape} {dtype} frames and {found.extra_inputs} more inputs"
     else:
         observed = f"{'x'.join(map(str, found.obs_shape))} {dtype}"
     stderr.print(

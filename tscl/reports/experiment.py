@@ -49,13 +49,13 @@ def _columns(jobs: Sequence[PlannedJob], keys: Sequence[str]) -> list[tuple[str,
     for job in jobs:
         flat = job.spec.flat()
         combos.setdefault(tuple(repr(flat.get(k)) for k in keys), {k: flat.get(k) for k in keys})
+    every = list(combos.values())
     columns = []
-    for filters in combos.values():
+    for filters in every:
         if len(keys) == 1:
             header = str(next(iter(filters.values())))
         else:
-            shown = _telling_keys(filters, list(combos.values()), keys)
-            header = ", ".join(f"{k}={filters[k]}" for k in shown)
+            header = ", ".join(f"{k}={filters[k]}" for k in _telling_keys(filters, every, keys))
         columns.append((header or "all", filters))
     return columns
 
