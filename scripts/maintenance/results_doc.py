@@ -355,26 +355,13 @@ def _column_jobs(jobs, results: Path, column: str) -> list:
     return sorted(found, key=lambda j: j.spec.seed)
 
 
-_PPO_CHOICES = """
-SELECT count(*), avg(top), count(*) FILTER (WHERE top > 0.95), count(DISTINCT likeliest),
-       count(*) FILTER (WHERE changed)
-FROM (
-    SELECT *, likeliest <> lag(likeliest) OVER (ORDER BY step) AS changed
-    FROM (
-        SELECT step, teacher_max_probability AS top,
-               list_position(action_probabilities, list_max(action_probabilities)) AS likeliest
-        FROM steps WHERE job_id = $1
-    )
-)
-"""
-
-
 def ppo_choices(jobs, results: Path) -> list[str]:
     """Per finished seed of the two PPO teachers: how concentrated and how changing its
-    distribution was (the numbers behind docs/figures/ppo_teacher_sampling.png)."""
+    distribution was (the numbers behind docs/figures/ppo_teacher_sampling.png), from its
+    steps' distributions."""
     import numpy as np
 
-    from tscl.collapse import longest_run
+    from tscl.collapse import COLLAPSE_PROBABILITY, longest_run
     from tscl.spec import teacher_tasks
 
     db = connect(results)
@@ -385,22 +372,21 @@ def ppo_choices(jobs, results: Path) -> list[str]:
     ]
     for column in PPO_COLUMNS:
         for job in _column_jobs(jobs, results, column):
-            found = db.execute(_PPO_CHOICES, [job.job_id]).fetchone()
-            steps, top, above, likeliest, changes = found
             rows = db.execute(
                 "SELECT step, action_probabilities FROM steps WHERE job_id = $1 ORDER BY step",
                 [job.job_id],
             ).fetchall()
-            run = longest_run(
-                np.array([r[0] for r in rows]),
-                np.array([r[1] for r in rows], dtype=float),
-                teacher_tasks(job.spec),
-            )
+            steps = np.array([r[0] for r in rows])
+            probabilities = np.array([r[1] for r in rows], dtype=float)
+            top, likeliest = probabilities.max(axis=1), probabilities.argmax(axis=1)
+            above = int((top > COLLAPSE_PROBABILITY).sum())
+            changes = int((likeliest[1:] != likeliest[:-1]).sum())
+            run = longest_run(steps, probabilities, teacher_tasks(job.spec))
             longest = (
                 "none" if run is None else f"{run.steps:,} ({run.task}, from step {run.first_step})"
             )
-            lines.append(f"| {column} | {job.spec.seed} | {top:.2f} | {above:,} of {steps:,} "
-                         f"| {longest} | {likeliest} | {changes:,} |")  # fmt: skip
+            lines.append(f"| {column} | {job.spec.seed} | {top.mean():.2f} | {above:,} of "
+                         f"{len(steps):,} | {longest} | {len(set(likeliest))} | {changes:,} |")  # fmt: skip
     return [*lines, ""] if len(lines) > 2 else []
 
 
