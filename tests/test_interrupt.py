@@ -138,6 +138,56 @@ def test_sigterm_exits_143_and_ends_the_workers(tmp_path):
     ), log
 
 
+# Loaded through PYTHONPATH into every process of a run: logs each named semaphore that
+# multiprocessing registers with its resource tracker, and each it unregisters, with the pid.
+_SEMAPHORE_LOG = """
+import os
+from multiprocessing import resource_tracker
+
+def _logged(call, kind):
+    def logged(name, rtype):
+        with open(os.environ["TSCL_TEST_SEMAPHORES"], "a") as log:
+            log.write(f"{os.getpid()} {kind} {name}\\n")
+        return call(name, rtype)
+    return logged
+
+resource_tracker.register = _logged(resource_tracker.register, "register")
+resource_tracker.unregister = _logged(resource_tracker.unregister, "unregister")
+"""
+
+
+@pytest.mark.slow
+def test_ctrl_c_leaves_no_named_semaphore_registered(tmp_path):
+    """The `tscl run` process makes no named semaphore at all (its job queue once had three,
+    and after a Ctrl-C its feeder thread could be stopped by the interpreter's exit between
+    unlinking one and unregistering it: "1 leaked semaphore", "No such file or directory");
+    every semaphore a worker makes (its evaluation pool's) is released before it exits."""
+    (tmp_path / "hooks").mkdir()
+    (tmp_path / "hooks" / "sitecustomize.py").write_text(_SEMAPHORE_LOG)
+    semaphores = tmp_path / "semaphores.log"
+    env = {"PYTHONPATH": os.pathsep.join([str(tmp_path / "hooks"), os.environ.get("PYTHONPATH", "")]),
+           "TSCL_TEST_SEMAPHORES": str(semaphores)}  # fmt: skip
+    grid = write_grid(tmp_path, steps=400)
+    run = tscl_background("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r"),
+                          "--jobs", "1", log=tmp_path / "run.log", env=env)  # fmt: skip
+    try:
+        _wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
+        os.killpg(run.pid, signal.SIGINT)
+        code = run.wait(timeout=20)
+        _wait_for(lambda: not session_processes(run.pid), 5, "the workers to exit")
+    finally:
+        kill_session(run)
+    log = (tmp_path / "run.log").read_text()
+    assert code == 130 and "leaked semaphore" not in log, log
+    events = [line.split() for line in semaphores.read_text().splitlines()]
+    assert not [e for e in events if int(e[0]) == run.pid], events
+    registered = {name for _, kind, name in events if kind == "register"}
+    unregistered = {name for _, kind, name in events if kind == "unregister"}
+    if (os.cpu_count() or 1) >= 2:  # the job evaluates on a pool of 2 processes
+        assert registered, "the hook saw no semaphore: it did not load"
+    assert registered == unregistered, events
+
+
 @pytest.mark.slow
 @pytest.mark.skipif(sys.platform != "linux", reason="pty semantics")
 def test_ctrl_c_on_a_terminal_restores_the_cursor(tmp_path):

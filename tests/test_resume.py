@@ -150,8 +150,8 @@ def test_a_killed_worker_fails_only_its_job_and_the_rerun_resumes_it(tmp_path, r
 
 
 def test_a_worker_lost_before_it_starts_its_job_fails_the_job_not_the_run(tmp_path, reference):
-    """The worker dies after taking the job from the queue and before saying so: no job is
-    recorded as its own, so the executor finds the job lost once the other workers are done."""
+    """The worker dies after receiving the job and before saying it started it: the executor,
+    which knows the job it handed that worker, records the job lost and goes on."""
     grid, expected, states, ppo = reference
     results = tmp_path / "results"
     args = ("run", str(grid), "--scale", "tiny", "-r", str(results), "--jobs", "2")

@@ -4,7 +4,7 @@ The crash tests kill a job at a chosen place instead of sleeping and hoping: the
 local executor call `fault_point` where a real crash would hurt most, and it kills the process
 when `TSCL_FAULT` names that place. Its value is space-separated key=value pairs:
 
-    at=parts        where: `taken` (a worker took the job from the queue, before it says so),
+    at=parts        where: `taken` (a worker received the job, before it says so),
                     `parts` (a CMDP step's rows are written, its checkpoint is not) or
                     `checkpoint` (the checkpoint is saved, the job row not updated)
     step=3          for `parts` and `checkpoint`: the CMDP step (0-based); any step if left out

@@ -1,10 +1,14 @@
 """The local executor: N worker processes on this machine, one torch thread each.
 
-Workers are long-lived (torch is imported once per worker, not once per job) and take jobs from
-a queue. Each reports back on a pipe of its own, written synchronously: a worker killed at any
-moment loses none of the events it sent before and cannot leave a lock of a shared queue held
-(a `multiprocessing.Queue` writes from a feeder thread, so a SIGKILL right after "job done"
-could drop that event or deadlock the other workers). A job's failure is recorded by the job
+Workers are long-lived (torch is imported once per worker, not once per job). The `tscl run`
+process hands each worker its next job over a pipe of its own when the worker has finished the
+last one, and each worker reports back on a second pipe, both written synchronously: a worker
+killed at any moment loses none of the events it sent before, and the run always knows which
+job each worker holds. No `multiprocessing.Queue` is involved: a queue writes from a feeder
+thread, so a SIGKILL right after "job done" could drop that event or deadlock the other workers
+on the queue's lock, and at the exit after a Ctrl-C the feeder thread could still be releasing
+the queue's named semaphores when the interpreter stopped it, which left the resource tracker
+warning of a "leaked semaphore" it could no longer find. A job's failure is recorded by the job
 itself (tscl/runner.py); a worker that dies outright (a segfault, the OOM killer) is noticed
 here, its job recorded as failed, and a new worker takes its place, so one crash never stops the
 other jobs. A worker exits when the `tscl run` process that started it dies (even by SIGKILL),
@@ -16,6 +20,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+from collections import deque
 from collections.abc import Sequence
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
@@ -31,9 +36,21 @@ from tscl.store import wait_until_one_is_free
 
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
+# What a worker receives for one job: the spec's JSON, the experiments that declare the job,
+# and the processes its evaluations use.
+WorkItem = tuple[str, list[str], int]
+
+
+def _next_job(jobs: Connection) -> WorkItem | None:
+    """The worker's next job; None when told to stop or when the run's end of the pipe closed."""
+    try:
+        return jobs.recv()
+    except EOFError:
+        return None
+
 
 def _worker(
-    worker_id: int, jobs: mp.Queue, events: Connection, results: str, parent_pid: int
+    worker_id: int, jobs: Connection, events: Connection, results: str, parent_pid: int
 ) -> None:
     exit_with_parent(parent_pid)
     import torch
@@ -44,7 +61,7 @@ def _worker(
         events.send(("progress", worker_id, job_id, done, total))
 
     with exit_on_sigterm():
-        while (item := jobs.get()) is not None:
+        while (item := _next_job(jobs)) is not None:
             spec_json, experiments, eval_processes = item
             spec = JobSpec.from_dict(json.loads(spec_json))
             fault_point("taken", spec.job_id)
@@ -68,20 +85,27 @@ def _run_batch(
     for variable in _THREAD_VARIABLES:  # inherited by the spawned workers
         os.environ.setdefault(variable, "1")
     context = mp.get_context("spawn")
-    job_queue: mp.Queue = context.Queue()
-    readers: dict[int, Connection] = {}  # each worker's event pipe
     by_id = {j.job_id: j for j in jobs}
     running = min(workers, len(jobs))
-    for job in jobs:
-        processes = eval_processes(job, running)
-        job_queue.put((job.spec.canonical_json(), list(job.experiments), processes))
+    pending: deque[tuple[str, WorkItem]] = deque(
+        (
+            job.job_id,
+            (job.spec.canonical_json(), list(job.experiments), eval_processes(job, running)),
+        )
+        for job in jobs
+    )
+    senders: dict[int, Connection] = {}  # each worker's job pipe
+    readers: dict[int, Connection] = {}  # each worker's event pipe
+    given: dict[int, str] = {}  # the job each worker holds
+    taken: set[str] = set()  # jobs whose worker said it started them
+    outcomes: dict[str, str] = {}
 
     def start(worker_id: int) -> mp.Process:
-        job_queue.put(None)  # one stop signal per worker
-        reader, writer = context.Pipe(duplex=False)
+        job_reader, job_writer = context.Pipe(duplex=False)
+        event_reader, event_writer = context.Pipe(duplex=False)
         process = context.Process(
             target=_worker,
-            args=(worker_id, job_queue, writer, str(results), os.getpid()),
+            args=(worker_id, job_reader, event_writer, str(results), os.getpid()),
             # not a daemon: a job may start its own evaluation processes (tscl/rl/eval_shards.py);
             # exit_with_parent still ends a worker whose parent died
             daemon=False,
@@ -90,9 +114,24 @@ def _run_batch(
             sigint_ignored()
         ):  # Ctrl-C is for `tscl run`, which ends the workers (tscl/interrupt.py)
             process.start()
-        writer.close()  # the worker's copy is its own: its death closes the pipe
-        readers[worker_id] = reader
+        job_reader.close()  # the worker's copies are its own: its death closes the pipes
+        event_writer.close()
+        senders[worker_id] = job_writer
+        readers[worker_id] = event_reader
+        give_next(worker_id)
         return process
+
+    def give_next(worker_id: int) -> None:
+        """Send the worker its next job, or its stop signal (None) when none is left."""
+        item = pending.popleft() if pending else None
+        try:
+            senders[worker_id].send(None if item is None else item[1])
+        except OSError:  # the worker is gone; the loop below notices it
+            if item is not None:
+                pending.appendleft(item)
+            return
+        if item is not None:
+            given[worker_id] = item[0]
 
     def receive(worker_id: int) -> bool:
         """Handle one event from the worker's pipe; False once the pipe is closed."""
@@ -103,22 +142,20 @@ def _run_batch(
             readers.pop(worker_id).close()
             return False
 
-    processes = {i: start(i) for i in range(running)}
-    current: dict[int, str] = {}
-    outcomes: dict[str, str] = {}
-
     def handle(event: tuple) -> None:
         kind, worker_id, job_id = event[:3]
         if kind == "take":
-            current[worker_id] = job_id
+            taken.add(job_id)
         elif kind == "progress":
             reporter.progress(job_id, event[3], event[4])
         elif kind == "end":
-            current.pop(worker_id, None)
+            given.pop(worker_id, None)
             outcomes[job_id] = event[3]
             if event[3] != BUSY:
                 reporter.finished(job_id, event[3])
+            give_next(worker_id)
 
+    processes = {i: start(i) for i in range(running)}
     finished = False
     try:
         while len(outcomes) < len(jobs):
@@ -134,31 +171,27 @@ def _run_batch(
                 while worker_id in readers and receive(worker_id):
                     pass  # every event the dead worker sent, up to its pipe's end
                 del processes[worker_id]
-                job_id = current.pop(worker_id, None)
+                senders.pop(worker_id).close()
+                job_id = given.pop(worker_id, None)
                 if job_id is not None and job_id not in outcomes:
-                    message = f"worker process died with exit code {process.exitcode}"
+                    message = (
+                        f"worker process died with exit code {process.exitcode}"
+                        if job_id in taken
+                        else "lost: its worker died before starting it"
+                    )
                     job = by_id[job_id]
                     record_crash(results, job.spec, job.experiments, message)
                     outcomes[job_id] = FAILED
                     reporter.finished(job_id, FAILED)
-                if process.exitcode != 0 and len(outcomes) < len(jobs):
+                if pending:  # every start hands out a job, so crashing workers use them up
                     processes[worker_id] = start(worker_id)
-            if not processes and len(outcomes) < len(jobs):
-                for job_id in by_id.keys() - outcomes.keys():  # taken by a worker that died at once
-                    outcomes[job_id] = FAILED
-                    job = by_id[job_id]
-                    message = "lost: its worker died before starting it"
-                    record_crash(results, job.spec, job.experiments, message)
-                    reporter.finished(job_id, FAILED)
         finished = True
     finally:
         # On an interrupt (tscl/interrupt.py) or any error: end the workers (their evaluation
-        # shards follow them, tscl/lifetime.py) and do not wait for jobs still in the queue's
-        # pipe, which would block the exit (the queue's feeder thread joins at exit). When every
-        # job is done, the workers are taking their stop signals: let them exit by themselves.
-        job_queue.cancel_join_thread()
-        for reader in readers.values():
-            reader.close()
+        # shards follow them, tscl/lifetime.py). When every job is done, the workers have their
+        # stop signals: let them exit by themselves.
+        for connection in (*senders.values(), *readers.values()):
+            connection.close()
         for process in processes.values():
             if finished:
                 process.join(timeout=10)
