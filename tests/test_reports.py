@@ -563,3 +563,20 @@ def test_the_power_table_in_full():
         "|---|---|---|---|---|---|",
         "| LP | Window | +0.44 | – | no spread known | 1 |",
     ]
+
+
+def test_bold_follows_the_numbers_as_printed():
+    """A row whose cells all read 0.00 has no best even if one is 0.004; cells that read the
+    same are bold together (as the thesis bolds its ties)."""
+    from tscl.reports.build import Cell
+    from tscl.reports.render import _best
+    from tscl.reports.statistics import Aggregate
+
+    def cell(value: float, row: str = "KeyCorridor-S3R2") -> Cell:
+        return Cell("policy", row, "LP", Aggregate(value, 0.0), ("a",), ("a",), (1,), 1)
+
+    assert _best([cell(0.0), cell(0.004), cell(0.001)]) == set()
+    assert _best([cell(0.071), cell(0.068), cell(0.06)]) == {0, 1}
+    solved = [cell(0.556, "solved"), cell(0.5551, "solved"), cell(0.4, "solved")]
+    assert _best(solved) == {0, 1}  # both read 56%
+    assert _best([cell(0.3), cell(0.1)], lower_is_better=True) == {1}

@@ -32,12 +32,17 @@ def _is_percent(cell: Cell) -> bool:
     return cell.row == "solved" or cell.column.startswith("%")
 
 
+def _format(cell: Cell) -> tuple[int, str, int]:
+    """How a cell's numbers are shown: (scale, unit, decimals)."""
+    return (100, "%", 0) if _is_percent(cell) else (1, "", 2)
+
+
 def _with_thesis(text: str, cell: Cell, thesis: tuple[float | None, float | None]) -> str:
     """`text (thesis 4.44 ± 0.33, Δ -0.12)`: the published number beside ours."""
     value, spread = thesis
     if value is None:
         return f"{text} (thesis –)"
-    scale, unit, digits = (100, "%", 0) if _is_percent(cell) else (1, "", 2)
+    scale, unit, digits = _format(cell)
     shown = f"{value * scale:.{digits}f}{unit}" + (
         "" if spread is None else f" ± {spread * scale:.{digits}f}"
     )
@@ -58,7 +63,7 @@ def cell_text(cell: Cell, stat: str) -> str:
     if cell.aggregate is None:
         return f"missing (0/{len(cell.needed)})"
     a = cell.aggregate
-    scale, unit, digits = (100, "%", 0) if _is_percent(cell) else (1, "", 2)
+    scale, unit, digits = _format(cell)
 
     def number(x: float) -> str:
         return f"{x * scale:.{digits}f}{unit}"
@@ -76,8 +81,17 @@ def cell_text(cell: Cell, stat: str) -> str:
     return text
 
 
+def _shown_value(cell: Cell) -> float | None:
+    """The cell's value as the reader sees it (rounded as printed), so that two cells that read
+    the same are both bold or neither: 0.004 is not the best of a row of 0.00s."""
+    if cell.aggregate is None:
+        return None
+    scale, _, digits = _format(cell)
+    return round(cell.aggregate.value * scale, digits)
+
+
 def _best(cells: list[Cell], lower_is_better: bool = False) -> set[int]:
-    values = [c.aggregate.value if c.aggregate is not None else None for c in cells]
+    values = [_shown_value(c) for c in cells]
     present = [v for v in values if v is not None]
     if len(present) < 2 or min(present) == max(present):
         return set()  # nothing to single out (the thesis does not bold rows of equal values)
