@@ -78,6 +78,25 @@ def test_the_resume_line_carries_the_pythonpath_a_plugin_needed(tmp_path, monkey
     assert line.endswith("Resume with: PYTHONPATH=examples tscl run mine.toml")
 
 
+def test_the_resume_line_tells_a_job_stopped_before_its_first_checkpoint_from_one_not_begun(
+    tmp_path, monkeypatch
+):
+    """A job that was running but had no checkpoint yet starts again from its beginning; it is
+    not "not started yet", which the user saw running a second before."""
+    from tscl import cli, plan
+
+    jobs = expand(Document.parse("[experiment.a]\nseed = [1, 2, 3, 4, 5]\n"))
+    found = dict(zip([j.job_id for j in jobs], [plan.JobStatus("done", 3),
+                 plan.JobStatus("partial", 2), plan.JobStatus("partial", 0),
+                 plan.JobStatus("failed", 0, "boom"), plan.JobStatus("pending", 0)], strict=True))  # fmt: skip
+    monkeypatch.setattr(plan, "job_status", lambda results, job: found[job.job_id])
+    monkeypatch.setattr(cli.sys, "argv", ["tscl", "run", "mine.toml"])
+    line = cli._resume_line("SIGINT", jobs, tmp_path)
+    assert line == (f"stopped by SIGINT: 1 finished; 1 job will resume from its last checkpoint "
+                    f"({jobs[1].job_id} from step 2); 2 jobs will start again (stopped before "
+                    "their first checkpoint); 1 not started yet. Resume with: tscl run mine.toml")  # fmt: skip
+
+
 def test_a_terminal_breaks_a_list_of_experiments_after_commas_not_inside_names():
     import io
 

@@ -354,7 +354,10 @@ def _resume_line(stop: Interrupted, todo: list, results: Path) -> str:
     statuses = {j.job_id: job_status(results, j) for j in todo}
     done = [i for i, s in statuses.items() if s.status == "done"]
     started = {i: s for i, s in statuses.items() if s.status != "done" and s.steps_done > 0}
-    fresh = len(statuses) - len(done) - len(started)
+    # begun: stopped before its first checkpoint (the rows it wrote are dropped on the resume)
+    begun = sum(1 for i, s in statuses.items() if i not in done and i not in started
+                and s.status != "pending")  # fmt: skip
+    fresh = len(statuses) - len(done) - len(started) - begun
     shown = ", ".join(
         f"{i} from step {s.steps_done}" for i, s in list(started.items())[:_RESUME_LISTED]
     )
@@ -368,6 +371,9 @@ def _resume_line(stop: Interrupted, todo: list, results: Path) -> str:
             else f"{len(started)} jobs will resume from their"
         )
         parts.append(f"{which} last checkpoint ({shown})")
+    if begun:
+        jobs, their = ("1 job", "its") if begun == 1 else (f"{begun} jobs", "their")
+        parts.append(f"{jobs} will start again (stopped before {their} first checkpoint)")
     if fresh:
         parts.append(f"{fresh} not started yet")
     command = shlex.join(["tscl", *sys.argv[1:]])
