@@ -9,7 +9,16 @@ import pyarrow.parquet as pq
 import pytest
 from helpers import tscl
 
-from tscl.collapse import COLLAPSE_STEPS, Collapse, job_collapse, longest_run
+from tscl.collapse import (
+    COLLAPSE_STEPS,
+    STALL_STEPS,
+    Collapse,
+    Stall,
+    job_collapse,
+    job_stall,
+    longest_run,
+    longest_stall,
+)
 from tscl.progress import PlainReporter
 from tscl.rows import SCHEMAS, distribution_summary
 from tscl.spec import JobSpec, PlannedJob
@@ -41,7 +50,7 @@ def test_a_run_ends_at_a_task_switch_a_dip_to_095_or_a_missing_step():
     assert run_of([(0, 0.99)] * 5, steps=[0, 1, 2, 5, 6]) == Collapse("a", 0, 3)
 
 
-def _write_steps(results, job: PlannedJob, probabilities) -> None:
+def _write_steps(results, job: PlannedJob, probabilities, approx_kl=None) -> None:
     import pyarrow as pa
 
     rows = []
@@ -51,7 +60,7 @@ def _write_steps(results, job: PlannedJob, probabilities) -> None:
                      "teacher_reward": 1.0, "teacher_observation": [], "action_probabilities": p,
                      "total_student_steps": step, "teacher_entropy": entropy,
                      "teacher_max_probability": largest, "teacher_value": None,
-                     "teacher_approx_kl": None, "teacher_clip_fraction": None})  # fmt: skip
+                     "teacher_approx_kl": approx_kl, "teacher_clip_fraction": None})  # fmt: skip
     path = JobStore(results, job.job_id).dir / "steps.parquet"
     path.parent.mkdir(parents=True, exist_ok=True)
     pq.write_table(pa.Table.from_pylist(rows, schema=SCHEMAS["steps"]), path)
@@ -76,6 +85,41 @@ def test_the_done_line_names_a_run_of_50_steps_on_one_task(tmp_path, steps_on_on
     assert line.startswith(f"done   {job.job_id}")
     found = job_collapse(tmp_path, job)
     assert (found == Collapse("Empty-16x16", 10, steps_on_one)) == named
+
+
+def test_a_stall_is_a_run_of_uniform_steps_and_ends_at_the_first_uneven_one():
+    uniform, even = [1 / 3] * 3, [1 / 3 + 4e-5, 1 / 3 - 2e-5, 1 / 3 - 2e-5]
+    uneven = [0.34, 0.33, 0.33]
+    probabilities = np.array([uneven, uniform, even, uniform, uneven, uniform, uniform])
+    assert longest_stall(np.arange(7), probabilities) == Stall(1, 3)
+    assert longest_stall(np.array([0, 1, 2, 3, 4, 8, 9]), probabilities) == Stall(1, 3)
+    assert longest_stall(np.arange(2), np.array([uneven, uneven])) is None
+
+
+@pytest.mark.parametrize(
+    ("uniform_steps", "named"), [(STALL_STEPS, True), (STALL_STEPS - 1, False)]
+)
+def test_the_done_line_says_a_learned_teacher_stopped_learning(tmp_path, uniform_steps, named):
+    """Synthetic steps of a PPO teacher (its rows report updates): uneven for 10 steps, then
+    exactly uniform; the done line says so from STALL_STEPS steps on. A teacher that reports
+    no updates (uniform sampling) is uniform by design and never named."""
+    job = PlannedJob(("x",), JobSpec(teacher="ppo", teacher_steps=10 + uniform_steps))
+    uneven = [0.5 / 17] * 18
+    uneven[0] = 0.5
+    probabilities = [uneven] * 10 + [[1 / 18] * 18] * uniform_steps
+    _write_steps(tmp_path, job, probabilities, approx_kl=0.0)
+    stream = io.StringIO()
+    PlainReporter([job], {job.job_id: 0}, stream=stream, results=tmp_path).finished(
+        job.job_id, "done"
+    )
+    expected = (f"its learned teacher stayed uniform (every task within 0.0001 of the others) "
+                f"for {uniform_steps} consecutive CMDP steps from step 10: it stopped learning")  # fmt: skip
+    assert (expected in stream.getvalue()) == named, stream.getvalue()
+    assert (job_stall(tmp_path, job) == Stall(10, uniform_steps)) == named
+
+    sampler = PlannedJob(("x",), JobSpec(teacher="uniform", teacher_steps=10 + uniform_steps))
+    _write_steps(tmp_path, sampler, probabilities)
+    assert job_stall(tmp_path, sampler) is None
 
 
 GRID = """
@@ -113,7 +157,7 @@ def test_run_and_report_explain_name_the_job_that_stayed_on_one_task(tmp_path):
     report = tscl("report", "--experiment", "focus", "--experiments", str(grid), "--results",
                   str(results), "--explain")  # fmt: skip
     assert report.returncode == 0, report.stderr
-    assert "teachers that stayed on one task for 50 or more CMDP steps:" in report.stderr
+    assert "teachers that stayed on one task for 50 or more CMDP steps, or " in report.stderr
     assert note in report.stderr and report.stderr.count("consecutive CMDP steps") == 1
 
 

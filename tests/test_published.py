@@ -208,8 +208,9 @@ def test_probability_of_improvement_of_two_teachers_on_the_published_rows():
 
 
 def test_one_run_per_task_gives_no_interval_rather_than_a_collapsed_one():
-    """The version-3 store's learned teacher and uniform have one seed each (so far): the
-    stratified bootstrap resamples runs within tasks, so it has nothing to resample."""
+    """While the version-3 store's uniform teacher has one seed (the learned teacher one or
+    more), there is no interval: the stratified bootstrap resamples runs within tasks, and
+    one run of uniform per task leaves its variability out."""
     result = subprocess.run(
         [str(Path(sys.executable).parent / "tscl"), "report", "--table", "teacher-zoo",
          "--results", "results/published", "--compare-columns", "Learned,Uniform"],
@@ -217,8 +218,8 @@ def test_one_run_per_task_gives_no_interval_rather_than_a_collapsed_one():
     )  # fmt: skip
     assert result.returncode in (0, 1), result.stderr
     (line,) = [r for r in result.stdout.splitlines() if r.startswith("| Learned | Uniform |")]
-    runs = int(line.rstrip(" |").split(" | ")[-1])
-    if runs == 18:  # one run on each of the 18 tasks
+    runs = min(int(n) for n in line.rstrip(" |").split(" | ")[-2:])
+    if runs == 18:  # one run of either on each of the 18 tasks
         assert "none: 1 run per task" in line
     else:
         assert "[" in line

@@ -221,3 +221,10 @@ def test_the_profile_counts_scores_strictly_above_each_threshold_with_a_seeded_i
     assert not np.array_equal(
         unseeded, np.stack(runs.performance_profile(many, levels, reps=300, seed=1))
     )
+
+
+def test_an_improvement_interval_needs_two_runs_of_each_column_on_every_shared_task():
+    two, one = {"a": [1.0, 0.0], "b": [0.5, 0.2]}, {"a": [1.0], "b": [0.3, 0.1]}
+    assert runs.resamples_both(two, two)
+    assert not runs.resamples_both(two, one) and not runs.resamples_both(one, two)
+    assert runs.resamples_both(two, {"b": [0.3, 0.1], "c": [1.0]})  # c is not shared

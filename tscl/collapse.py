@@ -3,7 +3,13 @@ steps whose distribution put more than COLLAPSE_PROBABILITY on the same task, fr
 table. A PPO teacher that collapses (docs/teachers.md, "Why the PPO teacher collapses") shows
 as a run of hundreds of steps; a greedy heuristic (LP, Window, Thompson) as shorter runs on its
 current best task. Named in a job's done line (tscl/progress.py) and in `tscl report --explain`
-when the run lasts COLLAPSE_STEPS steps or more."""
+when the run lasts COLLAPSE_STEPS steps or more.
+
+The opposite failure too: a learned teacher (one whose steps rows report PPO updates) whose
+distribution stayed uniform, every task within STALL_SPREAD of the others, for STALL_STEPS
+steps or more while it went on updating. Its task scores no longer differ: with the per-task
+network that happens when the torso's ReLUs have all switched off, and then no update can
+bring them back (docs/teachers.md, "A learned teacher that stopped learning")."""
 
 from __future__ import annotations
 
@@ -17,6 +23,8 @@ from tscl.store import JobStore
 
 COLLAPSE_PROBABILITY = 0.95
 COLLAPSE_STEPS = 50
+STALL_SPREAD = 1e-4  # the largest minus the smallest probability
+STALL_STEPS = 100
 
 
 @dataclass(frozen=True)
@@ -29,6 +37,19 @@ class Collapse:
         return (
             f"its teacher put more than {COLLAPSE_PROBABILITY:.0%} on {self.task} for "
             f"{self.steps} consecutive CMDP steps from step {self.first_step}"
+        )
+
+
+@dataclass(frozen=True)
+class Stall:
+    first_step: int
+    steps: int  # consecutive CMDP steps with every task within STALL_SPREAD of the others
+
+    def describe(self) -> str:
+        return (
+            f"its learned teacher stayed uniform (every task within {STALL_SPREAD:g} of the "
+            f"others) for {self.steps} consecutive CMDP steps from step {self.first_step}: it "
+            f"stopped learning"
         )
 
 
@@ -59,9 +80,25 @@ def longest_run(
     return best
 
 
-def job_collapse(results: Path | str, job: PlannedJob) -> Collapse | None:
-    """The job's longest run on one task if it lasted COLLAPSE_STEPS steps or more; None for
-    single-task jobs (`none`), whose distribution is one task by definition."""
+def longest_stall(steps: np.ndarray, probabilities: np.ndarray) -> Stall | None:
+    """The longest run of consecutive steps (`steps` sorted) whose distribution is uniform
+    within STALL_SPREAD; ties: the earliest. None when no step is."""
+    flat = probabilities.max(axis=1) - probabilities.min(axis=1) < STALL_SPREAD
+    best: Stall | None = None
+    start = None
+    for i in range(len(steps) + 1):
+        if i < len(steps) and flat[i] and start is not None and steps[i] == steps[i - 1] + 1:
+            continue
+        if start is not None and (best is None or i - start > best.steps):
+            best = Stall(int(steps[start]), i - start)
+        start = i if i < len(steps) and flat[i] else None
+    return best
+
+
+def _distributions(results: Path | str, job: PlannedJob):
+    """(steps, probabilities, whether the teacher reported PPO updates) of a curriculum job's
+    steps rows in step order; None for single-task jobs (`none`, one task by definition) and
+    jobs without rows."""
     if job.spec.teacher == "none":
         return None
     rows = JobStore(results, job.job_id).rows("steps")
@@ -70,8 +107,33 @@ def job_collapse(results: Path | str, job: PlannedJob) -> Collapse | None:
     order = np.argsort(rows.column("step").to_numpy())
     steps = rows.column("step").to_numpy()[order]
     probabilities = np.array(rows.column("action_probabilities").to_pylist(), dtype=float)[order]
-    run = longest_run(steps, probabilities, teacher_tasks(job.spec))
+    learns = rows.column("teacher_approx_kl").null_count < rows.num_rows
+    return steps, probabilities, learns
+
+
+def job_collapse(results: Path | str, job: PlannedJob) -> Collapse | None:
+    """The job's longest run on one task if it lasted COLLAPSE_STEPS steps or more."""
+    found = _distributions(results, job)
+    if found is None:
+        return None
+    run = longest_run(found[0], found[1], teacher_tasks(job.spec))
     return run if run is not None and run.steps >= COLLAPSE_STEPS else None
+
+
+def job_stall(results: Path | str, job: PlannedJob) -> Stall | None:
+    """The job's longest uniform run if its teacher learns (PPO updates) and the run lasted
+    STALL_STEPS steps or more."""
+    found = _distributions(results, job)
+    if found is None or not found[2]:
+        return None
+    run = longest_stall(found[0], found[1])
+    return run if run is not None and run.steps >= STALL_STEPS else None
+
+
+def teacher_notes(results: Path | str, job: PlannedJob) -> list[str]:
+    """What a done job's teacher did that a researcher should know: a collapse, a stall."""
+    return [found.describe() for found in (job_collapse(results, job), job_stall(results, job))
+            if found is not None]  # fmt: skip
 
 
 def median_step(steps: list[int | None]) -> float | None:

@@ -86,13 +86,13 @@ class _Counts:
 
     def collapse_note(self, job_id: str, status: str) -> str:
         """For a done job whose teacher stayed on one task for COLLAPSE_STEPS steps or more,
-        where and how long (tscl/collapse.py); "" otherwise or without a results folder."""
+        where and how long, and whether a learned teacher stopped learning (tscl/collapse.py);
+        "" otherwise or without a results folder."""
         if status != "done" or self.results is None:
             return ""
-        from tscl.collapse import job_collapse
+        from tscl.collapse import teacher_notes
 
-        found = job_collapse(self.results, self.jobs[job_id])
-        return found.describe() if found else ""
+        return "; ".join(teacher_notes(self.results, self.jobs[job_id]))
 
     def update(self, job_id: str, done: int) -> None:
         self.running.add(job_id)

@@ -23,7 +23,10 @@ TSCL=${TSCL:-.venv/bin/tscl}
 run() { "$TSCL" run experiments.toml --scale thesis --results "$RESULTS" --jobs 1 --yes "$@"; }
 NONE=(--only experiment=gridworld-none --only student.network=mlp)
 LEARNED=(--only experiment=gridworld-learned-teacher)
+SEPARATE=(--only experiment=gridworld-learned-teacher-separate)
 CURRICULA=(--only experiment=gridworld-best --only experiment=teacher-zoo)
+# the learned teacher's verdict needs uniform and the best heuristic (Thompson at seed 1) too
+VERDICT=(--only experiment=gridworld-best --only teacher=uniform --only teacher=thompson)
 
 # the None cells furthest from the thesis first (the student-fidelity issue's gaps)
 run "${NONE[@]}" --only seed=1 --only task=DoorKey-6x6 --only task=FourRooms \
@@ -33,8 +36,17 @@ run "${NONE[@]}" --only seed=1 --only task=DoorKey-6x6 --only task=FourRooms \
 run "${LEARNED[@]}" --only seed=1
 run "${CURRICULA[@]}" --only seed=1
 run "${NONE[@]}" --only seed=1
+# then the learned teacher's verdict at 2 and 3 seeds, the variant with the value's own torso
+# (docs/teachers.md, "A learned teacher that stopped learning") after each
+run "${LEARNED[@]}" --only seed=2
+run "${VERDICT[@]}" --only seed=2
+run "${SEPARATE[@]}" --only seed=1
+run "${LEARNED[@]}" --only seed=3
+run "${VERDICT[@]}" --only seed=3
+run "${SEPARATE[@]}" --only seed=2
+run "${SEPARATE[@]}" --only seed=3
+# then every other curriculum and the single-task jobs, seeds 2 and 3
 for seed in 2 3; do
-    run "${LEARNED[@]}" --only seed=$seed
     run "${CURRICULA[@]}" --only seed=$seed
     run "${NONE[@]}" --only seed=$seed
 done

@@ -154,7 +154,7 @@ def zoo(jobs, results: Path) -> list[str]:
     performance profiles (docs/figures/zoo_profiles.png, written by `main`), and the seeds
     that would separate the closest pair."""
     from tscl.reports.power import seeds_needed
-    from tscl.reports.statistics import estimate, iqm, probability_of_improvement
+    from tscl.reports.statistics import estimate, iqm, probability_of_improvement, resamples_both
 
     spec = TABLES["teacher-zoo"]
     scores = _zoo_scores(jobs, results)
@@ -192,8 +192,7 @@ def zoo(jobs, results: Path) -> list[str]:
                 return "-"
             found = probability_of_improvement(runs, scores[other])
             pair = f"{column} against {other}"
-            least = min(len(v) for r in (runs, scores[other]) for v in r.values())
-            if least < 2:  # one seed: nothing for the bootstrap to resample within a task
+            if not resamples_both(runs, scores[other]):  # one seed of either: no interval
                 unresolved.append(pair)
                 return f"{found.value:.2f} (1 seed: no interval)"
             (separated if found.low > 0.5 or found.high < 0.5 else not_separated).append(pair)
@@ -237,6 +236,20 @@ def _zoo_totals(jobs, results: Path) -> dict[str, list[float]]:
     return totals
 
 
+SEPARATE = "gridworld-learned-teacher-separate"  # the learned teacher with the value's own torso
+
+
+def _experiment_totals(jobs, results: Path, experiment: str) -> list[float]:
+    """The total mean return of each finished thesis-scale job of `experiment`, by seed."""
+    from tscl.reports.build import per_job_returns, row_value
+
+    data, _ = per_job_returns(results, "thesis", "last")
+    ordered = sorted((j for j in jobs if experiment in j.experiments and j.job_id in data),
+                     key=lambda j: j.spec.seed)  # fmt: skip
+    found = [row_value("total", data[j.job_id], TABLES["teacher-zoo"].tasks) for j in ordered]
+    return [t for t in found if t is not None]
+
+
 def _closest_pair(jobs, results: Path, seeds_needed) -> list[str]:
     """The two columns with the closest mean total over their seeds (2+ seeds each), and the
     seeds per column a t-test needs to separate them at 80% power."""
@@ -265,7 +278,7 @@ def learned_verdict(jobs, results: Path) -> list[str]:
     """The learned-teacher issue's verdict: does the learned teacher of docs/teachers.md beat
     uniform and the best heuristic at the thesis's budget, as far as the finished seeds say;
     why tab:teacherPPO collapses; what stays unexplained about the thesis's 4.44."""
-    from tscl.reports.statistics import estimate, iqm, probability_of_improvement
+    from tscl.reports.statistics import estimate, iqm, probability_of_improvement, resamples_both
 
     totals = _zoo_totals(jobs, results)
     scores = _zoo_scores(jobs, results)
@@ -297,10 +310,13 @@ def learned_verdict(jobs, results: Path) -> list[str]:
             lines.append(f"- Against {label}: no verdict yet (it needs finished runs of both).")
             continue
         found = probability_of_improvement(scores["Learned"], scores[other])
-        seeds = min(len(v) for c in ("Learned", other) for v in scores[c].values())
-        if seeds < 2:  # the stratified bootstrap resamples seeds within tasks: none to resample
+        counts = {c: min(len(v) for v in scores[c].values()) for c in ("Learned", other)}
+        seeds = min(counts.values())
+        if not resamples_both(scores["Learned"], scores[other]):
+            runs = ("one seed each" if counts["Learned"] == counts[other] == 1
+                    else f"{counts['Learned']} seeds of Learned and {counts[other]} of {other}")  # fmt: skip
             lines.append(f"- Against {other}: P(Learned > {other}) = {found.value:.2f} over the "
-                         "tasks of one seed each, with no interval: a verdict needs 2 or more "
+                         f"tasks of {runs}, with no interval: a verdict needs 2 or more "
                          "seeds of each.")  # fmt: skip
             continue
         if found.low > 0.5:
@@ -312,6 +328,24 @@ def learned_verdict(jobs, results: Path) -> list[str]:
         lines.append(f"- The learned teacher {said} {other}: P(Learned > {other}) = "
                      f"{found.value:.2f} [{found.low:.2f}, {found.high:.2f}] over runs x tasks "
                      f"({seeds} or more seeds of each).")  # fmt: skip
+    from tscl.collapse import job_stall
+
+    stalled = [(j.spec.seed, found) for j in _column_jobs(jobs, results, "Learned")
+               if (found := job_stall(results, j))]  # fmt: skip
+    separate = _experiment_totals(jobs, results, SEPARATE)
+    shown = ", ".join(f"{t:.2f}" for t in separate) or "none yet"
+    lines += [
+        "",
+        *(
+            f"Seed {seed} stopped learning: it stayed uniform for {found.steps} steps from step "
+            f'{found.first_step} on (docs/teachers.md, "A learned teacher that stopped learning", '
+            "rebuilds seed 2's teacher from its rows: the value loss it shares with the policy "
+            "switched its torso's units off)."
+            for seed, found in stalled
+        ),
+        f"The same teacher with the value's own torso (`{SEPARATE}`): totals per finished seed "
+        f"{shown} ({len(separate)}/3 seeds).",
+    ]
     lines += [
         "",
         'Why tab:teacherPPO collapses (docs/teachers.md, "Why the PPO teacher collapses"): with',

@@ -6,6 +6,7 @@ any, beats uniform sampling (docs/teachers.md, "A learned teacher that works").
     .venv/bin/python scripts/studies/teacher_sweep.py --grid extended --jobs 2  # the second round
     .venv/bin/python scripts/studies/teacher_sweep.py --grid per-task --jobs 2  # the per-task network
     .venv/bin/python scripts/studies/teacher_sweep.py --grid progress --jobs 2  # the progress reward
+    .venv/bin/python scripts/studies/teacher_sweep.py --grid separate --jobs 2  # the value's own torso
     .venv/bin/python scripts/studies/teacher_sweep.py --summary
 
 Every configuration is tab:teacherPPO with some of: learning rate (0.03, 0.01, 0.003, 0.001,
@@ -96,7 +97,23 @@ def progress() -> dict[str, dict]:
     return found
 
 
-GRIDS = {"first": configurations, "extended": extended, "per-task": per_task, "progress": progress}
+def separate() -> dict[str, dict]:
+    """The learned teacher of experiments.toml (per-task network, LP observation, progress
+    reward, discount 0, value normalisation) with a torso of its own for the value: at the
+    thesis's budget its shared torso died in seed 2 (docs/teachers.md, "The learned teacher at
+    the thesis's budget"). With the shared torso beside it, as the reference."""
+    found: dict[str, dict] = {}
+    for rate, shared, epochs in itertools.product((0.01, 0.003), (True, False), (4, 1)):
+        name = (f"ppo per-task lr={rate:g} obs=lp epochs={epochs} discount=0 value-norm "
+                f"reward=progress {'shared' if shared else 'separate'}")  # fmt: skip
+        found[name] = {"network": "per-task", "learning_rate": rate, "observation": "lp",
+                       "epochs": epochs, "discount": 0.0, "value_normalization": True,
+                       "reward": "progress", "shared_torso": shared}  # fmt: skip
+    return found
+
+
+GRIDS = {"first": configurations, "extended": extended, "per-task": per_task, "progress": progress,
+         "separate": separate}  # fmt: skip
 
 
 def run(name: str, changes: dict, seed: int, steps: int) -> dict:
@@ -116,7 +133,8 @@ def run(name: str, changes: dict, seed: int, steps: int) -> dict:
     start = time.perf_counter()
     sim = simulate_spec(spec, SimulatedStudent())
     return {"name": name, "seed": seed, "total": sim.final_total,
-            "collapse": sim.first_collapse(), "wall_s": time.perf_counter() - start}  # fmt: skip
+            "collapse": sim.first_collapse(), "wall_s": time.perf_counter() - start,
+            "final_max_probability": float(np.max(sim.probabilities[-1]))}  # fmt: skip
 
 
 def _work(item):
@@ -176,7 +194,8 @@ def main() -> None:
     parser.add_argument("--grid", choices=list(GRIDS), default="first",
                         help="first: learning rate x torso x value normalisation x epochs; "
                         "extended: around the first's best; per-task: the per-task network; "
-                        "progress: the progress reward")  # fmt: skip
+                        "progress: the progress reward; separate: the learned teacher with "
+                        "the value's own torso")  # fmt: skip
     args = parser.parse_args()
     done = load(args.out)
     todo = [

@@ -79,23 +79,24 @@ def build_store_table(spec: TableSpec, request: Request) -> Built:
 
 def _collapses(result: Any, request: Request) -> str:
     """For `--explain`: each job of the table whose teacher stayed on one task for
-    COLLAPSE_STEPS CMDP steps or more (tscl/collapse.py)."""
-    from tscl.collapse import COLLAPSE_STEPS, job_collapse
+    COLLAPSE_STEPS CMDP steps or more, or whose learned teacher stayed uniform for
+    STALL_STEPS (tscl/collapse.py)."""
+    from tscl.collapse import COLLAPSE_STEPS, STALL_STEPS, teacher_notes
 
     planned = {j.job_id: j for j in request.jobs}
     used = dict.fromkeys(job_id for cell in result.cells for job_id in cell.used)
     lines = [
         f"- job {job_id} (teacher {planned[job_id].spec.teacher}, seed "
-        f"{planned[job_id].spec.seed}): {found.describe()}"
+        f"{planned[job_id].spec.seed}): {note}"
         for job_id in used
-        if job_id in planned and (found := job_collapse(request.results, planned[job_id]))
+        if job_id in planned
+        for note in teacher_notes(request.results, planned[job_id])
     ]
     if not lines:
         return ""
     return (
-        f"teachers that stayed on one task for {COLLAPSE_STEPS} or more CMDP steps:\n"
-        + "\n".join(lines)
-        + "\n"
+        f"teachers that stayed on one task for {COLLAPSE_STEPS} or more CMDP steps, or learned "
+        f"teachers that stayed uniform for {STALL_STEPS} or more:\n" + "\n".join(lines) + "\n"
     )
 
 

@@ -23,7 +23,12 @@ import numpy as np
 
 from tscl.errors import UsageError
 from tscl.reports.build import column_run_scores
-from tscl.reports.statistics import REPS, performance_profile, probability_of_improvement
+from tscl.reports.statistics import (
+    REPS,
+    performance_profile,
+    probability_of_improvement,
+    resamples_both,
+)
 from tscl.reports.tables import TableSpec
 from tscl.spec import PlannedJob
 
@@ -84,9 +89,9 @@ def improvement_table(
                 rows.append((block, x, y, None, len(shared), runs_x, runs_y))
                 continue
             found = probability_of_improvement(sx, sy)
-            if all(len(sx[t]) == len(sy[t]) == 1 for t in shared):
-                # the bootstrap resamples runs within each task: with one each it has nothing
-                # to resample, and its interval would collapse onto the value
+            if not resamples_both(sx, sy):
+                # the bootstrap resamples runs within each task: a column with one run on a
+                # task adds nothing to resample, and the interval would claim too much
                 found = dataclasses.replace(found, low=float("nan"), high=float("nan"))
             rows.append((block, x, y, found, len(shared), runs_x, runs_y))
     if fmt == "csv":

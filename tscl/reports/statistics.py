@@ -168,6 +168,14 @@ def probability_of_improvement(
     return _estimate(value, _improvement(resampled_x, resampled_y))
 
 
+def resamples_both(x: Mapping[str, Sequence[float]], y: Mapping[str, Sequence[float]]) -> bool:
+    """Whether the interval of P(X > Y) has something to resample on both sides: 2 or more runs
+    of X and of Y on every task both have. With one run of either on a task, that column's
+    variability is missing from the interval, which then claims more than its runs show; tscl
+    gives no interval then (a verdict needs 2 or more seeds of each)."""
+    return all(len(x[t]) >= 2 and len(y[t]) >= 2 for t in x if t in y)
+
+
 def performance_profile(
     scores: Mapping[str, Sequence[float]],
     thresholds: np.ndarray,
