@@ -81,3 +81,31 @@ def test_football_evaluation_shards_give_the_same_rows():
     alone = episode_returns(model.model, suite, plan)
     with EvalPool(2) as pool:
         np.testing.assert_array_equal(pool.episode_returns(model.model, suite, plan), alone)
+
+
+@pytest.mark.slow
+def test_a_shard_that_fails_or_dies_fails_the_evaluation_with_its_reason(decisive_model):
+    """A shard's exception comes back as its traceback and the pool goes on serving; a shard
+    killed outright is an error naming its exit code, not a hang."""
+    import dataclasses
+    import os
+    import signal
+
+    suite = get_suite("minigrid")
+    plan = episode_plan(suite, ["Empty-5x5"], 4, seed=1)
+    broken = list(plan)
+    broken[1] = dataclasses.replace(plan[1], task="No-Such-Task")  # episode 1: shard 1's
+    with EvalPool(2) as pool:
+        with pytest.raises(RuntimeError, match=r"(?s)an evaluation shard failed:.*No-Such-Task"):
+            pool.episode_returns(decisive_model, suite, broken)
+        np.testing.assert_array_equal(
+            pool.episode_returns(decisive_model, suite, plan),
+            episode_returns(decisive_model, suite, plan),
+        )
+        ((worker, _),) = pool._workers
+        os.kill(worker.pid, signal.SIGKILL)
+        worker.join()
+        with pytest.raises(
+            RuntimeError, match=r"an evaluation shard process died \(exit code -9\)"
+        ):
+            pool.episode_returns(decisive_model, suite, plan)

@@ -153,15 +153,18 @@ def _logged(call, kind):
 
 resource_tracker.register = _logged(resource_tracker.register, "register")
 resource_tracker.unregister = _logged(resource_tracker.unregister, "unregister")
+with open(os.environ["TSCL_TEST_SEMAPHORES"], "a") as log:
+    log.write(f"{os.getpid()} loaded -\\n")
 """
 
 
 @pytest.mark.slow
 def test_ctrl_c_leaves_no_named_semaphore_registered(tmp_path):
-    """The `tscl run` process makes no named semaphore at all (its job queue once had three,
-    and after a Ctrl-C its feeder thread could be stopped by the interpreter's exit between
-    unlinking one and unregistering it: "1 leaked semaphore", "No such file or directory");
-    every semaphore a worker makes (its evaluation pool's) is released before it exits."""
+    """No process of a run makes a named semaphore: not the `tscl run` process (its job queue
+    once had three, and after a Ctrl-C the queue's feeder thread could be stopped by the
+    interpreter's exit between unlinking one and unregistering it: "1 leaked semaphore", "No
+    such file or directory"), not a job's worker (its evaluation pool's queues had five, left
+    to the resource tracker when the worker was killed before releasing them)."""
     (tmp_path / "hooks").mkdir()
     (tmp_path / "hooks" / "sitecustomize.py").write_text(_SEMAPHORE_LOG)
     semaphores = tmp_path / "semaphores.log"
@@ -180,12 +183,10 @@ def test_ctrl_c_leaves_no_named_semaphore_registered(tmp_path):
     log = (tmp_path / "run.log").read_text()
     assert code == 130 and "leaked semaphore" not in log, log
     events = [line.split() for line in semaphores.read_text().splitlines()]
-    assert not [e for e in events if int(e[0]) == run.pid], events
-    registered = {name for _, kind, name in events if kind == "register"}
-    unregistered = {name for _, kind, name in events if kind == "unregister"}
-    if (os.cpu_count() or 1) >= 2:  # the job evaluates on a pool of 2 processes
-        assert registered, "the hook saw no semaphore: it did not load"
-    assert registered == unregistered, events
+    loaded = {int(pid) for pid, kind, _ in events if kind == "loaded"}
+    # at least the run, its worker and (on 2 or more cores) an evaluation shard
+    assert run.pid in loaded and len(loaded) >= (3 if (os.cpu_count() or 1) >= 2 else 2), events
+    assert not [e for e in events if e[1] != "loaded"], events
 
 
 @pytest.mark.slow

@@ -79,13 +79,13 @@ def exit_on_sigterm() -> Iterator[None]:
     once; after it, at once again.
 
     For a job's worker process, which its `tscl run` ends with SIGTERM on an interrupt: the
-    job's `finally` then closes its evaluation pool, whose queues' semaphores are released
-    before the process exits. Killed outright, the worker left them registered with
-    multiprocessing's resource tracker, which then printed "There appear to be 5 leaked
-    semaphore objects to clean up at shutdown" after every Ctrl-C. The job is left as SIGKILL
-    leaves it: running, resumed from its last checkpoint by the next `tscl run`. Outside the
-    block (a worker already exiting, running its atexit callbacks) a SystemExit would only
-    interrupt those callbacks with a traceback, so there SIGTERM ends the process as before.
+    job's `finally` then closes its evaluation pool and the worker exits as after any job. No
+    process of a run holds a named semaphore (tscl/executors/local.py, tscl/rl/eval_shards.py),
+    so even a worker killed outright leaves nothing for multiprocessing's resource tracker to
+    warn about. The job is left as SIGKILL leaves it: running, resumed from its last checkpoint
+    by the next `tscl run`. Outside the block (a worker already exiting, running its atexit
+    callbacks) a SystemExit would only interrupt those callbacks with a traceback, so there
+    SIGTERM ends the process as before.
     """
 
     def handler(signum: int, frame: object) -> None:

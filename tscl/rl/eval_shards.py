@@ -10,11 +10,13 @@ Each shard also builds its own levels, so level generation is shared out with th
 
 from __future__ import annotations
 
+import contextlib
 import io
 import multiprocessing as mp
 import os
+import traceback
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from multiprocessing.connection import Connection
 
 import numpy as np
 import torch
@@ -25,9 +27,26 @@ from tscl.rl.evaluate import Episode, episode_returns
 from tscl.rl.networks import ActorCritic
 
 
-def _start_worker(parent_pid: int) -> None:
+def _serve(requests: Connection, parent_pid: int) -> None:
+    """A shard process: play the shards it is sent until told to stop (None) or its job's
+    end of the pipe closes. A failure is sent back as its traceback, for the job's error."""
     exit_with_parent(parent_pid)  # a job killed outright leaves no shard behind
     torch.set_num_threads(1)  # one core per shard, as the job's own process
+    while True:
+        try:
+            request = requests.recv()
+        except EOFError:
+            return
+        if request is None:
+            return
+        try:
+            reply = ("returns", _play_shard(*request))
+        except Exception:  # the job fails with the shard's traceback (tscl/runner.py)
+            reply = ("error", traceback.format_exc())
+        try:
+            requests.send(reply)
+        except OSError:  # the job closed the pool meanwhile (it is stopping)
+            return
 
 
 def _suite_key(suite: Suite) -> tuple:
@@ -51,21 +70,25 @@ class EvalPool:
     """`processes` cores for a job's evaluations (1: no worker processes at all).
 
     The workers are spawned (not forked: torch and numba state is not fork-safe), so a script
-    that makes a pool needs Python's usual `if __name__ == "__main__":` guard.
+    that makes a pool needs Python's usual `if __name__ == "__main__":` guard. Each worker has
+    a pipe of its own, written synchronously; no `multiprocessing` queue (whose named
+    semaphores a job's worker, ended on a Ctrl-C before it released them, left to the
+    resource tracker's "leaked semaphore" warning) and no thread.
     """
 
     def __init__(self, processes: int = 1):
         if processes < 1:
             raise ValueError("an evaluation needs at least one process")
         self.processes = processes
-        self._executor: ProcessPoolExecutor | None = None
-        if processes > 1:
-            self._executor = ProcessPoolExecutor(
-                processes - 1,
-                mp_context=mp.get_context("spawn"),
-                initializer=_start_worker,
-                initargs=(os.getpid(),),
-            )
+        self._workers: list[tuple[mp.Process, Connection]] = []
+        context = mp.get_context("spawn")
+        for _ in range(processes - 1):
+            ours, theirs = context.Pipe()
+            # a daemon: ended with the job's process however that one exits
+            worker = context.Process(target=_serve, args=(theirs, os.getpid()), daemon=True)
+            worker.start()
+            theirs.close()
+            self._workers.append((worker, ours))
 
     def episode_returns(
         self,
@@ -76,35 +99,62 @@ class EvalPool:
         batch_cap: int | None = None,
     ) -> np.ndarray:
         """tscl.rl.evaluate.episode_returns, spread over the pool's processes."""
-        if self._executor is None or len(plan) < 2:
+        if not self._workers or len(plan) < 2:
             return episode_returns(model, suite, plan, greedy, batch_cap)
         buffer = io.BytesIO()
         torch.save(model, buffer)
         shards = [np.arange(j, len(plan), self.processes) for j in range(self.processes)]
-        futures = [
-            self._executor.submit(
-                _play_shard,
-                buffer.getvalue(),
-                _suite_key(suite),
-                [plan[i] for i in shard],
-                greedy,
-                batch_cap,
-            )
-            for shard in shards[1:]
-            if shard.size
-        ]
+        sent = []
+        for shard, (worker, connection) in zip(shards[1:], self._workers, strict=True):
+            if shard.size:
+                episodes = [plan[i] for i in shard]
+                request = (buffer.getvalue(), _suite_key(suite), episodes, greedy, batch_cap)
+                self._send(worker, connection, request)
+                sent.append((shard, worker, connection))
         returns = np.empty(len(plan), dtype=np.float64)
         returns[shards[0]] = episode_returns(
             model, suite, [plan[i] for i in shards[0]], greedy, batch_cap
         )
-        for shard, future in zip((s for s in shards[1:] if s.size), futures, strict=True):
-            returns[shard] = future.result()
+        for shard, worker, connection in sent:
+            returns[shard] = self._receive(worker, connection)
         return returns
 
+    @staticmethod
+    def _send(worker: mp.Process, connection: Connection, request: tuple) -> None:
+        try:
+            connection.send(request)
+        except OSError:
+            raise RuntimeError(
+                f"an evaluation shard process died (exit code {worker.exitcode})"
+            ) from None
+
+    @staticmethod
+    def _receive(worker: mp.Process, connection: Connection) -> np.ndarray:
+        try:
+            kind, value = connection.recv()
+        except (EOFError, OSError):
+            worker.join(timeout=1)
+            raise RuntimeError(
+                f"an evaluation shard process died (exit code {worker.exitcode})"
+            ) from None
+        if kind == "error":
+            raise RuntimeError(f"an evaluation shard failed:\n{value}")
+        return value
+
     def close(self) -> None:
-        if self._executor is not None:
-            self._executor.shutdown(cancel_futures=True)
-            self._executor = None
+        """Stop the workers: an idle one reads its stop signal and exits at once; one still
+        playing a shard (the job is stopping, its returns would be thrown away) is ended after
+        a moment. Nothing of theirs needs cleaning up: they hold no named semaphore."""
+        for _, connection in self._workers:
+            with contextlib.suppress(OSError):  # already gone
+                connection.send(None)
+            connection.close()
+        for worker, _ in self._workers:
+            worker.join(timeout=2)
+            if worker.is_alive():
+                worker.terminate()
+                worker.join()
+        self._workers = []
 
     def __enter__(self) -> EvalPool:
         return self
