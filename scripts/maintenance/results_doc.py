@@ -375,17 +375,23 @@ def learned_verdict(jobs, results: Path) -> list[str]:
 
 
 PPO_SAMPLING = ROOT / "docs" / "figures" / "ppo_teacher_sampling.png"
-PPO_COLUMNS = ("CMDP", "Learned")  # the thesis's PPO teacher and the learned configuration
+# the thesis's PPO teacher and the learned configuration (teacher-zoo columns), and the learned
+# configuration with the value's own torso (its own experiment)
+PPO_COLUMNS = ("CMDP", "Learned", "Learned, own torso")
 
 
 def _column_jobs(jobs, results: Path, column: str) -> list:
-    """The finished thesis-scale jobs of teacher-zoo column `column`, by seed."""
+    """The finished thesis-scale jobs of teacher-zoo column `column` (or, for "Learned, own
+    torso", of its experiment), by seed."""
     from tscl.plan import matches
 
     stored = {row[0] for row in connect(results).execute(
         "SELECT job_id FROM jobs WHERE status = 'done'").fetchall()}  # fmt: skip
-    filters = dict(TABLES["teacher-zoo"].columns)[column]
-    found = [j for j in jobs if matches(j, filters) and j.job_id in stored]
+    if column == "Learned, own torso":
+        found = [j for j in jobs if SEPARATE in j.experiments and j.job_id in stored]
+    else:
+        filters = dict(TABLES["teacher-zoo"].columns)[column]
+        found = [j for j in jobs if matches(j, filters) and j.job_id in stored]
     return sorted(found, key=lambda j: j.spec.seed)
 
 
@@ -395,14 +401,15 @@ def ppo_choices(jobs, results: Path) -> list[str]:
     steps' distributions."""
     import numpy as np
 
-    from tscl.collapse import COLLAPSE_PROBABILITY, longest_run
+    from tscl.collapse import COLLAPSE_PROBABILITY, longest_run, longest_stall
     from tscl.spec import teacher_tasks
 
     db = connect(results)
     lines = [
         "| teacher | seed | mean largest probability | steps above 95% | longest run above 95% "
-        "on one task | tasks ever most likely | changes of the most likely task |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "on one task | tasks ever most likely | changes of the most likely task | longest run "
+        "uniform (within 1e-4) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for column in PPO_COLUMNS:
         for job in _column_jobs(jobs, results, column):
@@ -419,8 +426,11 @@ def ppo_choices(jobs, results: Path) -> list[str]:
             longest = (
                 "none" if run is None else f"{run.steps:,} ({run.task}, from step {run.first_step})"
             )
+            flat = longest_stall(steps, probabilities)
+            uniform = "none" if flat is None else f"{flat.steps:,} (from step {flat.first_step})"
             lines.append(f"| {column} | {job.spec.seed} | {top.mean():.2f} | {above:,} of "
-                         f"{len(steps):,} | {longest} | {len(set(likeliest))} | {changes:,} |")  # fmt: skip
+                         f"{len(steps):,} | {longest} | {len(set(likeliest))} | {changes:,} "
+                         f"| {uniform} |")  # fmt: skip
     return [*lines, ""] if len(lines) > 2 else []
 
 
@@ -438,16 +448,17 @@ def ppo_sampling(results: Path) -> None:
     from tscl.spec import teacher_tasks
 
     jobs = load_jobs(ROOT / "experiments.toml", "thesis")
-    chosen = {c: _column_jobs(jobs, results, c) for c in PPO_COLUMNS}
+    chosen = {c: found for c in PPO_COLUMNS if (found := _column_jobs(jobs, results, c))}
     rows = max((len(v) for v in chosen.values()), default=0)
     if not rows:
         PPO_SAMPLING.unlink(missing_ok=True)
         return
     fig, axes = plt.subplots(
-        rows, 2, figsize=(13, 3.6 * rows + 0.6), squeeze=False, layout="constrained"
-    )
+        rows, len(chosen), figsize=(6.5 * len(chosen), 3.6 * rows + 0.6), squeeze=False,
+        layout="constrained",
+    )  # fmt: skip
     image = None
-    for col, column in enumerate(PPO_COLUMNS):
+    for col, column in enumerate(chosen):
         for row in range(rows):
             ax = axes[row][col]
             if row >= len(chosen[column]):
