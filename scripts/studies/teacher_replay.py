@@ -105,14 +105,19 @@ def main() -> None:
     store = JobStore(args.results, args.job)
     job_row = store.job_row()
     if job_row is None:
-        raise SystemExit(f"no job {args.job} in {args.results}")
+        parser.error(f"no job {args.job} in {args.results}")
     spec = JobSpec.from_dict(json.loads(job_row["spec"]))
     if spec.teacher != "ppo" or spec.teacher_ppo.network == "lstm":
-        raise SystemExit(f"job {args.job}: not a PPO teacher with the MLP or per-task network")
+        parser.error(f"job {args.job}: not a PPO teacher with the MLP or per-task network")
     rows = sorted(store.rows("steps").to_pylist(), key=lambda r: r["step"])
     changes = {}
+    keys = {f.name for f in dataclasses.fields(spec.teacher_ppo)}
     for item in args.variant:
         key, _, text = item.partition("=")
+        if key not in keys:
+            parser.error(
+                f"--variant {item}: {key!r} is not a teacher_ppo key ({', '.join(sorted(keys))})"
+            )
         changes[key] = tomllib.loads(f"value = {text}")["value"]  # TOML's values: 0.003, false
     if changes:
         changed = dataclasses.replace(spec.teacher_ppo, **changes)
