@@ -327,7 +327,9 @@ def learned_verdict(jobs, results: Path) -> list[str]:
             said = "cannot be told apart from"
         lines.append(f"- The learned teacher {said} {other}: P(Learned > {other}) = "
                      f"{found.value:.2f} [{found.low:.2f}, {found.high:.2f}] over runs x tasks "
-                     f"({seeds} or more seeds of each).")  # fmt: skip
+                     f"({seeds} or more seeds of each)"
+                     + (": each task's runs are resampled from two values, so read the "
+                        "interval as rough until the third seed." if seeds == 2 else "."))  # fmt: skip
     from tscl.collapse import job_stall
 
     stalled = [(j.spec.seed, found) for j in _column_jobs(jobs, results, "Learned")
