@@ -580,3 +580,19 @@ def test_bold_follows_the_numbers_as_printed():
     solved = [cell(0.556, "solved"), cell(0.5551, "solved"), cell(0.4, "solved")]
     assert _best(solved) == {0, 1}  # both read 56%
     assert _best([cell(0.3), cell(0.1)], lower_is_better=True) == {1}
+
+
+def test_the_zoos_learned_column_takes_the_learned_teacher_not_its_own_torso_variant():
+    """Both experiments' jobs share every other key: without shared_torso in the column's
+    filters a cell finds two jobs per seed and the zoo's report fails."""
+    from pathlib import Path
+
+    from tscl.dsl import load_jobs
+    from tscl.plan import matches
+    from tscl.reports.tables import TABLES
+
+    jobs = load_jobs(Path(__file__).parent.parent / "experiments.toml", "thesis")
+    learned = dict(TABLES["teacher-zoo"].columns)["Learned"]
+    found = [j for j in jobs if matches(j, learned)]
+    assert sorted(j.spec.seed for j in found) == [1, 2, 3]
+    assert all("gridworld-learned-teacher" in j.experiments for j in found)

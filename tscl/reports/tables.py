@@ -47,7 +47,8 @@ HEURISTIC = {"reward": "source", "student.network": "mlp", "suite": "minigrid"}
 # ([experiment.gridworld-learned-teacher], docs/teachers.md).
 ZOO = (("PLR", "plr"), ("EXP3", "exp3"), ("Exp3.S", "exp3s"), ("Learnability", "learnability"))
 LEARNED = {"teacher": "ppo", "observation": "lp", "reward": "progress", "transfer": "policy",
-           "teacher_ppo.network": "per-task", "student.network": "mlp", "suite": "minigrid"}  # fmt: skip
+           "teacher_ppo.network": "per-task", "teacher_ppo.shared_torso": True,
+           "student.network": "mlp", "suite": "minigrid"}  # fmt: skip (not its own-torso variant)
 # tab:GfootballResults: policy transfer, source reward, the suite's own student.
 FOOTBALL = {"suite": "football", "transfer": "policy", "reward": "source"}
 
