@@ -46,9 +46,10 @@ HEURISTIC = {"reward": "source", "student.network": "mlp", "suite": "minigrid"}
 # The teachers beyond the thesis ([experiment.teacher-zoo]) and its learned teacher
 # ([experiment.gridworld-learned-teacher], docs/teachers.md).
 ZOO = (("PLR", "plr"), ("EXP3", "exp3"), ("Exp3.S", "exp3s"), ("Learnability", "learnability"))
+# the learned teacher (shared torso: not its own-torso variant, whose jobs share every other key)
 LEARNED = {"teacher": "ppo", "observation": "lp", "reward": "progress", "transfer": "policy",
            "teacher_ppo.network": "per-task", "teacher_ppo.shared_torso": True,
-           "student.network": "mlp", "suite": "minigrid"}  # fmt: skip (not its own-torso variant)
+           "student.network": "mlp", "suite": "minigrid"}  # fmt: skip
 # tab:GfootballResults: policy transfer, source reward, the suite's own student.
 FOOTBALL = {"suite": "football", "transfer": "policy", "reward": "source"}
 
