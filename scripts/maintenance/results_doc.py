@@ -33,7 +33,7 @@ PREVIOUS_VERSION = 2  # the algorithm version of results/published/previous
 
 _COSTS = """
 SELECT CASE WHEN teacher = 'none' THEN task ELSE 'curriculum' END AS task, teacher, seed,
-       steps_done, wall_s, host, algorithm_version
+       job_id, steps_done, wall_s, host, algorithm_version
 FROM jobs WHERE status = 'done' AND scale = 'thesis'
 ORDER BY teacher, task, seed, job_id  -- two PPO configurations share teacher and seed
 """
@@ -96,15 +96,16 @@ def page(results: Path, previous: Path | None = None) -> str:
         "the pause too (the seed-1 curriculum jobs of version 2 were paused for about 30 minutes",
         "in one session).",
         "",
-        "| teacher | task | seed | CMDP steps | wall time | core-hours | host | algorithm version |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| teacher | task | seed | job | CMDP steps | wall time | core-hours | host | algorithm "
+        "version |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for connection in (db, old_db):
-        for task, teacher, seed, steps, wall, host, version in connection.execute(
+        for task, teacher, seed, job_id, steps, wall, host, version in connection.execute(
             _COSTS
         ).fetchall():
             lines.append(
-                f"| {teacher} | {task} | {seed} | {steps:,} | {wall / 60:.0f} min | "
+                f"| {teacher} | {task} | {seed} | {job_id} | {steps:,} | {wall / 60:.0f} min | "
                 f"{wall / 3600:.2f} | {host} | {version} |"
             )
     lines += curricula(db, f"algorithm version {ALGORITHM_VERSION}", [])
