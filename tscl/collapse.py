@@ -53,46 +53,47 @@ class Stall:
         )
 
 
+def _longest(steps: np.ndarray, marked: np.ndarray, key: np.ndarray) -> tuple[int, int] | None:
+    """(index of its first step, length) of the longest run of consecutive steps (`steps`
+    sorted) that are all `marked` with the same `key`; ties: the earliest. None when no step
+    is marked."""
+    best: tuple[int, int] | None = None
+    start = None
+    for i in range(len(steps) + 1):
+        same = (
+            i < len(steps)
+            and marked[i]
+            and start is not None
+            and key[i] == key[start]
+            and steps[i] == steps[i - 1] + 1
+        )
+        if same:
+            continue
+        if start is not None and (best is None or i - start > best[1]):
+            best = (start, i - start)
+        start = i if i < len(steps) and marked[i] else None
+    return best
+
+
 def longest_run(
     steps: np.ndarray, probabilities: np.ndarray, tasks: tuple[str, ...]
 ) -> Collapse | None:
     """The longest run of consecutive steps (`steps` sorted) with more than
     COLLAPSE_PROBABILITY on one task; ties: the earliest. None when no step is above."""
-    above = probabilities.max(axis=1) > COLLAPSE_PROBABILITY
     task = probabilities.argmax(axis=1)
-    best: Collapse | None = None
-    start = None
-    for i in range(len(steps) + 1):
-        same = (
-            i < len(steps)
-            and above[i]
-            and start is not None
-            and task[i] == task[start]
-            and steps[i] == steps[i - 1] + 1
-        )
-        if same:
-            continue
-        if start is not None:
-            run = Collapse(tasks[task[start]], int(steps[start]), i - start)
-            if best is None or run.steps > best.steps:
-                best = run
-        start = i if i < len(steps) and above[i] else None
-    return best
+    found = _longest(steps, probabilities.max(axis=1) > COLLAPSE_PROBABILITY, task)
+    if found is None:
+        return None
+    start, length = found
+    return Collapse(tasks[task[start]], int(steps[start]), length)
 
 
 def longest_stall(steps: np.ndarray, probabilities: np.ndarray) -> Stall | None:
     """The longest run of consecutive steps (`steps` sorted) whose distribution is uniform
     within STALL_SPREAD; ties: the earliest. None when no step is."""
     flat = probabilities.max(axis=1) - probabilities.min(axis=1) < STALL_SPREAD
-    best: Stall | None = None
-    start = None
-    for i in range(len(steps) + 1):
-        if i < len(steps) and flat[i] and start is not None and steps[i] == steps[i - 1] + 1:
-            continue
-        if start is not None and (best is None or i - start > best.steps):
-            best = Stall(int(steps[start]), i - start)
-        start = i if i < len(steps) and flat[i] else None
-    return best
+    found = _longest(steps, flat, np.zeros(len(steps)))
+    return None if found is None else Stall(int(steps[found[0]]), found[1])
 
 
 def _distributions(results: Path | str, job: PlannedJob):
@@ -111,29 +112,38 @@ def _distributions(results: Path | str, job: PlannedJob):
     return steps, probabilities, learns
 
 
+def _collapse_in(found, job: PlannedJob) -> Collapse | None:
+    run = longest_run(found[0], found[1], teacher_tasks(job.spec))
+    return run if run is not None and run.steps >= COLLAPSE_STEPS else None
+
+
+def _stall_in(found) -> Stall | None:
+    if not found[2]:  # a teacher that does not learn (uniform sampling) is uniform by design
+        return None
+    run = longest_stall(found[0], found[1])
+    return run if run is not None and run.steps >= STALL_STEPS else None
+
+
 def job_collapse(results: Path | str, job: PlannedJob) -> Collapse | None:
     """The job's longest run on one task if it lasted COLLAPSE_STEPS steps or more."""
     found = _distributions(results, job)
-    if found is None:
-        return None
-    run = longest_run(found[0], found[1], teacher_tasks(job.spec))
-    return run if run is not None and run.steps >= COLLAPSE_STEPS else None
+    return None if found is None else _collapse_in(found, job)
 
 
 def job_stall(results: Path | str, job: PlannedJob) -> Stall | None:
     """The job's longest uniform run if its teacher learns (PPO updates) and the run lasted
     STALL_STEPS steps or more."""
     found = _distributions(results, job)
-    if found is None or not found[2]:
-        return None
-    run = longest_stall(found[0], found[1])
-    return run if run is not None and run.steps >= STALL_STEPS else None
+    return None if found is None else _stall_in(found)
 
 
 def teacher_notes(results: Path | str, job: PlannedJob) -> list[str]:
-    """What a done job's teacher did that a researcher should know: a collapse, a stall."""
-    return [found.describe() for found in (job_collapse(results, job), job_stall(results, job))
-            if found is not None]  # fmt: skip
+    """What a done job's teacher did that a researcher should know: a collapse, a stall (the
+    steps rows read once for both)."""
+    found = _distributions(results, job)
+    if found is None:
+        return []
+    return [note.describe() for note in (_collapse_in(found, job), _stall_in(found)) if note]
 
 
 def median_step(steps: list[int | None]) -> float | None:

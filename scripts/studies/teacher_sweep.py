@@ -100,8 +100,8 @@ def progress() -> dict[str, dict]:
 def separate() -> dict[str, dict]:
     """The learned teacher of experiments.toml (per-task network, LP observation, progress
     reward, discount 0, value normalisation) with a torso of its own for the value: at the
-    thesis's budget its shared torso died in seed 2 (docs/teachers.md, "The learned teacher at
-    the thesis's budget"). With the shared torso beside it, as the reference."""
+    thesis's budget its shared torso died in seed 2 (docs/teachers.md, "A learned teacher that
+    stopped learning"). With the shared torso beside it, as the reference."""
     found: dict[str, dict] = {}
     for rate, shared, epochs in itertools.product((0.01, 0.003), (True, False), (4, 1)):
         name = (f"ppo per-task lr={rate:g} obs=lp epochs={epochs} discount=0 value-norm "
