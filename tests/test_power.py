@@ -38,6 +38,8 @@ def test_edge_cases():
     assert power(1.0, 0.0, 2) == 1.0 and power(0.5, 1.0, 1) == 0.0
     assert power(0.0, 0.0, 5) == 0.0  # no difference and no noise: nothing to detect
     assert seeds_needed(10.0, 1.0) == 2  # the fewest a t-test can use
+    # far into the lower tail scipy's nct.cdf gives NaN; the power stays a probability
+    assert all(0.99 < power(0.54, 0.58, n) <= 1.0 for n in (200, 1000, 5000))
     assert seeds_needed(1.0, 1.0) == 17  # d = 1: Cohen's table, alpha 0.05, power 0.8
     assert math.isclose(power(-0.5, 1.0, 64), power(0.5, 1.0, 64))
 
@@ -74,3 +76,31 @@ def test_a_stricter_alpha_is_passed_through_and_needs_more_seeds():
     y = rng.normal(0.0, 0.3, size=(20000, n))
     rejected = stats.ttest_ind(x, y, axis=1).pvalue < 0.01
     assert rejected.mean() == pytest.approx(power(0.24, 0.3, n, alpha=0.01), abs=0.01)
+
+
+def test_the_power_figure_draws_each_pairs_power_and_names_its_seeds():
+    from tscl.reports.power import PowerCurve, power_figure
+
+    curves = [PowerCurve("A - B", 0.36, 0.79), PowerCurve("C - D", 0.54, 0.58)]
+    fig = power_figure(curves, "title", most=200)
+    ax = fig.axes[0]
+    drawn = [
+        line
+        for line in ax.lines
+        if line.get_label() in {t.get_text() for t in ax.get_legend().get_texts()}
+    ]
+    assert [line.get_label() for line in drawn] == [
+        f"A - B: {seeds_needed(0.36, 0.79)} seeds for 80%",
+        f"C - D: {seeds_needed(0.54, 0.58)} seeds for 80%",
+    ]
+    for line, curve in zip(drawn, curves, strict=True):
+        seeds, values = line.get_data()
+        assert seeds[0] == 2 and seeds[-1] == 200
+        assert values == pytest.approx(
+            [power(curve.difference, curve.sigma, int(n)) for n in seeds]
+        )
+    # the power crosses 80% where seeds_needed says (the curve rises through the target)
+    seeds, values = drawn[1].get_data()
+    needed = seeds_needed(0.54, 0.58)
+    assert all(v < 0.8 for n, v in zip(seeds, values, strict=True) if n < needed)
+    assert all(v >= 0.8 for n, v in zip(seeds, values, strict=True) if n >= needed)

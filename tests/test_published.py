@@ -11,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tscl import ALGORITHM_VERSION
@@ -244,6 +245,36 @@ def test_power_of_the_thesiss_closest_pair_from_its_own_spread():
     row = next(line for line in text.splitlines() if line.startswith("| Policy | PTR | EMA |"))
     sigma = ((0.33**2 + 0.42**2) / 2) ** 0.5
     assert f"| +0.09 | {sigma:.2f} (thesis) | {seeds_needed(0.09, sigma)} | 3 (too few) |" in row
+
+
+def test_the_pages_power_pairs_are_the_closest_totals_and_the_verdicts_pairs():
+    """Against the per-seed totals computed here from the published rows: the pair of zoo
+    columns (2+ seeds) with the closest mean totals comes first, then Learned against Uniform
+    and against the best heuristic, each a t-test's seeds at the pooled spread."""
+    import importlib.util
+    import itertools
+
+    from tscl.reports.power import seeds_needed
+
+    spec = importlib.util.spec_from_file_location(
+        "results_doc", ROOT / "scripts" / "maintenance" / "results_doc.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    jobs = load_jobs(ROOT / "experiments.toml", "thesis")
+    totals = {c: t for c, t in module._zoo_totals(jobs, PUBLISHED.resolve()).items() if len(t) > 1}
+    means = {c: sum(t) / len(t) for c, t in totals.items()}
+    closest = min(itertools.combinations(totals, 2), key=lambda p: abs(means[p[0]] - means[p[1]]))
+    pairs = module.power_pairs(jobs, PUBLISHED.resolve())
+    assert set(pairs[0]) == set(closest) and means[pairs[0][0]] >= means[pairs[0][1]]
+    assert all("Learned" in pair for pair in pairs[1:])
+    page = (ROOT / "docs" / "results.md").read_text()
+    for x, y in pairs:
+        a, b = np.array(totals[x]), np.array(totals[y])
+        sigma = float(np.sqrt((a.var(ddof=1) + b.var(ddof=1)) / 2))
+        needed = seeds_needed(float(a.mean() - b.mean()), sigma)
+        assert f"{x} ({a.mean():.2f}) and {y} ({b.mean():.2f})" in page
+        assert f"deviation of {sigma:.2f}: a two-sided t-test at alpha 0.05 needs {needed} " in page
 
 
 @needs_previous

@@ -137,6 +137,7 @@ def page(results: Path, previous: Path | None = None) -> str:
 
 
 ZOO_PROFILES = ROOT / "docs" / "figures" / "zoo_profiles.png"
+ZOO_POWER = ROOT / "docs" / "figures" / "zoo_power.png"
 HEURISTICS = ("LP", "Thompson", "Window")  # the thesis's heuristic teachers (its baselines)
 
 
@@ -149,12 +150,20 @@ def _zoo_scores(jobs, results: Path) -> dict[str, dict[str, list[float]]]:
             if runs and all(runs.values())}  # fmt: skip
 
 
+def _best_heuristic(scores: dict[str, dict[str, list[float]]]) -> str | None:
+    """The thesis's heuristic teacher with the highest IQM over runs x tasks (None: none has
+    finished runs on every task)."""
+    from tscl.reports.statistics import estimate, iqm
+
+    heuristics = {c: estimate(scores[c], iqm).value for c in HEURISTICS if c in scores}
+    return max(heuristics, key=heuristics.get) if heuristics else None
+
+
 def zoo(jobs, results: Path) -> list[str]:
     """The teacher zoo at the thesis's budget: IQM over runs x tasks with its stratified
     bootstrap interval, each teacher against uniform and against the best heuristic, the
     performance profiles (docs/figures/zoo_profiles.png, written by `main`), and the seeds
     that would separate the closest pair."""
-    from tscl.reports.power import seeds_needed
     from tscl.reports.statistics import estimate, iqm, probability_of_improvement, resamples_both
 
     spec = TABLES["teacher-zoo"]
@@ -172,8 +181,7 @@ def zoo(jobs, results: Path) -> list[str]:
     ]
     if not scores:
         return [*lines, "No column has a finished run yet.", ""]
-    heuristics = {c: estimate(scores[c], iqm).value for c in HEURISTICS if c in scores}
-    best = max(heuristics, key=heuristics.get) if heuristics else None
+    best = _best_heuristic(scores)
     lines += [
         "Each teacher against uniform and against the best heuristic by IQM"
         + (f" ({best})" if best else " (none finished yet)")
@@ -218,7 +226,7 @@ def zoo(jobs, results: Path) -> list[str]:
         f"![Performance profiles of the zoo](figures/{ZOO_PROFILES.name})",
         "",
     ]
-    lines += _closest_pair(jobs, results, seeds_needed)
+    lines += _power_lines(jobs, results)
     return lines
 
 
@@ -251,35 +259,101 @@ def _experiment_totals(jobs, results: Path, experiment: str) -> list[float]:
     return [t for t in found if t is not None]
 
 
-def _closest_pair(jobs, results: Path, seeds_needed) -> list[str]:
-    """The two columns with the closest mean total over their seeds (2+ seeds each), and the
-    seeds per column a t-test needs to separate them at 80% power."""
+def _pooled_sigma(a: list[float], b: list[float]) -> float:
+    """The per-seed standard deviation of two columns' totals, pooled (equal weights)."""
+    import numpy as np
+
+    return float(np.sqrt((np.var(a, ddof=1) + np.var(b, ddof=1)) / 2))
+
+
+def power_pairs(jobs, results: Path) -> list[tuple[str, str]]:
+    """The pairs of zoo columns whose power the page shows, (higher, lower) by mean total:
+    the closest pair, then the learned teacher against Uniform and against the best heuristic
+    (the verdict's questions); only columns with 2 or more finished seeds."""
     import numpy as np
 
     totals = {c: t for c, t in _zoo_totals(jobs, results).items() if len(t) >= 2}
     if len(totals) < 2:
-        return ["Seeds to separate the closest pair: needs two columns with 2 or more seeds.", ""]
+        return []
     ordered = sorted(totals, key=lambda c: np.mean(totals[c]))
-    pairs = list(itertools.pairwise(ordered))
-    x, y = min(pairs, key=lambda pair: abs(np.mean(totals[pair[1]]) - np.mean(totals[pair[0]])))
-    difference = float(np.mean(totals[y]) - np.mean(totals[x]))
-    sigma = float(np.sqrt((np.var(totals[x], ddof=1) + np.var(totals[y], ddof=1)) / 2))
-    needed = seeds_needed(difference, sigma) if sigma > 0 else None
-    shown = "more than 10,000" if needed is None else str(needed)
+    gap = {pair: abs(np.mean(totals[pair[1]]) - np.mean(totals[pair[0]]))
+           for pair in itertools.pairwise(ordered)}  # fmt: skip
+    low, high = min(gap, key=gap.get)
+    pairs = [(high, low)]
+    best = _best_heuristic(_zoo_scores(jobs, results))
+    for other in ("Uniform", best):
+        if "Learned" in totals and other in totals and other != "Learned":
+            pair = sorted(("Learned", other), key=lambda c: -np.mean(totals[c]))
+            if tuple(pair) not in pairs:
+                pairs.append(tuple(pair))
+    return pairs
+
+
+def _power_curves(jobs, results: Path) -> list:
+    """power_pairs as tscl.reports.power.PowerCurve: each pair's mean difference and pooled
+    per-seed spread of the total."""
+    import numpy as np
+
+    from tscl.reports.power import PowerCurve
+
+    totals = _zoo_totals(jobs, results)
+    return [PowerCurve(f"{x} - {y}", float(np.mean(totals[x]) - np.mean(totals[y])),
+                       _pooled_sigma(totals[x], totals[y]))
+            for x, y in power_pairs(jobs, results)]  # fmt: skip
+
+
+def _power_lines(jobs, results: Path) -> list[str]:
+    """The seeds a t-test on per-seed totals needs to separate each pair of power_pairs at
+    80% power, and the power figure (docs/figures/zoo_power.png, written by `main`)."""
+    import numpy as np
+
+    from tscl.reports.power import seeds_needed
+
+    curves = _power_curves(jobs, results)
+    if not curves:
+        return ["Seeds to separate the closest pair: needs two columns with 2 or more seeds.", ""]
+    totals = _zoo_totals(jobs, results)
+    lines = []
+    for (x, y), curve in zip(power_pairs(jobs, results), curves, strict=True):
+        needed = seeds_needed(curve.difference, curve.sigma) if curve.sigma > 0 else None
+        shown = "more than 10,000" if needed is None else str(needed)
+        lead = "Closest pair by mean total" if not lines else "The verdict's pair"
+        lines.append(
+            f"- {lead}: {x} ({np.mean(totals[x]):.2f}) and {y} ({np.mean(totals[y]):.2f}), a "
+            f"difference of {curve.difference:.2f} with a pooled per-seed standard deviation "
+            f"of {curve.sigma:.2f}: a two-sided t-test at alpha 0.05 needs {shown} seeds per "
+            "column for 80% power."
+        )
     return [
-        f"Closest pair by mean total: {y} ({np.mean(totals[y]):.2f}) and {x} "
-        f"({np.mean(totals[x]):.2f}), a difference of {difference:.2f} with a pooled per-seed "
-        f"standard deviation of {sigma:.2f}: a two-sided t-test at alpha 0.05 needs {shown} "
-        "seeds per column for 80% power.",
+        "How many seeds would separate the totals (mean over seeds of the sum over the 18 "
+        "tasks), from the spread of the finished seeds:",
+        "",
+        *lines,
+        "",
+        f"![Power against seeds per column](figures/{ZOO_POWER.name})",
         "",
     ]
+
+
+def power_plot(results: Path) -> None:
+    """docs/figures/zoo_power.png: power against seeds per column for power_pairs."""
+    from tscl.reports.figures import save
+    from tscl.reports.power import power_figure
+
+    jobs = load_jobs(ROOT / "experiments.toml", "thesis")
+    fig = power_figure(_power_curves(jobs, results),
+                       "Teacher zoo at the thesis's budget: power to separate totals")  # fmt: skip
+    for path in save(fig, ZOO_POWER):
+        if path.suffix == ".pdf":
+            path.unlink()  # the page shows the PNG
+    print(f"wrote {ZOO_POWER}")
 
 
 def learned_verdict(jobs, results: Path) -> list[str]:
     """The learned-teacher issue's verdict: does the learned teacher of docs/teachers.md beat
     uniform and the best heuristic at the thesis's budget, as far as the finished seeds say;
     why tab:teacherPPO collapses; what stays unexplained about the thesis's 4.44."""
-    from tscl.reports.statistics import estimate, iqm, probability_of_improvement, resamples_both
+    from tscl.reports.statistics import probability_of_improvement, resamples_both
 
     totals = _zoo_totals(jobs, results)
     scores = _zoo_scores(jobs, results)
@@ -304,8 +378,7 @@ def learned_verdict(jobs, results: Path) -> list[str]:
         "The thesis: " + ", ".join(f"{c} {v:.2f}" for c, v in thesis.items() if c != "None") + ".",
         "",
     ]
-    heuristics = {c: estimate(scores[c], iqm).value for c in HEURISTICS if c in scores}
-    best = max(heuristics, key=heuristics.get) if heuristics else None
+    best = _best_heuristic(scores)
     for other, label in (("Uniform", "Uniform"), (best, "the best heuristic")):
         if "Learned" not in scores or other not in scores:
             lines.append(f"- Against {label}: no verdict yet (it needs finished runs of both).")
@@ -760,6 +833,7 @@ def main() -> None:
     args = parser.parse_args()
     atomic_write_bytes(args.out, page(args.results.resolve()).encode())
     profiles(args.results.resolve())
+    power_plot(args.results.resolve())
     none_curves(args.results.resolve())
     ppo_sampling(args.results.resolve())
     print(f"wrote {args.out}")

@@ -60,8 +60,10 @@ def power(effect: float, sigma: float, seeds: int, alpha: float = ALPHA) -> floa
     noncentrality = abs(effect) / sigma * math.sqrt(seeds / 2)
     stats = _scipy_stats()
     critical = stats.t.ppf(1 - alpha / 2, df)
+    # the lower tail P(T < -t_crit) as the upper tail of -T (noncentrality negated): scipy's
+    # nct.cdf returns NaN this far into the left tail (scipy 1.17, e.g. 200 seeds at d = 0.93)
     return float(
-        stats.nct.sf(critical, df, noncentrality) + stats.nct.cdf(-critical, df, noncentrality)
+        stats.nct.sf(critical, df, noncentrality) + stats.nct.sf(critical, df, -noncentrality)
     )
 
 
@@ -161,6 +163,50 @@ def own_power_rows(
             declared = min(len(cx.needed), len(cy.needed))
             rows.append(PowerRow(block, x, y, mx - my, sigma, source, needed, declared))
     return rows
+
+
+@dataclass(frozen=True)
+class PowerCurve:
+    """One pair of columns for `power_figure`: its label, difference and pooled spread."""
+
+    label: str
+    difference: float
+    sigma: float
+
+
+def power_figure(curves: Sequence[PowerCurve], title: str, seeds_run: int = 3, most: int = 1000):
+    """Power against seeds per column (2 to `most`, log scale) for each pair, with the 80%
+    target and the seeds actually run (`seeds_run`) marked: how far each pair's question is
+    from an answer. Each curve's label gives the seeds it needs (tscl.reports.power.seeds_needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.0, 4.2), layout="constrained")
+    counts = np.unique(np.geomspace(2, most, 120).astype(int))
+    for curve in curves:
+        needed = seeds_needed(curve.difference, curve.sigma) if curve.sigma > 0 else None
+        shown = "more than 10,000" if needed is None else f"{needed}"
+        ax.plot(
+            counts,
+            [power(curve.difference, curve.sigma, int(n)) for n in counts],
+            label=f"{curve.label}: {shown} seeds for {POWER:.0%}",
+        )
+    ax.axhline(POWER, color="grey", linestyle="--", linewidth=1)
+    ax.axvline(seeds_run, color="grey", linestyle=":", linewidth=1)
+    ax.text(
+        seeds_run * 1.05, 0.02, f"{seeds_run} seeds (the thesis's)", color="grey", fontsize="small"
+    )
+    ax.set_xscale("log")
+    ax.set_xlim(2, most)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("seeds per column")
+    ax.set_ylabel(f"power (two-sided t-test, alpha {ALPHA})")
+    ax.set_title(title, fontsize="medium")
+    if curves:
+        ax.legend(fontsize="small", loc="upper left")
+    return fig
 
 
 def _per_seed_totals(job_ids: Sequence[str], data: dict, tasks: Sequence[str]) -> list[float]:
