@@ -36,15 +36,16 @@ run "${NONE[@]}" --only seed=1 --only task=DoorKey-6x6 --only task=FourRooms \
 run "${LEARNED[@]}" --only seed=1
 run "${CURRICULA[@]}" --only seed=1
 run "${NONE[@]}" --only seed=1
-# then the learned teacher's verdict at 2 and 3 seeds, the variant with the value's own torso
-# (docs/teachers.md, "A learned teacher that stopped learning") after each
+# then the learned teacher's verdict at 2 and 3 seeds, and the variant with the value's own
+# torso (docs/teachers.md, "A learned teacher that stopped learning"): the shared torso's seeds
+# 2 and 3 both stayed uniform, so the variant's three seeds come before the baselines' third
 run "${LEARNED[@]}" --only seed=2
 run "${VERDICT[@]}" --only seed=2
 run "${SEPARATE[@]}" --only seed=1
 run "${LEARNED[@]}" --only seed=3
-run "${VERDICT[@]}" --only seed=3
 run "${SEPARATE[@]}" --only seed=2
 run "${SEPARATE[@]}" --only seed=3
+run "${VERDICT[@]}" --only seed=3
 # then every other curriculum and the single-task jobs, seeds 2 and 3
 for seed in 2 3; do
     run "${CURRICULA[@]}" --only seed=$seed
