@@ -249,8 +249,8 @@ def test_power_of_the_thesiss_closest_pair_from_its_own_spread():
 
 def test_the_pages_power_pairs_are_the_closest_totals_and_the_verdicts_pairs():
     """Against the per-seed totals computed here from the published rows: the pair of zoo
-    columns (2+ seeds) with the closest mean totals comes first, then Learned against Uniform
-    and against the best heuristic, each a t-test's seeds at the pooled spread."""
+    columns (2+ seeds) with the closest mean totals comes first, then each learned teacher against
+    Uniform and against the best heuristic, each a t-test's seeds at the pooled spread."""
     import importlib.util
     import itertools
 
@@ -267,7 +267,7 @@ def test_the_pages_power_pairs_are_the_closest_totals_and_the_verdicts_pairs():
     closest = min(itertools.combinations(totals, 2), key=lambda p: abs(means[p[0]] - means[p[1]]))
     pairs = module.power_pairs(jobs, PUBLISHED.resolve())
     assert set(pairs[0]) == set(closest) and means[pairs[0][0]] >= means[pairs[0][1]]
-    assert all("Learned" in pair for pair in pairs[1:])
+    assert all(any(c.startswith("Learned") for c in pair) for pair in pairs[1:])
     page = (ROOT / "docs" / "results.md").read_text()
     for x, y in pairs:
         a, b = np.array(totals[x]), np.array(totals[y])

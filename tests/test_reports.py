@@ -596,3 +596,7 @@ def test_the_zoos_learned_column_takes_the_learned_teacher_not_its_own_torso_var
     found = [j for j in jobs if matches(j, learned)]
     assert sorted(j.spec.seed for j in found) == [1, 2, 3]
     assert all("gridworld-learned-teacher" in j.experiments for j in found)
+    own = dict(TABLES["teacher-zoo"].columns)["Learned, own torso"]
+    found = [j for j in jobs if matches(j, own)]
+    assert sorted(j.spec.seed for j in found) == [1, 2, 3]
+    assert all(j.experiments == ("gridworld-learned-teacher-separate",) for j in found)

@@ -139,6 +139,7 @@ def page(results: Path, previous: Path | None = None) -> str:
 ZOO_PROFILES = ROOT / "docs" / "figures" / "zoo_profiles.png"
 ZOO_POWER = ROOT / "docs" / "figures" / "zoo_power.png"
 HEURISTICS = ("LP", "Thompson", "Window")  # the thesis's heuristic teachers (its baselines)
+LEARNED_COLUMNS = ("Learned", "Learned, own torso")  # the zoo's two learned-teacher columns
 
 
 def _zoo_scores(jobs, results: Path) -> dict[str, dict[str, list[float]]]:
@@ -172,8 +173,8 @@ def zoo(jobs, results: Path) -> list[str]:
         "",
         "## The teacher zoo at the thesis's budget",
         "",
-        "The thesis's teachers beside PLR, EXP3, Exp3.S, learnability and the learned teacher of",
-        "docs/teachers.md, policy transfer, as `tscl report --table teacher-zoo --results",
+        "The thesis's teachers beside PLR, EXP3, Exp3.S, learnability and the two learned teachers",
+        "of docs/teachers.md (the value's torso shared or its own), policy transfer, as `tscl report --table teacher-zoo --results",
         "results/published --stat iqm-runs` builds it: the interquartile mean over runs x tasks",
         "with its 95% stratified-bootstrap interval.",
         "",
@@ -248,17 +249,6 @@ def _zoo_totals(jobs, results: Path) -> dict[str, list[float]]:
 SEPARATE = "gridworld-learned-teacher-separate"  # the learned teacher with the value's own torso
 
 
-def _experiment_totals(jobs, results: Path, experiment: str) -> list[float]:
-    """The total mean return of each finished thesis-scale job of `experiment`, by seed."""
-    from tscl.reports.build import per_job_returns, row_value
-
-    data, _ = per_job_returns(results, "thesis", "last")
-    ordered = sorted((j for j in jobs if experiment in j.experiments and j.job_id in data),
-                     key=lambda j: j.spec.seed)  # fmt: skip
-    found = [row_value("total", data[j.job_id], TABLES["teacher-zoo"].tasks) for j in ordered]
-    return [t for t in found if t is not None]
-
-
 def _pooled_sigma(a: list[float], b: list[float]) -> float:
     """The per-seed standard deviation of two columns' totals, pooled (equal weights)."""
     import numpy as np
@@ -268,7 +258,7 @@ def _pooled_sigma(a: list[float], b: list[float]) -> float:
 
 def power_pairs(jobs, results: Path) -> list[tuple[str, str]]:
     """The pairs of zoo columns whose power the page shows, (higher, lower) by mean total:
-    the closest pair, then the learned teacher against Uniform and against the best heuristic
+    the closest pair, then each learned teacher against Uniform and against the best heuristic
     (the verdict's questions); only columns with 2 or more finished seeds."""
     import numpy as np
 
@@ -281,11 +271,12 @@ def power_pairs(jobs, results: Path) -> list[tuple[str, str]]:
     low, high = min(gap, key=gap.get)
     pairs = [(high, low)]
     best = _best_heuristic(_zoo_scores(jobs, results))
-    for other in ("Uniform", best):
-        if "Learned" in totals and other in totals and other != "Learned":
-            pair = sorted(("Learned", other), key=lambda c: -np.mean(totals[c]))
-            if tuple(pair) not in pairs:
-                pairs.append(tuple(pair))
+    for learned in LEARNED_COLUMNS:
+        for other in ("Uniform", best):
+            if learned in totals and other in totals:
+                pair = tuple(sorted((learned, other), key=lambda c: -np.mean(totals[c])))
+                if pair not in pairs:
+                    pairs.append(pair)
     return pairs
 
 
@@ -349,11 +340,46 @@ def power_plot(results: Path) -> None:
     print(f"wrote {ZOO_POWER}")
 
 
-def learned_verdict(jobs, results: Path) -> list[str]:
-    """The learned-teacher issue's verdict: does the learned teacher of docs/teachers.md beat
-    uniform and the best heuristic at the thesis's budget, as far as the finished seeds say;
-    why tab:teacherPPO collapses; what stays unexplained about the thesis's 4.44."""
+def _verdict_line(learned: str, other: str | None, scores) -> str:
+    """One verdict bullet: P(learned > other) over runs x tasks with its interval, and what it
+    says (beats, loses to, cannot be told apart), or why there is no verdict yet."""
     from tscl.reports.statistics import probability_of_improvement, resamples_both
+
+    if learned not in scores or other not in scores:
+        label = other or "the best heuristic"
+        return f"- {learned} against {label}: no verdict yet (it needs finished runs of both)."
+    found = probability_of_improvement(scores[learned], scores[other])
+    counts = {c: min(len(v) for v in scores[c].values()) for c in (learned, other)}
+    if not resamples_both(scores[learned], scores[other]):
+        runs = ("one seed each" if counts[learned] == counts[other] == 1
+                else f"{_seeds(counts[learned])} of {learned} and {counts[other]} of {other}")  # fmt: skip
+        return (f"- {learned} against {other}: P({learned} > {other}) = {found.value:.2f} over "
+                f"the tasks of {runs}, with no interval: a verdict needs 2 or more seeds of "
+                "each.")  # fmt: skip
+    if found.low > 0.5:
+        said = "beats"
+    elif found.high < 0.5:
+        said = "loses to"
+    else:
+        said = "cannot be told apart from"
+    seeds = min(counts.values())
+    rough = (": each task's runs are resampled from two values, so read the interval as rough"
+             if seeds == 2 else "")  # fmt: skip
+    return (f"- {learned} {said} {other}: P({learned} > {other}) = {found.value:.2f} "
+            f"[{found.low:.2f}, {found.high:.2f}] over runs x tasks ({_seeds(counts[learned])} "
+            f"of {learned}, {counts[other]} of {other}){rough}.")  # fmt: skip
+
+
+def _seeds(count: int) -> str:
+    return f"{count} seed{'' if count == 1 else 's'}"
+
+
+def learned_verdict(jobs, results: Path) -> list[str]:
+    """The learned-teacher issue's verdict: does each learned teacher of docs/teachers.md (the
+    shared torso and the value's own torso) beat uniform and the best heuristic at the
+    thesis's budget, as far as the finished seeds say; which seeds stopped learning; why
+    tab:teacherPPO collapses; what stays unexplained about the thesis's 4.44."""
+    from tscl.collapse import job_stall
 
     totals = _zoo_totals(jobs, results)
     scores = _zoo_scores(jobs, results)
@@ -371,56 +397,39 @@ def learned_verdict(jobs, results: Path) -> list[str]:
         "",
         "The learned teacher (`gridworld-learned-teacher`: PPO with a per-task network, the LP",
         "observation, the progress reward, discount 0, value normalisation, learning rate 0.01;",
-        "chosen by the sweeps of docs/teachers.md) beside the thesis's PPO teacher (tab:teacherPPO,",
-        "the CMDP column) and the baselines, all under this version. Totals per finished seed: "
-        + "; ".join(seeds(c) for c in ("Learned", "CMDP", "Uniform", *HEURISTICS))
+        "chosen by the sweeps of docs/teachers.md), the same teacher with the value's own torso",
+        f'(`{SEPARATE}`, docs/teachers.md, "A learned teacher that stopped learning"), the',
+        "thesis's PPO teacher (tab:teacherPPO, the CMDP column) and the baselines, all under this",
+        "version. Totals per finished seed: "
+        + "; ".join(seeds(c) for c in (*LEARNED_COLUMNS, "CMDP", "Uniform", *HEURISTICS))
         + ".",
         "The thesis: " + ", ".join(f"{c} {v:.2f}" for c, v in thesis.items() if c != "None") + ".",
         "",
     ]
     best = _best_heuristic(scores)
-    for other, label in (("Uniform", "Uniform"), (best, "the best heuristic")):
-        if "Learned" not in scores or other not in scores:
-            lines.append(f"- Against {label}: no verdict yet (it needs finished runs of both).")
+    for learned in LEARNED_COLUMNS:
+        for other in ("Uniform", best):
+            lines.append(_verdict_line(learned, other, scores))
+    lines.append("")
+    for learned in LEARNED_COLUMNS:
+        runs = [(j.spec.seed, job_stall(results, j)) for j in _column_jobs(jobs, results, learned)]
+        stalled = [(seed, found) for seed, found in runs if found]
+        if not runs:
             continue
-        found = probability_of_improvement(scores["Learned"], scores[other])
-        counts = {c: min(len(v) for v in scores[c].values()) for c in ("Learned", other)}
-        seeds = min(counts.values())
-        if not resamples_both(scores["Learned"], scores[other]):
-            runs = ("one seed each" if counts["Learned"] == counts[other] == 1
-                    else f"{counts['Learned']} seeds of Learned and {counts[other]} of {other}")  # fmt: skip
-            lines.append(f"- Against {other}: P(Learned > {other}) = {found.value:.2f} over the "
-                         f"tasks of {runs}, with no interval: a verdict needs 2 or more "
-                         "seeds of each.")  # fmt: skip
-            continue
-        if found.low > 0.5:
-            said = "beats"
-        elif found.high < 0.5:
-            said = "loses to"
-        else:
-            said = "cannot be told apart from"
-        lines.append(f"- The learned teacher {said} {other}: P(Learned > {other}) = "
-                     f"{found.value:.2f} [{found.low:.2f}, {found.high:.2f}] over runs x tasks "
-                     f"({seeds} or more seeds of each)"
-                     + (": each task's runs are resampled from two values, so read the "
-                        "interval as rough until the third seed." if seeds == 2 else "."))  # fmt: skip
-    from tscl.collapse import job_stall
-
-    stalled = [(j.spec.seed, found) for j in _column_jobs(jobs, results, "Learned")
-               if (found := job_stall(results, j))]  # fmt: skip
-    separate = _experiment_totals(jobs, results, SEPARATE)
-    shown = ", ".join(f"{t:.2f}" for t in separate) or "none yet"
+        lines.append(
+            f"{learned}: {len(stalled)} of {len(runs)} finished seeds stopped learning"
+            + "".join(
+                f"; seed {seed} stayed uniform for {found.steps} steps from step "
+                f"{found.first_step} on"
+                for seed, found in stalled
+            )
+            + "."
+        )
     lines += [
         "",
-        *(
-            f"Seed {seed} stopped learning: it stayed uniform for {found.steps} steps from step "
-            f'{found.first_step} on (docs/teachers.md, "A learned teacher that stopped learning", '
-            "rebuilds seed 2's teacher from its rows: the value loss it shares with the policy "
-            "switched its torso's units off)."
-            for seed, found in stalled
-        ),
-        f"The same teacher with the value's own torso (`{SEPARATE}`): totals per finished seed "
-        f"{shown} ({len(separate)}/3 seeds).",
+        'docs/teachers.md, "A learned teacher that stopped learning", rebuilds a stalled seed\'s',
+        "teacher from its rows: the value loss it shares with the policy switched its torso's",
+        "units off, and the same stream through a torso of the value's own keeps them on.",
     ]
     lines += [
         "",
@@ -451,23 +460,18 @@ def learned_verdict(jobs, results: Path) -> list[str]:
 
 
 PPO_SAMPLING = ROOT / "docs" / "figures" / "ppo_teacher_sampling.png"
-# the thesis's PPO teacher and the learned configuration (teacher-zoo columns), and the learned
-# configuration with the value's own torso (its own experiment)
+# the thesis's PPO teacher and the two learned configurations (teacher-zoo columns)
 PPO_COLUMNS = ("CMDP", "Learned", "Learned, own torso")
 
 
 def _column_jobs(jobs, results: Path, column: str) -> list:
-    """The finished thesis-scale jobs of teacher-zoo column `column` (or, for "Learned, own
-    torso", of its experiment), by seed."""
+    """The finished thesis-scale jobs of teacher-zoo column `column`, by seed."""
     from tscl.plan import matches
 
     stored = {row[0] for row in connect(results).execute(
         "SELECT job_id FROM jobs WHERE status = 'done'").fetchall()}  # fmt: skip
-    if column == "Learned, own torso":
-        found = [j for j in jobs if SEPARATE in j.experiments and j.job_id in stored]
-    else:
-        filters = dict(TABLES["teacher-zoo"].columns)[column]
-        found = [j for j in jobs if matches(j, filters) and j.job_id in stored]
+    filters = dict(TABLES["teacher-zoo"].columns)[column]
+    found = [j for j in jobs if matches(j, filters) and j.job_id in stored]
     return sorted(found, key=lambda j: j.spec.seed)
 
 

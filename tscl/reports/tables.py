@@ -44,12 +44,14 @@ PPO = {
 }
 HEURISTIC = {"reward": "source", "student.network": "mlp", "suite": "minigrid"}
 # The teachers beyond the thesis ([experiment.teacher-zoo]) and its learned teacher
-# ([experiment.gridworld-learned-teacher], docs/teachers.md).
+# ([experiment.gridworld-learned-teacher], docs/teachers.md) with its own-torso variant
+# ([experiment.gridworld-learned-teacher-separate]).
 ZOO = (("PLR", "plr"), ("EXP3", "exp3"), ("Exp3.S", "exp3s"), ("Learnability", "learnability"))
 # the learned teacher (shared torso: not its own-torso variant, whose jobs share every other key)
 LEARNED = {"teacher": "ppo", "observation": "lp", "reward": "progress", "transfer": "policy",
            "teacher_ppo.network": "per-task", "teacher_ppo.shared_torso": True,
            "student.network": "mlp", "suite": "minigrid"}  # fmt: skip
+LEARNED_OWN_TORSO = {**LEARNED, "teacher_ppo.shared_torso": False}
 # tab:GfootballResults: policy transfer, source reward, the suite's own student.
 FOOTBALL = {"suite": "football", "transfer": "policy", "reward": "source"}
 
@@ -95,6 +97,7 @@ TABLES: dict[str, TableSpec] = {
                 ("CMDP", ppo_filters("ptr", transfer="policy")),
                 *((header, {**HEURISTIC, "teacher": name, "transfer": "policy"}) for header, name in ZOO),
                 ("Learned", LEARNED),
+                ("Learned, own torso", LEARNED_OWN_TORSO),
             ),
             rows=("total", "solved", *TASKS),
         ),
