@@ -374,6 +374,35 @@ def _seeds(count: int) -> str:
     return f"{count} seed{'' if count == 1 else 's'}"
 
 
+def _split_by_stall(learned: str, runs: list, scores, results: Path) -> str:
+    """Where some seeds of `learned` stopped learning and some did not: each group alone
+    against Uniform. A stalled seed samples uniformly after its first steps, so its group
+    against Uniform is a check of the statistic (its interval should hold 0.5), and the other
+    group shows what the learning seeds did."""
+    from tscl.reports.build import per_job_returns
+    from tscl.reports.statistics import probability_of_improvement, resamples_both
+
+    groups = {"stalled": [j for j, found in runs if found],
+              "learning": [j for j, found in runs if not found]}  # fmt: skip
+    if not all(groups.values()) or "Uniform" not in scores:
+        return ""
+    data, _ = per_job_returns(results, "thesis", "last")
+    tasks = TABLES["teacher-zoo"].tasks
+    said = []
+    for name, group in groups.items():
+        group_scores = {t: [data[j.job_id][t] for j in group] for t in tasks}
+        found = probability_of_improvement(group_scores, scores["Uniform"])
+        seeds = ", ".join(str(j.spec.seed) for j in group)
+        interval = (f" [{found.low:.2f}, {found.high:.2f}]"
+                    if resamples_both(group_scores, scores["Uniform"]) else " (no interval)")  # fmt: skip
+        said.append(f"the {name} seed{'s' if len(group) > 1 else ''} ({seeds}) alone "
+                    f"{found.value:.2f}{interval}")  # fmt: skip
+    return (
+        f" Against Uniform, {' and '.join(said)}: a stalled seed samples as Uniform does "
+        "after its first steps, so its P should be near 0.5 and its interval hold it."
+    )
+
+
 def learned_verdict(jobs, results: Path) -> list[str]:
     """The learned-teacher issue's verdict: does each learned teacher of docs/teachers.md (the
     shared torso and the value's own torso) beat uniform and the best heuristic at the
@@ -412,18 +441,19 @@ def learned_verdict(jobs, results: Path) -> list[str]:
             lines.append(_verdict_line(learned, other, scores))
     lines.append("")
     for learned in LEARNED_COLUMNS:
-        runs = [(j.spec.seed, job_stall(results, j)) for j in _column_jobs(jobs, results, learned)]
-        stalled = [(seed, found) for seed, found in runs if found]
+        runs = [(j, job_stall(results, j)) for j in _column_jobs(jobs, results, learned)]
+        stalled = [(j, found) for j, found in runs if found]
         if not runs:
             continue
         lines.append(
             f"{learned}: {len(stalled)} of {len(runs)} finished seeds stopped learning"
             + "".join(
-                f"; seed {seed} stayed uniform for {found.steps} steps from step "
+                f"; seed {j.spec.seed} stayed uniform for {found.steps} steps from step "
                 f"{found.first_step} on"
-                for seed, found in stalled
+                for j, found in stalled
             )
             + "."
+            + _split_by_stall(learned, runs, scores, results)
         )
     lines += [
         "",
