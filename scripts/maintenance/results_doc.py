@@ -174,9 +174,9 @@ def zoo(jobs, results: Path) -> list[str]:
         "## The teacher zoo at the thesis's budget",
         "",
         "The thesis's teachers beside PLR, EXP3, Exp3.S, learnability and the two learned teachers",
-        "of docs/teachers.md (the value's torso shared or its own), policy transfer, as `tscl report --table teacher-zoo --results",
-        "results/published --stat iqm-runs` builds it: the interquartile mean over runs x tasks",
-        "with its 95% stratified-bootstrap interval.",
+        "of docs/teachers.md (the value's torso shared or its own), policy transfer, as `tscl",
+        "report --table teacher-zoo --results results/published --stat iqm-runs` builds it: the",
+        "interquartile mean over runs x tasks with its 95% stratified-bootstrap interval.",
         "",
         markdown(build_table(spec, jobs, results, "thesis", "iqm-runs")),
     ]
