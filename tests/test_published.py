@@ -292,3 +292,40 @@ def test_under_the_optimality_gap_the_lowest_gap_and_the_most_solved_are_bold():
 
     assert bold_is("Optimality gap (lower is better)", min)
     assert bold_is("% runs x tasks solved", max)
+
+
+def test_the_learned_teachers_stalled_seeds_are_those_whose_rows_stay_uniform():
+    """The page's stalled seeds against a plain reading of the steps rows in SQL: a seed
+    stalled if 100 or more consecutive CMDP steps have all task probabilities within 1e-4 of
+    one another; and the stalled group's P against Uniform is the bootstrap's on their rows."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "results_doc", ROOT / "scripts" / "maintenance" / "results_doc.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    longest_uniform_run = """
+        WITH flagged AS (
+          SELECT job_id, step,
+                 list_max(action_probabilities) - list_min(action_probabilities) < 1e-4 AS flat
+          FROM steps WHERE job_id = ?),
+        grouped AS (
+          SELECT flat, step - row_number() OVER (PARTITION BY flat ORDER BY step) AS run
+          FROM flagged)
+        SELECT coalesce(max(n), 0) FROM (
+          SELECT count(*) AS n FROM grouped WHERE flat GROUP BY run)
+    """
+    db = connect(PUBLISHED)
+    jobs = load_jobs(ROOT / "experiments.toml", "thesis")
+    page = (ROOT / "docs" / "results.md").read_text()
+    for column in module.LEARNED_COLUMNS:
+        finished = module._column_jobs(jobs, PUBLISHED.resolve(), column)
+        stalled = [j.spec.seed for j in finished
+                   if db.execute(longest_uniform_run, [j.job_id]).fetchone()[0] >= 100]  # fmt: skip
+        line = next(x for x in page.splitlines() if x.startswith(f"{column}: "))
+        assert line.startswith(f"{column}: {len(stalled)} of {len(finished)} finished seeds")
+        for seed in stalled:
+            assert f"seed {seed} stayed uniform" in line
+    # seeds 2 and 3 of the shared torso stalled, seed 1 did not (docs/teachers.md)
+    assert "Learned: 2 of 3 finished seeds stopped learning" in page
