@@ -596,7 +596,16 @@ def test_the_zoos_learned_column_takes_the_learned_teacher_not_its_own_torso_var
     found = [j for j in jobs if matches(j, learned)]
     assert sorted(j.spec.seed for j in found) == [1, 2, 3]
     assert all("gridworld-learned-teacher" in j.experiments for j in found)
-    own = dict(TABLES["teacher-zoo"].columns)["Learned, own torso"]
+    own = dict(TABLES["teacher-zoo"].columns)["Learned (own torso)"]
     found = [j for j in jobs if matches(j, own)]
     assert sorted(j.spec.seed for j in found) == [1, 2, 3]
     assert all(j.experiments == ("gridworld-learned-teacher-separate",) for j in found)
+
+
+def test_no_table_column_has_a_comma_in_its_name():
+    """--compare-columns takes a comma-separated list: a column named with a comma could not
+    be compared (as "Learned, own torso" could not)."""
+    from tscl.reports.tables import TABLES
+
+    named = [(t.name, c) for t in TABLES.values() for c, _ in t.columns if "," in c]
+    assert not named

@@ -139,7 +139,7 @@ def page(results: Path, previous: Path | None = None) -> str:
 ZOO_PROFILES = ROOT / "docs" / "figures" / "zoo_profiles.png"
 ZOO_POWER = ROOT / "docs" / "figures" / "zoo_power.png"
 HEURISTICS = ("LP", "Thompson", "Window")  # the thesis's heuristic teachers (its baselines)
-LEARNED_COLUMNS = ("Learned", "Learned, own torso")  # the zoo's two learned-teacher columns
+LEARNED_COLUMNS = ("Learned", "Learned (own torso)")  # the zoo's two learned-teacher columns
 
 
 def _zoo_scores(jobs, results: Path) -> dict[str, dict[str, list[float]]]:
@@ -491,7 +491,7 @@ def learned_verdict(jobs, results: Path) -> list[str]:
 
 PPO_SAMPLING = ROOT / "docs" / "figures" / "ppo_teacher_sampling.png"
 # the thesis's PPO teacher and the two learned configurations (teacher-zoo columns)
-PPO_COLUMNS = ("CMDP", "Learned", "Learned, own torso")
+PPO_COLUMNS = ("CMDP", "Learned", "Learned (own torso)")
 
 
 def _column_jobs(jobs, results: Path, column: str) -> list:

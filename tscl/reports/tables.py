@@ -97,7 +97,7 @@ TABLES: dict[str, TableSpec] = {
                 ("CMDP", ppo_filters("ptr", transfer="policy")),
                 *((header, {**HEURISTIC, "teacher": name, "transfer": "policy"}) for header, name in ZOO),
                 ("Learned", LEARNED),
-                ("Learned, own torso", LEARNED_OWN_TORSO),
+                ("Learned (own torso)", LEARNED_OWN_TORSO),
             ),
             rows=("total", "solved", *TASKS),
         ),
