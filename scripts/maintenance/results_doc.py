@@ -280,16 +280,16 @@ def power_pairs(jobs, results: Path) -> list[tuple[str, str]]:
     return pairs
 
 
-def _power_curves(jobs, results: Path) -> list:
-    """power_pairs as tscl.reports.power.PowerCurve: each pair's mean difference and pooled
-    per-seed spread of the total."""
+def _power_curves(jobs, results: Path) -> list[tuple[str, str, object]]:
+    """(x, y, tscl.reports.power.PowerCurve) for each pair of power_pairs: its mean difference
+    and pooled per-seed spread of the total."""
     import numpy as np
 
     from tscl.reports.power import PowerCurve
 
     totals = _zoo_totals(jobs, results)
-    return [PowerCurve(f"{x} - {y}", float(np.mean(totals[x]) - np.mean(totals[y])),
-                       _pooled_sigma(totals[x], totals[y]))
+    return [(x, y, PowerCurve(f"{x} - {y}", float(np.mean(totals[x]) - np.mean(totals[y])),
+                              _pooled_sigma(totals[x], totals[y])))
             for x, y in power_pairs(jobs, results)]  # fmt: skip
 
 
@@ -305,7 +305,7 @@ def _power_lines(jobs, results: Path) -> list[str]:
         return ["Seeds to separate the closest pair: needs two columns with 2 or more seeds.", ""]
     totals = _zoo_totals(jobs, results)
     lines = []
-    for (x, y), curve in zip(power_pairs(jobs, results), curves, strict=True):
+    for x, y, curve in curves:
         needed = seeds_needed(curve.difference, curve.sigma) if curve.sigma > 0 else None
         shown = "more than 10,000" if needed is None else str(needed)
         lead = "Closest pair by mean total" if not lines else "The verdict's pair"
@@ -332,7 +332,7 @@ def power_plot(results: Path) -> None:
     from tscl.reports.power import power_figure
 
     jobs = load_jobs(ROOT / "experiments.toml", "thesis")
-    fig = power_figure(_power_curves(jobs, results),
+    fig = power_figure([curve for _, _, curve in _power_curves(jobs, results)],
                        "Teacher zoo at the thesis's budget: power to separate totals")  # fmt: skip
     for path in save(fig, ZOO_POWER):
         if path.suffix == ".pdf":
