@@ -36,8 +36,31 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     _fsync_dir(path.parent)
 
 
-def atomic_write_table(path: Path, table: pa.Table) -> None:
-    """Write `table` to `path` as zstd-compressed Parquet, atomically."""
+def _is_float_column(field: pa.Field) -> bool:
+    kind = field.type.value_type if pa.types.is_list(field.type) else field.type
+    return pa.types.is_floating(kind)
+
+
+def atomic_write_table(
+    path: Path, table: pa.Table, compression_level: int | None = None, statistics: bool = True
+) -> None:
+    """Write `table` to `path` as zstd-compressed Parquet, atomically.
+
+    Only columns that repeat (names, ids, counts, flags) are dictionary-encoded: measured
+    returns, losses and probabilities rarely repeat a value, and a dictionary of them made the
+    files a quarter larger (the published store's Parquet: 17.2 MB against 13.9 MB). zstd's
+    default level and per-column statistics (which let DuckDB skip files a filter rules out)
+    suit a running store; scripts/maintenance/publish_rows.py writes its small, read-only store
+    at level 19 without statistics (12.5 MB). The rows are the same either way.
+    """
+    repeating = [field.name for field in table.schema if not _is_float_column(field)]
     sink = pa.BufferOutputStream()
-    pq.write_table(table, sink, compression="zstd")
+    pq.write_table(
+        table,
+        sink,
+        compression="zstd",
+        compression_level=compression_level,
+        use_dictionary=repeating or False,
+        write_statistics=statistics,
+    )
     atomic_write_bytes(path, sink.getvalue().to_pybytes())

@@ -3,9 +3,13 @@ locks), e.g. the published results under results/published/ that the repository 
 
     .venv/bin/python scripts/maintenance/publish_rows.py results/thesis results/published
 
+A store given as both source and target is rewritten in place (compacted again, e.g.
+results/published/previous after a change of the writer).
+
 Only jobs whose status is "done" are copied (a job's compacted tables and its spec.json), each
-table rewritten in today's schema (tscl/rows.py; columns renamed since are renamed); copying
-again replaces them. The target is a store like any other: `tscl report`, `tscl query`
+table rewritten in today's schema (tscl/rows.py; columns renamed or added since are
+migrated) at zstd level 19 and without column statistics: the same rows in fewer bytes (the
+repository's store must stay under 20 MB). Copying again replaces them. The target is a store like any other: `tscl report`, `tscl query`
 and `tscl plan --results TARGET` read it.
 """
 
@@ -19,6 +23,8 @@ from tscl.atomic import atomic_write_table
 from tscl.rows import STORE_TABLES
 from tscl.store import JobStore, job_dirs, read_rows
 
+PUBLISHED_LEVEL = 19  # written once, read often: zstd's slow, small end
+
 
 def publish(source: Path, target: Path) -> list[str]:
     copied = []
@@ -28,11 +34,15 @@ def publish(source: Path, target: Path) -> list[str]:
             continue
         destination = target / "jobs" / folder.name
         destination.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(folder / "spec.json", destination / "spec.json")
+        if destination.resolve() != folder.resolve():
+            shutil.copy2(folder / "spec.json", destination / "spec.json")
         for table in STORE_TABLES:
             name = "job.parquet" if table == "jobs" else f"{table}.parquet"
             if (folder / name).exists():
-                atomic_write_table(destination / name, read_rows(folder / name, table))
+                rows = read_rows(folder / name, table)
+                atomic_write_table(
+                    destination / name, rows, compression_level=PUBLISHED_LEVEL, statistics=False
+                )
         copied.append(folder.name)
     return copied
 
