@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import os
 import signal
 import subprocess
@@ -14,6 +15,19 @@ import duckdb
 from tscl.fault_injection import FAULT_VARIABLE, KEEP_CHECKPOINT_VARIABLE
 
 __all__ = ["FAULT_VARIABLE", "KEEP_CHECKPOINT_VARIABLE"]
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def load_script(name: str):
+    """scripts/maintenance/NAME.py as a module (the scripts are files, not a package)."""
+    spec = importlib.util.spec_from_file_location(
+        name, ROOT / "scripts" / "maintenance" / f"{name}.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
 
 # Two real single-task jobs, each a few CMDP steps of real MiniGrid training and evaluation.
 SMALL_GRID = """

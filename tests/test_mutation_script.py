@@ -2,20 +2,10 @@
 mutmut results, never a real run): what counts as killed after `--confirm`, and which test
 files a survivor is re-run against."""
 
-import importlib.util
 import json
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def load_script():
-    spec = importlib.util.spec_from_file_location(
-        "mutation", ROOT / "scripts" / "maintenance" / "mutation.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+from helpers import load_script
 
 
 def write_mutants(folder: Path, codes: dict, confirmed: dict | None = None) -> None:
@@ -26,7 +16,7 @@ def write_mutants(folder: Path, codes: dict, confirmed: dict | None = None) -> N
 
 
 def test_a_survivor_that_confirmation_kills_counts_as_killed(tmp_path, capsys):
-    mutation = load_script()
+    mutation = load_script("mutation")
     codes = {"tscl.dsl.x_a__mutmut_1": 1, "tscl.dsl.x_a__mutmut_2": 0,
              "tscl.dsl.x_a__mutmut_3": 0, "tscl.dsl.x_b__mutmut_1": 33}  # fmt: skip
     write_mutants(tmp_path, codes, {"tscl.dsl.x_a__mutmut_2": 1, "tscl.dsl.x_a__mutmut_3": 0})
@@ -42,7 +32,7 @@ def test_a_survivor_that_confirmation_kills_counts_as_killed(tmp_path, capsys):
 
 
 def test_a_survivor_is_rerun_against_the_files_whose_tests_call_its_module(tmp_path):
-    mutation = load_script()
+    mutation = load_script("mutation")
     tests = tmp_path / "tests"
     tests.mkdir()
     for name in ("test_a.py", "test_b.py", "test_c.py", "test_new.py"):
@@ -61,7 +51,7 @@ def test_a_survivor_is_rerun_against_the_files_whose_tests_call_its_module(tmp_p
 
 
 def test_confirmation_reruns_the_matching_survivors_an_earlier_one_did_not_kill(tmp_path):
-    mutation = load_script()
+    mutation = load_script("mutation")
     codes = {"tscl.dsl.x_a__mutmut_1": 0, "tscl.dsl.x_a__mutmut_2": 0,
              "tscl.dsl.x_a__mutmut_3": 0, "tscl.dsl.x_b__mutmut_1": 0,
              "tscl.dsl.x_b__mutmut_2": 1, "tscl.dsl.x_b__mutmut_3": 33}  # fmt: skip
@@ -74,7 +64,7 @@ def test_confirmation_reruns_the_matching_survivors_an_earlier_one_did_not_kill(
 
 
 def test_a_survivor_is_rerun_first_against_the_files_that_called_its_function(tmp_path):
-    mutation = load_script()
+    mutation = load_script("mutation")
     stats = {"tests_by_mangled_function_name": {
         "tscl.dsl.x_expand": ["tests/test_c.py::test_one", "tests/test_b.py::test_two"],
     }}  # fmt: skip

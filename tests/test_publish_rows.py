@@ -1,27 +1,16 @@
 """scripts/maintenance/publish_rows.py, which copies finished jobs into the compact store the
 repository ships (results/published). Rows here are synthetic (made up in the tests)."""
 
-import importlib.util
 import math
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+from helpers import load_script
 
 from tscl.rows import SCHEMAS
 from tscl.store import JobStore, connect, read_rows
-
-ROOT = Path(__file__).resolve().parent.parent
-
-
-def _publish_module():
-    spec = importlib.util.spec_from_file_location(
-        "publish_rows", ROOT / "scripts" / "maintenance" / "publish_rows.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def _job_row(job_id: str, status: str) -> dict:
@@ -66,7 +55,7 @@ def _source(root: Path) -> None:
 def test_only_finished_jobs_are_copied_rows_only_and_row_for_row(tmp_path):
     source, target = tmp_path / "source", tmp_path / "published"
     _source(source)
-    assert _publish_module().publish(source, target) == ["finished"]
+    assert load_script("publish_rows").publish(source, target) == ["finished"]
     copied = target / "jobs" / "finished"
     assert sorted(p.name for p in copied.iterdir()) == ["evals.parquet", "job.parquet", "spec.json"]
     assert not (target / "jobs" / "running").exists()
@@ -86,7 +75,7 @@ def test_the_published_files_are_smaller_for_the_same_rows(tmp_path):
     evals = source / "jobs" / "finished" / "evals.parquet"
     running_store_bytes = evals.stat().st_size
     before = read_rows(evals, "evals")
-    _publish_module().publish(source, source)
+    load_script("publish_rows").publish(source, source)
     assert evals.stat().st_size < running_store_bytes
     after = read_rows(evals, "evals")
     assert_same_rows(after, before)

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import load_script
 
 from tscl import ALGORITHM_VERSION
 from tscl.dsl import load_jobs
@@ -76,27 +77,16 @@ def test_an_older_versions_store_is_refused_without_its_version_and_read_with_it
 
 @needs_previous
 def test_docs_results_is_what_the_script_makes_of_the_published_store():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(
-        "results_doc", ROOT / "scripts" / "maintenance" / "results_doc.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("results_doc")
     assert (ROOT / "docs" / "results.md").read_text() == module.page(PUBLISHED.resolve())
 
 
 def test_every_figure_the_page_shows_is_committed_and_the_ppo_map_is_drawn(tmp_path):
-    import importlib.util
     import re
 
     shown = re.findall(r"\]\(figures/([^)]+)\)", (ROOT / "docs" / "results.md").read_text())
     assert shown and all((ROOT / "docs" / "figures" / name).is_file() for name in shown), shown
-    spec = importlib.util.spec_from_file_location(
-        "results_doc", ROOT / "scripts" / "maintenance" / "results_doc.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("results_doc")
     module.PPO_SAMPLING = tmp_path / "ppo.png"
     module.ppo_sampling(PUBLISHED.resolve())
     assert module.PPO_SAMPLING.stat().st_size > 10_000
@@ -251,16 +241,11 @@ def test_the_pages_power_pairs_are_the_closest_totals_and_the_verdicts_pairs():
     """Against the per-seed totals computed here from the published rows: the pair of zoo
     columns (2+ seeds) with the closest mean totals comes first, then each learned teacher against
     Uniform and against the best heuristic, each a t-test's seeds at the pooled spread."""
-    import importlib.util
     import itertools
 
     from tscl.reports.power import seeds_needed
 
-    spec = importlib.util.spec_from_file_location(
-        "results_doc", ROOT / "scripts" / "maintenance" / "results_doc.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("results_doc")
     jobs = load_jobs(ROOT / "experiments.toml", "thesis")
     totals = {c: t for c, t in module._zoo_totals(jobs, PUBLISHED.resolve()).items() if len(t) > 1}
     means = {c: sum(t) / len(t) for c, t in totals.items()}
@@ -298,13 +283,7 @@ def test_the_learned_teachers_stalled_seeds_are_those_whose_rows_stay_uniform():
     """The page's stalled seeds against a plain reading of the steps rows in SQL: a seed
     stalled if 100 or more consecutive CMDP steps have all task probabilities within 1e-4 of
     one another; and the stalled group's P against Uniform is the bootstrap's on their rows."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(
-        "results_doc", ROOT / "scripts" / "maintenance" / "results_doc.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("results_doc")
     longest_uniform_run = """
         WITH flagged AS (
           SELECT job_id, step,
