@@ -228,3 +228,17 @@ def test_an_improvement_interval_needs_two_runs_of_each_column_on_every_shared_t
     assert runs.resamples_both(two, two)
     assert not runs.resamples_both(two, one) and not runs.resamples_both(one, two)
     assert runs.resamples_both(two, {"b": [0.3, 0.1], "c": [1.0]})  # c is not shared
+
+
+@pytest.mark.parametrize(
+    ("low", "high", "shown"),
+    [
+        (0.33, 0.4951, "[0.33, 0.495]"),  # excludes 0.5: the text must not say 0.50
+        (0.5049, 0.61, "[0.505, 0.61]"),
+        (0.33, 0.49996, "[0.33, 0.5000]"),  # 4 decimals at most
+        (0.41, 0.5, "[0.41, 0.50]"),  # 0.5 itself: the interval holds it
+        (0.371, 0.512, "[0.37, 0.51]"),
+    ],
+)
+def test_an_interval_endpoint_never_rounds_onto_one_half(low, high, shown):
+    assert runs.probability_interval(runs.Estimate(0.4, low, high)) == shown

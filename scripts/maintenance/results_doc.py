@@ -165,7 +165,13 @@ def zoo(jobs, results: Path) -> list[str]:
     bootstrap interval, each teacher against uniform and against the best heuristic, the
     performance profiles (docs/figures/zoo_profiles.png, written by `main`), and the seeds
     that would separate the closest pair."""
-    from tscl.reports.statistics import estimate, iqm, probability_of_improvement, resamples_both
+    from tscl.reports.statistics import (
+        estimate,
+        iqm,
+        probability_interval,
+        probability_of_improvement,
+        resamples_both,
+    )
 
     spec = TABLES["teacher-zoo"]
     scores = _zoo_scores(jobs, results)
@@ -206,7 +212,7 @@ def zoo(jobs, results: Path) -> list[str]:
                 unresolved.append(pair)
                 return f"{found.value:.2f} (1 seed: no interval)"
             (separated if found.low > 0.5 or found.high < 0.5 else not_separated).append(pair)
-            return f"{found.value:.2f} [{found.low:.2f}, {found.high:.2f}]"
+            return f"{found.value:.2f} {probability_interval(found)}"
 
         lines.append(f"| {column} | {seeds} | {value.value:.3f} [{value.low:.3f}, {value.high:.3f}] "
                      f"| {versus('Uniform')} | {versus(best)} |")  # fmt: skip
@@ -343,7 +349,11 @@ def power_plot(results: Path) -> None:
 def _verdict_line(learned: str, other: str | None, scores) -> str:
     """One verdict bullet: P(learned > other) over runs x tasks with its interval, and what it
     says (beats, loses to, cannot be told apart), or why there is no verdict yet."""
-    from tscl.reports.statistics import probability_of_improvement, resamples_both
+    from tscl.reports.statistics import (
+        probability_interval,
+        probability_of_improvement,
+        resamples_both,
+    )
 
     if learned not in scores or other not in scores:
         label = other or "the best heuristic"
@@ -366,7 +376,7 @@ def _verdict_line(learned: str, other: str | None, scores) -> str:
     rough = (": each task's runs are resampled from two values, so read the interval as rough"
              if seeds == 2 else "")  # fmt: skip
     return (f"- {learned} {said} {other}: P({learned} > {other}) = {found.value:.2f} "
-            f"[{found.low:.2f}, {found.high:.2f}] over runs x tasks ({_seeds(counts[learned])} "
+            f"{probability_interval(found)} over runs x tasks ({_seeds(counts[learned])} "
             f"of {learned}, {counts[other]} of {other}){rough}.")  # fmt: skip
 
 
@@ -380,7 +390,11 @@ def _split_by_stall(learned: str, runs: list, scores, results: Path) -> str:
     against Uniform is a check of the statistic (its interval should hold 0.5), and the other
     group shows what the learning seeds did."""
     from tscl.reports.build import per_job_returns
-    from tscl.reports.statistics import probability_of_improvement, resamples_both
+    from tscl.reports.statistics import (
+        probability_interval,
+        probability_of_improvement,
+        resamples_both,
+    )
 
     groups = {"stalled": [j for j, found in runs if found],
               "learning": [j for j, found in runs if not found]}  # fmt: skip
@@ -393,7 +407,7 @@ def _split_by_stall(learned: str, runs: list, scores, results: Path) -> str:
         group_scores = {t: [data[j.job_id][t] for j in group] for t in tasks}
         found = probability_of_improvement(group_scores, scores["Uniform"])
         seeds = ", ".join(str(j.spec.seed) for j in group)
-        interval = (f" [{found.low:.2f}, {found.high:.2f}]"
+        interval = (f" {probability_interval(found)}"
                     if resamples_both(group_scores, scores["Uniform"]) else " (no interval)")  # fmt: skip
         said.append(f"the {name} seed{'s' if len(group) > 1 else ''} ({seeds}) alone "
                     f"{found.value:.2f}{interval}")  # fmt: skip

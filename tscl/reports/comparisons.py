@@ -26,6 +26,7 @@ from tscl.reports.build import column_run_scores
 from tscl.reports.statistics import (
     REPS,
     performance_profile,
+    probability_interval,
     probability_of_improvement,
     resamples_both,
 )
@@ -121,7 +122,7 @@ def improvement_table(
         elif math.isnan(found.low):
             shown = (f"{found.value:.2f}", "none: 1 run per task")
         else:
-            shown = (f"{found.value:.2f}", f"[{found.low:.2f}, {found.high:.2f}]")
+            shown = (f"{found.value:.2f}", probability_interval(found))
         lines.append([*([block] if blocks else []), x, y, *shown, tasks, rx, ry])
     title = f"Probability of improvement: {spec.title} ({spec.label}, scale {scale})"
     return plain_table(title, intro, header, lines, fmt)

@@ -99,6 +99,21 @@ class Estimate:
     high: float
 
 
+def probability_interval(found: Estimate) -> str:
+    """`found`'s interval as "[low, high]" to 2 decimals, with more (up to 4) for an endpoint
+    that 2 would round onto 0.5 without being 0.5: whether the interval holds 0.5 (the
+    verdict) reads off the text (0.497 shows as 0.497, not 0.50)."""
+
+    def shown(end: float) -> str:
+        for digits in (2, 3, 4):
+            text = f"{end:.{digits}f}"
+            if float(text) != 0.5 or end == 0.5:
+                break
+        return text
+
+    return f"[{shown(found.low)}, {shown(found.high)}]"
+
+
 def _resample(runs: np.ndarray, reps: int, rng: np.random.Generator) -> np.ndarray:
     """(reps, n) resamples of one task's n runs, with replacement."""
     return runs[rng.integers(len(runs), size=(reps, len(runs)))]
