@@ -243,7 +243,7 @@ def test_the_pages_power_pairs_are_the_closest_totals_and_the_verdicts_pairs():
     Uniform and against the best heuristic, each a t-test's seeds at the pooled spread."""
     import itertools
 
-    from tscl.reports.power import seeds_needed
+    from tscl.reports.power import seeds_needed, seeds_text
 
     module = load_script("results_doc")
     jobs = load_jobs(ROOT / "experiments.toml", "thesis")
@@ -259,7 +259,8 @@ def test_the_pages_power_pairs_are_the_closest_totals_and_the_verdicts_pairs():
         sigma = float(np.sqrt((a.var(ddof=1) + b.var(ddof=1)) / 2))
         needed = seeds_needed(float(a.mean() - b.mean()), sigma)
         assert f"{x} ({a.mean():.2f}) and {y} ({b.mean():.2f})" in page
-        assert f"deviation of {sigma:.2f}: a two-sided t-test at alpha 0.05 needs {needed} " in page
+        shown = seeds_text(needed)  # past 10,000: "more than 10,000"
+        assert f"deviation of {sigma:.2f}: a two-sided t-test at alpha 0.05 needs {shown} " in page
 
 
 @needs_previous

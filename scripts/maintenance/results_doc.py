@@ -304,7 +304,7 @@ def _power_lines(jobs, results: Path) -> list[str]:
     80% power, and the power figure (docs/figures/zoo_power.png, written by `main`)."""
     import numpy as np
 
-    from tscl.reports.power import seeds_needed
+    from tscl.reports.power import seeds_needed, seeds_text
 
     curves = _power_curves(jobs, results)
     if not curves:
@@ -313,7 +313,7 @@ def _power_lines(jobs, results: Path) -> list[str]:
     lines = []
     for x, y, curve in curves:
         needed = seeds_needed(curve.difference, curve.sigma) if curve.sigma > 0 else None
-        shown = "more than 10,000" if needed is None else str(needed)
+        shown = seeds_text(needed)
         lead = "Closest pair by mean total" if not lines else "The verdict's pair"
         lines.append(
             f"- {lead}: {x} ({np.mean(totals[x]):.2f}) and {y} ({np.mean(totals[y]):.2f}), a "

@@ -88,6 +88,11 @@ def seeds_needed(
     return high
 
 
+def seeds_text(needed: int | None) -> str:
+    """`seeds_needed`'s answer as a reader sees it: the count, or past MAX_SEEDS, that."""
+    return f"more than {MAX_SEEDS:,}" if needed is None else str(needed)
+
+
 @dataclass(frozen=True)
 class PowerRow:
     block: str
@@ -187,7 +192,7 @@ def power_figure(curves: Sequence[PowerCurve], title: str, seeds_run: int = 3, m
     counts = np.unique(np.geomspace(2, most, 120).astype(int))
     for curve in curves:
         needed = seeds_needed(curve.difference, curve.sigma) if curve.sigma > 0 else None
-        shown = "more than 10,000" if needed is None else f"{needed}"
+        shown = seeds_text(needed)
         ax.plot(
             counts,
             [power(curve.difference, curve.sigma, int(n)) for n in counts],
@@ -240,9 +245,7 @@ def markdown(
     for r in rows:
         sigma = "–" if r.sigma is None else f"{r.sigma:.2f} ({r.sigma_source})"
         needed = (
-            "no spread known" if r.sigma is None
-            else "more than 10,000" if r.seeds is None
-            else str(r.seeds)
+            "no spread known" if r.sigma is None else seeds_text(r.seeds)
         )  # fmt: skip
         warn = " (too few)" if r.seeds is not None and r.seeds > r.seeds_declared else ""
         lines.append([*([r.block] if blocks else []), r.x, r.y, f"{r.difference:+.2f}", sigma,
