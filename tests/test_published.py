@@ -309,3 +309,36 @@ def test_the_learned_teachers_stalled_seeds_are_those_whose_rows_stay_uniform():
             assert f"seed {seed} stayed uniform" in line
     # seeds 2 and 3 of the shared torso stalled, seed 1 did not (docs/teachers.md)
     assert "Learned: 2 of 3 finished seeds stopped learning" in page
+
+
+def test_the_pages_curriculum_rows_name_each_job_by_what_it_ran():
+    """The version-3 table of curriculum jobs against the thesis: one row per policy-transfer
+    job, each under the name of what it ran, read here from the jobs rows (teacher, observation
+    and the experiments declaring it), not from the table definitions the page uses: the PPO
+    teacher of tab:teacherPPO is "CMDP", the learned teacher "Learned", its own-torso variant
+    "Learned (own torso)" (all three are teacher "ppo")."""
+    names = {"uniform": "Uniform", "lp": "LP", "thompson": "Thompson", "window": "Window",
+             "plr": "PLR", "exp3": "EXP3", "exp3s": "Exp3.S", "learnability": "Learnability"}  # fmt: skip
+    query = """
+        SELECT j.teacher, j.observation, j.experiments, j.seed, sum(e.mean_return)
+        FROM jobs j JOIN evals e USING (job_id)
+        WHERE j.teacher <> 'none' AND j.transfer = 'policy' AND e.step = j.teacher_steps - 1
+        GROUP BY ALL"""
+    expected = []
+    for teacher, observation, experiments, seed, total in (
+        connect(PUBLISHED).execute(query).fetchall()
+    ):
+        declared = experiments.split(",")
+        if "gridworld-learned-teacher-separate" in declared:
+            name = "Learned (own torso)"
+        elif "gridworld-learned-teacher" in declared:
+            name = "Learned"
+        elif teacher == "ppo" and observation == "ptr":
+            name = "CMDP"
+        else:
+            name = names[teacher]
+        expected.append((name, str(seed), f"{total:.2f}"))
+    page = (ROOT / "docs" / "results.md").read_text()
+    section = page.split("### The curriculum columns against the thesis, algorithm version 3")[1]
+    rows = [line.split("|")[1:4] for line in section.split("\n\n")[2].splitlines()[2:]]
+    assert sorted(tuple(cell.strip() for cell in row) for row in rows) == sorted(expected)

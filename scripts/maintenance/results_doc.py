@@ -108,7 +108,7 @@ def page(results: Path, previous: Path | None = None) -> str:
                 f"| {teacher} | {task} | {seed} | {job_id} | {steps:,} | {wall / 60:.0f} min | "
                 f"{wall / 3600:.2f} | {host} | {version} |"
             )
-    lines += curricula(db, f"algorithm version {ALGORITHM_VERSION}", [])
+    lines += curricula(db, jobs, f"algorithm version {ALGORITHM_VERSION}", [])
     lines += zoo(jobs, results)
     lines += learned_verdict(jobs, results)
     lines += [
@@ -123,7 +123,9 @@ def page(results: Path, previous: Path | None = None) -> str:
         _best_table(old_jobs, previous).replace("### ", "### Version 2: ", 1),
     ]
     lines += differences(old_db)
-    lines += curricula(old_db, f"algorithm version {PREVIOUS_VERSION}", CURRICULA_EXPLANATION)
+    lines += curricula(
+        old_db, old_jobs, f"algorithm version {PREVIOUS_VERSION}", CURRICULA_EXPLANATION
+    )
     versions = sorted(
         {v for connection in (db, old_db)
          for (v,) in connection.execute("SELECT DISTINCT versions FROM jobs").fetchall()}
@@ -759,31 +761,33 @@ GROUP BY ALL ORDER BY j.job_id, n DESC, s.task
 """
 
 
-def curricula(db, version: str, explanation: list[str]) -> list[str]:
-    """Per curriculum job: its total against the thesis's, and how it spread its CMDP steps over
-    the tasks (the most chosen task's share, and the first step whose distribution put more than
-    95% on one task). Nothing when the store has no curriculum job."""
+def _zoo_column(job) -> str:
+    """The teacher-zoo table's column of a curriculum job (its filters, tscl/reports/tables.py:
+    the thesis's PPO teacher, the learned teacher and its own-torso variant are all teacher
+    "ppo", told apart by their specs), or the teacher's name where no column takes it."""
+    from tscl.plan import matches
+
+    spec = TABLES["teacher-zoo"]
+    return next((c for c, filters in spec.columns if matches(job, filters)), job.spec.teacher)
+
+
+def curricula(db, jobs, version: str, explanation: list[str]) -> list[str]:
+    """Per curriculum job (`jobs`: the declared jobs of the store's version): its total against
+    the thesis's, and how it spread its CMDP steps over the tasks (the most chosen task's share,
+    and the first step whose distribution put more than 95% on one task), each job under its
+    teacher-zoo column. Nothing when the store has no curriculum job."""
     thesis = {column: value for (_, row, column), (value, _) in thesis_cells("gridworld-best").items()
               if row == "total" and value is not None}  # fmt: skip
-    header = {
-        "uniform": "Uniform",
-        "lp": "LP",
-        "thompson": "Thompson",
-        "window": "Window",
-        "ppo": "CMDP",
-    }
     totals = dict(
         db.execute(
             "SELECT j.job_id, sum(e.mean_return) FROM evals e JOIN jobs j USING (job_id) "
             "WHERE j.teacher <> 'none' AND e.step = j.teacher_steps - 1 GROUP BY ALL"
         ).fetchall()
     )
-    # one row per job: the thesis's PPO teacher and the learned-teacher issue's configuration
-    # are both teacher "ppo" at seed 1, told apart by the experiment that declares the latter
+    declared = {job.job_id: job for job in jobs}
     by_job: dict = {}
-    for job_id, teacher, experiments, seed, task, n, collapsed in db.execute(_CHOICES).fetchall():
-        learned = "gridworld-learned-teacher" in experiments.split(",")
-        column = "Learned" if learned else header.get(teacher, teacher)
+    for job_id, _, _, seed, task, n, collapsed in db.execute(_CHOICES).fetchall():
+        column = _zoo_column(declared[job_id])
         entry = by_job.setdefault(
             (column, seed, job_id), {"top": (task, n), "steps": 0, "collapsed": None}
         )
