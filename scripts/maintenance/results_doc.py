@@ -753,7 +753,7 @@ def differences(db) -> list[str]:
 
 
 _CHOICES = """
-SELECT j.job_id, j.teacher, j.experiments, j.seed, s.task, count(*) AS n,
+SELECT j.job_id, j.seed, s.task, count(*) AS n,
        min(s.step) FILTER (WHERE list_max(s.action_probabilities) > 0.95) AS collapsed_at
 FROM steps s JOIN jobs j USING (job_id)
 WHERE j.teacher <> 'none' AND j.transfer = 'policy'
@@ -786,7 +786,7 @@ def curricula(db, jobs, version: str, explanation: list[str]) -> list[str]:
     )
     declared = {job.job_id: job for job in jobs}
     by_job: dict = {}
-    for job_id, _, _, seed, task, n, collapsed in db.execute(_CHOICES).fetchall():
+    for job_id, seed, task, n, collapsed in db.execute(_CHOICES).fetchall():
         column = _zoo_column(declared[job_id])
         entry = by_job.setdefault(
             (column, seed, job_id), {"top": (task, n), "steps": 0, "collapsed": None}
