@@ -306,7 +306,7 @@ def _power_lines(jobs, results: Path) -> list[str]:
     80% power, and the power figure (docs/figures/zoo_power.png, written by `main`)."""
     import numpy as np
 
-    from tscl.reports.power import seeds_needed, seeds_text
+    from tscl.reports.power import seeds_text
 
     curves = _power_curves(jobs, results)
     if not curves:
@@ -314,8 +314,7 @@ def _power_lines(jobs, results: Path) -> list[str]:
     totals = _zoo_totals(jobs, results)
     lines = []
     for x, y, curve in curves:
-        needed = seeds_needed(curve.difference, curve.sigma) if curve.sigma > 0 else None
-        shown = seeds_text(needed)
+        shown = seeds_text(curve.seeds())
         lead = "Closest pair by mean total" if not lines else "The verdict's pair"
         lines.append(
             f"- {lead}: {x} ({np.mean(totals[x]):.2f}) and {y} ({np.mean(totals[y]):.2f}), a "
@@ -784,10 +783,10 @@ def curricula(db, jobs, version: str, explanation: list[str]) -> list[str]:
             "WHERE j.teacher <> 'none' AND e.step = j.teacher_steps - 1 GROUP BY ALL"
         ).fetchall()
     )
-    declared = {job.job_id: job for job in jobs}
+    columns = {job.job_id: _zoo_column(job) for job in jobs if job.spec.teacher != "none"}
     by_job: dict = {}
     for job_id, seed, task, n, collapsed in db.execute(_CHOICES).fetchall():
-        column = _zoo_column(declared[job_id])
+        column = columns[job_id]
         entry = by_job.setdefault(
             (column, seed, job_id), {"top": (task, n), "steps": 0, "collapsed": None}
         )

@@ -178,6 +178,11 @@ class PowerCurve:
     difference: float
     sigma: float
 
+    def seeds(self) -> int | None:
+        """The seeds per column this pair needs for 80% power (None: past MAX_SEEDS, or no
+        spread to test against)."""
+        return seeds_needed(self.difference, self.sigma) if self.sigma > 0 else None
+
 
 def power_figure(curves: Sequence[PowerCurve], title: str, seeds_run: int = 3, most: int = 1000):
     """Power against seeds per column (2 to `most`, log scale) for each pair, with the 80%
@@ -191,8 +196,7 @@ def power_figure(curves: Sequence[PowerCurve], title: str, seeds_run: int = 3, m
     fig, ax = plt.subplots(figsize=(7.0, 4.2), layout="constrained")
     counts = np.unique(np.geomspace(2, most, 120).astype(int))
     for curve in curves:
-        needed = seeds_needed(curve.difference, curve.sigma) if curve.sigma > 0 else None
-        shown = seeds_text(needed)
+        shown = seeds_text(curve.seeds())
         ax.plot(
             counts,
             [power(curve.difference, curve.sigma, int(n)) for n in counts],
