@@ -7,6 +7,7 @@ reports on real rows, whatever version wrote them."""
 
 import csv
 import io
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -56,7 +57,30 @@ def test_published_jobs_are_the_declared_thesis_jobs_and_finished(store, version
 
 def test_the_published_stores_stay_small():
     size = sum(f.stat().st_size for f in PUBLISHED.rglob("*") if f.is_file())
-    assert size < 20 * 2**20  # rows only: the repository stays small
+    assert size < 20e6  # rows only, under the published-results issue's 20 MB (decimal)
+
+
+def test_the_queue_on_a_fresh_machine_skips_the_published_jobs(tmp_path):
+    """scripts/maintenance/published_queue.sh copies the published store's finished jobs into
+    an empty results folder before its runs, so that `tscl run` does not run them again (here
+    `true` stands in for tscl: only the copying is under test), and keeps a job it finds."""
+    folders = job_dirs(PUBLISHED)
+    if not folders:
+        pytest.skip("no published results in this checkout")
+    results = tmp_path / "thesis"
+    kept = results / "jobs" / folders[0].name
+    kept.mkdir(parents=True)
+    (kept / "mine").touch()
+    script = ROOT / "scripts" / "maintenance" / "published_queue.sh"
+    subprocess.run(
+        ["bash", str(script), str(results)],
+        env={"PATH": os.environ["PATH"], "TSCL": "true"},
+        check=True,
+    )
+    assert {f.name for f in job_dirs(results)} == {f.name for f in folders}
+    assert (kept / "mine").exists() and not (kept / "job.parquet").exists()
+    for folder in folders[1:]:
+        assert JobStore(results, folder.name).job_row()["status"] == "done"
 
 
 @needs_previous

@@ -2,7 +2,9 @@
 # The thesis-scale jobs of the published store (docs/results.md), in the order that gives the
 # first full answer soonest: seed 1 of every job, then seeds 2 and 3. Each `tscl run` skips
 # finished jobs and resumes unfinished ones from their last checkpoint, so this script can be
-# started again at any time (the checkpoints stay in RESULTS, on this machine).
+# started again at any time (the checkpoints stay in RESULTS, on this machine; on another
+# machine an unfinished job starts again from step 0, and the finished ones are copied from
+# results/published so that they are not run again).
 #
 #   nohup nice -n 19 scripts/maintenance/published_queue.sh results/thesis > results/queue.log 2>&1 &
 #
@@ -27,6 +29,15 @@ SEPARATE=(--only experiment=gridworld-learned-teacher-separate)
 CURRICULA=(--only experiment=gridworld-best --only experiment=teacher-zoo)
 # the learned teacher's verdict needs uniform and the best heuristic (Thompson at seed 1) too
 VERDICT=(--only experiment=gridworld-best --only teacher=uniform --only teacher=thompson)
+
+# A fresh machine has no RESULTS: the published store's finished jobs (their rows) go there
+# first, so that `tscl run` skips them (it reads a job's status from its job.parquet) instead of
+# running them again for hours. A job already in RESULTS keeps its own folder.
+PUBLISHED=${PUBLISHED:-results/published}
+mkdir -p "$RESULTS/jobs"
+for job in "$PUBLISHED"/jobs/*/; do
+    [ -e "$RESULTS/jobs/$(basename "$job")" ] || cp -r "$job" "$RESULTS/jobs/"
+done
 
 # the None cells furthest from the thesis first (the student-fidelity issue's gaps)
 run "${NONE[@]}" --only seed=1 --only task=DoorKey-6x6 --only task=FourRooms \
