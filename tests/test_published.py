@@ -8,6 +8,7 @@ reports on real rows, whatever version wrote them."""
 import csv
 import io
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -106,7 +107,6 @@ def test_docs_results_is_what_the_script_makes_of_the_published_store():
 
 
 def test_every_figure_the_page_shows_is_committed_and_the_ppo_map_is_drawn(tmp_path):
-    import re
 
     shown = re.findall(r"\]\(figures/([^)]+)\)", (ROOT / "docs" / "results.md").read_text())
     assert shown and all((ROOT / "docs" / "figures" / name).is_file() for name in shown), shown
@@ -366,3 +366,17 @@ def test_the_pages_curriculum_rows_name_each_job_by_what_it_ran():
     section = page.split("### The curriculum columns against the thesis, algorithm version 3")[1]
     rows = [line.split("|")[1:4] for line in section.split("\n\n")[2].splitlines()[2:]]
     assert sorted(tuple(cell.strip() for cell in row) for row in rows) == sorted(expected)
+
+
+def test_the_pages_verdict_on_what_the_seeds_show_names_each_pair_once():
+    """P(Uniform > Thompson) and P(Thompson > Uniform) are one comparison: the sentence that
+    sorts the zoo's pairs into separated, not separated and unresolved lists each pair once."""
+    page = (ROOT / "docs" / "results.md").read_text()
+    sentence = re.search(r"What these seeds can show: (.*)\.\n", page).group(1)
+    pairs = [
+        frozenset(pair.split(" against "))
+        for group in re.findall(r"\(([^()]*(?:\([^()]*\)[^()]*)*)\)", sentence)
+        for pair in group.split("; ")
+        if " against " in pair
+    ]
+    assert pairs and len(pairs) == len(set(pairs))

@@ -201,6 +201,7 @@ def zoo(jobs, results: Path) -> list[str]:
         "| --- | --- | --- | --- | --- |",
     ]
     separated, not_separated, unresolved = [], [], []
+    listed: set[frozenset[str]] = set()  # a pair once: Uniform against Thompson is Thompson's too
     for column, runs in scores.items():
         value = estimate(runs, iqm)
         seeds = min(len(v) for v in runs.values())
@@ -209,11 +210,17 @@ def zoo(jobs, results: Path) -> list[str]:
             if other is None or other == column or other not in scores:
                 return "-"
             found = probability_of_improvement(runs, scores[other])
-            pair = f"{column} against {other}"
-            if not resamples_both(runs, scores[other]):  # one seed of either: no interval
-                unresolved.append(pair)
+            interval = resamples_both(runs, scores[other])  # one seed of either: none
+            if frozenset((column, other)) not in listed:
+                listed.add(frozenset((column, other)))
+                verdict = (
+                    unresolved if not interval
+                    else separated if found.low > 0.5 or found.high < 0.5
+                    else not_separated
+                )  # fmt: skip
+                verdict.append(f"{column} against {other}")
+            if not interval:
                 return f"{found.value:.2f} (1 seed: no interval)"
-            (separated if found.low > 0.5 or found.high < 0.5 else not_separated).append(pair)
             return f"{found.value:.2f} {probability_interval(found)}"
 
         lines.append(f"| {column} | {seeds} | {value.value:.3f} [{value.low:.3f}, {value.high:.3f}] "
