@@ -15,9 +15,9 @@
 #   PYTHONPATH=$PWD TSCL=$OLDPWD/.venv/bin/tscl nohup nice -n 19 \
 #       scripts/maintenance/published_queue.sh $OLDPWD/results/thesis >> $OLDPWD/results/queue.log 2>&1 &
 #
-# Publish what finished with scripts/maintenance/publish_rows.py RESULTS results/published, then
-# scripts/maintenance/results_doc.py. One job at a time: on a 2-core machine that is one per free core but
-# one (a job evaluates on the cores it finds idle).
+# Publish what finished with scripts/maintenance/publish.sh RESULTS (rows, the regenerated
+# docs/results.md, the published store's tests). One job at a time: on a 2-core machine that is
+# one per free core but one (a job evaluates on the cores it finds idle).
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 RESULTS=${1:-results/thesis}
