@@ -107,7 +107,6 @@ def test_docs_results_is_what_the_script_makes_of_the_published_store():
 
 
 def test_every_figure_the_page_shows_is_committed_and_the_ppo_map_is_drawn(tmp_path):
-
     shown = re.findall(r"\]\(figures/([^)]+)\)", (ROOT / "docs" / "results.md").read_text())
     assert shown and all((ROOT / "docs" / "figures" / name).is_file() for name in shown), shown
     module = load_script("results_doc")

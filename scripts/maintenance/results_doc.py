@@ -211,8 +211,8 @@ def zoo(jobs, results: Path) -> list[str]:
                 return "-"
             found = probability_of_improvement(runs, scores[other])
             interval = resamples_both(runs, scores[other])  # one seed of either: none
-            if frozenset((column, other)) not in listed:
-                listed.add(frozenset((column, other)))
+            if (pair := frozenset((column, other))) not in listed:
+                listed.add(pair)
                 verdict = (
                     unresolved if not interval
                     else separated if found.low > 0.5 or found.high < 0.5
