@@ -379,3 +379,18 @@ def test_the_pages_verdict_on_what_the_seeds_show_names_each_pair_once():
         if " against " in pair
     ]
     assert pairs and len(pairs) == len(set(pairs))
+
+
+def test_the_page_says_each_sentence_of_prose_once():
+    """The page's hand-written explanations once came in two copies that disagreed (one still
+    cited a Stable-Baselines3 comparison the other called void): each sentence of prose, as
+    opposed to table rows, headings and figures, appears once on the page."""
+    page = (ROOT / "docs" / "results.md").read_text()
+    prose = " ".join(
+        " ".join(block.split())
+        for block in page.split("\n\n")
+        if block.strip() and not block.lstrip().startswith(("|", "#", "!["))
+    )
+    sentences = [s for s in re.split(r"(?<=[.:])\s+(?=[A-Z*])", prose) if len(s) > 40]
+    repeated = sorted({s[:80] for s in sentences if sentences.count(s) > 1})
+    assert not repeated

@@ -108,7 +108,7 @@ def page(results: Path, previous: Path | None = None) -> str:
                 f"| {teacher} | {task} | {seed} | {job_id} | {steps:,} | {wall / 60:.0f} min | "
                 f"{wall / 3600:.2f} | {host} | {version} |"
             )
-    lines += curricula(db, jobs, f"algorithm version {ALGORITHM_VERSION}", [])
+    lines += curricula(db, jobs, f"algorithm version {ALGORITHM_VERSION}")
     lines += zoo(jobs, results)
     lines += learned_verdict(jobs, results)
     lines += [
@@ -123,9 +123,7 @@ def page(results: Path, previous: Path | None = None) -> str:
         _best_table(old_jobs, previous).replace("### ", "### Version 2: ", 1),
     ]
     lines += differences(old_db)
-    lines += curricula(
-        old_db, old_jobs, f"algorithm version {PREVIOUS_VERSION}", CURRICULA_EXPLANATION
-    )
+    lines += curricula(old_db, old_jobs, f"algorithm version {PREVIOUS_VERSION}")
     versions = sorted(
         {v for connection in (db, old_db)
          for (v,) in connection.execute("SELECT DISTINCT versions FROM jobs").fetchall()}
@@ -777,7 +775,7 @@ def _zoo_column(job) -> str:
     return next((c for c, filters in spec.columns if matches(job, filters)), job.spec.teacher)
 
 
-def curricula(db, jobs, version: str, explanation: list[str]) -> list[str]:
+def curricula(db, jobs, version: str) -> list[str]:
     """Per curriculum job (`jobs`: the declared jobs of the store's version): its total against
     the thesis's, and how it spread its CMDP steps over the tasks (the most chosen task's share,
     and the first step whose distribution put more than 95% on one task), each job under its
@@ -805,7 +803,8 @@ def curricula(db, jobs, version: str, explanation: list[str]) -> list[str]:
         return []
     lines = [
         "", f"### The curriculum columns against the thesis, {version}", "",
-        "Per job (policy transfer): the total mean return after the last CMDP step beside the "
+        f"Per job of {version} (policy transfer): the total mean return after the last CMDP "
+        "step beside the "
         "thesis's best of 3 seeds, the task it chose most and in how many of its CMDP steps, and "
         "the first CMDP step whose task distribution put more than 95% on one task.", "",
         "| teacher | seed | total | thesis | Δ | most chosen task | its steps | > 95% on one task from step |",
@@ -821,11 +820,13 @@ def curricula(db, jobs, version: str, explanation: list[str]) -> list[str]:
             f"{'' if reference is None else f'{reference:.2f}'} | {delta} | {task} | "
             f"{n} of {entry['steps']} | {collapsed} |"
         )
-    return lines + explanation
+    return lines
 
 
-# What the measurements above say (written by hand from them; update it with them).
-CURRICULA_EXPLANATION = [
+# What version 2's None column says (written by hand from its rows: they no longer change).
+# It once also claimed SB3 learned DoorKey-6x6 more slowly; that comparison was void, and the
+# correction is stated once, here.
+EXPLANATION = [
     "",
     "**What they say.** DoorKey-6x6 was the one task the thesis solves where tscl's first seed",
     "was more than 0.2 below it (0.68 against 0.94). Seeds 2 and 3 end at 0.60 and 0.75: the",
@@ -833,36 +834,19 @@ CURRICULA_EXPLANATION = [
     "and each seed gained 0.14 to 0.17 over the last 5 million steps (seed 2 flat over its last",
     "3 million), so a student that learns a little faster reaches the thesis's number within the",
     "budget. Version 3's value loss is the thesis's (docs/ppo.md); its None column is above.",
+    "Empty-16x16 goes the other way: tscl's student solves it (0.98) where the thesis reports",
+    "0.00 for the task alone, while the thesis's curricula reach 0.67 to 0.93 on it; tscl's 0.98",
+    "is in line with the other Empty rooms (0.95 to 0.96), and why the thesis's task-alone runs",
+    "failed there is not known.",
+    "",
     "This page once showed a Stable-Baselines3 curve on DoorKey-6x6 as learning more slowly than",
     "tscl (0.09 against 0.43 after 3,072,000 steps). That comparison was void and is removed:",
     "SB3 takes a 25x25x3 uint8 box of range 0-255 for an image and trains on it transposed to",
-    "3x25x25, and scripts/studies/sb3_curve.py copied its weights into tscl's network for evaluation",
-    "without undoing that, so the SB3 column measured a scrambled policy. scripts/studies/sb3_baseline.py",
-    "now declares the box's true range (0-10), so SB3 keeps tscl's layout, and checks every copy",
-    "against SB3's own outputs; scripts/studies/learning_parity.py is the comparison that replaces it",
-    "(docs/ppo.md). Empty-16x16 goes the other way: tscl's student",
-    "solves it (0.98) where the thesis reports 0.00 for the task alone, while the thesis's",
-    "curricula reach 0.67 to 0.93 on it; tscl's 0.98 is in line with the other Empty rooms (0.95",
-    "to 0.96), and why the thesis's task-alone runs failed there is not known.",
-]
-
-# What the measurements above say (written by hand from them; update it with them).
-EXPLANATION = [
-    "",
-    "**What they say.** DoorKey-6x6 was the one task the thesis solves where tscl's first seed",
-    "was more than 0.2 below it (0.68 against 0.94). Under the thesis's settings, Stable-Baselines3's",
-    "PPO learns DoorKey-6x6 more slowly than tscl's, not faster (0.09 against 0.43 after 3,072,000",
-    "steps, one seed each), so the gap is not a defect of tscl's PPO against a reference",
-    "implementation. Seeds 2 and 3 end at 0.60 and 0.75: the best of three is 0.75, 0.19 below",
-    "the thesis (so the task is no longer in the table above), and each seed gained 0.14 to",
-    "0.17 over the last 5 million steps (seed 2 flat over its last 3 million), so a student that",
-    "learns a little faster reaches the thesis's number within the budget. What would make the",
-    "thesis's student faster is not found: the",
-    "observation, reward and hyperparameters are the thesis's (docs/experiments.md), and the",
-    "levels come from minigrid's own generator. Empty-16x16 goes the other way: tscl's student",
-    "solves it (0.98) where the thesis reports 0.00 for the task alone, while the thesis's",
-    "curricula reach 0.67 to 0.93 on it; tscl's 0.98 is in line with the other Empty rooms (0.95",
-    "to 0.96), and why the thesis's task-alone runs failed there is not known.",
+    "3x25x25, and scripts/studies/sb3_curve.py copied its weights into tscl's network for",
+    "evaluation without undoing that, so the SB3 column measured a scrambled policy.",
+    "scripts/studies/sb3_baseline.py now declares the box's true range (0-10), so SB3 keeps",
+    "tscl's layout, and checks every copy against SB3's own outputs;",
+    "scripts/studies/learning_parity.py is the comparison that replaces it (docs/ppo.md).",
 ]
 
 
