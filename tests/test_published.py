@@ -11,6 +11,7 @@ import os
 import re
 import subprocess
 import sys
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -391,6 +392,5 @@ def test_the_page_says_each_sentence_of_prose_once():
         for block in page.split("\n\n")
         if block.strip() and not block.lstrip().startswith(("|", "#", "!["))
     )
-    sentences = [s for s in re.split(r"(?<=[.:])\s+(?=[A-Z*])", prose) if len(s) > 40]
-    repeated = sorted({s[:80] for s in sentences if sentences.count(s) > 1})
-    assert not repeated
+    sentences = Counter(s for s in re.split(r"(?<=[.:])\s+(?=[A-Z*])", prose) if len(s) > 40)
+    assert not sorted(s[:80] for s, n in sentences.items() if n > 1)

@@ -753,7 +753,7 @@ def differences(db) -> list[str]:
             per_seed = ", ".join(f"{r:.2f} (seed {s})" for s, r in seeds)
             lines.append(f"| {task} | {len(seeds)} | {per_seed} | {best:.2f} | {value:.2f} | "
                          f"{best - value:+.2f} |")  # fmt: skip
-    return lines + EXPLANATION
+    return lines + V2_NONE_EXPLANATION
 
 
 _CHOICES = """
@@ -804,9 +804,9 @@ def curricula(db, jobs, version: str) -> list[str]:
     lines = [
         "", f"### The curriculum columns against the thesis, {version}", "",
         f"Per job of {version} (policy transfer): the total mean return after the last CMDP "
-        "step beside the "
-        "thesis's best of 3 seeds, the task it chose most and in how many of its CMDP steps, and "
-        "the first CMDP step whose task distribution put more than 95% on one task.", "",
+        "step beside the thesis's best of 3 seeds, the task it chose most and in how many of its "
+        "CMDP steps, and the first CMDP step whose task distribution put more than 95% on one "
+        "task.", "",
         "| teacher | seed | total | thesis | Δ | most chosen task | its steps | > 95% on one task from step |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]  # fmt: skip
@@ -826,7 +826,7 @@ def curricula(db, jobs, version: str) -> list[str]:
 # What version 2's None column says (written by hand from its rows: they no longer change).
 # It once also claimed SB3 learned DoorKey-6x6 more slowly; that comparison was void, and the
 # correction is stated once, here.
-EXPLANATION = [
+V2_NONE_EXPLANATION = [
     "",
     "**What they say.** DoorKey-6x6 was the one task the thesis solves where tscl's first seed",
     "was more than 0.2 below it (0.68 against 0.94). Seeds 2 and 3 end at 0.60 and 0.75: the",
