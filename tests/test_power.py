@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from tscl.reports.power import power, seeds_needed
+from tscl.reports.power import power, seeds_needed, seeds_text
 
 
 @pytest.mark.parametrize(("d", "n"), [(0.8, 26), (0.5, 64), (0.2, 394), (1.2, 12)])
@@ -42,6 +42,12 @@ def test_edge_cases():
     assert all(0.99 < power(0.54, 0.58, n) <= 1.0 for n in (200, 1000, 5000))
     assert seeds_needed(1.0, 1.0) == 17  # d = 1: Cohen's table, alpha 0.05, power 0.8
     assert math.isclose(power(-0.5, 1.0, 64), power(0.5, 1.0, 64))
+
+
+def test_seed_counts_read_with_thousands_separators_like_the_cap():
+    # "3581 seeds" beside "more than 10,000" on one page read as two different styles
+    assert seeds_text(3581) == "3,581" and seeds_text(59) == "59"
+    assert seeds_text(None) == "more than 10,000"
 
 
 @pytest.mark.slow  # `tscl plan` as a subprocess over a synthetic store: 3-4 s

@@ -90,7 +90,7 @@ def seeds_needed(
 
 def seeds_text(needed: int | None) -> str:
     """`seeds_needed`'s answer as a reader sees it: the count, or past MAX_SEEDS, that."""
-    return f"more than {MAX_SEEDS:,}" if needed is None else str(needed)
+    return f"more than {MAX_SEEDS:,}" if needed is None else f"{needed:,}"
 
 
 @dataclass(frozen=True)
