@@ -11,15 +11,50 @@ children (evaluation shards) ignore it too, from their first instruction on.
 
 A job killed this way loses at most its unfinished CMDP step: every store file is written
 atomically, and a resumed job drops the rows written after its checkpoint (tscl/store.py).
+
+Both handlers raise, and Python runs a handler between any two bytecodes of the main thread,
+including in Python code that native code has called back into. An exception there cannot
+unwind through the native frames: ctypes prints it and hands the native caller a garbage
+result. numba does this as it loads a compiled function from its disk cache (llvmlite's object
+cache callback), and a SIGTERM landing there crashed the worker with a segfault (seen in CI).
+So a handler that finds itself inside numba or llvmlite asks again a moment later
+(`_deferred_while_compiling`) and raises only once the process is back in ordinary Python.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
+import threading
 from collections.abc import Iterator
+from types import FrameType
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+# Packages whose Python code native code calls back into (see the module's docstring).
+_CALLED_FROM_NATIVE_CODE = ("numba", "llvmlite")
+_ASK_AGAIN_AFTER_S = 0.05
+
+
+def _inside(frame: FrameType | None, packages: tuple[str, ...]) -> bool:
+    """Whether `frame` or any frame that called it runs code of one of `packages`."""
+    while frame is not None:
+        if frame.f_globals.get("__name__", "").partition(".")[0] in packages:
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _deferred_while_compiling(signum: int, frame: FrameType | None) -> bool:
+    """True when the signal arrived inside numba or llvmlite, after arranging for the same
+    signal to come again shortly; the handler then returns without raising."""
+    if not _inside(frame, _CALLED_FROM_NATIVE_CODE):
+        return False
+    again = threading.Timer(_ASK_AGAIN_AFTER_S, os.kill, (os.getpid(), signum))
+    again.daemon = True  # an exit before it fires needs no second signal
+    again.start()
+    return True
 
 
 class Interrupted(Exception):  # noqa: N818  (a stop request, not an error)
@@ -45,7 +80,9 @@ def stop_on_signals() -> Iterator[None]:
     """Within the block, SIGINT and SIGTERM raise `Interrupted` (once); afterwards the previous
     handlers are back unless a signal came, in which case both stay ignored until exit."""
 
-    def handler(signum: int, frame: object) -> None:
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if _deferred_while_compiling(signum, frame):
+            return
         _ignore_from_now_on()
         raise Interrupted(signum)
 
@@ -88,7 +125,9 @@ def exit_on_sigterm() -> Iterator[None]:
     SIGTERM ends the process as before.
     """
 
-    def handler(signum: int, frame: object) -> None:
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if _deferred_while_compiling(signum, frame):
+            return
         signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one exit, however many signals
         raise SystemExit(128 + signum)
 

@@ -1,0 +1,111 @@
+"""A stop signal that lands inside numba or llvmlite is taken once the process is back in
+ordinary Python, not raised there (tscl/interrupt.py): raised in llvmlite's object-cache
+callback it crashed a worker with a segfault. Each case runs in a process of its own, since the
+handlers act on the whole process."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _python(code: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        capture_output=True, text=True, cwd=ROOT, timeout=120,
+    )  # fmt: skip
+
+
+# Python code with an llvmlite module's name, as native code calls back into it; the signal
+# comes from inside it, and the busy wait gives the handler bytecodes to run between.
+_CALLBACK = """
+import os, signal, time
+fake_llvmlite = {"__name__": "llvmlite.binding.executionengine", "os": os, "signal": signal,
+                 "time": time}
+exec('''
+def callback(signum):
+    os.kill(os.getpid(), signum)
+    deadline = time.monotonic() + 0.3
+    while time.monotonic() < deadline:
+        pass
+    print("the callback returned", flush=True)
+''', fake_llvmlite)
+callback = fake_llvmlite["callback"]
+"""
+
+
+def test_sigterm_inside_a_native_callback_exits_143_once_back_in_python():
+    done = _python(
+        _CALLBACK
+        + """
+from tscl.interrupt import exit_on_sigterm
+with exit_on_sigterm():
+    try:
+        callback(signal.SIGTERM)
+        time.sleep(5)  # ordinary Python: the signal comes again here
+        print("never woken", flush=True)
+    finally:
+        print("the job's finally ran", flush=True)
+"""
+    )
+    assert done.returncode == 143, done.stderr
+    assert done.stdout.splitlines() == ["the callback returned", "the job's finally ran"]
+    assert "Traceback" not in done.stderr, done.stderr
+
+
+def test_ctrl_c_inside_a_native_callback_interrupts_once_back_in_python():
+    done = _python(
+        _CALLBACK
+        + """
+from tscl.interrupt import Interrupted, stop_on_signals
+try:
+    with stop_on_signals():
+        callback(signal.SIGINT)
+        time.sleep(5)
+        print("never woken", flush=True)
+except Interrupted as stop:
+    print("interrupted by", stop, flush=True)
+"""
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == ["the callback returned", "interrupted by SIGINT"]
+
+
+def test_sigterm_while_numba_compiles_waits_for_the_compilation():
+    # a real compilation: numba calls this overload's Python code from deep in its compiler
+    done = _python(
+        """
+import os, signal, time
+import numba
+from numba.extending import overload
+from tscl.interrupt import exit_on_sigterm
+
+def noted():
+    pass
+
+@overload(noted)
+def _noted_while_typing():
+    os.kill(os.getpid(), signal.SIGTERM)
+    deadline = time.monotonic() + 0.3
+    while time.monotonic() < deadline:
+        pass
+    return lambda: None
+
+@numba.njit
+def uses_noted():
+    noted()
+    return 1
+
+with exit_on_sigterm():
+    print("compiled and ran:", uses_noted(), flush=True)
+    time.sleep(5)
+    print("never woken", flush=True)
+"""
+    )
+    assert done.returncode == 143, done.stderr
+    assert done.stdout.splitlines() == ["compiled and ran: 1"]
+    assert "Traceback" not in done.stderr, done.stderr
