@@ -134,6 +134,9 @@ def test_power_of_an_own_experiment_comes_from_its_stores_difference_and_spread(
     row = next(line for line in done.stdout.splitlines() if line.startswith(f"| {x} | {y} |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[2] == f"{difference:+.2f}" and cells[3].startswith(f"{sigma:.2f} (store")
-    needed = seeds_needed(difference, sigma) if difference else None
-    assert cells[4] == ("more than 10,000" if needed is None else str(needed))
+    if difference == 0:  # (tiny students: both columns often total 0.00 on every seed)
+        assert cells[4] == "none (no difference)"
+    else:
+        needed = seeds_needed(difference, sigma)
+        assert cells[4] == ("more than 10,000" if needed is None else f"{needed:,}")
     assert "store difference" in done.stdout

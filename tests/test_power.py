@@ -53,7 +53,8 @@ def test_seed_counts_read_with_thousands_separators_like_the_cap():
 @pytest.mark.slow  # `tscl plan` as a subprocess over a synthetic store: 3-4 s
 def test_plan_warns_when_an_experiments_seeds_cannot_separate_its_columns(tmp_path):
     """gridworld-transfer declares 3 seeds per column; at the thesis's differences and spreads
-    only ALP vs RH (+1.01, sigma 0.29: 3 seeds) can be told apart (docs/reports.md)."""
+    only ALP vs RH (+1.01, sigma 0.29: 3 seeds) can be told apart. The Both block's last four
+    pairs (all 0.00 in the thesis) are not counted: no number of seeds detects no difference."""
     import subprocess
     import sys
     from pathlib import Path
@@ -65,7 +66,7 @@ def test_plan_warns_when_an_experiments_seeds_cannot_separate_its_columns(tmp_pa
         cwd=root, capture_output=True, text=True, check=True,
     )  # fmt: skip
     assert (
-        "warning: gridworld-transfer: 17 of 18 neighbouring column pairs cannot be told apart "
+        "warning: gridworld-transfer: 13 of 18 neighbouring column pairs cannot be told apart "
         "with 3 seeds per column" in result.stderr
     )
     assert "gridworld-teacher-reward" not in result.stderr  # only the experiment asked for

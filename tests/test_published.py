@@ -261,6 +261,23 @@ def test_power_of_the_thesiss_closest_pair_from_its_own_spread():
     assert f"| +0.09 | {sigma:.2f} (thesis) | {seeds_needed(0.09, sigma)} | 3 (too few) |" in row
 
 
+def test_power_of_a_table_beyond_the_thesis_comes_from_the_stores_own_totals():
+    """teacher-zoo has no thesis totals to take differences from, so `--table teacher-zoo
+    --power` answers as `--experiment teacher-zoo --power` does (it printed an empty table):
+    the pair both name, Uniform against the PTR-observing learned teacher, reads the same."""
+    if not job_dirs(PUBLISHED):
+        pytest.skip("no published results in this checkout")
+    by_table = _tscl("report", "--table", "teacher-zoo", "--power",
+                     "--results", "results/published").stdout  # fmt: skip
+    by_experiment = _tscl("report", "--experiment", "teacher-zoo", "--power",
+                          "--results", "results/published").stdout  # fmt: skip
+    assert "store difference" in by_table
+    (table_row,) = [r for r in by_table.splitlines() if r.startswith("| Uniform | CMDP |")]
+    (experiment_row,) = [r for r in by_experiment.splitlines()
+                         if r.startswith("| teacher=uniform | teacher=ppo, observation=ptr |")]  # fmt: skip
+    assert table_row.split(" | ")[2:] == experiment_row.split(" | ")[2:]
+
+
 def test_the_pages_power_pairs_are_the_closest_totals_and_the_verdicts_pairs():
     """Against the per-seed totals computed here from the published rows: the pair of zoo
     columns (2+ seeds) with the closest mean totals comes first, then each learned teacher against

@@ -538,6 +538,7 @@ def test_the_power_table_in_full():
         PowerRow("Policy", "LP", "Window", 0.43, 0.325, "thesis", 11, 3),
         PowerRow("Policy", "Window", "LP", -0.1, 0.2, "store (3+ seeds)", 3, 3),
         PowerRow("Reward", "LP", "Uniform", 0.0, 0.1, "thesis", None, 3),
+        PowerRow("Reward", "Uniform", "Window", 0.01, 0.5, "thesis", None, 3),
         PowerRow("Both", "LP", "Uniform", 0.2, None, "none", None, 0),
     ]
     assert markdown(TABLES["gridworld-transfer-baselines"], "syn", rows) == (
@@ -552,9 +553,12 @@ def test_the_power_table_in_full():
         "|---|---|---|---|---|---|---|\n"
         "| Policy | LP | Window | +0.43 | 0.33 (thesis) | 11 | 3 (too few) |\n"
         "| Policy | Window | LP | -0.10 | 0.20 (store (3+ seeds)) | 3 | 3 |\n"
-        "| Reward | LP | Uniform | +0.00 | 0.10 (thesis) | more than 10,000 | 3 |\n"
+        "| Reward | LP | Uniform | +0.00 | 0.10 (thesis) | none (no difference) | 3 |\n"
+        "| Reward | Uniform | Window | +0.01 | 0.50 (thesis) | more than 10,000 | 3 (too few) |\n"
         "| Both | LP | Uniform | +0.20 | – | no spread known | 0 |\n"
     )
+    # one definition of "too few" for the table, the report's note and `tscl plan`'s warning
+    assert [r.too_few for r in rows] == [True, False, False, True, False]
     unblocked = markdown(
         TABLES["gridworld-best"], "syn", [PowerRow("", "LP", "Window", 0.44, None, "none", None, 1)]
     )

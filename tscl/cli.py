@@ -524,7 +524,7 @@ def _power_warnings(
         rows = [
             r for r in power.power_rows(TABLES[name], jobs, results, label) if r.sigma is not None
         ]
-        short = [r for r in rows if r.seeds is None or r.seeds > r.seeds_declared]
+        short = [r for r in rows if r.too_few]
         if short:
             declared = sorted({r.seeds_declared for r in short})
             warnings.append(
@@ -765,7 +765,8 @@ def report(
             "--power",
             help="How many seeds per column a t-test needs to separate each pair of "
             "neighbouring columns with 80% power: with --table at the thesis's difference, with "
-            "--experiment at the store's own difference and spread.",
+            "--experiment (or a table beyond the thesis, such as teacher-zoo) at the store's own "
+            "difference and spread.",
         ),
     ] = False,
     profile: Annotated[

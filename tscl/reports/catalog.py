@@ -20,6 +20,7 @@ from tscl.spec import PlannedJob
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+    from tscl.reports.power import PowerRow
     from tscl.reports.tables import TableSpec
 
 TABLE, FIGURE = "table", "figure"
@@ -132,30 +133,33 @@ def _sample_efficiency(request: Request) -> Built:
 
 def power_report(request: Request, table: str | None, experiment: str | None = None) -> Built:
     """`--power`: the seeds per column a t-test needs for each pair of neighbouring columns
-    (a thesis table at the thesis's differences; an experiment at its store's own)."""
+    (a thesis table at the thesis's differences; an experiment, or a table beyond the thesis
+    such as teacher-zoo, at its store's own)."""
     from tscl.reports.power import markdown, own_power_rows, power_rows
     from tscl.reports.tables import TABLES
+    from tscl.reports.thesis import thesis_cells
 
     if experiment is not None:
         from tscl.reports.experiment import experiment_table
 
         spec = experiment_table(request.jobs, experiment)
-        rows = own_power_rows(spec, request.jobs, request.results, request.scale)
-        short = [r for r in rows if r.seeds is not None and r.seeds > r.seeds_declared]
-        notes = f"{len(short)} of {len(rows)} column pairs need more seeds than declared\n"
-        return Built(
-            text=markdown(spec, request.scale, rows, own=True, fmt=request.format),
-            notes=notes if short else "",
-        )
-    if table not in TABLES:
+        own = True
+    elif table in TABLES:
+        spec = TABLES[table]
+        own = not thesis_cells(table)  # no thesis totals to take the differences from
+    else:
         raise UsageError(f"--power needs --table (one of {', '.join(TABLES)}) or --experiment")
-    spec = TABLES[table]
-    rows = power_rows(spec, request.jobs, request.results, request.scale)
-    short = [r for r in rows if r.seeds is not None and r.seeds > r.seeds_declared]
-    notes = (
-        f"{len(short)} of {len(rows)} column pairs need more seeds than declared\n" if short else ""
+    build_rows = own_power_rows if own else power_rows
+    rows = build_rows(spec, request.jobs, request.results, request.scale)
+    return Built(
+        text=markdown(spec, request.scale, rows, own=own, fmt=request.format),
+        notes=_too_few_note(rows),
     )
-    return Built(text=markdown(spec, request.scale, rows, fmt=request.format), notes=notes)
+
+
+def _too_few_note(rows: Sequence[PowerRow]) -> str:
+    short = sum(r.too_few for r in rows)
+    return f"{short} of {len(rows)} column pairs need more seeds than declared\n" if short else ""
 
 
 def comparison_report(

@@ -101,8 +101,28 @@ class PowerRow:
     difference: float  # the total of x minus y: the thesis's, or the store's own means
     sigma: float | None
     sigma_source: str  # "store (n seeds)", "thesis" or "none"
-    seeds: int | None  # needed per column
+    seeds: int | None  # needed per column (None: past MAX_SEEDS, no difference or no sigma)
     seeds_declared: int  # what the experiments file runs per column
+
+    @property
+    def no_difference(self) -> bool:
+        """The two totals are equal: there is nothing for any number of seeds to detect."""
+        return self.difference == 0
+
+    @property
+    def too_few(self) -> bool:
+        """The declared seeds cannot tell this pair apart at 80% power: fewer than it needs,
+        or a difference so far below the noise that even MAX_SEEDS would not do. Not for a
+        pair without a known spread (nothing to test against) or without a difference."""
+        if self.sigma is None or self.no_difference:
+            return False
+        return self.seeds is None or self.seeds > self.seeds_declared
+
+    def needed_text(self) -> str:
+        """The "seeds needed" cell as a reader sees it."""
+        if self.sigma is None:
+            return "no spread known"
+        return "none (no difference)" if self.no_difference else seeds_text(self.seeds)
 
 
 def _spread(values: Sequence[float]) -> float | None:
@@ -248,11 +268,8 @@ def markdown(
     lines = []
     for r in rows:
         sigma = "–" if r.sigma is None else f"{r.sigma:.2f} ({r.sigma_source})"
-        needed = (
-            "no spread known" if r.sigma is None else seeds_text(r.seeds)
-        )  # fmt: skip
-        warn = " (too few)" if r.seeds is not None and r.seeds > r.seeds_declared else ""
+        warn = " (too few)" if r.too_few else ""
         lines.append([*([r.block] if blocks else []), r.x, r.y, f"{r.difference:+.2f}", sigma,
-                      needed, f"{r.seeds_declared}{warn}"])  # fmt: skip
+                      r.needed_text(), f"{r.seeds_declared}{warn}"])  # fmt: skip
     title = f"Seeds needed to tell columns apart: {spec.title} ({spec.label}, scale {scale})"
     return plain_table(title, intro, header, lines, fmt)
