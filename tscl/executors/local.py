@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import time
 from collections import deque
 from collections.abc import Sequence
 from multiprocessing.connection import Connection, wait
@@ -35,6 +36,10 @@ from tscl.spec import JobSpec, PlannedJob
 from tscl.store import wait_until_one_is_free
 
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+# How long terminated workers have, all together, to exit by themselves before SIGKILL: a worker
+# that numba is compiling for waits for the compilation to end (tscl/interrupt.py), which on a
+# busy machine can take longer than a Ctrl-C should.
+_EXIT_GRACE_S = 5.0
 
 # What a worker receives for one job: the spec's JSON, the experiments that declare the job,
 # and the processes its evaluations use.
@@ -192,17 +197,28 @@ def _run_batch(
         # stop signals: let them exit by themselves.
         for connection in (*senders.values(), *readers.values()):
             connection.close()
-        for process in processes.values():
-            if finished:
-                process.join(timeout=10)
-            if process.is_alive():
-                process.terminate()
-        for process in processes.values():
-            process.join(timeout=5)
-            if process.is_alive():
-                process.kill()
-                process.join()
+        end_workers(list(processes.values()), finished)
     return outcomes
+
+
+def end_workers(
+    processes: Sequence[mp.process.BaseProcess], finished: bool, grace: float = _EXIT_GRACE_S
+) -> None:
+    """Workers that finished every job get 10 s to exit by themselves; then each one still
+    alive gets SIGTERM, and those alive `grace` seconds later (one grace for all of them, not
+    one each) SIGKILL."""
+    for process in processes:
+        if finished:
+            process.join(timeout=10)
+        if process.is_alive():
+            process.terminate()
+    deadline = time.monotonic() + grace
+    for process in processes:
+        process.join(timeout=max(0.0, deadline - time.monotonic()))
+    for process in processes:
+        if process.is_alive():
+            process.kill()
+            process.join()
 
 
 def run_local(

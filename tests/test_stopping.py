@@ -1,14 +1,22 @@
-"""A stop signal that lands inside numba or llvmlite is taken once the process is back in
+"""How a run's processes stop, piece by piece (tests/test_interrupt.py stops real runs).
+
+A stop signal that lands inside numba or llvmlite is taken once the process is back in
 ordinary Python, not raised there (tscl/interrupt.py): raised in llvmlite's object-cache
-callback it crashed a worker with a segfault. Each case runs in a process of its own, since the
-handlers act on the whole process."""
+callback it crashed a worker with a segfault. Each such case runs in a process of its own,
+since the handlers act on the whole process. Workers that do not exit on SIGTERM share one
+grace period before SIGKILL (tscl/executors/local.py)."""
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
+
+from tscl.executors.local import end_workers
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -109,3 +117,26 @@ with exit_on_sigterm():
     assert done.returncode == 143, done.stderr
     assert done.stdout.splitlines() == ["compiled and ran: 1"]
     assert "Traceback" not in done.stderr, done.stderr
+
+
+def _ignore_sigterm_and_sleep(ready) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # as a worker does while numba compiles
+    ready.send(True)
+    time.sleep(60)
+
+
+def test_workers_that_outlast_sigterm_share_one_grace_before_sigkill():
+    context = mp.get_context("fork")  # a sleeping child needs nothing spawn would give it
+    workers, readies = [], []
+    for _ in range(3):
+        ready, child_end = context.Pipe(duplex=False)
+        workers.append(context.Process(target=_ignore_sigterm_and_sleep, args=(child_end,)))
+        readies.append(ready)
+        workers[-1].start()
+    for ready in readies:
+        assert ready.poll(10) and ready.recv()
+    started = time.monotonic()
+    end_workers(workers, finished=False, grace=0.5)
+    took = time.monotonic() - started
+    assert [w.exitcode for w in workers] == [-signal.SIGKILL] * 3
+    assert 0.5 <= took < 1.2, f"{took:.2f} s (one grace each would be 1.5 s)"
