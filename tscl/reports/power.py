@@ -182,7 +182,7 @@ def own_power_rows(
             if sx is not None and sy is not None:
                 sigma = math.sqrt((sx**2 + sy**2) / 2)
                 source = f"store ({min(len(cx.seeds), len(cy.seeds))}+ seeds)"
-                needed = seeds_needed(mx - my, sigma) if mx != my else None
+                needed = seeds_needed(mx - my, sigma)  # None for equal totals
             else:
                 sigma, source, needed = None, "none", None
             declared = min(len(cx.needed), len(cy.needed))
