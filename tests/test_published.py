@@ -411,3 +411,19 @@ def test_the_page_says_each_sentence_of_prose_once():
     )
     sentences = Counter(s for s in re.split(r"(?<=[.:])\s+(?=[A-Z*])", prose) if len(s) > 40)
     assert not sorted(s[:80] for s, n in sentences.items() if n > 1)
+
+
+def test_what_stays_unexplained_is_said_from_the_totals_not_written_in():
+    """The closing sentence of the verdict once quoted version 2's totals by hand: it is built
+    from the store's best of three against the thesis, and says which baselines beat it."""
+    module = load_script("results_doc")
+    thesis = {"Uniform": 1.75, "LP": 2.71, "Thompson": 2.83, "Window": 2.27, "CMDP": 4.44}
+    totals = {"Uniform": [3.1, 3.5], "LP": [2.0, 2.5], "Thompson": [4.8], "Window": [4.0]}
+    assert module._unexplained(totals, thesis) == []  # no CMDP seed yet: nothing to compare
+    totals["CMDP"] = [0.0, 2.37]
+    (sentence, _) = module._unexplained(totals, thesis)
+    assert "Uniform, Thompson, Window score above the thesis's" in sentence
+    assert "Uniform 3.50, LP 2.50, Thompson 4.80, Window 4.00" in sentence
+    assert "PPO teacher below its (2.37 against 4.44)" in sentence
+    totals["LP"] = [2.8]
+    assert "every baseline teacher scores above" in module._unexplained(totals, thesis)[0]

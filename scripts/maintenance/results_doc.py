@@ -440,18 +440,18 @@ def learned_verdict(jobs, results: Path) -> list[str]:
         shown = ", ".join(f"{t:.2f}" for t in found) or "none yet"
         return f"{column} {shown} ({len(found)}/3 seeds)"
 
+    shown_columns = (*LEARNED_COLUMNS, "CMDP", "Uniform", *HEURISTICS)
+    complete = all(len(totals.get(c, [])) == 3 for c in shown_columns)
     lines = [
         "",
-        "## The learned teacher: the verdict so far",
+        "## The learned teacher: the verdict" + ("" if complete else " so far"),
         "",
         "The learned teacher (`gridworld-learned-teacher`: PPO with a per-task network, the LP",
         "observation, the progress reward, discount 0, value normalisation, learning rate 0.01;",
         "chosen by the sweeps of docs/teachers.md), the same teacher with the value's own torso",
         f'(`{SEPARATE}`, docs/teachers.md, "A learned teacher that stopped learning"), the',
         "thesis's PPO teacher (tab:teacherPPO, the CMDP column) and the baselines, all under this",
-        "version. Totals per finished seed: "
-        + "; ".join(seeds(c) for c in (*LEARNED_COLUMNS, "CMDP", "Uniform", *HEURISTICS))
-        + ".",
+        "version. Totals per finished seed: " + "; ".join(seeds(c) for c in shown_columns) + ".",
         "The thesis: " + ", ".join(f"{c} {v:.2f}" for c, v in thesis.items() if c != "None") + ".",
         "",
     ]
@@ -497,16 +497,37 @@ def learned_verdict(jobs, results: Path) -> list[str]:
         f"![The PPO teachers' task distributions](figures/{PPO_SAMPLING.name})",
         "",
         *ppo_choices(jobs, results),
-        "What stays unexplained about the thesis's 4.44: under tscl every heuristic teacher scores",
-        "far above the thesis's (version 2: LP 4.43, Thompson 4.33 best of three, against 2.71 and",
-        "2.83), and the thesis's PPO teacher far below (2.59 against 4.44), while the thesis's own",
-        "baselines sit below its PPO teacher. The thesis does not publish its code or per-seed",
-        "runs, so which part of its setup (the teacher's implementation, the evaluation, the",
-        "students' variance) made its baselines weaker and its teacher stronger cannot be",
-        "checked from the text.",
-        "",
+        *_unexplained(totals, thesis),
     ]
     return lines
+
+
+def _unexplained(totals: dict[str, list[float]], thesis: dict[str, float]) -> list[str]:
+    """What the store cannot explain about the thesis's CMDP total: its baselines against this
+    version's best of three, the thesis's PPO teacher against the thesis's own baselines."""
+    columns = [c for c in ("Uniform", *HEURISTICS) if totals.get(c) and c in thesis]
+    if not totals.get("CMDP") or not columns or "CMDP" not in thesis:
+        return []
+    best = {c: max(totals[c]) for c in (*columns, "CMDP")}
+    above = [c for c in columns if best[c] > thesis[c]]
+    if len(above) == len(columns):
+        which = "every baseline teacher scores"
+    else:
+        which = f"{', '.join(above)} score" if above else "no baseline teacher scores"
+    ours = ", ".join(f"{c} {best[c]:.2f}" for c in columns)
+    theirs = ", ".join(f"{thesis[c]:.2f}" for c in columns)
+    relation = "below" if best["CMDP"] < thesis["CMDP"] else "above"
+    return [
+        f"What stays unexplained about the thesis's {thesis['CMDP']:.2f}: under this version "
+        f"{which} above the thesis's (best of three: {ours}; the thesis {theirs}), and "
+        f"the thesis's PPO teacher {relation} its ({best['CMDP']:.2f} against "
+        f"{thesis['CMDP']:.2f}), while the thesis's own baselines sit below its PPO teacher "
+        "(version 2 showed the same: the table below). The thesis does not publish its code or "
+        "per-seed runs, so which part of its setup (the teacher's implementation, the "
+        "evaluation, the students' variance) made its baselines weaker and its teacher "
+        "stronger cannot be checked from the text.",
+        "",
+    ]
 
 
 PPO_SAMPLING = ROOT / "docs" / "figures" / "ppo_teacher_sampling.png"
