@@ -427,3 +427,23 @@ def test_what_stays_unexplained_is_said_from_the_totals_not_written_in():
     assert "PPO teacher below its (2.37 against 4.44)" in sentence
     totals["LP"] = [2.8]
     assert "every baseline teacher scores above" in module._unexplained(totals, thesis)[0]
+
+
+def test_the_pages_brief_says_what_its_sections_show():
+    """The brief at the top is built apart from the sections it sums up: its curricula totals
+    are the best-results table's, its separated zoo pairs the zoo's verdict sentence's."""
+    page = (ROOT / "docs" / "results.md").read_text()
+    brief = page.split("## In brief", 1)[1].split("\n## ", 1)[0]
+    total_row = next(line for line in page.splitlines() if line.startswith("| Total mean return"))
+    table = dict(zip(("Uniform", "LP", "Thompson", "Window", "CMDP"),
+                     re.findall(r"\| \**(\d\.\d\d) ±", total_row), strict=True))  # fmt: skip
+    here = re.search(r"here (.*?); in the thesis", brief).group(1)
+    assert dict(re.findall(r"(\w+) (\d\.\d\d)", here)) == table
+    shown = re.search(r"What these seeds can show: .*?separates the two teachers \((.*?)\);", page)
+    pairs = {tuple(p.split(" against ")) for p in shown.group(1).split("; ")}
+    said = set(re.findall(r"(?:separate \d+, | and )(.+?) (?:above|below) (.+?) \(P\(", brief))
+    assert said == pairs and pairs
+    module = load_script("results_doc")
+    assert [module._ordinal(n) for n in (1, 2, 3, 4, 11, 13, 21, 112)] == [
+        "1st", "2nd", "3rd", "4th", "11th", "13th", "21st", "112th"
+    ]  # fmt: skip

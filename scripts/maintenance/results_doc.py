@@ -80,6 +80,7 @@ def page(results: Path, previous: Path | None = None) -> str:
         "half of it (docs/ppo.md). Each cell is the store's, beside the thesis's number; `missing`",
         "cells are jobs not run yet. The thesis reports the max over 3 seeds; a cell with fewer",
         "seeds says so. No cell mixes versions.",
+        *in_brief(db, jobs, results),
         "",
         f"## Best results per teacher, algorithm version {ALGORITHM_VERSION}",
         "",
@@ -134,6 +135,101 @@ def page(results: Path, previous: Path | None = None) -> str:
             "- " + ", ".join(f"{name} {version}" for name, version in sorted(found.items()))
         )
     return "\n".join(lines) + "\n"
+
+
+def in_brief(db, jobs, results: Path) -> list[str]:
+    """The page's answers first, one bullet each, from the same rows as the section below that
+    shows it: the None column, the thesis's curricula, the zoo, the learned teachers."""
+    totals = _zoo_totals(jobs, results)
+    scores = _zoo_scores(jobs, results)
+    bullets = [_brief_none(db), _brief_curricula(totals), _brief_zoo(scores),
+               _brief_learned(jobs, results, totals)]  # fmt: skip
+    return ["", "## In brief", "", *(f"- {b}" for b in bullets if b)]
+
+
+def _ordinal(n: int) -> str:
+    return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
+
+
+def _brief_none(db) -> str:
+    run = [t for t in _thesis_none() if db.execute(_SEEDS, [t, t]).fetchall()]
+    if not run:
+        return ""
+    far = _far_from_thesis(db)
+    sides = [(side, [f"{t} ({v:+.2f})" for t, v in far.items() if (v > 0) == (side == "above")])
+             for side in ("above", "below")]  # fmt: skip
+    return (
+        f"**Each task alone (None)**: the best seed is within 0.2 of the thesis's best of three "
+        f"on {len(run) - len(far)} of {len(run)} tasks"
+        + "".join(f"; {side} it on {', '.join(found)}" for side, found in sides if found)
+        + ('; their learning curves are under "The None column" below' if far else "")
+        + "."
+    )
+
+
+def _brief_curricula(totals: dict[str, list[float]]) -> str:
+    thesis = {c: v for (_, row, c), (v, _) in thesis_cells("gridworld-best").items()
+              if row == "total" and v is not None and c != "None"}  # fmt: skip
+    ours = {c: max(totals[c]) for c in thesis if totals.get(c)}
+    if len(ours) < len(thesis) or "CMDP" not in thesis:
+        return ""
+    ranked = sorted(ours, key=ours.get, reverse=True)
+    theirs = sorted(thesis, key=thesis.get, reverse=True)
+    seeds = min(len(totals[c]) for c in ours)
+    return (
+        f"**The thesis's curricula**, ranked by the best total of {_seeds(seeds)}: here "
+        + ", ".join(f"{c} {ours[c]:.2f}" for c in ranked)
+        + "; in the thesis "
+        + ", ".join(f"{c} {thesis[c]:.2f}" for c in theirs)
+        + f". Its PPO teacher (CMDP) is {_ordinal(theirs.index('CMDP') + 1)} of {len(theirs)} "
+        f"there and {_ordinal(ranked.index('CMDP') + 1)} here."
+    )
+
+
+def _brief_zoo(scores: dict[str, dict[str, list[float]]]) -> str:
+    from tscl.reports.statistics import probability_interval
+
+    if not scores:
+        return ""
+    verdicts = _pair_verdicts(scores, _best_heuristic(scores))
+    separated = [f"{x} {'above' if found.low > 0.5 else 'below'} {y} "
+                 f"(P({x} > {y}) = {found.value:.2f} {probability_interval(found)})"
+                 for x, y, found in verdicts["separated"]]  # fmt: skip
+    counts = sorted({len(v) for runs in scores.values() for v in runs.values()})
+    seeds = _seeds(counts[0]) if len(counts) == 1 else f"{counts[0]} to {counts[-1]} seeds"
+    compared = len(verdicts["separated"]) + len(verdicts["not separated"])
+    return (
+        f"**The teacher zoo** ({len(scores)} teachers, {seeds} each, runs x tasks): of the "
+        f"{compared} pairs with an interval the seeds separate "
+        + (f"{len(separated)}, {' and '.join(separated)}" if separated else "none")
+        + f"; the other {len(verdicts['not separated'])} cannot be told apart."
+    )
+
+
+def _brief_learned(jobs, results: Path, totals: dict[str, list[float]]) -> str:
+    from tscl.collapse import STALL_STEPS, job_stall
+    from tscl.reports.power import seeds_text
+
+    stalls = []
+    for learned in LEARNED_COLUMNS:
+        runs = [job_stall(results, j) for j in _column_jobs(jobs, results, learned)]
+        if runs:
+            stalls.append(f"{learned} in {sum(map(bool, runs))} of {_seeds(len(runs))}")
+    if not stalls:
+        return ""
+    needed = [
+        f"{seeds_text(curve.seeds())} ({x} and {y})"
+        for x, y, curve in _power_curves(jobs, results)[1:]
+    ]  # the first: the closest pair
+    seeds = min(len(totals[c]) for c in LEARNED_COLUMNS if totals.get(c))
+    return (
+        f"**The learned teachers** stopped learning (uniform for {STALL_STEPS} steps or more): "
+        + ", ".join(stalls)
+        + "."
+        + (f" Separating them from Uniform and the best heuristic by total at 80% power would "
+           f"take {', '.join(needed)} seeds per column, by the spread of the {_seeds(seeds)} "
+           "run." if needed else "")
+    )  # fmt: skip
 
 
 ZOO_PROFILES = ROOT / "docs" / "figures" / "zoo_profiles.png"
@@ -198,8 +294,6 @@ def zoo(jobs, results: Path) -> list[str]:
         "| teacher | runs | IQM [95% CI] | P(X > Uniform) | P(X > best heuristic) |",
         "| --- | --- | --- | --- | --- |",
     ]
-    separated, not_separated, unresolved = [], [], []
-    listed: set[frozenset[str]] = set()  # a pair once: Uniform against Thompson is Thompson's too
     for column, runs in scores.items():
         value = estimate(runs, iqm)
         seeds = min(len(v) for v in runs.values())
@@ -208,31 +302,24 @@ def zoo(jobs, results: Path) -> list[str]:
             if other is None or other == column or other not in scores:
                 return "-"
             found = probability_of_improvement(runs, scores[other])
-            interval = resamples_both(runs, scores[other])  # one seed of either: none
-            if (pair := frozenset((column, other))) not in listed:
-                listed.add(pair)
-                verdict = (
-                    unresolved if not interval
-                    else separated if found.low > 0.5 or found.high < 0.5
-                    else not_separated
-                )  # fmt: skip
-                verdict.append(f"{column} against {other}")
-            if not interval:
+            if not resamples_both(runs, scores[other]):  # one seed of either: no interval
                 return f"{found.value:.2f} (1 seed: no interval)"
             return f"{found.value:.2f} {probability_interval(found)}"
 
         lines.append(f"| {column} | {seeds} | {value.value:.3f} [{value.low:.3f}, {value.high:.3f}] "
                      f"| {versus('Uniform')} | {versus(best)} |")  # fmt: skip
+    verdicts = {k: [f"{x} against {y}" for x, y, _ in pairs]
+                for k, pairs in _pair_verdicts(scores, best).items()}  # fmt: skip
     lines += [
         "",
         "What these seeds can show: an interval that excludes 0.5 separates the two teachers ("
-        + ("; ".join(separated) or "none yet")
+        + ("; ".join(verdicts["separated"]) or "none yet")
         + "); one that contains it cannot tell them apart ("
-        + ("; ".join(not_separated) or "none")
+        + ("; ".join(verdicts["not separated"]) or "none")
         + ")"
         + (
-            f"; with one seed of either there is no interval yet ({'; '.join(unresolved)})"
-            if unresolved
+            f"; with one seed of either there is no interval yet ({'; '.join(verdicts['unresolved'])})"
+            if verdicts["unresolved"]
             else ""
         )
         + ".",
@@ -242,6 +329,30 @@ def zoo(jobs, results: Path) -> list[str]:
     ]
     lines += _power_lines(jobs, results)
     return lines
+
+
+def _pair_verdicts(scores: dict[str, dict[str, list[float]]], best: str | None) -> dict:
+    """Each pair the zoo compares (every column against Uniform and against the best heuristic,
+    in column order), once, with its P(X > Y): "separated" where the interval excludes 0.5,
+    "not separated" where it holds it, "unresolved" where one seed of either gives none."""
+    from tscl.reports.statistics import probability_of_improvement, resamples_both
+
+    verdicts: dict[str, list] = {"separated": [], "not separated": [], "unresolved": []}
+    listed: set[frozenset[str]] = set()  # a pair once: Uniform against Thompson is Thompson's too
+    for column, runs in scores.items():
+        for other in ("Uniform", best):
+            pair = frozenset((column, other))
+            if other is None or other == column or other not in scores or pair in listed:
+                continue
+            listed.add(pair)
+            found = probability_of_improvement(runs, scores[other])
+            verdict = (
+                "unresolved" if not resamples_both(runs, scores[other])
+                else "separated" if found.low > 0.5 or found.high < 0.5
+                else "not separated"
+            )  # fmt: skip
+            verdicts[verdict].append((column, other, found))
+    return verdicts
 
 
 def _zoo_totals(jobs, results: Path) -> dict[str, list[float]]:
