@@ -57,6 +57,12 @@ def test_published_jobs_are_the_declared_thesis_jobs_and_finished(store, version
         assert counts[folder.name] == 18 * spec.final_eval_seeds  # every task, every seed
 
 
+def test_the_readme_counts_the_published_jobs_it_ships():
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert f"ships the rows of {len(job_dirs(PUBLISHED))} jobs" in readme
+    assert f"keeps the {len(job_dirs(PREVIOUS))} jobs of algorithm version 2" in readme
+
+
 def test_the_published_stores_stay_small():
     size = sum(f.stat().st_size for f in PUBLISHED.rglob("*") if f.is_file())
     assert size < 20e6  # rows only, under the published-results issue's 20 MB (decimal)
