@@ -40,6 +40,7 @@ from tscl import curriculum
 from tscl.cost import job_core_seconds
 from tscl.dsl import parameter_names
 from tscl.envs.suite import TaskDefinition
+from tscl.rl import ppo
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
 from tscl.rl.eval_shards import EvalPool
 from tscl.simulated_student import TASKS, SimulatedStudent, simulate
@@ -95,6 +96,11 @@ STUDENT_RUNS = ("id", "dsl", "job")  # a student parameter: what the job trains,
 TEACHER_PARAMETER = ("id", "dsl", "job", "teacher")  # what the teacher does, hence the job
 FOOTBALL = (("job", "a football job needs the football extra: tests/test_football_job.py"),
             ("teacher", "as job"))  # fmt: skip
+# micro_batch changes an update by float rounding only: an Intel CPU with AVX-512 gave other
+# rows, an AMD EPYC with AVX2 the same rows bit for bit (the micro job's batches are 2 and 16
+# samples). test_micro_batch_reaches_the_update_of_its_network follows the value instead.
+ROUNDING_ONLY = (("job", "float rounding only: test_micro_batch_reaches_the_update_of_its_network"),
+                 ("teacher", "as job"))  # fmt: skip
 ONE_VALUE = (("job", "one valid value: nothing to change it to"), ("teacher", "as job"),
              ("id", "as job"), ("cost", "as job"))  # fmt: skip
 
@@ -193,8 +199,9 @@ FIELDS: dict[str, Field] = {
     # a rollout of 2 x 12 rounds 16 steps up to 24: the cost model's rounding sees it
     "student.unroll_length": placed(12, *STUDENT_RUNS, "cost"),
     "student.number_of_actors": placed(3, *STUDENT_RUNS, "cost"),
-    # the same gradients summed in pieces: the same update up to float rounding
-    "student.micro_batch": placed(4, *STUDENT_RUNS),
+    # the same gradients summed in pieces: the same update up to float rounding, which one
+    # CPU's kernels show and another's not (ROUNDING_ONLY)
+    "student.micro_batch": placed(4, *STUDENT_RUNS, unchecked=ROUNDING_ONLY[:1]),
     "student.network": placed("cnn", *STUDENT_RUNS, "cost"),
     "student.hidden_sizes": placed((16,), *STUDENT_RUNS),
     # the PPO teacher (tab:teacherPPO)
@@ -212,7 +219,7 @@ FIELDS: dict[str, Field] = {
     "teacher_ppo.optimizer": placed(None, "dsl", unchecked=ONE_VALUE),
     # one actor is the only valid value (tscl.dsl refuses another): nothing reads the key
     "teacher_ppo.number_of_actors": placed(2, "id", "dsl", context=PPO),
-    "teacher_ppo.micro_batch": placed(1, *TEACHER_PARAMETER, context=PPO),
+    "teacher_ppo.micro_batch": placed(1, *TEACHER_PARAMETER, context=PPO, unchecked=ROUNDING_ONLY),
 }
 # fmt: on
 
@@ -325,3 +332,29 @@ def test_the_consumers_that_must_see_it_do(key, pool):
             )
     if "job" not in skipped:  # a shard sees what the job's own process sees
         assert job_rows(after, pool) == rows_in_process(after), f"{key}: a shard does not see it"
+
+
+@pytest.mark.parametrize("key", ["student.micro_batch", "teacher_ppo.micro_batch"])
+def test_micro_batch_reaches_the_update_of_its_network(key, monkeypatch):
+    """What the rows cannot show on every CPU (ROUNDING_ONLY): each PPO update of the job, and
+    of the teacher on the simulated student, gets the network's own micro_batch: the student's
+    minibatches (16 samples) the student's, the teacher's (2) the teacher's, the other 0."""
+    seen: list[tuple[int, int]] = []
+    real = ppo._minibatch_losses
+
+    def spy(model, batch, idx, advantages, config):
+        seen.append((idx.shape[0], config.micro_batch))
+        return real(model, batch, idx, advantages, config)
+
+    monkeypatch.setattr(ppo, "_minibatch_losses", spy)
+    _, after = changed(key, dataclasses.replace(FIELDS[key], context=PPO))  # both networks
+    job_rows(after)
+    if key.startswith("teacher_ppo."):
+        teacher_behaviour(after)
+    student, teacher = BASE.student.minibatch_size, after.teacher_ppo.minibatch_size
+    assert student != teacher  # the sizes tell the two networks' updates apart
+    by_size = {size: {m for s, m in seen if s == size} for size in (student, teacher)}
+    value = FIELDS[key].value
+    assert by_size == {student: {value if key.startswith("student.") else 0},
+                       teacher: {value if key.startswith("teacher_ppo.") else 0}}  # fmt: skip
+    assert {s for s, _ in seen} == {student, teacher}  # no other update ran

@@ -214,11 +214,15 @@ def simulate(
     spec = spec or JobSpec()
     skills = student.initial()
     result = Simulation()
-    returns_rows: list[np.ndarray] = []
-    success_rows: list[np.ndarray] = []
+    # every step's evaluation row, NaN where a step was not evaluated (what a job's History
+    # holds); a History sees the rows so far as a view, not a copy of all of them at each step
+    # (which made a 1,000-step run quadratic)
+    returns_rows = np.full((steps, len(skills)), np.nan)
+    success_rows = np.full((steps, len(skills)), np.nan)
     for t in range(steps):
-        history = History(tuple(result.chosen), _rows(returns_rows, len(skills)), None,
-                          _rows(success_rows, len(skills)))  # fmt: skip
+        history = History(
+            tuple(result.chosen), _seen(returns_rows, t), None, _seen(success_rows, t)
+        )
         choice = teacher.choose(history, numpy_generator(seed, "teacher", t))
         progress = student.gains(skills, choice.task_index)[choice.task_index]
         skills = student.train(skills, choice.task_index)
@@ -227,15 +231,11 @@ def simulate(
         result.probabilities.append(np.asarray(choice.probabilities, dtype=float))
         reward = float("nan")
         if is_evaluated(spec, t):
-            returns_rows.append(returns)
-            success_rows.append(successes)
+            returns_rows[t], success_rows[t] = returns, successes
             evals = [TaskEval(name, float(r), 0.0, 1, float(q))
                      for name, r, q in zip(student.names, returns, successes, strict=True)]  # fmt: skip
-            history = History(tuple(result.chosen), np.array(returns_rows))
+            history = History(tuple(result.chosen), _seen(returns_rows, t + 1))
             reward = teacher_reward(spec, evals, history)
-        else:  # what a job's History holds for a step it did not evaluate
-            returns_rows.append(np.full(len(skills), np.nan))
-            success_rows.append(np.full(len(skills), np.nan))
         result.totals.append(float(returns.sum()))
         result.expected.append(student.expected_total(skills))
         result.skills.append(skills)
@@ -243,8 +243,8 @@ def simulate(
         # a privileged signal no real student gives, so PLR's result here is its upper bound
         training = Training(choice.task_index, 1, float(progress), float(progress))
         teacher.update(
-            History(tuple(result.chosen), np.array(returns_rows), None, np.array(success_rows),
-                    training),
+            History(tuple(result.chosen), _seen(returns_rows, t + 1), None,
+                    _seen(success_rows, t + 1), training),
             reward,
         )  # fmt: skip
         if stop is not None and stop(result):
@@ -252,8 +252,12 @@ def simulate(
     return result
 
 
-def _rows(rows: list[np.ndarray], width: int) -> np.ndarray:
-    return np.array(rows) if rows else np.zeros((0, width))
+def _seen(rows: np.ndarray, end: int) -> np.ndarray:
+    """The first `end` rows as a read-only view: a teacher that wrote into its History would
+    otherwise change the rows every later step sees."""
+    view = rows[:end]
+    view.flags.writeable = False
+    return view
 
 
 def simulate_spec(spec: JobSpec, student: Student, stop=None) -> Simulation:

@@ -59,7 +59,9 @@ class WindowTeacher(StatelessTeacher):
     The slope is the closed form sum((x - mean x)(y - mean y)) / sum((x - mean x)^2), which is
     exactly 0 for a task whose returns did not change: a general least-squares solver
     (np.polyfit, version 1) gave such a task a slope of about 1e-17, enough to win a tie that
-    should have been uniform (tests/test_teachers_long_histories.py).
+    should have been uniform (tests/test_teachers_long_histories.py). It is summed in a fixed
+    order, so a tie is a tie on every CPU: on the three published thesis-scale Window jobs the
+    distributions are those the jobs recorded at each of their 1,000 steps.
     """
 
     # the built-in teachers' versions work as a plugin's (tscl/teachers/registry.py): a change
@@ -79,7 +81,11 @@ class WindowTeacher(StatelessTeacher):
             return _greedy(np.zeros(self.num_tasks), self.epsilon, rng)
         steps = np.arange(len(recent), dtype=float)
         centred = steps - steps.mean()
-        slopes = centred @ (recent - recent.mean(axis=0)) / (centred @ centred)
+        # elementwise products summed down the steps, not a matrix product: BLAS's kernels
+        # sum in an order of the CPU's (AVX2 or AVX-512), and a tie of two tasks' slopes
+        # held on one CPU and broke by an ulp on another; this order is the same everywhere
+        slopes = (centred[:, None] * (recent - recent.mean(axis=0))).sum(axis=0)
+        slopes /= (centred * centred).sum()
         return _greedy(np.abs(slopes), self.epsilon, rng)
 
 
