@@ -72,6 +72,8 @@ def test_fixed_point_weights_keep_every_sum_exact_in_float64():
     assert fixed_point_shift(torch.zeros(2, 2), 10) == 0
 
 
+# 200 fresh recomputes: 3.7 s alone, 5.2 s in the quick part on an AMD EPYC vCPU
+@pytest.mark.slow
 def test_incremental_first_layer_equals_a_full_recompute_bit_for_bit():
     model = _model()
     obs = _observations(400)

@@ -245,6 +245,8 @@ def test_every_teacher_and_transfer_resumes_bit_for_bit(changes):
         assert a.teacher_diagnostics.keys() == b.teacher_diagnostics.keys()
 
 
+# 3.7 s alone, 4-5.4 s in the quick part on an AMD EPYC vCPU: in the slow part
+@pytest.mark.slow
 def test_the_steps_table_shows_the_teachers_distribution_and_the_ppo_teachers_updates(tmp_path):
     """Every job stores its teacher's entropy and largest probability per step (uniform: the
     most spread, log 18; none: one task); the PPO teacher also its value estimate every step
