@@ -13,7 +13,7 @@ DEMO_EXTRAS ?=
 # modules a run imports only, instead of 260 MB for every module of every package.
 PIP_FLAGS ?= --no-compile
 
-.PHONY: install demo test mutation seam-audit lint bench bench-eval parity learning-parity bench-football bench-football-cnn bench-gymnasium gfootball clean-results
+.PHONY: install demo test learning-test mutation seam-audit lint bench bench-eval parity learning-parity bench-football bench-football-cnn bench-gymnasium gfootball clean-results
 
 $(VENV)/.installed-$(EXTRAS): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -42,7 +42,11 @@ demo:
 # each start compiles torch's modules again (4.4 s against 2.2 s per start, measured).
 test: install
 	env -u PYTHONDONTWRITEBYTECODE TSCL_QUICK_TEST_LIMIT_S=5 $(BIN)/pytest -m "not slow" -n 2 --dist loadgroup --durations=0 --durations-min=5
-	env -u PYTHONDONTWRITEBYTECODE $(BIN)/pytest -m slow -n 2 --dist loadgroup --durations=0 --durations-min=5
+	env -u PYTHONDONTWRITEBYTECODE $(BIN)/pytest -m "slow and not learning" -n 2 --dist loadgroup --durations=0 --durations-min=5
+
+# The learning checks of minutes that `make test` leaves out (DoorKey-5x5 to 0.8, about 2 min).
+learning-test: install
+	env -u PYTHONDONTWRITEBYTECODE $(BIN)/pytest -m learning --durations=0
 
 # Mutation testing of the pure core against the fast tests (scripts/maintenance/mutation.py): the score per
 # module and every surviving mutant. Not in CI (tens of minutes on 2 cores); resumes if stopped.

@@ -34,20 +34,19 @@ def test_a_football_grid_runs_and_stores_an_evaluation_of_every_scenario(tmp_pat
     from tscl.store import connect
 
     path = tmp_path / "experiments.toml"
-    path.write_text(GRID)
+    # uniform alone: the PPO teacher on football is the next test's (a second job here took
+    # the slow part's other core for two minutes)
+    path.write_text(GRID.replace('teacher = ["uniform", "ppo"]', 'teacher = "uniform"'))
     results = tmp_path / "results"
-    done = tscl("run", str(path), "--scale", "tiny", "--results", str(results), "--jobs", "2")
+    done = tscl("run", str(path), "--scale", "tiny", "--results", str(results))
     assert done.returncode == 0, done.stderr
     db = connect(results)
     jobs = db.execute(
         "SELECT teacher, status, network, suite FROM jobs ORDER BY teacher"
     ).fetchall()
-    assert jobs == [
-        ("ppo", "done", "gfootball-cnn", "football"),
-        ("uniform", "done", "gfootball-cnn", "football"),
-    ]
+    assert jobs == [("uniform", "done", "gfootball-cnn", "football")]
     evals = db.execute("SELECT task, mean_return FROM evals").fetchall()
-    assert len(evals) == 2 * 2 * 11  # jobs x CMDP steps x scenarios
+    assert len(evals) == 2 * 11  # CMDP steps x scenarios
     assert {task for task, _ in evals} == set(FOOTBALL_SCENARIOS)
     assert all(-20 <= value <= 1 for _, value in evals)
     chosen = {task for (task,) in db.execute("SELECT task FROM steps").fetchall()}

@@ -62,9 +62,15 @@ FAST = StudentConfig(
 # about 0 on DoorKey-5x5; the best possible return is about 0.95 on both. 0.85 on Empty-5x5
 # (seed 1 reaches 0.91 after 73,728 steps, then 0.90) leaves room for the sampling noise of 50
 # episodes, which moved when evaluation got per-episode action streams (ALGORITHM_VERSION 2).
+# DoorKey-5x5 takes 60 s on an idle core and 108 s beside the slow part's other worker (an AMD
+# EPYC vCPU): `make learning-test` runs it, `make test` only Empty-5x5 (CI's 20 minutes)
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    ("task", "steps", "threshold"), [("Empty-5x5", 98_304, 0.85), ("DoorKey-5x5", 491_520, 0.8)]
+    ("task", "steps", "threshold"),
+    [
+        ("Empty-5x5", 98_304, 0.85),
+        pytest.param("DoorKey-5x5", 491_520, 0.8, marks=pytest.mark.learning),
+    ],
 )
 def test_student_learns(task, steps, threshold):
     curve = list(
