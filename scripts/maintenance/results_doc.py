@@ -147,6 +147,19 @@ def in_brief(db, jobs, results: Path) -> list[str]:
     return ["", "## In brief", "", *(f"- {b}" for b in bullets if b)]
 
 
+def _thesis_totals() -> dict[str, float]:
+    """The thesis's total mean return per curriculum column of tab:gridworldBestResults."""
+    return {c: v for (_, row, c), (v, _) in thesis_cells("gridworld-best").items()
+            if row == "total" and v is not None and c != "None"}  # fmt: skip
+
+
+def _column_stalls(jobs, results: Path, column: str) -> list:
+    """(job, its longest uniform run or None) for each finished seed of zoo column `column`."""
+    from tscl.collapse import job_stall
+
+    return [(j, job_stall(results, j)) for j in _column_jobs(jobs, results, column)]
+
+
 def _ordinal(n: int) -> str:
     return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
 
@@ -168,8 +181,7 @@ def _brief_none(db) -> str:
 
 
 def _brief_curricula(totals: dict[str, list[float]]) -> str:
-    thesis = {c: v for (_, row, c), (v, _) in thesis_cells("gridworld-best").items()
-              if row == "total" and v is not None and c != "None"}  # fmt: skip
+    thesis = _thesis_totals()
     ours = {c: max(totals[c]) for c in thesis if totals.get(c)}
     if len(ours) < len(thesis) or "CMDP" not in thesis:
         return ""
@@ -207,14 +219,15 @@ def _brief_zoo(scores: dict[str, dict[str, list[float]]]) -> str:
 
 
 def _brief_learned(jobs, results: Path, totals: dict[str, list[float]]) -> str:
-    from tscl.collapse import STALL_STEPS, job_stall
+    from tscl.collapse import STALL_STEPS
     from tscl.reports.power import seeds_text
 
     stalls = []
     for learned in LEARNED_COLUMNS:
-        runs = [job_stall(results, j) for j in _column_jobs(jobs, results, learned)]
+        runs = _column_stalls(jobs, results, learned)
         if runs:
-            stalls.append(f"{learned} in {sum(map(bool, runs))} of {_seeds(len(runs))}")
+            stalled = sum(bool(found) for _, found in runs)
+            stalls.append(f"{learned} in {stalled} of {_seeds(len(runs))}")
     if not stalls:
         return ""
     needed = [
@@ -539,12 +552,9 @@ def learned_verdict(jobs, results: Path) -> list[str]:
     shared torso and the value's own torso) beat uniform and the best heuristic at the
     thesis's budget, as far as the finished seeds say; which seeds stopped learning; why
     tab:teacherPPO collapses; what stays unexplained about the thesis's 4.44."""
-    from tscl.collapse import job_stall
-
     totals = _zoo_totals(jobs, results)
     scores = _zoo_scores(jobs, results)
-    thesis = {c: v for (_, row, c), (v, _) in thesis_cells("gridworld-best").items()
-              if row == "total" and v is not None}  # fmt: skip
+    thesis = _thesis_totals()
 
     def seeds(column: str) -> str:
         found = totals.get(column, [])
@@ -572,7 +582,7 @@ def learned_verdict(jobs, results: Path) -> list[str]:
             lines.append(_verdict_line(learned, other, scores))
     lines.append("")
     for learned in LEARNED_COLUMNS:
-        runs = [(j, job_stall(results, j)) for j in _column_jobs(jobs, results, learned)]
+        runs = _column_stalls(jobs, results, learned)
         stalled = [(j, found) for j, found in runs if found]
         if not runs:
             continue
