@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The thesis-scale jobs of the published store (docs/results.md), in the order that gives the
-# first full answer soonest: seed 1 of every job, then seeds 2 and 3. Each `tscl run` skips
+# first full answer soonest (below: this round's order). Each `tscl run` skips
 # finished jobs and resumes unfinished ones from their last checkpoint, so this script can be
 # started again at any time (the checkpoints stay in RESULTS, on this machine; on another
 # machine an unfinished job starts again from step 0, and the finished ones are copied from
@@ -39,26 +39,25 @@ for job in "$PUBLISHED"/jobs/*/; do
     [ -e "$RESULTS/jobs/$(basename "$job")" ] || cp -r "$job" "$RESULTS/jobs/"
 done
 
-# the None cells furthest from the thesis first (the student-fidelity issue's gaps)
-run "${NONE[@]}" --only seed=1 --only task=DoorKey-6x6 --only task=FourRooms \
-    --only task=MultiRoom-N2-S4 --only task=KeyCorridor-S3R1
-# seed 1 of every job: the curricula first (the learned teacher's verdict needs them), then
-# the single-task jobs
-run "${LEARNED[@]}" --only seed=1
-run "${CURRICULA[@]}" --only seed=1
-run "${NONE[@]}" --only seed=1
-# then the learned teacher's verdict at 2 and 3 seeds, and the variant with the value's own
-# torso (docs/teachers.md, "A learned teacher that stopped learning"): the shared torso's seeds
-# 2 and 3 both stayed uniform, so the variant's three seeds come before the baselines' third
-run "${LEARNED[@]}" --only seed=2
-run "${VERDICT[@]}" --only seed=2
-run "${SEPARATE[@]}" --only seed=1
-run "${LEARNED[@]}" --only seed=3
-run "${SEPARATE[@]}" --only seed=2
-run "${SEPARATE[@]}" --only seed=3
-run "${VERDICT[@]}" --only seed=3
-# then every other curriculum and the single-task jobs, seeds 2 and 3
-for seed in 2 3; do
-    run "${CURRICULA[@]}" --only seed=$seed
-    run "${NONE[@]}" --only seed=$seed
+# The third round (docs/results.md, "The thesis like for like"), in the order that answers the
+# thesis's tables soonest; the 87 jobs of the first two rounds are skipped (copied above).
+BASELINES=(--only experiment=gridworld-baselines)
+# a. tab:gridworldTransferBaseline: the heuristic teachers' reward and both transfer (their
+#    policy-transfer jobs are gridworld-best's, already published), one seed of each at a time
+for seed in 1 2 3; do
+    run "${BASELINES[@]}" --only seed=$seed
+done
+# b. the CMDP teacher with policy transfer and source reward over the observations not yet run:
+#    the Policy row of tab:gridworldTransferMethod and the source half of the teacher reward
+POLICY_OBS=(--only experiment=gridworld-transfer --only transfer=policy)
+for seed in 1 2 3; do
+    run "${POLICY_OBS[@]}" --only seed=$seed
+done
+# c. the target reward (tab:gridworldTeacherReward), then reward and both transfer for the CMDP
+#    teacher (the rest of tab:gridworldTransferMethod)
+for seed in 1 2 3; do
+    run --only experiment=gridworld-teacher-reward --only reward=target --only seed=$seed
+done
+for seed in 1 2 3; do
+    run --only experiment=gridworld-transfer --only seed=$seed
 done
