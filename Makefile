@@ -13,6 +13,9 @@ DEMO_EXTRAS ?=
 # modules a run imports only, instead of 260 MB for every module of every package.
 PIP_FLAGS ?= --no-compile
 
+# The quick part's per-test limit in seconds: CI's check (CI=true), off elsewhere (0).
+QUICK_LIMIT_S ?= $(if $(filter true 1 yes,$(CI)),5,0)
+
 .PHONY: install demo test learning-test mutation seam-audit lint bench bench-eval parity learning-parity bench-football bench-football-cnn bench-gymnasium gfootball clean-results
 
 $(VENV)/.installed-$(EXTRAS): pyproject.toml
@@ -35,13 +38,15 @@ demo:
 
 # The quick part first, exactly as the README gives it (so it keeps collecting), then the slow
 # part. A module with module fixtures runs in one worker (xdist_group), so each fixture is
-# computed once. Every test over 5 s is listed; in the quick part one over 5 s that is not
-# marked slow fails (tests/conftest.py). The tests start hundreds of Python processes (runs,
+# computed once. Every test over 5 s is listed; in CI (.ci/run sets CI=true) one in the quick
+# part over 5 s that is not marked slow fails (tests/conftest.py): a check of the suite's
+# shape on CI's machine, not a user's failure, since a busy laptop takes longer for every
+# test (QUICK_LIMIT_S=0 turns it off, QUICK_LIMIT_S=5 on). The tests start hundreds of Python processes (runs,
 # workers, shards, Ray): Python may cache the bytecode of what they import in .venv (the
 # install writes none, PIP_FLAGS), whatever PYTHONDONTWRITEBYTECODE says; without the cache
 # each start compiles torch's modules again (4.4 s against 2.2 s per start, measured).
 test: install
-	env -u PYTHONDONTWRITEBYTECODE TSCL_QUICK_TEST_LIMIT_S=5 $(BIN)/pytest -m "not slow" -n 2 --dist loadgroup --durations=0 --durations-min=5
+	env -u PYTHONDONTWRITEBYTECODE TSCL_QUICK_TEST_LIMIT_S=$(QUICK_LIMIT_S) $(BIN)/pytest -m "not slow" -n 2 --dist loadgroup --durations=0 --durations-min=5
 	env -u PYTHONDONTWRITEBYTECODE $(BIN)/pytest -m "slow and not learning" -n 2 --dist loadgroup --durations=0 --durations-min=5
 
 # The learning checks of minutes that `make test` leaves out (DoorKey-5x5 to 0.8, about 2 min).

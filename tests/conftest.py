@@ -39,9 +39,25 @@ def _compile_kernels() -> None:
 
 
 # The quick part's promise (docs/testing.md): every test not marked slow runs in under
-# TSCL_QUICK_TEST_LIMIT_S seconds (set by `make test` for the quick part). One that takes
-# longer fails here with its time, so that a slow test cannot slip into the quick part.
+# TSCL_QUICK_TEST_LIMIT_S seconds (5 from `make test` in CI, where .ci/run sets CI=true; 0, off,
+# in a user's `make test`). One that takes longer fails here with its time, so that a slow test
+# cannot slip into the quick part; on a busy laptop every test takes longer, which is no fault.
 QUICK_LIMIT_S = float(os.environ.get("TSCL_QUICK_TEST_LIMIT_S", "0"))
+
+
+def pytest_collection_modifyitems(config, items):
+    """A hung test still fails (pytest-timeout), but a busy machine gets its load's share more
+    time (helpers.patience: the load per usable CPU when the run starts), so that a laptop
+    with other work on it runs the whole suite instead of failing its longest tests."""
+    from helpers import patience
+
+    factor = patience()
+    if factor <= 1:
+        return
+    for item in items:
+        marker = item.get_closest_marker("timeout")
+        base = float(marker.args[0]) if marker and marker.args else float(config.getini("timeout"))
+        item.add_marker(pytest.mark.timeout(base * factor), append=False)
 
 
 @pytest.hookimpl(hookwrapper=True)

@@ -221,3 +221,25 @@ def install_entry_points(folder: Path, package: str, entry_points: str) -> None:
     info.mkdir()
     (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {package}\nVersion: 1.0\n")
     (info / "entry_points.txt").write_text(entry_points)
+
+
+def patience() -> float:
+    """How many times longer than on an idle machine a wall-clock bound may take now: the load
+    per usable CPU, at least 1 (2 beside two busy loops on 2 cores, 10 at load 20). The tests'
+    waits and time bounds are multiplied by it, so that a busy laptop's `make test` waits
+    longer instead of failing, while an idle machine keeps the bounds as written."""
+    from tscl.cpus import usable_cpus
+
+    return max(1.0, os.getloadavg()[0] / usable_cpus())
+
+
+def wait_for(condition, timeout: float = 120.0, what: str = "the condition") -> None:
+    """Poll `condition` until true; fails after `timeout` s times `patience()`."""
+    import time
+
+    limit = timeout * patience()
+    deadline = time.monotonic() + limit
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {limit:.0f} s waiting for {what}")
+        time.sleep(0.05)

@@ -11,7 +11,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "tscl"
 # Lowest first: the pipeline's order, TOML -> specs -> one job's fold -> rows -> store -> reports.
 LAYERS = (
     ("foundation", ("tscl", "tscl.errors", "tscl.seeding", "tscl.atomic", "tscl.terminal",
-                    "tscl.lifetime", "tscl.interrupt", "tscl.fault_injection", "tscl.plugins")),
+                    "tscl.lifetime", "tscl.interrupt", "tscl.fault_injection", "tscl.plugins",
+                    "tscl.cpus")),
     ("environments", ("tscl.envs", "tscl.envs.*")),
     ("student", ("tscl.rl", "tscl.rl.*")),
     ("spec", ("tscl.spec",)),

@@ -124,7 +124,7 @@ def test_a_failing_job_does_not_stop_the_others_and_exits_1(tmp_path):
 def test_help_keeps_brackets_shows_real_defaults_and_teaches_with_examples():
     run_help = tscl("run", "--help").stdout
     assert "[scale.NAME]" in run_help and "'tscl[ray]'" in run_help  # not eaten as markup
-    assert "[default: (the number of cores)" in " ".join(run_help.split())
+    assert "[default: (the CPUs this process may use)" in " ".join(run_help.split())
     assert "--scale NAME" in run_help and "--only KEY=VALUE" in run_help
     for command in ("run", "plan", "query", "report", "tasks", "prune"):
         text = tscl(command, "--help").stdout

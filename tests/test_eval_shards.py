@@ -58,7 +58,7 @@ def test_a_local_job_evaluates_on_its_share_of_the_cores(monkeypatch):
     from tscl.executors import local
     from tscl.spec import JobSpec, PlannedJob, Resources
 
-    monkeypatch.setattr(local.os, "cpu_count", lambda: 8)
+    monkeypatch.setattr(local, "usable_cpus", lambda: 8)
     job = PlannedJob(("a",), JobSpec(), Resources())
     assert local.eval_processes(job, workers=8) == 1  # one job per core: one process each
     assert local.eval_processes(job, workers=1) == 8  # --jobs 1 on an idle machine: all cores

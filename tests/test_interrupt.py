@@ -14,7 +14,15 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import kill_session, session_processes, tscl, tscl_background, write_grid
+from helpers import (
+    kill_session,
+    patience,
+    session_processes,
+    tscl,
+    tscl_background,
+    wait_for,
+    write_grid,
+)
 
 from tscl.store import JobStore, connect, job_dirs
 
@@ -28,14 +36,6 @@ DEMO = (
     "--only",
     "experiment=gridworld-none",
 )
-
-
-def _wait_for(condition, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.2)
 
 
 def _some_step_recorded(results: Path) -> bool:
@@ -88,17 +88,17 @@ def test_ctrl_c_stops_a_69_job_grid_and_the_next_run_finishes_it(tmp_path):
     args = ("run", str(REPO / "experiments.toml"), *DEMO, "-r", str(results), "--jobs", "2")
     run = tscl_background(*args, log=tmp_path / "run.log")
     try:
-        _wait_for(lambda: _some_step_recorded(results), 180, "the first CMDP step")
+        wait_for(lambda: _some_step_recorded(results), 180, "the first CMDP step")
         os.killpg(run.pid, signal.SIGINT)  # what a terminal does on Ctrl-C: the whole group
         sent = time.monotonic()
-        code = run.wait(timeout=20)
+        code = run.wait(timeout=20 * patience())
         stopped_in = time.monotonic() - sent
-        _wait_for(lambda: not session_processes(run.pid), 5, "the workers and shards to exit")
+        wait_for(lambda: not session_processes(run.pid), 5, "the workers and shards to exit")
     finally:
         kill_session(run)
     log = (tmp_path / "run.log").read_text()
     assert code == 130, log
-    assert stopped_in < 10, f"took {stopped_in:.1f} s"
+    assert stopped_in < 10 * patience(), f"took {stopped_in:.1f} s"
     assert "Traceback" not in log and "KeyboardInterrupt" not in log, log
     assert "leaked semaphore" not in log, log
     [line] = [line for line in log.splitlines() if line.startswith("stopped by SIGINT")]
@@ -122,10 +122,10 @@ def test_sigterm_exits_143_and_ends_the_workers(tmp_path):
     run = tscl_background("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r"),
                           "--jobs", "1", log=tmp_path / "run.log")  # fmt: skip
     try:
-        _wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
+        wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
         run.send_signal(signal.SIGTERM)  # the main process only, as a scheduler would
-        code = run.wait(timeout=20)
-        _wait_for(lambda: not session_processes(run.pid), 5, "the workers to exit")
+        code = run.wait(timeout=20 * patience())
+        wait_for(lambda: not session_processes(run.pid), 5, "the workers to exit")
     finally:
         kill_session(run)
     log = (tmp_path / "run.log").read_text()
@@ -174,10 +174,10 @@ def test_ctrl_c_leaves_no_named_semaphore_registered(tmp_path):
     run = tscl_background("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r"),
                           "--jobs", "1", log=tmp_path / "run.log", env=env)  # fmt: skip
     try:
-        _wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
+        wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
         os.killpg(run.pid, signal.SIGINT)
-        code = run.wait(timeout=20)
-        _wait_for(lambda: not session_processes(run.pid), 5, "the workers to exit")
+        code = run.wait(timeout=20 * patience())
+        wait_for(lambda: not session_processes(run.pid), 5, "the workers to exit")
     finally:
         kill_session(run)
     log = (tmp_path / "run.log").read_text()
@@ -200,7 +200,7 @@ def test_ctrl_c_on_a_terminal_restores_the_cursor(tmp_path):
                                   "tiny", "-r", str(tmp_path / "r")])  # fmt: skip
     terminal = _Terminal(fd)
     try:
-        _wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
+        wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
         os.write(fd, b"\x03")  # Ctrl-C typed on the terminal
         _, status = os.waitpid(pid, 0)
     finally:
@@ -253,9 +253,9 @@ def test_yes_starts_an_expensive_run(tmp_path):
     assert tscl(*args).returncode == 2
     run = tscl_background(*args, "--yes", log=tmp_path / "run.log")
     try:
-        _wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
+        wait_for(lambda: _some_step_recorded(tmp_path / "r"), 120, "the first CMDP step")
         run.send_signal(signal.SIGTERM)
-        assert run.wait(timeout=20) == 143
+        assert run.wait(timeout=20 * patience()) == 143
     finally:
         kill_session(run)
     assert "estimated " in (tmp_path / "run.log").read_text()
@@ -270,7 +270,7 @@ def test_on_a_terminal_an_expensive_run_asks_first_and_no_means_nothing_runs(tmp
                                   *EXPENSIVE, "-r", str(results)])  # fmt: skip
     terminal = _Terminal(fd)
     try:
-        _wait_for(lambda: b"Start it?" in terminal.output, 60, "the question")
+        wait_for(lambda: b"Start it?" in terminal.output, 60, "the question")
         os.write(fd, b"n\r")
         _, status = os.waitpid(pid, 0)
     finally:

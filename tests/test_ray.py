@@ -12,8 +12,9 @@ from helpers import (
     straight_run,
     tscl,
     tscl_background,
+    wait_for,
 )
-from test_resume import steps_recorded, wait_for
+from test_resume import steps_recorded
 
 from tscl.store import job_dirs
 

@@ -15,10 +15,12 @@ from helpers import (
     all_rows,
     assert_same_state,
     final_states,
+    patience,
     session_processes,
     straight_run,
     tscl,
     tscl_background,
+    wait_for,
     write_grid,
 )
 
@@ -37,24 +39,12 @@ def steps_recorded(results: Path) -> int:
     return total
 
 
-def wait_for(condition, timeout=120.0):
-    """Poll `condition` until true; fails after `timeout` s (for the Ray tests' driver)."""
-    import time
-
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return
-        time.sleep(0.05)
-    raise AssertionError("timed out")
-
-
 def wait_dead(process, timeout=300):
     """Wait for a run the fault hook kills (it has to reach the fault first: minutes on a loaded
     machine) and then for every process of its session (workers, evaluation shards), which must
     follow within 30 s."""
-    process.wait(timeout)
-    wait_for(lambda: not session_processes(process.pid), 30)
+    process.wait(timeout * patience())
+    wait_for(lambda: not session_processes(process.pid), 30, "the session's processes to end")
 
 
 def ppo_job(grid_results: Path) -> str:

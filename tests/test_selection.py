@@ -140,7 +140,7 @@ def test_a_football_job_evaluates_on_no_more_processes_than_fit_in_its_declared_
     are not limited by memory."""
     from tscl.executors import local
 
-    monkeypatch.setattr(local.os, "cpu_count", lambda: 8)
+    monkeypatch.setattr(local, "usable_cpus", lambda: 8)
     text = """
     [experiment.kick]
     suite = "football"

@@ -136,7 +136,10 @@ def test_workers_that_outlast_sigterm_share_one_grace_before_sigkill():
     for ready in readies:
         assert ready.poll(10) and ready.recv()
     started = time.monotonic()
-    end_workers(workers, finished=False, grace=0.5)
+    end_workers(workers, finished=False, grace=2.0)
     took = time.monotonic() - started
     assert [w.exitcode for w in workers] == [-signal.SIGKILL] * 3
-    assert 0.5 <= took < 1.2, f"{took:.2f} s (one grace each would be 1.5 s)"
+    # one grace for all is 2 s plus the signals' delivery, one each would be 6 s: the bound
+    # halfway leaves 2 s for a busy machine's scheduling of three SIGKILLs and joins (with a
+    # grace of 0.5 s and a bound of 1.2 s, 1.24 s was measured at load 8 to 25)
+    assert 2.0 <= took < 4.0, f"{took:.2f} s (one grace each would be 6 s)"

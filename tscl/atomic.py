@@ -9,6 +9,7 @@ killed before the rename leaves only its `.tmp` file, which the job's next lock 
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
@@ -28,11 +29,20 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write `data` to `path` (creating its folder) so that it appears whole or not at all."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as handle:
-        handle.write(data)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException as error:
+        # a full disk, a write refused, an interrupt: no temporary file stays behind (a kill
+        # leaves one, which the job's next lock holder deletes)
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        if isinstance(error, OSError) and error.filename in (str(tmp), tmp):
+            error.filename = str(path)  # the file the user knows, not its temporary name
+        raise
     _fsync_dir(path.parent)
 
 

@@ -18,6 +18,7 @@ from rich.text import Text
 
 from tscl import __version__
 from tscl.cost import CONFIRM_ABOVE_CORE_HOURS, CostEstimate, format_core_hours
+from tscl.cpus import usable_cpus
 from tscl.errors import UsageError
 from tscl.interrupt import Interrupted, stop_on_signals
 from tscl.reports.statistic_names import PER_RUN, PER_SEED
@@ -28,7 +29,36 @@ if TYPE_CHECKING:  # the reports import matplotlib: only the commands that need 
     from tscl.reports.catalog import Report, Request
     from tscl.spec import JobSpec
 
-app = typer.Typer(
+
+class _App(typer.Typer):
+    """The Typer app, with a results folder (or an output file) that refuses a write ending in
+    one line and exit code 3 instead of a traceback, whichever command and whichever process (a
+    worker, a Ray task) met it."""
+
+    def __call__(self, *args, **kwargs):
+        from tscl.errors import UNWRITABLE_EXIT, StoreUnwritable, is_unwritable
+
+        try:
+            return super().__call__(*args, **kwargs)
+        except (StoreUnwritable, OSError) as error:
+            if (isinstance(error, OSError) and not is_unwritable(error)) or _state["debug"]:
+                raise
+            if isinstance(error, OSError):
+                error = StoreUnwritable.from_os_error(error, "the results folder")
+            stderr.print(
+                Text.assemble(("error:", "bold red"), f" {error}. {_UNWRITABLE_ADVICE}"),
+                highlight=False,
+            )
+            sys.exit(UNWRITABLE_EXIT)
+
+
+# What the line of a refused write says after the path and the error.
+_UNWRITABLE_ADVICE = (
+    "Nothing finished was lost; once the disk has room or the folder is writable, run the same "
+    "command again: every unfinished job resumes from its last checkpoint"
+)
+
+app = _App(
     help="Teacher-student curriculum learning: declare experiments as TOML grids, run them as "
     "deterministic resumable jobs, query the Parquet results with SQL.",
     no_args_is_help=True,
@@ -213,12 +243,12 @@ def run(
             "-j",
             min=1,
             metavar="N",
-            show_default="the number of cores",
+            show_default="the CPUs this process may use",
             help="Jobs run at once, one worker process each. A job "
-            "evaluates on its share of the cores (--jobs 1 on an idle machine: all of them), or on "
+            "evaluates on its share of the CPUs this process may use (--jobs 1 on an idle machine: all of them), or on "
             "its resources.cpus if that is more.",
         ),
-    ] = os.cpu_count() or 1,
+    ] = usable_cpus(),
     results: ResultsOpt = Path("results"),
     executor: Annotated[
         Executor,
@@ -259,7 +289,9 @@ def run(
 
     Prints the estimated cost first; above 2 core-hours it asks (off a terminal: needs --yes).
     Ctrl-C stops every worker within seconds and prints the command that resumes. Exit code 0
-    when every selected job is done, 1 when any failed, 2 on bad input, 130/143 when stopped.
+    when every selected job is done, 1 when any failed, 2 on bad input, 3 when the results
+    folder refuses writes (full, read-only, no permission: fix it and run again), 130/143 when
+    stopped.
 
     \b
     Examples:

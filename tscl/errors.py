@@ -1,8 +1,11 @@
-"""User-facing errors: one clear line, exit code 2 from the CLI."""
+"""User-facing errors: one clear line, exit code 2 from the CLI (3 for a results folder that
+cannot be written)."""
 
 from __future__ import annotations
 
 import difflib
+import errno
+import os
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -35,3 +38,33 @@ def did_you_mean(word: str, choices: Iterable[str]) -> str:
         close = [c for c in by_fold if folded in c][:2]
     close = close or difflib.get_close_matches(folded, list(by_fold), n=1, cutoff=0.6)
     return f" (did you mean {' or '.join(repr(by_fold[c]) for c in close)}?)" if close else ""
+
+
+# The errors a results folder gives when it cannot take a write: a full disk or quota, a
+# read-only filesystem, no permission. Any other OSError stays a job's own failure.
+UNWRITABLE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM})
+# The CLI's exit code when the results folder cannot be written (docs/store.md, "A sick disk").
+UNWRITABLE_EXIT = 3
+
+
+class StoreUnwritable(Exception):  # noqa: N818  (the disk's condition, not tscl's error)
+    """The results folder refused a write. Nothing finished is lost and the job that hit it is
+    resumable from its last checkpoint once the disk is fixed; the CLI prints one line and exits
+    with UNWRITABLE_EXIT."""
+
+    def __init__(self, path: str, reason: str):
+        self.path, self.reason = path, reason
+        super().__init__(f"cannot write {path}: {reason}")
+
+    def __reduce__(self):  # crosses process boundaries (a local worker's pipe, a Ray task)
+        return (StoreUnwritable, (self.path, self.reason))
+
+    @classmethod
+    def from_os_error(cls, error: OSError, where: str | Path) -> StoreUnwritable:
+        """`error` as raised by a write under `where` (its own path when it names one)."""
+        reason = f"[Errno {error.errno}] {error.strerror or os.strerror(error.errno or 0)}"
+        return cls(str(error.filename or where), reason)
+
+
+def is_unwritable(error: BaseException) -> bool:
+    return isinstance(error, OSError) and error.errno in UNWRITABLE_ERRNOS

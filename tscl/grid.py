@@ -23,7 +23,7 @@ from tscl.errors import UsageError
 from tscl.plan import JobStatus, job_status
 from tscl.progress import Reporter, make_reporter
 from tscl.spec import PlannedJob
-from tscl.store import JobStore
+from tscl.store import JobStore, check_writable
 
 LOCAL, RAY = "local", "ray"  # the executors
 
@@ -85,6 +85,7 @@ def run_planned(
     A stop signal raises tscl.interrupt.Interrupted where `stop_on_signals` is active."""
     if not planned.todo:
         return {}
+    check_writable(results)  # a read-only or full folder: one clear error, no worker started
     steps_done = {j.job_id: planned.statuses[j.job_id].steps_done for j in planned.todo}
     shown = reporter or make_reporter(
         planned.todo, steps_done, min(workers, len(planned.todo)), Path(results)

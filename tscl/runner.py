@@ -13,7 +13,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from tscl import curriculum
-from tscl.fault_injection import fault_point, keep_checkpoint
+from tscl.errors import StoreUnwritable, is_unwritable
+from tscl.fault_injection import fault_point, keep_checkpoint, watch_changes
 from tscl.rl.eval_shards import EvalPool
 from tscl.rl.networks import ActorCritic
 from tscl.rows import DONE, FAILED, RUNNING, JobRowBuilder, as_dicts, final_rows, step_rows
@@ -50,6 +51,14 @@ def finished_models(
     return None if saved is None else curriculum.load_final_models(spec, saved)
 
 
+class _QuietFileHandler(logging.FileHandler):
+    """The job's log, best effort: a line the disk refuses (full, read-only) is dropped instead
+    of printing logging's traceback; the store's own writes report the disk's condition."""
+
+    def handleError(self, record: logging.LogRecord) -> None:  # noqa: N802  (logging's name)
+        pass
+
+
 def _job_logger(store: JobStore) -> logging.Logger:
     logger = logging.getLogger(f"tscl.job.{store.job_id}")
     logger.setLevel(logging.INFO)
@@ -57,7 +66,7 @@ def _job_logger(store: JobStore) -> logging.Logger:
     for handler in list(logger.handlers):
         logger.removeHandler(handler)
         handler.close()
-    handler = logging.FileHandler(store.dir / "log.txt")
+    handler = _QuietFileHandler(store.dir / "log.txt")
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
     logger.addHandler(handler)
     return logger
@@ -71,9 +80,38 @@ def run_job(
     eval_processes: int = 1,
 ) -> str:
     """Run (or resume) `spec` into the store at `results`. Returns "done", "failed" or "busy"
-    (another process holds the job's lock). A failure is recorded, never raised.
+    (another process holds the job's lock). A failure is recorded, never raised, except a
+    results folder that refuses writes (full, read-only, no permission): that raises
+    StoreUnwritable, records nothing (it could not) and leaves the job resumable.
     `eval_processes`: cores to spread each evaluation over (the rows do not depend on it)."""
     store = JobStore(results, spec.job_id)
+    watch_changes(store.dir, spec.job_id)  # the crash tests' kill points (a no-op otherwise)
+    try:
+        return _run_locked(store, spec, experiments, progress, eval_processes)
+    except OSError as error:
+        if _is_the_stores(error, store):
+            raise StoreUnwritable.from_os_error(error, store.dir) from None
+        raise
+
+
+def _is_the_stores(error: BaseException, store: JobStore) -> bool:
+    """A write the results folder refused: an unwritable errno on a path in the job's folder,
+    or on none (a failed write to an open file names no path)."""
+    if not is_unwritable(error):
+        return False
+    filename = getattr(error, "filename", None)
+    if filename is None:
+        return True
+    return Path(os.path.abspath(os.fsdecode(filename))).is_relative_to(store.dir.absolute())
+
+
+def _run_locked(
+    store: JobStore,
+    spec: JobSpec,
+    experiments: tuple[str, ...],
+    progress: ProgressCallback | None,
+    eval_processes: int,
+) -> str:
     with store.lock() as acquired:
         if not acquired:
             return BUSY
@@ -95,6 +133,8 @@ def run_job(
                 else curriculum.initial_state(spec, store.dir)
             )
             steps_done = state.step
+            if saved is None:  # from step 0: nothing of an earlier attempt may survive
+                store.remove_rows()
             store.drop_parts_from(state.step)
             store.write_job_row(row.make(RUNNING, state.step))
             log.info(
@@ -136,6 +176,8 @@ def run_job(
             log.info("done in %.1f s", row.make(DONE, 0)["wall_s"])
             return DONE
         except Exception as error:  # recorded as the job's failure; the other jobs go on
+            if _is_the_stores(error, store):
+                raise  # not the job's failure, and nothing could record it (run_job)
             message = f"{type(error).__name__}: {error}"
             log.error("failed: %s\n%s", message, traceback.format_exc())
             store.write_job_row(row.make(FAILED, steps_done, message))

@@ -11,9 +11,10 @@ Layout under the results folder, one folder per job:
     jobs/<job_id>/log.txt                the job's log
     jobs/<job_id>/parts/<table>/<step>.parquet   rows of an unfinished job, one file per CMDP step
     jobs/<job_id>/<table>.parquet        rows of a finished job, compacted: one file per table
+    jobs/<job_id>/parts/.<table>.retired/  parts already merged, being deleted (JobStore.compact)
 
 Every file is written to a temporary name and renamed into place, so readers never see a partial
-file. A resumed job first deletes the parts of steps after its checkpoint and rewrites them, so no
+file; docs/store.md ("Crash consistency") gives the invariants that make a kill anywhere safe. A resumed job first deletes the parts of steps after its checkpoint and rewrites them, so no
 row appears twice. Views read a job's compacted file when it exists and its parts otherwise.
 A job is run only by the process that holds its `lock` (fcntl.flock, released by the kernel when
 the process dies, so a killed run never leaves a stale lock).
@@ -24,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
+import os
 import shutil
 import time
 from collections.abc import Iterator, Sequence
@@ -98,6 +100,12 @@ class JobStore:
         with self.lock() as acquired:
             if not acquired:
                 return False
+            # What a resume would start from first, then the job row, then the rest: a kill
+            # part-way leaves a job with no checkpoint and no row, which starts from step 0
+            # and clears what is left (run_job, remove_rows), never one that resumes an attempt
+            # meant to be discarded or reads as done.
+            for name in (*RESUME_ONLY, "job.parquet"):
+                (self.dir / name).unlink(missing_ok=True)
             for entry in self.dir.iterdir():
                 if entry.name == "lock":
                     continue
@@ -131,15 +139,46 @@ class JobStore:
                     part.unlink()
 
     def compact(self) -> None:
-        """Merge each table's parts into one file, then delete the parts (idempotent)."""
+        """Merge each table's parts into one file, then retire the parts (idempotent, and safe
+        to kill at any point: docs/store.md, "Crash consistency").
+
+        The invariant: while `parts/<table>/` exists it holds every row of the table, and the
+        compacted file counts only once it is gone. The merged file is written first, then the
+        parts folder leaves in one rename, and only then are its files removed; a kill between
+        any two of these leaves either the whole parts folder (merged again on the resume) or
+        none of it (the merged file is complete). Removing files one by one from the live
+        folder instead would leave a subset that a resume merged over the complete file."""
+        self.remove_retired_parts()
         for table in ROW_TABLES:
-            parts = sorted((self.dir / "parts" / table).glob("*.parquet"))
+            folder = self.dir / "parts" / table
+            parts = sorted(folder.glob("*.parquet"))
             if not parts:
                 continue
             merged = pa.concat_tables([read_rows(p, table) for p in parts])
             atomic_write_table(self.dir / f"{table}.parquet", merged)
-            # rmtree, not unlink + rmdir: a writer killed mid-write may have left a temporary file
-            shutil.rmtree(self.dir / "parts" / table)
+            retired = self._retired(table)
+            os.replace(folder, retired)
+            shutil.rmtree(retired)
+
+    def _retired(self, table: str) -> Path:
+        return self.dir / "parts" / f".{table}.retired"
+
+    def remove_retired_parts(self) -> None:
+        """Delete parts folders that a compaction retired but was killed before removing (their
+        rows are in the compacted files already)."""
+        for table in ROW_TABLES:
+            if self._retired(table).exists():
+                shutil.rmtree(self._retired(table))
+
+    def remove_rows(self) -> None:
+        """Delete every row file, parts and compacted, and the final models: a job starting from
+        step 0 (no checkpoint) must not inherit a file of an earlier, discarded attempt that a
+        kill left behind (a compacted table its own run would not rewrite)."""
+        self.remove_retired_parts()
+        for table in ROW_TABLES:
+            shutil.rmtree(self.dir / "parts" / table, ignore_errors=True)
+            (self.dir / f"{table}.parquet").unlink(missing_ok=True)
+        self.final_path.unlink(missing_ok=True)
 
     # -- the job row, spec, checkpoint
     def rows(self, table: str) -> pa.Table:
@@ -222,6 +261,29 @@ class JobStore:
         import torch
 
         return migrate_checkpoint(torch.load(self.checkpoint_path, weights_only=False))
+
+
+def check_writable(root: Path | str) -> None:
+    """Raise StoreUnwritable now if the results folder cannot take a write (a read-only mount,
+    no permission, a full disk), before any worker starts: a probe file is written, synced and
+    removed."""
+    from tscl.errors import StoreUnwritable, is_unwritable
+
+    jobs = Path(root) / "jobs"
+    probe = jobs / f".write-check.{os.getpid()}.tmp"
+    try:
+        jobs.mkdir(parents=True, exist_ok=True)
+        try:
+            with open(probe, "wb") as handle:
+                handle.write(b"tscl")
+                handle.flush()
+                os.fsync(handle.fileno())
+        finally:
+            probe.unlink(missing_ok=True)
+    except OSError as error:
+        if not is_unwritable(error):
+            raise
+        raise StoreUnwritable.from_os_error(error, jobs) from None
 
 
 def wait_until_one_is_free(root: Path | str, job_ids: Sequence[str], poll: float) -> None:

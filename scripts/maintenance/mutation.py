@@ -47,6 +47,8 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from fnmatch import fnmatch
 from pathlib import Path
 
+from tscl.cpus import usable_cpus
+
 ROOT = Path(__file__).resolve().parents[2]
 MUTMUT = Path(sys.executable).parent / "mutmut"
 
@@ -240,8 +242,9 @@ def main() -> None:
     parser.add_argument(
         "--max-children",
         type=int,
-        default=os.cpu_count() or 1,
-        help="mutants tested at once, by mutmut and by the confirmation (default: every core)",
+        default=usable_cpus(),
+        help="mutants tested at once, by mutmut and by the confirmation (default: every CPU "
+        "this process may use)",
     )
     args = parser.parse_args()
     if not MUTMUT.exists():

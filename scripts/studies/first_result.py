@@ -10,9 +10,9 @@ tasks solved after the last CMDP step, then the mean and max over seeds.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
+from tscl.cpus import usable_cpus
 from tscl.dsl import load_jobs
 from tscl.grid import plan_run, run_planned
 from tscl.plan import select
@@ -43,7 +43,7 @@ def main() -> None:
     )
     parser.add_argument("--scale", default="mini")
     parser.add_argument("--results", default="results")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--jobs", type=int, default=usable_cpus())
     args = parser.parse_args()
     jobs = select(load_jobs("experiments.toml", args.scale), ["experiment=first-result"])
     outcomes = run_planned(plan_run(jobs, args.results), args.results, args.jobs)

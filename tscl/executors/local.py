@@ -26,6 +26,8 @@ from collections.abc import Sequence
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
+from tscl.cpus import usable_cpus
+from tscl.errors import StoreUnwritable, is_unwritable
 from tscl.fault_injection import fault_point
 from tscl.interrupt import exit_on_sigterm, sigint_ignored
 from tscl.lifetime import exit_with_parent
@@ -71,7 +73,11 @@ def _worker(
             spec = JobSpec.from_dict(json.loads(spec_json))
             fault_point("taken", spec.job_id)
             events.send(("take", worker_id, spec.job_id))
-            status = run_job(spec, results, tuple(experiments), report, eval_processes)
+            try:
+                status = run_job(spec, results, tuple(experiments), report, eval_processes)
+            except StoreUnwritable as error:  # the run stops: every job would hit the same
+                events.send(("unwritable", worker_id, spec.job_id, error))
+                continue
             events.send(("end", worker_id, spec.job_id, status))
 
 
@@ -79,7 +85,7 @@ def eval_processes(job: PlannedJob, workers: int) -> int:
     """The cores a job's evaluations use: its `resources.cpus`, or its share of this machine's
     cores when that is more (`--jobs 1` on an idle machine evaluates on every core), within
     its `resources.eval_processes` and `memory_gb` (PlannedJob.evaluation_processes)."""
-    cores = os.cpu_count() or 1
+    cores = usable_cpus()
     offered = max(1, min(cores, max(int(job.resources.cpus), cores // max(workers, 1))))
     return min(cores, job.evaluation_processes(offered))
 
@@ -104,6 +110,7 @@ def _run_batch(
     given: dict[int, str] = {}  # the job each worker holds
     taken: set[str] = set()  # jobs whose worker said it started them
     outcomes: dict[str, str] = {}
+    unwritable: list[StoreUnwritable] = []  # the results folder refused a write
 
     def start(worker_id: int) -> mp.Process:
         job_reader, job_writer = context.Pipe(duplex=False)
@@ -159,6 +166,13 @@ def _run_batch(
             if event[3] != BUSY:
                 reporter.finished(job_id, event[3])
             give_next(worker_id)
+        elif kind == "unwritable":  # no new job starts; those running end by themselves
+            given.pop(worker_id, None)
+            unwritable.append(event[3])
+            outcomes[job_id] = FAILED
+            while pending:
+                outcomes[pending.popleft()[0]] = FAILED
+            give_next(worker_id)
 
     processes = {i: start(i) for i in range(running)}
     finished = False
@@ -185,7 +199,12 @@ def _run_batch(
                         else "lost: its worker died before starting it"
                     )
                     job = by_id[job_id]
-                    record_crash(results, job.spec, job.experiments, message)
+                    try:
+                        record_crash(results, job.spec, job.experiments, message)
+                    except OSError as error:
+                        if not is_unwritable(error):
+                            raise
+                        raise StoreUnwritable.from_os_error(error, results) from None
                     outcomes[job_id] = FAILED
                     reporter.finished(job_id, FAILED)
                 if pending:  # every start hands out a job, so crashing workers use them up
@@ -198,6 +217,8 @@ def _run_batch(
         for connection in (*senders.values(), *readers.values()):
             connection.close()
         end_workers(list(processes.values()), finished)
+    if unwritable:
+        raise unwritable[0]
     return outcomes
 
 

@@ -18,6 +18,7 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
+from tscl.errors import StoreUnwritable
 from tscl.progress import Reporter
 from tscl.rows import DONE, FAILED
 from tscl.runner import BUSY, record_crash, run_job
@@ -124,6 +125,8 @@ def run_ray(
                     job = references[reference]
                     try:
                         status = ray.get(reference)
+                    except StoreUnwritable as error:  # Ray's error is also an instance of it
+                        raise StoreUnwritable(error.path, error.reason) from None
                     except Exception as error:  # retries exhausted, or the task could not run
                         status = FAILED
                         message = f"Ray task failed: {type(error).__name__}: {error}"

@@ -76,12 +76,18 @@ class EvalPool:
     resource tracker's "leaked semaphore" warning) and no thread.
     """
 
+    # How the workers start. Only tests/crash_sweep.py changes it: it kills a job at each of
+    # a hundred points, forked from one warm process, where spawning (a new interpreter
+    # importing torch, seconds) would dominate; the workers write nothing to the store, so how
+    # they start does not change what a kill leaves there.
+    start_method = "spawn"
+
     def __init__(self, processes: int = 1):
         if processes < 1:
             raise ValueError("an evaluation needs at least one process")
         self.processes = processes
         self._workers: list[tuple[mp.Process, Connection]] = []
-        context = mp.get_context("spawn")
+        context = mp.get_context(self.start_method)
         for _ in range(processes - 1):
             ours, theirs = context.Pipe()
             # a daemon: ended with the job's process however that one exits

@@ -1,0 +1,132 @@
+"""A sick disk ends a run with one line and exit code 3, leaves no temporary file, and loses
+nothing: the next run, on a disk that has room again, resumes to a straight run's rows
+(docs/store.md, "A sick disk"). The faults are raised by the change hook of
+tscl/fault_injection.py (`errno=`) in the job's process: a real read-only mount or a full disk
+needs privileges a test run does not have. The driver's own check is faulted in this process."""
+
+import errno
+from pathlib import Path
+
+import pytest
+from helpers import FAULT_VARIABLE, all_rows, tscl
+
+from tscl.atomic import atomic_write_bytes
+from tscl.errors import StoreUnwritable
+from tscl.store import check_writable
+
+ONE_JOB = """
+[scale.tiny]
+teacher_steps = 3
+student_steps = 128
+eval_episodes = 1
+final_eval_seeds = 1
+[scale.tiny.student]
+number_of_actors = 2
+unroll_length = 64
+hidden_sizes = [64]
+
+[experiment.alone]
+teacher = "none"
+task = "Empty-5x5"
+seed = 1
+"""
+
+
+def leftovers(results: Path) -> list[Path]:
+    return [p for p in results.rglob("*") if p.name.endswith(".tmp")]
+
+
+def assert_one_line_exit_3(run, reason: str) -> str:
+    assert run.returncode == 3, run.stderr
+    assert "Traceback" not in run.stderr and "Logging error" not in run.stderr, run.stderr
+    [line] = [line for line in run.stderr.splitlines() if line.startswith("error:")]
+    assert reason in line and "run the same command again" in line, line
+    return line
+
+
+@pytest.fixture(scope="module")
+def straight(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("straight")
+    (folder / "grid.toml").write_text(ONE_JOB)
+    done = tscl("run", str(folder / "grid.toml"), "--scale", "tiny", "-r", str(folder / "r"))
+    assert done.returncode == 0, done.stderr
+    return folder / "grid.toml", all_rows(folder / "r")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("fault", "reason"),
+    [
+        # the disk fills up during step 1: its rows half written, its checkpoint not
+        ("n=40 errno=28", "[Errno 28] No space left on device"),
+        ("n=1 errno=30", "[Errno 30] Read-only file system"),
+        ("n=1 errno=13", "[Errno 13] Permission denied"),
+    ],
+)
+def test_a_sick_disk_gives_one_line_leaves_nothing_and_the_job_resumes(
+    tmp_path, straight, fault, reason
+):
+    grid, expected = straight
+    results = tmp_path / "r"
+    sick = tscl("run", str(grid), "--scale", "tiny", "-r", str(results),
+                env={FAULT_VARIABLE: f"at=change {fault}"})  # fmt: skip
+    line = assert_one_line_exit_3(sick, reason)
+    assert str(results / "jobs") in line  # the path it could not write
+    assert leftovers(results) == []
+    healed = tscl("run", str(grid), "--scale", "tiny", "-r", str(results))
+    assert healed.returncode == 0, healed.stderr
+    assert all_rows(results) == expected
+    assert leftovers(results) == []
+
+
+def test_a_folder_that_refuses_the_probe_is_reported_before_any_worker_starts(
+    tmp_path, monkeypatch
+):
+    from tscl import store
+
+    def full(_fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(store.os, "fsync", full)
+    with pytest.raises(StoreUnwritable, match=r"No space left on device") as caught:
+        check_writable(tmp_path / "r")
+    assert caught.value.path.startswith(str(tmp_path / "r" / "jobs"))
+    assert leftovers(tmp_path) == []  # the probe is removed
+
+
+def test_a_failed_atomic_write_leaves_no_temporary_file_and_names_the_target(tmp_path, monkeypatch):
+    from tscl import atomic
+
+    def full(_fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    target = tmp_path / "checkpoint.pt"
+    target.write_bytes(b"the last good checkpoint")
+    monkeypatch.setattr(atomic.os, "fsync", full)
+    with pytest.raises(OSError) as caught:
+        atomic_write_bytes(target, b"x" * 100_000)
+    assert caught.value.errno == errno.ENOSPC
+    assert list(tmp_path.iterdir()) == [target]  # no `.checkpoint.pt.PID.tmp`
+    assert target.read_bytes() == b"the last good checkpoint"
+
+
+def test_the_command_turns_a_refused_write_into_one_line_and_exit_3(tmp_path, monkeypatch, capsys):
+    """The app's own handler (tscl/cli.py), in this process: `tscl run` into a folder whose
+    probe the disk refuses, before any worker starts."""
+    import tscl.grid
+    from tscl import cli
+
+    def refuse(root):
+        raise OSError(errno.EROFS, "Read-only file system", str(Path(root) / "jobs"))
+
+    monkeypatch.setattr(tscl.grid, "check_writable", refuse)
+    grid = tmp_path / "grid.toml"
+    grid.write_text(ONE_JOB)
+    with pytest.raises(SystemExit) as ended:
+        cli.app(["run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r")], prog_name="tscl")
+    assert ended.value.code == 3
+    errors = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+    assert errors == [
+        f"error: cannot write {tmp_path / 'r' / 'jobs'}: [Errno 30] Read-only file system. "
+        + cli._UNWRITABLE_ADVICE
+    ]
