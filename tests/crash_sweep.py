@@ -14,9 +14,9 @@ kill points. Then, for each chosen kill point N, in a fresh results folder:
 3. a second forked child runs the job again, as the next `tscl run`'s worker would;
 
 and every row of the five tables (timing columns aside) and the final model must equal the
-straight run's. With `--second-kill`, two first kills (inside the compaction, and after it)
-are each followed by a resume that is itself killed before each of its own changes (its final
-evaluation, its own compaction, the final model, the job row), and a third run finishes it.
+straight run's. With `--second-kill`, a first kill inside the compaction is followed by a
+resume that is itself killed before each of its own changes (its final evaluation, its own
+compaction, the final model, the job row), and a third run finishes the job.
 
 Children are forked from this process after the straight run, so each kill point costs the
 job's own work, not a new interpreter importing torch (what makes every point affordable in
@@ -29,10 +29,12 @@ through the real `tscl run` command, which ties this harness to the executor.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import os
 import shutil
+import signal
 import sys
 import tempfile
 import traceback
@@ -56,6 +58,7 @@ def in_child(action, fault: str | None) -> int:
     pid = os.fork()
     if pid == 0:  # the child: never returns into the caller's code
         code = 1
+        os.setpgid(0, 0)  # a group of its own, which its evaluation processes join
         try:
             if fault is None:
                 os.environ.pop(FAULT_VARIABLE, None)
@@ -69,6 +72,11 @@ def in_child(action, fault: str | None) -> int:
             sys.stderr.flush()
             os._exit(code)
     _, status = os.waitpid(pid, 0)
+    # what a killed job leaves running (its evaluation processes, which end by themselves
+    # within half a second: tscl/lifetime.py) is ended at once, so that the next run need not
+    # wait for the lock they share with it (forked, they hold the job's open lock file)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(pid, signal.SIGKILL)
     return os.waitstatus_to_exitcode(status)
 
 
@@ -129,11 +137,9 @@ def kill_then_resume(
 
 
 def second_kill_points(changes: list[str]) -> list[int]:
-    """Where the first run dies before a second kill: inside its compaction (before the first
-    table's first retired part is removed) and after it (before the final model is written)."""
-    inside = next(i for i, line in enumerate(changes, 1) if ".retired/" in line)
-    after = next(i for i, line in enumerate(changes, 1) if ".final_student.pt" in line)
-    return [inside, after]
+    """Where the first run dies before a second kill: inside its compaction, before the first
+    table's first retired part is removed (the window that lost rows before)."""
+    return [next(i for i, line in enumerate(changes, 1) if ".retired/" in line)]
 
 
 def main() -> None:

@@ -127,15 +127,17 @@ def all_rows(results: Path) -> dict[str, list[tuple]]:
 
 
 def straight_run(
-    folder: Path, steps: int, ppo: bool = False
+    folder: Path, steps: int, ppo: bool = False, changes: Path | None = None
 ) -> tuple[Path, dict[str, list[tuple]]]:
     """Write the small grid with `steps` CMDP steps, run it uninterrupted with the local
     executor, and return (the grid file, all its rows): the reference a crash test compares to.
-    Finished jobs keep their full checkpoints here (`final_states`)."""
+    Finished jobs keep their full checkpoints here (`final_states`). `changes`: a file for the
+    change hook's log of every job's filesystem changes (tscl/fault_injection.py)."""
     grid = write_grid(folder, steps=steps, ppo=ppo)
+    logged = {FAULT_VARIABLE: f"at=change log={changes}"} if changes else {}
     done = tscl(
         "run", str(grid), "--scale", "tiny", "-r", str(folder / "results"), "--jobs", "2",
-        env={KEEP_CHECKPOINT_VARIABLE: "1"},
+        env={KEEP_CHECKPOINT_VARIABLE: "1", **logged},
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     return grid, all_rows(folder / "results")
@@ -243,3 +245,9 @@ def wait_for(condition, timeout: float = 120.0, what: str = "the condition") -> 
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {limit:.0f} s waiting for {what}")
         time.sleep(0.05)
+
+
+def ray_args(grid: Path, results: Path) -> tuple[str, ...]:
+    """`tscl run` of the small grid on a local Ray cluster of 2 CPUs."""
+    return ("run", str(grid), "--scale", "tiny", "-r", str(results), "--executor", "ray",
+            "--jobs", "2")  # fmt: skip

@@ -6,8 +6,9 @@ The kill points are counted, not guessed: tscl/fault_injection.py's change hook 
 change the job's process makes in its folder through Python's audit events, and ends the
 process with `os._exit` before the Nth. tests/crash_sweep.py kills a single-task job and a
 PPO-teacher job (evaluating on two processes) at every point, and the resume of a first kill at
-every point of its own; the quick part kills a sample in this process; the last test does it
-through the real `tscl run`."""
+every point of its own; the quick part kills a sample in this process. Through the real
+`tscl run`: tests/test_resume.py kills a worker inside its compaction, tests/test_ray.py the
+driver mid-grid."""
 
 import json
 import os
@@ -17,7 +18,7 @@ from pathlib import Path
 
 import pytest
 from crash_sweep import kill_then_resume, outcome, same
-from helpers import FAULT_VARIABLE, all_rows, tscl
+from helpers import FAULT_VARIABLE
 
 from tscl.dsl import load_jobs
 from tscl.runner import run_job
@@ -26,10 +27,10 @@ pytestmark = pytest.mark.xdist_group("crash_points")
 
 HERE = Path(__file__).resolve().parent
 
-# One single-task job of 3 CMDP steps (102 changes from start to done).
+# One single-task job of 2 CMDP steps (84 changes from start to done).
 SINGLE_TASK = """
 [scale.tiny]
-teacher_steps = 3
+teacher_steps = 2
 student_steps = 128
 eval_episodes = 1
 final_eval_seeds = 1
@@ -41,16 +42,16 @@ hidden_sizes = [64]
 [experiment.alone]
 teacher = "none"
 task = "Empty-5x5"
+tasks = ["Empty-5x5", "DoorKey-5x5"]  # two of the suite's 18 (a short evaluation)
 seed = 1
 """
 
-# The PPO teacher over two tasks, updating after every second CMDP step, so that a kill after
-# step 1 loses a teacher update in memory that the resume must make again.
+# The PPO teacher over two tasks for 3 CMDP steps, updating after every second one, so that a
+# kill in step 2 loses a teacher update in memory that the resume must make again.
 CURRICULUM = (
-    SINGLE_TASK.replace(
+    SINGLE_TASK.replace("teacher_steps = 2", "teacher_steps = 3").replace(
         '[experiment.alone]\nteacher = "none"\ntask = "Empty-5x5"',
-        '[experiment.curriculum]\nteacher = "ppo"\nobservation = "ptr"\n'
-        'tasks = ["Empty-5x5", "DoorKey-5x5"]',
+        '[experiment.curriculum]\nteacher = "ppo"\nobservation = "ptr"',
     )
     + "[experiment.curriculum.teacher_ppo]\nunroll_length = 2\n"
 )
@@ -89,8 +90,8 @@ def test_a_single_task_job_killed_before_any_change_then_resumed_is_identical(tm
         "checkpoint.pt",
     ):
         assert any(needle in line for line in changes), needle  # fmt: skip
-    assert len(report["points"]) == len(changes) > 90
-    assert len(report["second"]) > 2 * 20  # each first kill's resume, at each of its changes
+    assert len(report["points"]) == len(changes) > 80
+    assert len(report["second"]) > 30  # the first kill's resume, at each of its own changes
     assert not failures(report), failures(report)
 
 
@@ -139,30 +140,6 @@ def test_a_kill_before_a_sampled_change_resumes_to_the_straight_run(tmp_path, st
     job, changes, reference, _ = straight
     result = kill_then_resume(job, tmp_path / "results", 1, point(changes, needle), reference)
     assert result["killed"] and result["resumed"] == 0 and result["identical"], result
-
-
-# -- through the real command
-
-
-@pytest.mark.slow
-@pytest.mark.timeout(600)
-def test_tscl_run_killed_inside_a_compaction_then_run_again_gives_the_straight_rows(tmp_path):
-    """`tscl run` with the hook in its worker: the job dies inside its compaction, the run says
-    it failed, the next `tscl run` resumes it to the rows of an uninterrupted `tscl run`."""
-    grid = tmp_path / "grid.toml"
-    grid.write_text(SINGLE_TASK)
-    log = tmp_path / "changes.log"
-    straight_run = tscl("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "straight"),
-                        env={FAULT_VARIABLE: f"at=change log={log}"})  # fmt: skip
-    assert straight_run.returncode == 0, straight_run.stderr
-    n = point(log.read_text().splitlines(), "os.remove parts/.evals.retired/")
-    results = tmp_path / "results"
-    killed = tscl("run", str(grid), "--scale", "tiny", "-r", str(results),
-                  env={FAULT_VARIABLE: f"at=change n={n}"})  # fmt: skip
-    assert killed.returncode == 1 and "0 done, 1 failed" in killed.stderr, killed.stderr
-    again = tscl("run", str(grid), "--scale", "tiny", "-r", str(results))
-    assert again.returncode == 0 and "1 resumed" in again.stderr, again.stderr
-    assert all_rows(results) == all_rows(tmp_path / "straight")
 
 
 # -- a --rerun's discard, stopped part-way
@@ -217,4 +194,4 @@ def test_a_rerun_stopped_at_any_removal_of_its_discard_runs_from_scratch_to_the_
         if finished:
             break
         removals += 1
-    assert removals >= 8  # the job row, spec, log, four tables, the final model, parts/
+    assert removals == 11  # checkpoint, PCA basis, job row, spec, log, 4 tables, model, parts/

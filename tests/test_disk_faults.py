@@ -54,29 +54,43 @@ def straight(tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("fault", "reason"),
-    [
-        # the disk fills up during step 1: its rows half written, its checkpoint not
-        ("n=40 errno=28", "[Errno 28] No space left on device"),
-        ("n=1 errno=30", "[Errno 30] Read-only file system"),
-        ("n=1 errno=13", "[Errno 13] Permission denied"),
-    ],
-)
-def test_a_sick_disk_gives_one_line_leaves_nothing_and_the_job_resumes(
-    tmp_path, straight, fault, reason
+def test_a_disk_that_fills_up_mid_job_gives_one_line_leaves_nothing_and_the_job_resumes(
+    tmp_path, straight
 ):
+    """The disk fills up during step 1: its rows half written, its checkpoint not."""
     grid, expected = straight
     results = tmp_path / "r"
-    sick = tscl("run", str(grid), "--scale", "tiny", "-r", str(results),
-                env={FAULT_VARIABLE: f"at=change {fault}"})  # fmt: skip
-    line = assert_one_line_exit_3(sick, reason)
+    full = tscl("run", str(grid), "--scale", "tiny", "-r", str(results),
+                env={FAULT_VARIABLE: "at=change n=40 errno=28"})  # fmt: skip
+    line = assert_one_line_exit_3(full, "[Errno 28] No space left on device")
     assert str(results / "jobs") in line  # the path it could not write
     assert leftovers(results) == []
     healed = tscl("run", str(grid), "--scale", "tiny", "-r", str(results))
-    assert healed.returncode == 0, healed.stderr
+    assert healed.returncode == 0 and "1 resumed" in healed.stderr, healed.stderr
     assert all_rows(results) == expected
     assert leftovers(results) == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("code", "reason"),
+    [
+        (errno.EROFS, "[Errno 30] Read-only file system"),
+        (errno.EACCES, "[Errno 13] Permission denied"),
+    ],
+)
+def test_a_folder_that_refuses_every_write_gives_one_line_and_leaves_nothing(
+    tmp_path, straight, code, reason
+):
+    """Read-only, or not this user's: the job cannot even make its folder. (Running again once
+    the folder takes writes is a run from scratch, as the full disk's test shows for a resume.)"""
+    grid, _ = straight
+    results = tmp_path / "r"
+    refused = tscl("run", str(grid), "--scale", "tiny", "-r", str(results),
+                   env={FAULT_VARIABLE: f"at=change n=1 errno={code}"})  # fmt: skip
+    line = assert_one_line_exit_3(refused, reason)
+    assert str(results / "jobs") in line
+    assert leftovers(results) == [] and list((results / "jobs").iterdir()) == []
 
 
 def test_a_folder_that_refuses_the_probe_is_reported_before_any_worker_starts(

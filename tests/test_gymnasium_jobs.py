@@ -14,6 +14,7 @@ from helpers import (
     all_rows,
     assert_same_state,
     final_states,
+    ray_args,
     tscl,
     tscl_background,
 )
@@ -111,3 +112,15 @@ def test_reports_and_sql_read_own_tasks(straight):
     assert evaluated == ["task", "CartPole-40", "CartPole-v1", "MiniGrid-Empty-5x5-v0",
                          "MiniGrid-Empty-5x5-v0(size=6)", "corridor-16", "corridor-4",
                          "corridor-8"]  # fmt: skip
+
+
+def test_own_suites_on_ray_give_the_local_executors_rows(tmp_path, straight):
+    """The gymnasium suite and a plugin suite (with a plugin teacher) under Ray: its workers
+    import the plugins through the driver's PYTHONPATH and compute the local executor's rows.
+    (Here rather than in test_ray.py, to share this module's straight run.)"""
+    pytest.importorskip("ray")
+    grid, reference = straight
+    on_ray = tscl(*ray_args(grid, tmp_path / "ray"), env=EXAMPLES)
+    assert on_ray.returncode == 0, on_ray.stderr
+    assert "6 done, 0 failed" in on_ray.stderr
+    assert all_rows(tmp_path / "ray") == all_rows(reference)

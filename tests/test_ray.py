@@ -1,6 +1,7 @@
-"""The Ray executor on a real local Ray cluster (2 CPUs): same rows as the local executor, a
-killed worker's job retried and resumed, a killed driver's grid resumed. Each test has a time
-limit, so a hung cluster fails the test instead of blocking CI."""
+"""The Ray executor on a real local Ray cluster (2 CPUs): same rows as the local executor (own
+suites: tests/test_gymnasium_jobs.py), a killed worker's job retried and resumed, a killed
+driver's grid resumed. Each test has a time limit, so a hung cluster fails the test instead of
+blocking CI."""
 
 import signal
 
@@ -9,6 +10,7 @@ from helpers import (
     FAULT_VARIABLE,
     all_rows,
     kill_session,
+    ray_args,
     straight_run,
     tscl,
     tscl_background,
@@ -25,21 +27,6 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(600), pytest.mark.xdist_grou
 @pytest.fixture(scope="module")
 def local_reference(tmp_path_factory):
     return straight_run(tmp_path_factory.mktemp("local"), steps=4)
-
-
-def ray_args(grid, results):
-    return (
-        "run",
-        str(grid),
-        "--scale",
-        "tiny",
-        "-r",
-        str(results),
-        "--executor",
-        "ray",
-        "--jobs",
-        "2",
-    )
 
 
 def test_ray_gives_the_same_rows_as_the_local_executor(tmp_path, local_reference):
@@ -81,17 +68,17 @@ def test_killing_the_driver_and_running_again_resumes_the_grid(tmp_path, local_r
     assert all_rows(results) == expected
 
 
-def test_own_suites_on_ray_give_the_local_executors_rows(tmp_path):
-    """The gymnasium suite and a plugin suite (with a plugin teacher) under Ray: its workers
-    import the plugins through the driver's PYTHONPATH and compute the local executor's rows."""
-    from test_gymnasium_jobs import EXAMPLES, GRID
-
-    grid = tmp_path / "own.toml"
-    grid.write_text(GRID)
-    local = tscl("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "local"), "--jobs", "2",
-                 env=EXAMPLES)  # fmt: skip
-    assert local.returncode == 0, local.stderr
-    on_ray = tscl(*ray_args(grid, tmp_path / "ray"), env=EXAMPLES)
-    assert on_ray.returncode == 0, on_ray.stderr
-    assert "6 done, 0 failed" in on_ray.stderr
-    assert all_rows(tmp_path / "ray") == all_rows(tmp_path / "local")
+def test_a_disk_that_fills_up_under_ray_gives_the_local_executors_one_line(
+    tmp_path, local_reference
+):
+    """A Ray task meets a full disk (the change hook's ENOSPC in its job, docs/store.md, "A sick
+    disk"): the driver ends with the same line and exit code 3 as the local executor, not a
+    RayTaskError's traceback, and no temporary file is left."""
+    grid, _ = local_reference
+    results = tmp_path / "results"
+    full = tscl(*ray_args(grid, results), env={FAULT_VARIABLE: "at=change n=40 errno=28"})
+    assert full.returncode == 3, full.stderr
+    assert "Traceback" not in full.stderr and "RayTaskError" not in full.stderr, full.stderr
+    [line] = [line for line in full.stderr.splitlines() if line.startswith("error:")]
+    assert "[Errno 28] No space left on device" in line and str(results / "jobs") in line
+    assert not [p for p in results.rglob("*") if p.name.endswith(".tmp")]

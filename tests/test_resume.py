@@ -24,6 +24,7 @@ from helpers import (
     write_grid,
 )
 
+from tscl.cpus import usable_cpus
 from tscl.store import JobStore, job_dirs
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600), pytest.mark.xdist_group("resume")]
@@ -61,8 +62,18 @@ def ppo_job(grid_results: Path) -> str:
 def reference(tmp_path_factory):
     """The grid (two single-task jobs and a PPO-teacher job) run straight through, once."""
     folder = tmp_path_factory.mktemp("reference")
-    grid, rows = straight_run(folder, steps=6, ppo=True)
-    return grid, rows, final_states(folder / "results"), ppo_job(folder / "results")
+    grid, rows = straight_run(folder, steps=6, ppo=True, changes=folder / "changes.log")
+    ppo = ppo_job(folder / "results")
+    # where the PPO job's compaction deletes its second merged part (the window in which a kill
+    # lost rows for good before the parts were retired in one rename, docs/store.md)
+    lines = (folder / "changes.log").read_text().splitlines()
+    removals = [
+        int(count) for job, count, event, path in map(str.split, lines)
+        if job == ppo and event == "os.remove" and path.startswith("parts/")
+        and path.endswith(".parquet")
+    ]  # fmt: skip
+    compaction = removals[1]  # one part of the first table deleted, five of its six left
+    return grid, rows, final_states(folder / "results"), ppo, compaction
 
 
 def fault(at: str, step: int, job: str = "", kill: str = "run", once: Path | None = None) -> dict:
@@ -71,7 +82,7 @@ def fault(at: str, step: int, job: str = "", kill: str = "run", once: Path | Non
 
 
 def test_sigkill_at_two_moments_then_resume_gives_identical_records(tmp_path, reference):
-    grid, expected, states, ppo = reference
+    grid, expected, states, ppo, _ = reference
     results = tmp_path / "results"
     args = ("run", str(grid), "--scale", "tiny", "-r", str(results), "--jobs", "2")
 
@@ -121,17 +132,22 @@ def test_two_runs_on_one_results_folder_never_run_a_job_twice(tmp_path):
     assert [r[4] for r in rows["jobs"]] == ["done"] * 4
 
 
-def test_a_killed_worker_fails_only_its_job_and_the_rerun_resumes_it(tmp_path, reference):
-    grid, expected, states, ppo = reference
+def test_a_worker_killed_inside_its_compaction_fails_only_its_job_and_the_rerun_resumes_it(
+    tmp_path, reference
+):
+    grid, expected, states, ppo, compaction = reference
     results = tmp_path / "results"
     args = ("run", str(grid), "--scale", "tiny", "-r", str(results), "--jobs", "2")
-    killed = fault("checkpoint", 2, ppo, kill="worker")
+    killed = {**KEEP, FAULT_VARIABLE: f"at=change n={compaction} job={ppo} kill=worker"}
     run = tscl(*args, env=killed)
     assert run.returncode == 1
     assert "2 done, 1 failed" in run.stderr, run.stderr
     errors = [r for r in all_rows(results)["jobs"] if r[4] == "failed"]
     assert len(errors) == 1 and "worker process died with exit code -9" in str(errors[0])
     assert JobStore(results, ppo).job_row()["status"] == "failed"
+    # killed with the first table merged and one of its six parts deleted
+    job = results / "jobs" / ppo
+    assert (job / "steps.parquet").exists() and len(list(job.glob("parts/*steps*/*"))) == 5
 
     rerun = tscl(*args, env=KEEP)
     assert rerun.returncode == 0, rerun.stderr
@@ -142,7 +158,7 @@ def test_a_killed_worker_fails_only_its_job_and_the_rerun_resumes_it(tmp_path, r
 def test_a_worker_lost_before_it_starts_its_job_fails_the_job_not_the_run(tmp_path, reference):
     """The worker dies after receiving the job and before saying it started it: the executor,
     which knows the job it handed that worker, records the job lost and goes on."""
-    grid, expected, states, ppo = reference
+    grid, expected, states, ppo, _ = reference
     results = tmp_path / "results"
     args = ("run", str(grid), "--scale", "tiny", "-r", str(results), "--jobs", "2")
     lost = {FAULT_VARIABLE: f"at=taken job={ppo} kill=worker once={tmp_path / 'fired'}", **KEEP}
@@ -160,11 +176,10 @@ def test_a_job_killed_outright_leaves_no_evaluation_shard_behind(tmp_path, refer
     """With --jobs 1 on this 2-core machine a job evaluates on 2 processes; SIGKILL its worker
     mid-job and its shard process must end too (no process of the run's session outlives it),
     and the rerun still gives the reference records."""
-    import os
 
-    if (os.cpu_count() or 1) < 2:
+    if usable_cpus() < 2:
         pytest.skip("needs two cores for a shard process")
-    grid, expected, states, ppo = reference
+    grid, expected, states, ppo, _ = reference
     results = tmp_path / "results"
     args = ("run", str(grid), "--scale", "tiny", "-r", str(results), "--jobs", "1")
     run = tscl_background(

@@ -18,7 +18,8 @@ for writing, a rename, an unlink, a mkdir, ...: Python's audit events, so no wri
 through Python escapes the count) and ends the process with `os._exit` right before one of
 them, the crash tests' "kill before every filesystem change" (docs/testing.md):
 
-    at=change n=17  end the job's process right before its 17th change (1-based)
+    at=change n=17  end the job's process right before its 17th change (1-based), with
+                    os._exit, or with SIGKILL where `kill=` is given (as above)
     errno=28        instead, fail that change and every later one that adds data (opening a
                     file for writing, a rename, a mkdir; not removals, which a full disk still
                     allows) with this OSError: a disk that filled up (28), went read-only (30)
@@ -78,7 +79,11 @@ def fault_point(moment: str, job_id: str, step: int | None = None) -> None:
             open(plan["once"], "x").close()
         except FileExistsError:
             return
-    if plan.get("kill", "worker") == "run":
+    _sigkill(plan.get("kill", "worker"))
+
+
+def _sigkill(kill: str) -> None:
+    if kill == "run":
         os.kill(os.getppid(), signal.SIGKILL)
     os.kill(os.getpid(), signal.SIGKILL)
 
@@ -146,4 +151,6 @@ def _on_audit_event(event: str, args: tuple) -> None:
             code = int(plan["errno"])
             raise OSError(code, os.strerror(code), path)
     elif "n" in plan and _watch["count"] == int(plan["n"]):
+        if "kill" in plan:  # a SIGKILL, as at the moments above
+            _sigkill(plan["kill"])
         os._exit(KILLED_BEFORE_CHANGE_EXIT)
