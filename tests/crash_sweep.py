@@ -47,9 +47,10 @@ import torch
 from tscl.dsl import load_jobs
 from tscl.fault_injection import FAULT_VARIABLE, KILLED_BEFORE_CHANGE_EXIT
 from tscl.rl.eval_shards import EvalPool
+from tscl.rows import ROW_TABLES
 from tscl.runner import record_crash, run_job
 from tscl.spec import PlannedJob
-from tscl.store import wait_until_one_is_free
+from tscl.store import JobStore, wait_until_one_is_free
 
 
 def in_child(action, fault: str | None) -> int:
@@ -90,9 +91,17 @@ def final_model(results: Path, job_id: str) -> dict:
 
 
 def outcome(results: Path, job_id: str) -> tuple[dict, dict]:
-    from helpers import all_rows
+    """The job's rows of the five tables (timing columns aside, as tests/helpers.py's all_rows
+    has them, read here without DuckDB: a third of each point's time went to views), and its
+    final model."""
+    from helpers import TIMING_COLUMNS
 
-    return all_rows(results), final_model(results, job_id)
+    store = JobStore(results, job_id)
+    row = store.job_row() or {}
+    rows = {"jobs": {k: v for k, v in row.items() if k not in TIMING_COLUMNS}}
+    for table in ROW_TABLES:
+        rows[table] = store.rows(table).to_pylist()
+    return rows, final_model(results, job_id)
 
 
 def same(a, b) -> bool:
@@ -155,7 +164,11 @@ def main() -> None:
     # nothing to the store, so the kill points and what they leave are the same)
     EvalPool.start_method = "fork"
     (job,) = load_jobs(args.grid, args.scale)
-    scratch = Path(tempfile.mkdtemp(prefix="tscl-crash-sweep-"))
+    # in memory where there is a tmpfs: hundreds of runs' fsyncs cost nothing there, and what a
+    # kill leaves in a folder does not depend on the filesystem
+    shm = Path("/dev/shm")
+    where = shm if shm.is_dir() and os.access(shm, os.W_OK) else None
+    scratch = Path(tempfile.mkdtemp(prefix="tscl-crash-sweep-", dir=where))
     try:
         straight = scratch / "straight"
         # in this process, so that every child inherits its warm state (compiled kernels)

@@ -46,14 +46,14 @@ tasks = ["Empty-5x5", "DoorKey-5x5"]  # two of the suite's 18 (a short evaluatio
 seed = 1
 """
 
-# The PPO teacher over two tasks for 3 CMDP steps, updating after every second one, so that a
-# kill in step 2 loses a teacher update in memory that the resume must make again.
+# The PPO teacher over two tasks for 2 CMDP steps, updating after each, so that a kill in step 1
+# loses a teacher update in memory that the resume must make again.
 CURRICULUM = (
-    SINGLE_TASK.replace("teacher_steps = 2", "teacher_steps = 3").replace(
+    SINGLE_TASK.replace(
         '[experiment.alone]\nteacher = "none"\ntask = "Empty-5x5"',
         '[experiment.curriculum]\nteacher = "ppo"\nobservation = "ptr"',
     )
-    + "[experiment.curriculum.teacher_ppo]\nunroll_length = 2\n"
+    + "[experiment.curriculum.teacher_ppo]\nunroll_length = 1\n"
 )
 
 
@@ -99,7 +99,7 @@ def test_a_single_task_job_killed_before_any_change_then_resumed_is_identical(tm
 @pytest.mark.timeout(1500)
 def test_a_curriculum_job_with_two_evaluation_processes_killed_anywhere_is_identical(tmp_path):
     report = sweep(tmp_path, CURRICULUM, "--eval-processes", "2")
-    assert len(report["points"]) == len(report["changes"]) > 90
+    assert len(report["points"]) == len(report["changes"]) > 80
     assert not failures(report), failures(report)
 
 

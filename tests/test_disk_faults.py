@@ -72,25 +72,38 @@ def test_a_disk_that_fills_up_mid_job_gives_one_line_leaves_nothing_and_the_job_
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("code", "reason"),
-    [
-        (errno.EROFS, "[Errno 30] Read-only file system"),
-        (errno.EACCES, "[Errno 13] Permission denied"),
-    ],
-)
-def test_a_folder_that_refuses_every_write_gives_one_line_and_leaves_nothing(
-    tmp_path, straight, code, reason
-):
-    """Read-only, or not this user's: the job cannot even make its folder. (Running again once
-    the folder takes writes is a run from scratch, as the full disk's test shows for a resume.)"""
+def test_a_read_only_folder_gives_one_line_and_leaves_nothing(tmp_path, straight):
+    """The job cannot even make its folder. (Running again once the folder takes writes is a
+    run from scratch, as the full disk's test shows for a resume.)"""
     grid, _ = straight
     results = tmp_path / "r"
     refused = tscl("run", str(grid), "--scale", "tiny", "-r", str(results),
-                   env={FAULT_VARIABLE: f"at=change n=1 errno={code}"})  # fmt: skip
-    line = assert_one_line_exit_3(refused, reason)
+                   env={FAULT_VARIABLE: "at=change n=1 errno=30"})  # fmt: skip
+    line = assert_one_line_exit_3(refused, "[Errno 30] Read-only file system")
     assert str(results / "jobs") in line
     assert leftovers(results) == [] and list((results / "jobs").iterdir()) == []
+
+
+def test_a_job_refused_permission_raises_store_unwritable_and_records_nothing(
+    tmp_path, monkeypatch
+):
+    """In this process: the job's first write is refused (EACCES); run_job raises
+    StoreUnwritable (what the command turns into its line, as above) instead of recording a
+    failure, and nothing is left."""
+    from tscl.dsl import Document, expand
+    from tscl.fault_injection import watch_changes
+    from tscl.runner import run_job
+
+    (job,) = expand(Document.parse(ONE_JOB), "tiny")
+    monkeypatch.setenv(FAULT_VARIABLE, "at=change n=1 errno=13")
+    try:
+        with pytest.raises(StoreUnwritable, match=r"\[Errno 13\] Permission denied") as caught:
+            run_job(job.spec, tmp_path / "r")
+    finally:
+        monkeypatch.delenv(FAULT_VARIABLE)
+        watch_changes(tmp_path, "")  # this process's hook off again
+    assert caught.value.path == str(tmp_path / "r" / "jobs" / job.job_id)
+    assert not (tmp_path / "r").exists() or leftovers(tmp_path / "r") == []
 
 
 def test_a_folder_that_refuses_the_probe_is_reported_before_any_worker_starts(

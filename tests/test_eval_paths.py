@@ -30,6 +30,10 @@ pytestmark = pytest.mark.xdist_group("eval_paths")  # one pool and one reference
 # corridor), under a policy decisive enough that some reach their goal, one on its last step.
 TASKS = ("Empty-5x5", "DoorKey-5x5", "MultiRoom-N2-S4", "KeyCorridor-S3R1")
 EPISODES = 4
+# The CNN's episodes per task: half the MLP's, since its forward pass is most of the slow part's
+# time here (12 combinations of 15-25 s each with 4); 2 per task still end at 6 different
+# times without a limit and 3 with it, and reach the goal (the test below checks it)
+CNN_EPISODES = 2
 LIMIT = 60  # an episode limit under most tasks' own: it truncates some episodes, not all
 NETWORKS = ("mlp", "cnn")
 
@@ -40,6 +44,10 @@ def decisive_model(suite, network: str):
     with torch.no_grad():
         model.policy_head.weight.mul_(3)
     return model
+
+
+def episodes(network: str) -> int:
+    return CNN_EPISODES if network == "cnn" else EPISODES
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +64,7 @@ class References(dict):
         network, limit = key
         suite = get_suite("minigrid", "minigrid", episode_limit=limit)
         model = decisive_model(suite, network)
-        plan = episode_plan(suite, TASKS, EPISODES, seed=2)
+        plan = episode_plan(suite, TASKS, episodes(network), seed=2)
         self[key] = (
             model,
             [replay_alone(model, suite, e.task, e.level_seed, e.action_seed) for e in plan],
@@ -103,7 +111,7 @@ def test_every_path_gives_the_reference_returns(
 ):
     model, expected = reference[network, limit]
     suite = get_suite("minigrid", backend, episode_limit=limit)
-    plan = episode_plan(suite, TASKS, EPISODES, seed=2)
+    plan = episode_plan(suite, TASKS, episodes(network), seed=2)
     if processes == 1:
         returns = episode_returns(model, suite, plan, batch_cap=batch_cap)
     else:

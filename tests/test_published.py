@@ -65,7 +65,7 @@ def test_the_readme_counts_the_published_jobs_it_ships():
 
 def test_the_published_stores_stay_small():
     size = sum(f.stat().st_size for f in PUBLISHED.rglob("*") if f.is_file())
-    assert size < 20e6  # rows only, under the published-results issue's 20 MB (decimal)
+    assert size < 50e6  # rows only, under the third published-results issue's 50 MB (decimal)
 
 
 def test_the_queue_on_a_fresh_machine_skips_the_published_jobs(tmp_path):
@@ -437,12 +437,13 @@ def test_what_stays_unexplained_is_said_from_the_totals_not_written_in():
 
 def test_the_pages_brief_says_what_its_sections_show():
     """The brief at the top is built apart from the sections it sums up: its curricula totals
-    are the best-results table's, its separated zoo pairs the zoo's verdict sentence's."""
+    are the best-results table's (each column one run's, so no "±"), its separated zoo pairs
+    the zoo's verdict sentence's."""
     page = (ROOT / "docs" / "results.md").read_text()
     brief = page.split("## In brief", 1)[1].split("\n## ", 1)[0]
     total_row = next(line for line in page.splitlines() if line.startswith("| Total mean return"))
     table = dict(zip(("Uniform", "LP", "Thompson", "Window", "CMDP"),
-                     re.findall(r"\| \**(\d\.\d\d) ±", total_row), strict=True))  # fmt: skip
+                     re.findall(r"\| \**(\d\.\d\d)\** \(", total_row), strict=True))  # fmt: skip
     here = re.search(r"here (.*?); in the thesis", brief).group(1)
     assert dict(re.findall(r"(\w+) (\d\.\d\d)", here)) == table
     shown = re.search(r"What these seeds can show: .*?separates the two teachers \((.*?)\);", page)

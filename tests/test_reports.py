@@ -613,3 +613,81 @@ def test_no_table_column_has_a_comma_in_its_name():
 
     named = [(t.name, c) for t in TABLES.values() for c, _ in t.columns if "," in c]
     assert not named
+
+
+def _configured_return(job, task_index: int) -> float:
+    """SYNTHETIC returns where the transfer method matters: Thompson with reward transfer has
+    seed 1 best on task 0 alone (0.5) but seed 2 best in total (0.3 on tasks 0-2: 0.9); with
+    policy transfer 0.2 on task 3 only; uniform and the rest return nothing."""
+    s = job.spec
+    if s.teacher != "thompson":
+        return 0.0
+    if s.transfer == "reward":
+        return {1: 0.5 if task_index == 0 else 0.0, 2: 0.3 if task_index < 3 else 0.0}.get(
+            s.seed, 0.0
+        )
+    return 0.2 if s.transfer == "policy" and task_index == 3 else 0.0
+
+
+def test_best_results_take_each_teachers_best_configuration_and_its_best_run(tmp_path):
+    jobs = expand(Document.parse(GRID), "syn")
+    left_out = next(
+        j for j in jobs if (j.spec.teacher, j.spec.transfer, j.spec.seed) == ("lp", "both", 3)
+    )
+    for job in jobs:
+        if job is not left_out:
+            write_job(tmp_path, job, value=_configured_return)
+    result = build_table(TABLES["gridworld-best"], jobs, tmp_path, "syn")
+    thompson = result.choices[("", "Thompson")]
+    assert (thompson.label, thompson.total, thompson.provisional) == (
+        "Reward",
+        pytest.approx(0.9),
+        False,
+    )
+    cells = {row: result.cell("", row, "Thompson") for row in ("total", "solved", *TASKS)}
+    # the run of seed 2, not each task's best seed: task 0 reads 0.3, not seed 1's 0.5
+    assert cells[TASKS[0]].aggregate.value == pytest.approx(0.3)
+    assert {c.run for c in cells.values()} == {thompson.run}
+    assert sum(cells[t].aggregate.value for t in TASKS) == pytest.approx(
+        cells["total"].aggregate.value
+    )
+    assert cells["solved"].aggregate.value == pytest.approx(3 / 18)
+    assert cell_text(cells[TASKS[0]], "max") == "0.30"  # one run's value: no "± 0.00"
+    # all-zero columns tie: the configuration declared first (policy), the lower seed
+    uniform = result.choices[("", "Uniform")]
+    assert uniform.label == "Policy" and result.cell("", "total", "Uniform").seeds == (1,)
+    # LP's both-transfer seed 3 is not done: its choice may change, and the summary names it
+    assert result.choices[("", "LP")].missing == (left_out.job_id,)
+    assert left_out.job_id in result.missing_jobs()
+    note = markdown(result).split("\n\n")[-2]  # above the line on % solved
+    assert "Thompson: reward transfer, seed 2" in note and "provisional: 1 runs" in note
+    # the maximum per task over seeds, policy transfer, stays available under its own name
+    per_task = build_table(TABLES["gridworld-best-per-task"], jobs, tmp_path, "syn")
+    assert per_task.cell("", TASKS[3], "Thompson").aggregate.value == pytest.approx(0.2)
+    assert per_task.cell("", TASKS[0], "Thompson").aggregate.value == 0.0
+    # a statistic over seeds is over the chosen configuration's seeds
+    mean = build_table(TABLES["gridworld-best"], jobs, tmp_path, "syn", "mean")
+    assert mean.cell("", "total", "Thompson").aggregate.value == pytest.approx((0.5 + 0.9) / 3)
+
+
+def test_the_thesis_cells_from_another_run_are_found_in_its_transcribed_tables():
+    """tab:gridworldBestResults's CMDP total (4.44) is the PTR run's of
+    tab:gridworldTransferMethod, but its Empty-16x16 (0.82), DoorKey-16x16 (0.17) and
+    MultiRoom-N2-S4 (0.15) are the EMA run's; its Thompson column is the reward transfer run."""
+    from tscl.reports.thesis import best_results_sources
+
+    sources = best_results_sources()
+    assert sources["Thompson"].configuration == "Reward" and not sources["Thompson"].other_runs
+    assert sources["LP"].configuration == "Policy" and not sources["LP"].other_runs  # 0.93/0.92
+    cmdp = sources["CMDP"]
+    assert cmdp.configuration == "Policy, PTR"
+    for task in ("Empty-16x16", "DoorKey-16x16", "MultiRoom-N2-S4"):
+        assert cmdp.other_runs[task] == "Policy, EMA"
+    assert "KeyCorridor-S3R3" not in cmdp.other_runs  # 0.0 in both
+
+
+def test_the_comparison_marks_a_thesis_cell_of_another_run(store):
+    root, jobs, _ = store
+    text = markdown(build_table(TABLES["gridworld-best"], jobs, root, "syn"), compare=True)
+    assert "thesis 0.82†" in text and "thesis 0.93," in text  # CMDP Empty-16x16, Empty-5x5
+    assert "† The thesis's number is another run's" in text

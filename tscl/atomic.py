@@ -61,7 +61,8 @@ def atomic_write_table(
     files a quarter larger (the published store's Parquet: 17.2 MB against 13.9 MB). zstd's
     default level and per-column statistics (which let DuckDB skip files a filter rules out)
     suit a running store; scripts/maintenance/publish_rows.py writes its small, read-only store
-    at level 19 without statistics (12.5 MB). The rows are the same either way.
+    at level 19 without statistics (its size: docs/results.md). The rows are the same either
+    way.
     """
     repeating = [field.name for field in table.schema if not _is_float_column(field)]
     sink = pa.BufferOutputStream()

@@ -9,7 +9,7 @@ results/published/previous after a change of the writer).
 Only jobs whose status is "done" are copied (a job's compacted tables and its spec.json), each
 table rewritten in today's schema (tscl/rows.py; columns renamed or added since are
 migrated) at zstd level 19 and without column statistics: the same rows in fewer bytes (the
-repository's store must stay under 20 MB). Copying again replaces them. The target is a store
+repository's store must stay under 50 MB). Copying again replaces them. The target is a store
 like any other: `tscl report`, `tscl query` and `tscl plan --results TARGET` read it.
 """
 

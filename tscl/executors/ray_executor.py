@@ -106,6 +106,7 @@ def run_ray(
     outcomes: dict[str, str] = {}
     todo = list(jobs)
     pending: list = []
+    unwritable: StoreUnwritable | None = None
     try:
         while todo:
             references = {
@@ -126,7 +127,11 @@ def run_ray(
                     try:
                         status = ray.get(reference)
                     except StoreUnwritable as error:  # Ray's error is also an instance of it
-                        raise StoreUnwritable(error.path, error.reason) from None
+                        # the tasks still running end by themselves (done, or at this same
+                        # fault) instead of being killed mid-write; the run ends after them
+                        unwritable = unwritable or StoreUnwritable(error.path, error.reason)
+                        outcomes[job.job_id] = FAILED
+                        continue
                     except Exception as error:  # retries exhausted, or the task could not run
                         status = FAILED
                         message = f"Ray task failed: {type(error).__name__}: {error}"
@@ -137,8 +142,10 @@ def run_ray(
                     outcomes[job.job_id] = status
                     reporter.finished(job.job_id, status)
                 poller.poll({references[r].job_id for r in pending})
-            todo = busy
+            todo = [] if unwritable else busy
             wait_until_one_is_free(results, [j.job_id for j in todo], poll)
+        if unwritable is not None:
+            raise unwritable
     except BaseException:
         # interrupted (tscl/interrupt.py) or failed: end this run's tasks on a cluster that
         # outlives the driver; they resume from their checkpoints next time

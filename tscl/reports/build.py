@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +29,7 @@ class Cell:
     store_rows: int
     applicable: bool = True  # False: the thesis leaves this cell empty ("-")
     counted: str = "seeds"  # what `needed` counts: one job per seed, or per (task, seed) for None
+    run: str | None = None  # a best-run column's cell: the one job whose value it is
 
     @property
     def status(self) -> str:
@@ -42,21 +43,44 @@ class Cell:
 
 
 @dataclass(frozen=True)
+class Choice:
+    """The configuration a best-configuration column took (TableSpec.configurations): its
+    label, the run with the highest total among every configuration's done runs (None before
+    any has a total), that total, and the configurations' jobs not yet done."""
+
+    label: str
+    run: str | None
+    total: float | None
+    declared: int  # the jobs of all of the column's configurations
+    missing: tuple[str, ...]  # of those, the ones not done
+
+    @property
+    def provisional(self) -> bool:
+        """Another configuration's jobs are not all done: the choice may still change."""
+        return bool(self.missing)
+
+
+@dataclass(frozen=True)
 class TableResult:
-    spec: TableSpec
+    spec: TableSpec  # with each best-configuration column's choice in its filters
     scale: str
     stat: str
     cells: tuple[Cell, ...]
+    choices: dict[tuple[str, str], Choice] = field(default_factory=dict)  # (block, column)
 
     def cell(self, block: str, row: str, column: str) -> Cell:
         return next(c for c in self.cells if (c.block, c.row, c.column) == (block, row, column))
 
     def missing_jobs(self) -> list[str]:
+        """The jobs a cell needs that are not done, and those of the configurations a
+        best-configuration column has yet to compare."""
         seen: dict[str, None] = {}
         for cell in self.cells:
             for job_id in cell.needed:
                 if job_id not in cell.used:
                     seen[job_id] = None
+        for choice in self.choices.values():
+            seen.update(dict.fromkeys(choice.missing))
         return list(seen)
 
 
@@ -86,6 +110,54 @@ def row_value(row: str, returns: dict[str, float], tasks: Sequence[str]) -> floa
     return returns.get(row)
 
 
+def _total(returns: dict[str, float], tasks: Sequence[str]) -> float | None:
+    return row_value("total", returns, tasks)
+
+
+def resolve_configurations(
+    spec: TableSpec, jobs: Sequence[PlannedJob], data: dict
+) -> tuple[TableSpec, dict[tuple[str, str], Choice]]:
+    """`spec` with each best-configuration column (TableSpec.configurations) narrowed to the
+    configuration of its best run: the done run with the highest total over all of the column's
+    configurations (ties: the configuration declared first, then the lower seed). Before any
+    run has a total, the first configuration (the thesis's default, policy transfer)."""
+    if not spec.configurations:
+        return spec, {}
+    if len(spec.blocks) != 1:
+        raise ValueError(f"{spec.name}: best-configuration columns need a table of one block")
+    ((block, block_filters),) = spec.blocks
+    choices: dict[tuple[str, str], Choice] = {}
+    columns = []
+    for column, column_filters in spec.columns:
+        options = spec.configurations.get(column)
+        if not options:
+            columns.append((column, column_filters))
+            continue
+        shared = {**spec.base, **block_filters, **column_filters}
+        runs = [
+            (index, job)
+            for index, (_, option_filters) in enumerate(options)
+            for job in jobs
+            if matches(job, {**shared, **option_filters})
+        ]
+        totals = [
+            (-total, index, job.spec.seed, job.job_id)
+            for index, job in runs
+            if (total := _total(data.get(job.job_id, {}), spec.tasks)) is not None
+        ]
+        best = min(totals) if totals else None
+        label, chosen = options[best[1] if best else 0]
+        choices[(block, column)] = Choice(
+            label,
+            best[3] if best else None,
+            -best[0] if best else None,
+            len(runs),
+            tuple(job.job_id for _, job in runs if job.job_id not in data),
+        )
+        columns.append((column, {**column_filters, **chosen}))
+    return replace(spec, columns=tuple(columns), configurations={}), choices
+
+
 def column_run_scores(
     spec: TableSpec, jobs: Sequence[PlannedJob], results: Path | str, scale: str
 ) -> dict[tuple[str, str], dict[str, list[float]]]:
@@ -94,6 +166,7 @@ def column_run_scores(
     if spec.source == "final":
         raise UsageError(f"{spec.name}'s cells are medians over evaluation seeds, not runs x tasks")
     data, _ = per_job_returns(Path(results), scale, spec.source)
+    spec, _ = resolve_configurations(spec, jobs, data)
     found = {}
     for block, block_filters in spec.blocks:
         for column, column_filters in spec.columns:
@@ -189,6 +262,8 @@ def build_table(
         )
     aggregate = STATISTICS.get(stat)
     data, counts = per_job_returns(Path(results), scale, spec.source)
+    spec, choices = resolve_configurations(spec, jobs, data)
+    best_run = spec.best_run and stat == "max"
     cells = []
     for block, block_filters in spec.blocks:
         for row in spec.rows:
@@ -224,6 +299,11 @@ def build_table(
                         )
                         if value is not None:
                             values[j.spec.seed] = value
+                run = None
+                if best_run and not per_task:  # the best run's own value, not a max per cell
+                    run = _best_run(used, data, spec.tasks)
+                    seed = next((j.spec.seed for j in used if j.job_id == run), None)
+                    values = {seed: values[seed]} if seed in values else {}
                 if by_runs:
                     result = _by_runs(row, stat, _run_scores(used, data, spec.tasks, per_task))
                 elif seeds is None and values:
@@ -236,6 +316,15 @@ def build_table(
                         tuple(sorted(values if seeds is None else seeds)),
                         sum(counts[j.job_id] for j in used),
                         counted="jobs" if per_task and row in ("solved", "total") else "seeds",
+                        run=run,
                     )
                 )  # fmt: skip
-    return TableResult(spec, scale, stat, tuple(cells))
+    return TableResult(spec, scale, stat, tuple(cells), choices)
+
+
+def _best_run(used: Sequence[PlannedJob], data: dict, tasks: Sequence[str]) -> str | None:
+    """The job of `used` with the highest total (ties: the lower seed); None before any of them
+    has one (a total needs every task)."""
+    totals = [(-t, j.spec.seed, j.job_id) for j in used
+              if (t := _total(data[j.job_id], tasks)) is not None]  # fmt: skip
+    return min(totals)[2] if totals else None

@@ -11,7 +11,7 @@ from tscl import ALGORITHM_VERSION
 from tscl.plan import shortest_selection
 from tscl.reports.build import Cell, TableResult
 from tscl.reports.statistics import LOWER_IS_BETTER, RUN_LABELS
-from tscl.reports.thesis import thesis_cells
+from tscl.reports.thesis import best_results_sources, thesis_cells
 from tscl.spec import NO_SCALE_LABEL, PlannedJob
 
 ROW_LABELS = {"total": "Total mean return", "solved": "% environments solved"}
@@ -37,14 +37,29 @@ def _format(cell: Cell) -> tuple[int, str, int]:
     return (100, "%", 0) if _is_percent(cell) else (1, "", 2)
 
 
-def _with_thesis(text: str, cell: Cell, thesis: tuple[float | None, float | None]) -> str:
-    """`text (thesis 4.44 ± 0.33, Δ -0.12)`: the published number beside ours."""
+# Under every table with a "% solved" row: what it counts, which a reader would not guess.
+SOLVED_NOTE = (
+    "% environments solved: the share of the tasks whose mean return is above 0 (the thesis's "
+    "definition, its section 4.2.2), so a task at 0.01 counts as solved, and a task set whose "
+    "every return is positive (CartPole) reads 100%."
+)
+# Marks a thesis number that is not the run of its column's total (`notes` says so below).
+OTHER_RUN = "†"
+
+
+def _with_thesis(
+    text: str, cell: Cell, thesis: tuple[float | None, float | None], other_run: bool = False
+) -> str:
+    """`text (thesis 4.44 ± 0.33, Δ -0.12)`: the published number beside ours; `other_run`
+    marks a thesis cell taken from another run than its column's total (OTHER_RUN)."""
     value, spread = thesis
     if value is None:
         return f"{text} (thesis –)"
     scale, unit, digits = _format(cell)
-    shown = f"{value * scale:.{digits}f}{unit}" + (
-        "" if spread is None else f" ± {spread * scale:.{digits}f}"
+    shown = (
+        f"{value * scale:.{digits}f}{unit}"
+        + ("" if spread is None else f" ± {spread * scale:.{digits}f}")
+        + (OTHER_RUN if other_run else "")
     )
     if cell.aggregate is None:
         return f"{text} (thesis {shown})"
@@ -71,7 +86,7 @@ def cell_text(cell: Cell, stat: str) -> str:
     if stat == "max":
         text = (
             number(a.value)
-            if _is_percent(cell)
+            if _is_percent(cell) or cell.run is not None  # one run's value has no spread
             else f"{number(a.value)} ± {number(a.spread or 0.0)}"
         )
     else:
@@ -133,14 +148,77 @@ def _table(
             row not in ROW_LABELS and result.stat not in LOWER_IS_BETTER
         )
         if compare and comparable:
+            others = _other_runs(result)
             texts = [
-                escape(_with_thesis(t, c, thesis.get((c.block, c.row, c.column), (None, None))))
+                escape(_with_thesis(t, c, thesis.get((c.block, c.row, c.column), (None, None)),
+                                    (c.column, c.row) in others))
                 for t, c in zip(texts, cells, strict=True)
-            ]
+            ]  # fmt: skip
         lines.append(
             ([block] if result.spec.blocks[0][0] else []) + [row_label(row, result.stat), *texts]
         )
     return header, lines
+
+
+def _other_runs(result: TableResult) -> dict[tuple[str, str], str]:
+    """{(column, row): the configuration whose run it is} for the thesis's cells that are not
+    the run of their column's total (tab:gridworldBestResults only)."""
+    if result.spec.name != "gridworld-best":
+        return {}
+    return {(column, row): other for column, source in best_results_sources().items()
+            for row, other in source.other_runs.items()}  # fmt: skip
+
+
+def notes(result: TableResult, compare: bool = False) -> list[str]:
+    """The lines under a table that say how it was built: a best-configuration table's choice
+    per column and the run its cells are (TableSpec.best_run), and, beside the thesis, which
+    thesis numbers come from another run than their column's total."""
+    lines = []
+    if result.choices:
+        chosen, waiting = [], set()
+        for column, _ in result.spec.columns:
+            choice = result.choices.get((result.spec.blocks[0][0], column))
+            run = next((c for c in result.cells if c.column == column and c.run), None)
+            seed = f"seed {run.seeds[0]}" if run and run.seeds else ""
+            if choice:
+                chosen.append(
+                    f"{column}: {choice.label.lower()} transfer" + (f", {seed}" if seed else "")
+                )
+                waiting.update(choice.missing)
+            elif seed:
+                chosen.append(f"{column}: {seed}")
+        best = result.spec.best_run and result.stat == "max"
+        lines.append(
+            "Each column is its teacher's best configuration, the one with the run of the "
+            "highest total (" + "; ".join(chosen) + "); "
+            + ("its cells are that run's, so that they add up to its total and its % solved is "
+               "that run's. " if best else "its cells are the statistic over that "
+               "configuration's seeds. ")
+            + "CMDP is the configuration of the thesis's column (PTR, policy transfer); None "
+            "is each task's own best seed (its single-task runs). "
+            + (f"The choice is provisional: {len(waiting)} runs of the other configurations "
+               "are not done. " if waiting else "")
+            + "The maximum per task over seeds, policy transfer only: "
+            "`--table gridworld-best-per-task`."
+        )  # fmt: skip
+    if "solved" in result.spec.rows:
+        lines.append(SOLVED_NOTE)
+    others = _other_runs(result)
+    if compare and others:
+        sources = best_results_sources()
+        by_column: dict[str, list[str]] = {}
+        for (column, row), other in others.items():
+            by_column.setdefault(column, []).append(
+                f"{row} ({other or 'none of its configurations'})"
+            )
+        lines.append(
+            f"{OTHER_RUN} The thesis's number is another run's than its column's total (found by "
+            "comparing its best-results cells with its transfer tables, within 0.015): "
+            + "; ".join(f"{column}, whose total is its {sources[column].configuration} run: "
+                        + ", ".join(rows) for column, rows in by_column.items())
+            + "."
+        )  # fmt: skip
+    return lines
 
 
 def markdown(result: TableResult, compare: bool = False) -> str:
@@ -150,6 +228,7 @@ def markdown(result: TableResult, compare: bool = False) -> str:
         "| " + " | ".join(header) + " |", "|" + "|".join(["---"] * len(header)) + "|",
     ]  # fmt: skip
     out += ["| " + " | ".join(line) + " |" for line in lines]
+    out += [line for note in notes(result, compare) for line in ("", note)]
     return "\n".join(out) + "\n"
 
 
@@ -164,6 +243,7 @@ def latex(result: TableResult, compare: bool = False) -> str:
     ]  # fmt: skip
     out += [" & ".join(line) + r" \\" for line in lines]
     out += [r"\end{tabular}", f"% {result.spec.label}: scale {result.scale}, stat {result.stat}"]
+    out += [f"% {note}" for note in notes(result, compare)]
     return "\n".join(out) + "\n"
 
 

@@ -70,6 +70,17 @@ class TableSpec:
         "last"  # "last": evaluation after the last CMDP step; "final": median over final eval seeds
     )
     tasks: tuple[str, ...] = TASKS  # the suite's tasks: "total" needs all of them
+    # Columns that stand for a teacher's best configuration (the thesis's best-results table):
+    # {column: the configurations it chooses among, (label, filters) each}. The column takes
+    # the configuration of its best run, the run with the highest total (tscl/reports/build.py,
+    # `resolve_configurations`); its own filters say what every configuration shares.
+    configurations: Mapping[str, tuple[tuple[str, Mapping[str, Any]], ...]] = field(
+        default_factory=dict
+    )
+    # Under the default statistic ("max"), each column's cells are one run's, the run with the
+    # highest total, so that they add up to its total and its % solved is that run's (the
+    # thesis's tab:gridworldBestResults); elsewhere "max" is each cell's maximum over seeds.
+    best_run: bool = False
 
 
 def ppo_filters(observation: str, **more: Any) -> dict[str, Any]:
@@ -81,7 +92,22 @@ TABLES: dict[str, TableSpec] = {
     table.name: table
     for table in (
         TableSpec(
-            "gridworld-best", "tab:gridworldBestResults", "Best results per teacher (policy transfer)",
+            "gridworld-best", "tab:gridworldBestResults", "Best results per teacher (each teacher's best configuration, its best run)",
+            columns=(
+                ("None", {"teacher": "none", "student.network": "mlp"}),
+                *((header, {**HEURISTIC, "teacher": name}) for header, name in BASELINES),
+                ("CMDP", ppo_filters("ptr", transfer="policy")),
+            ),
+            rows=("total", "solved", *TASKS),
+            per_task_columns=frozenset({"None"}),
+            # the baselines' best transfer method (the thesis's Thompson column is its reward
+            # transfer run); the CMDP column is the configuration the thesis's column is
+            # (PTR, policy transfer: its total 4.44 is that run's, tab:gridworldTransferMethod)
+            configurations={header: TRANSFERS for header, _ in BASELINES},
+            best_run=True,
+        ),
+        TableSpec(
+            "gridworld-best-per-task", "tab:gridworldBestResults, per task", "Best per task over seeds (policy transfer; not the thesis's construction)",
             columns=(
                 ("None", {"teacher": "none", "student.network": "mlp"}),
                 *((header, {**HEURISTIC, "teacher": name, "transfer": "policy"}) for header, name in BASELINES),
