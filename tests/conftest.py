@@ -68,11 +68,17 @@ def pytest_runtest_makereport(item, call):
         QUICK_LIMIT_S > 0
         and report.when == "call"
         and report.passed
-        and report.duration > QUICK_LIMIT_S
         and item.get_closest_marker("slow") is None
+        and report.duration > QUICK_LIMIT_S
     ):
-        report.outcome = "failed"
-        report.longrepr = (
-            f"{item.nodeid} took {report.duration:.1f} s, over the quick part's "
-            f"{QUICK_LIMIT_S:g} s: mark it @pytest.mark.slow or make it faster"
-        )
+        from helpers import patience
+
+        # the limit is the suite's shape on an idle machine: a CI machine that other work
+        # slows (the load per CPU above 1) gives each test that much more
+        limit = QUICK_LIMIT_S * patience()
+        if report.duration > limit:
+            report.outcome = "failed"
+            report.longrepr = (
+                f"{item.nodeid} took {report.duration:.1f} s, over the quick part's "
+                f"{limit:.1f} s: mark it @pytest.mark.slow or make it faster"
+            )

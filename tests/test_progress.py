@@ -112,3 +112,17 @@ def test_the_live_display_shows_every_number_whole_at_80_columns_and_up(width):
     assert "…" not in line and len(line) <= width
     assert line.startswith(summary) and "6200/13800" in line and "0:00:0" in line
     assert ("━" in line) == (width >= progress.WIDE_TERMINAL)
+
+
+def test_jobs_whose_labels_read_the_same_are_told_apart_by_their_experiment():
+    """Two experiments' uniform jobs that differ in a key the labels leave out (eval_every):
+    their done lines once both read "teacher=uniform"; a job with a label of its own keeps it."""
+    text = ('[experiment.often]\nteacher = "uniform"\neval_every = 1\n'
+            '[experiment.rarely]\nteacher = "uniform"\neval_every = 10\n'
+            '[experiment.other]\nteacher = "lp"\n')  # fmt: skip
+    jobs = expand(Document.parse(text), None)
+    counts = progress._Counts(jobs, {})
+    named = {job.experiments[0]: counts.describe(job.job_id) for job in jobs}
+    assert named["often"].split()[1:] == ["experiment=often", "teacher=uniform"]
+    assert named["rarely"].split()[1:] == ["experiment=rarely", "teacher=uniform"]
+    assert named["other"].split()[1:] == ["teacher=lp"]

@@ -691,3 +691,19 @@ def test_the_comparison_marks_a_thesis_cell_of_another_run(store):
     text = markdown(build_table(TABLES["gridworld-best"], jobs, root, "syn"), compare=True)
     assert "thesis 0.82†" in text and "thesis 0.93," in text  # CMDP Empty-16x16, Empty-5x5
     assert "† The thesis's number is another run's" in text
+
+
+def test_a_cell_of_one_seed_says_so_instead_of_a_spread_of_zero(store):
+    """`tscl report` of a one-seed grid once read "0.01 ± 0.00": one seed has no spread."""
+    root, jobs, _ = store
+    one = [j for j in jobs if j.spec.seed == 1]
+    result = build_table(TABLES["gridworld-transfer-baselines"], one, root, "syn")
+    cell = result.cell("Policy", "total", "Uniform")
+    assert cell.seeds == (1,) and cell.aggregate.spread is None
+    assert cell_text(cell, "max") == "0.01 (1 seed)"
+    assert "0.01 (1 seed)" in markdown(result) and "± 0.00" not in markdown(result)
+    assert "0.01 (1 seed)" in latex(result) and r"$\pm$ 0.00" not in latex(result)
+    row = next(r for r in csv_text(result).splitlines() if ",Policy,total,Uniform," in r)
+    assert row.split(",")[7] == ""  # std: empty, not 0
+    mean = build_table(TABLES["gridworld-transfer-baselines"], one, root, "syn", "mean")
+    assert cell_text(mean.cell("Policy", "total", "Uniform"), "mean") == "0.01 (1 seed)"

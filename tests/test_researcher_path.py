@@ -156,3 +156,35 @@ def test_an_experiments_column_headers_name_only_what_tells_the_columns_apart():
         "teacher=learnability", "teacher=ppo, observation=lp",
     ]  # fmt: skip
     assert len(set(headers)) == len(headers)
+
+
+def test_a_rerun_filter_that_matches_nothing_names_the_rerun_option(tmp_path):
+    grid = tmp_path / "grid.toml"
+    grid.write_text('[experiment.a]\nteacher = ["uniform", "lp"]\nseed = 1\n')
+    done = run("run", str(grid), "--scale", "smoke", "-r", str(tmp_path / "r"),
+               "--only", "teacher=uniform", "--rerun", "teacher=lp")  # fmt: skip
+    assert done.exit_code == 2
+    assert "no job of those --only selects matches --rerun teacher=lp" in done.output
+
+
+def test_an_address_without_the_ray_executor_is_refused_not_ignored(tmp_path):
+    grid = tmp_path / "grid.toml"
+    grid.write_text('[experiment.a]\nteacher = "uniform"\nseed = 1\n')
+    done = run("run", str(grid), "--scale", "smoke", "-r", str(tmp_path / "r"), "--address", "auto")
+    assert done.exit_code == 2
+    assert "--address auto is for Ray: add --executor ray" in done.output
+    assert not (tmp_path / "r").exists()  # nothing ran
+
+
+def test_the_target_reward_on_a_task_subset_without_a_target_says_how_to_set_one():
+    """The default target (KeyCorridor-S3R3) is not among these tasks: the error is at the key
+    the file wrote (`reward`), and says which target to write."""
+    text = (
+        '[experiment.a]\nteacher = "ppo"\ntasks = ["Empty-5x5", "DoorKey-5x5"]\nreward = "target"\n'
+    )
+    with pytest.raises(DSLError, match=r"experiments.toml:4: experiment.a.reward: .*default target "
+                       r"'KeyCorridor-S3R3' is not among the evaluated tasks.*"
+                       r'set target = "DoorKey-5x5"'):  # fmt: skip
+        expand(Document.parse(text))
+    written = text + 'target = "DoorKey-5x5"\n'
+    assert expand(Document.parse(written))[0].spec.target == "DoorKey-5x5"

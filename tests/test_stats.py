@@ -14,7 +14,7 @@ def test_max_is_the_best_seed_with_the_sample_standard_deviation():
     result = maximum(np.array([0.2, 0.5, 0.8]))
     assert result.value == 0.8
     assert result.spread == pytest.approx(0.3)  # sqrt(((-.3)^2 + 0 + .3^2) / (3 - 1))
-    assert maximum(np.array([0.4])).spread == 0.0
+    assert maximum(np.array([0.4])).spread is None  # one seed has no spread (not 0)
     # two seeds (a partial cell of the thesis's three) already have a spread: |a - b| / sqrt(2)
     assert maximum(np.array([0.2, 0.6])).spread == pytest.approx(0.4 / np.sqrt(2))
 

@@ -306,9 +306,14 @@ def run(
     try:
         _check_results_folder(results)
         selected = _load(file, scale, only)
-        again = select(selected, rerun) if rerun else []
+        again = select(selected, rerun, "--rerun") if rerun else []
         if executor == Executor.ray:
             _require_ray()
+        elif address is not None:
+            raise UsageError(
+                f"--address {address} is for Ray: add --executor ray (the local executor runs "
+                "on this machine and joins no cluster)"
+            )
     except UsageError as error:
         raise _fail(error) from None
     planned = plan_run(selected, results, again)

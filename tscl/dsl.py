@@ -771,6 +771,15 @@ def _build_spec(
             f"every task the teacher can choose must be evaluated (its observations and "
             f"rewards come from the evaluations); not in eval_tasks: {', '.join(missing)}",
         )
+    if spec.reward == "target" and "target" not in values and spec.target not in evaluated:
+        # the default target (the thesis's KeyCorridor-S3R3) outside a task subset: say so at
+        # the key the file wrote, not at the `target` it never wrote
+        raise fail(
+            "reward",
+            f'reward = "target" rewards the teacher for the target task, and the default '
+            f"target {spec.target!r} is not among the evaluated tasks ({', '.join(evaluated)}): "
+            f'set target = "{evaluated[-1]}" (or another of them)',
+        )
     for key, allowed, what, applies in (
         ("task", tasks, "the teacher's tasks", spec.teacher == "none" or not spec.tasks),
         ("target", evaluated, "the evaluated tasks", spec.reward == "target" or not spec.tasks),

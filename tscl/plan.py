@@ -68,7 +68,11 @@ def _matches(key: str, value: set[str], wanted: set[str]) -> bool:
     return False
 
 
-def select(jobs: Sequence[PlannedJob], only: Sequence[str]) -> list[PlannedJob]:
+def select(
+    jobs: Sequence[PlannedJob], only: Sequence[str], option: str = "--only"
+) -> list[PlannedJob]:
+    """The jobs that match every KEY=VALUE of `only` (one key's values: any of them); none
+    matching is a UsageError naming `option`, the command-line option the filters came from."""
     filters = parse_only(only)
     chosen = [j for j in jobs if all(_matches(k, _value(j, k), w) for k, w in filters.items())]
     if filters and not chosen:
@@ -80,8 +84,10 @@ def select(jobs: Sequence[PlannedJob], only: Sequence[str]) -> list[PlannedJob]:
                 close = did_you_mean(next(iter(wanted)), present)
                 shown = ", ".join(present[:20]) + (", ..." if len(present) > 20 else "")
                 hints.append(f"{key}{close}: the jobs have {shown or 'none'}")
+        among = "" if option == "--only" else " of those --only selects"
         raise UsageError(
-            f"no job matches --only {' '.join(only)}" + (f" ({'; '.join(hints)})" if hints else "")
+            f"no job{among} matches {option} {f' {option} '.join(only)}"
+            + (f" ({'; '.join(hints)})" if hints else "")
         )
     return chosen
 

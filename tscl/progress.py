@@ -66,6 +66,7 @@ class _Counts:
         self.outcomes: dict[str, str] = {}
         self.start = time.monotonic()
         self.varying = set(differing_keys([j.spec for j in jobs], LABEL_KEYS))
+        self._label_counts: dict[str, int] | None = None  # how many jobs each label reads for
 
     def remaining_cost(self) -> float:
         """Modelled core-seconds left (jobs of unknown cost count as none)."""
@@ -75,14 +76,27 @@ class _Counts:
             if self.outcomes.get(job_id) not in ("done", "failed")
         )
 
-    def describe(self, job_id: str) -> str:
-        """The job's id and the parameters that tell it apart from the other jobs of this run
-        (not its first experiment's name or default task, which may say nothing about it)."""
+    def _shown_labels(self, job_id: str) -> str:
         values = _labels(self.jobs[job_id])
         shown = [key for key in values if key in self.varying] or [
             key for key in ("teacher", "task", "seed") if key in values
         ]
-        return " ".join([job_id, *(f"{key}={values[key]}" for key in shown)])
+        return " ".join(f"{key}={values[key]}" for key in shown)
+
+    def describe(self, job_id: str) -> str:
+        """The job's id and the parameters that tell it apart from the other jobs of this run
+        (not its first experiment's name or default task, which may say nothing about it); for
+        jobs whose parameters read the same (they differ in a key the labels leave out), their
+        experiment as well."""
+        if self._label_counts is None:
+            self._label_counts = {}
+            for other in self.jobs:
+                shown = self._shown_labels(other)
+                self._label_counts[shown] = self._label_counts.get(shown, 0) + 1
+        shown = self._shown_labels(job_id)
+        if self._label_counts[shown] > 1:
+            shown = f"experiment={self.jobs[job_id].experiments[0]} {shown}"
+        return " ".join(part for part in (job_id, shown) if part)
 
     def collapse_note(self, job_id: str, status: str) -> str:
         """For a done job whose teacher stayed on one task for COLLAPSE_STEPS steps or more,

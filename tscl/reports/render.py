@@ -10,6 +10,7 @@ from collections.abc import Callable, Sequence
 from tscl import ALGORITHM_VERSION
 from tscl.plan import shortest_selection
 from tscl.reports.build import Cell, TableResult
+from tscl.reports.statistic_names import PER_SEED
 from tscl.reports.statistics import LOWER_IS_BETTER, RUN_LABELS
 from tscl.reports.thesis import best_results_sources, thesis_cells
 from tscl.spec import NO_SCALE_LABEL, PlannedJob
@@ -83,7 +84,9 @@ def cell_text(cell: Cell, stat: str) -> str:
     def number(x: float) -> str:
         return f"{x * scale:.{digits}f}{unit}"
 
-    if stat == "max":
+    if cell.run is None and len(cell.seeds) == 1 and stat in PER_SEED:
+        text = f"{number(a.value)} (1 seed)"  # no spread to show: not "± 0.00"
+    elif stat == "max":
         text = (
             number(a.value)
             if _is_percent(cell) or cell.run is not None  # one run's value has no spread

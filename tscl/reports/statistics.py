@@ -232,7 +232,9 @@ def _over_seeds(values: np.ndarray, statistic: Statistic) -> Aggregate:
 
 
 def maximum(values: np.ndarray) -> Aggregate:
-    spread = float(np.std(values, ddof=1)) if len(values) > 1 else 0.0
+    """The best seed, with the seeds' sample standard deviation (None for one seed: it has no
+    spread, which "± 0.00" would misstate)."""
+    spread = float(np.std(values, ddof=1)) if len(values) > 1 else None
     return Aggregate(float(np.max(values)), spread=spread)
 
 
