@@ -149,10 +149,12 @@ def test_a_damaged_done_job_is_named_and_the_printed_rerun_repairs_it(tmp_path):
     assert "marked done but their rows are missing" in report.stderr, report.stderr
     [command] = [line.strip() for line in report.stderr.splitlines() if "--rerun" in line]
     assert command == f"tscl run {experiments} --scale smoke --rerun job={victim.name}"
-    # the other missing jobs (seeds 2 and 3, and the curricula) get the shortest selection
+    # the other missing jobs (seeds 2 and 3, and the curricula: every transfer method of the
+    # baselines, whose best the table takes, and the PPO teacher) get the shortest selection
     [fill] = [line for line in report.stderr.splitlines() if "--only" in line]
     assert sorted(f.strip() for f in fill.split("--only ")[1:]) == [
-        "experiment=gridworld-best",
+        "experiment=first-result",
+        "experiment=gridworld-baselines",
         "experiment=gridworld-none",
     ], fill
     repaired = tscl(*command.split()[1:], *selection, "-r", str(results))

@@ -8,7 +8,7 @@ import errno
 from pathlib import Path
 
 import pytest
-from helpers import FAULT_VARIABLE, all_rows, tscl
+from helpers import FAULT_VARIABLE, tscl
 
 from tscl.atomic import atomic_write_bytes
 from tscl.errors import StoreUnwritable
@@ -44,38 +44,44 @@ def assert_one_line_exit_3(run, reason: str) -> str:
     return line
 
 
-@pytest.fixture(scope="module")
-def straight(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("straight")
-    (folder / "grid.toml").write_text(ONE_JOB)
-    done = tscl("run", str(folder / "grid.toml"), "--scale", "tiny", "-r", str(folder / "r"))
-    assert done.returncode == 0, done.stderr
-    return folder / "grid.toml", all_rows(folder / "r")
-
-
 @pytest.mark.slow
-def test_a_disk_that_fills_up_mid_job_gives_one_line_leaves_nothing_and_the_job_resumes(
-    tmp_path, straight
+def test_a_disk_that_fills_up_mid_job_leaves_nothing_and_the_job_resumes_to_the_straight_rows(
+    tmp_path, monkeypatch
 ):
-    """The disk fills up during step 1: its rows half written, its checkpoint not."""
-    grid, expected = straight
+    """In this process (the command's line for it: the read-only test below, and under Ray in
+    tests/test_ray.py): the disk fills up during step 1, its rows half written, its checkpoint
+    not. run_job raises StoreUnwritable, records nothing, leaves no temporary file and the job
+    row says running; once the disk has room the job resumes to a straight run's rows."""
+    from crash_sweep import outcome, same
+
+    from tscl.dsl import Document, expand
+    from tscl.fault_injection import watch_changes
+    from tscl.runner import run_job
+    from tscl.store import JobStore
+
+    (job,) = expand(Document.parse(ONE_JOB), "tiny")
+    assert run_job(job.spec, tmp_path / "straight") == "done"
     results = tmp_path / "r"
-    full = tscl("run", str(grid), "--scale", "tiny", "-r", str(results),
-                env={FAULT_VARIABLE: "at=change n=40 errno=28"})  # fmt: skip
-    line = assert_one_line_exit_3(full, "[Errno 28] No space left on device")
-    assert str(results / "jobs") in line  # the path it could not write
+    monkeypatch.setenv(FAULT_VARIABLE, "at=change n=40 errno=28")
+    try:
+        with pytest.raises(StoreUnwritable, match=r"\[Errno 28\] No space left on device"):
+            run_job(job.spec, results)
+    finally:
+        monkeypatch.delenv(FAULT_VARIABLE)
+        watch_changes(tmp_path, "")  # this process's hook off again
     assert leftovers(results) == []
-    healed = tscl("run", str(grid), "--scale", "tiny", "-r", str(results))
-    assert healed.returncode == 0 and "1 resumed" in healed.stderr, healed.stderr
-    assert all_rows(results) == expected
+    assert JobStore(results, job.job_id).job_row()["status"] == "running"
+    assert run_job(job.spec, results) == "done"
+    assert same(outcome(results, job.job_id), outcome(tmp_path / "straight", job.job_id))
     assert leftovers(results) == []
 
 
 @pytest.mark.slow
-def test_a_read_only_folder_gives_one_line_and_leaves_nothing(tmp_path, straight):
+def test_a_read_only_folder_gives_one_line_and_leaves_nothing(tmp_path):
     """The job cannot even make its folder. (Running again once the folder takes writes is a
     run from scratch, as the full disk's test shows for a resume.)"""
-    grid, _ = straight
+    grid = tmp_path / "grid.toml"
+    grid.write_text(ONE_JOB)
     results = tmp_path / "r"
     refused = tscl("run", str(grid), "--scale", "tiny", "-r", str(results),
                    env={FAULT_VARIABLE: "at=change n=1 errno=30"})  # fmt: skip

@@ -169,16 +169,19 @@ def test_explain_goes_to_stderr_so_csv_stays_valid():
         ("--table", "gridworld-best", "--compare-columns", "LP,Uniform"),
     ],
 )
-def test_every_report_renders_in_every_format(args):
+def test_every_report_renders_in_every_format(args, monkeypatch):
     """One renderer for every table (tscl.reports.render.plain_table): --format is never
-    ignored, as it was for sample-efficiency, nor refused."""
-    command = [str(Path(sys.executable).parent / "tscl"), "report", *args, *PREVIOUS_ARGS]
+    ignored, as it was for sample-efficiency, nor refused. (In this process: the command line
+    is the same, without three interpreters importing torch.)"""
+    from typer.testing import CliRunner
+
+    from tscl.cli import app
+
+    monkeypatch.chdir(ROOT)  # the experiments file and the store, as from the repository
     shown = {}
     for fmt in ("md", "latex", "csv"):
-        result = subprocess.run(
-            [*command, "--format", fmt], cwd=ROOT, capture_output=True, text=True
-        )
-        assert result.returncode in (0, 1), result.stderr  # 1: a table with missing cells
+        result = CliRunner().invoke(app, ["report", *args, *PREVIOUS_ARGS, "--format", fmt])
+        assert result.exit_code in (0, 1), result.output  # 1: a table with missing cells
         shown[fmt] = result.stdout
     assert shown["md"].startswith("### ") and "|---|" in shown["md"]
     assert r"\begin{tabular}" in shown["latex"] and "|" not in shown["latex"].split("\n")[2]

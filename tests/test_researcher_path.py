@@ -188,3 +188,23 @@ def test_the_target_reward_on_a_task_subset_without_a_target_says_how_to_set_one
         expand(Document.parse(text))
     written = text + 'target = "DoorKey-5x5"\n'
     assert expand(Document.parse(written))[0].spec.target == "DoorKey-5x5"
+
+
+def test_a_budget_that_whole_rollouts_change_is_said_at_its_line_and_in_the_done_line():
+    """student_steps = 4096 trains 10,240 steps per CMDP step with 40 actors x 256: once a
+    silent 2.5x; the thesis's 10,000 (10,240, 2.4% more) is not worth a warning."""
+    from tscl.progress import _Counts
+
+    text = '[experiment.small]\nteacher = "uniform"\nstudent_steps = 4096\nseed = [1, 2]\n'
+    with pytest.warns(DSLWarning) as caught:
+        jobs = expand(Document.parse(text))
+    [warning] = [str(w.message) for w in caught]  # once for the experiment, not per job
+    assert warning.startswith("experiments.toml:3: experiment.small.student_steps: 10,240 ")
+    assert "where 4,096 are written (whole rollouts of 40 actors x 256 steps" in warning
+    note = _Counts(jobs, {}).collapse_note(jobs[0].job_id, "done")
+    assert note == "trained 10,240 student steps per CMDP step (4,096 written)"
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DSLWarning)
+        expand(Document.parse('[experiment.thesis]\nteacher = "uniform"\n'))  # 10,000: quiet

@@ -544,7 +544,6 @@ def _power_warnings(
     """For each thesis table named like a selected experiment (those of `--only experiment=`
     when given): how many of its neighbouring column pairs the declared seeds cannot tell apart
     at the thesis's differences (80% power, tscl/reports/power.py)."""
-    from tscl.dsl import load_jobs
     from tscl.reports import power
     from tscl.reports.tables import TABLES
 
@@ -554,7 +553,7 @@ def _power_warnings(
         return []
     if not power.available():
         return [f"note: the seeds' power check needs scipy: {power.INSTALL_HINT}"]
-    jobs = load_jobs(file, scale)
+    jobs = _quietly_loaded(file, scale)  # its warnings were printed when it was planned
     label = jobs[0].spec.scale if jobs else NO_SCALE_LABEL
     warnings = []
     for name in names:
@@ -931,7 +930,6 @@ def _report_request(
     algorithm_version: int | None = None,
 ) -> tuple[Request, Report | None]:
     """The checked options of `tscl report`: (the request, the catalog's report or None)."""
-    from tscl.dsl import load_jobs
     from tscl.reports.catalog import FIGURE, TABLE, Request, reports_of
 
     tables, figures = reports_of(TABLE), reports_of(FIGURE)
@@ -959,8 +957,22 @@ def _report_request(
             "experiments file that declares them: pass yours with --experiments FILE (the "
             "default is experiments.toml in the current folder)"
         )
-    request = Request(load_jobs(experiments, scale, version), results, scale)
+    request = Request(_quietly_loaded(experiments, scale, version), results, scale)
     return request, chosen
+
+
+def _quietly_loaded(file: Path, scale: str | None, version: int | None = None):
+    """The file's jobs without its DSLWarnings: a report of the file, or a second reading of it
+    within one command, is not the place to repeat what `plan` and `run` say of its budget."""
+    import warnings
+
+    from tscl import ALGORITHM_VERSION
+    from tscl.dsl import load_jobs
+    from tscl.errors import DSLWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DSLWarning)
+        return load_jobs(file, scale, ALGORITHM_VERSION if version is None else version)
 
 
 def _selected(request: Request, only: list[str], figure: str | None) -> Request:

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import functools
 import json
-import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from importlib import resources
@@ -62,8 +61,9 @@ def evaluations(spec: JobSpec) -> int:
 
 
 def _student_steps(spec: JobSpec) -> int:
-    rollout = spec.student.unroll_length * spec.student.number_of_actors
-    return math.ceil(spec.student_steps / rollout) * rollout
+    from tscl.rl.config import trained_steps  # light: no torch
+
+    return trained_steps(spec.student_steps, spec.student)
 
 
 @functools.cache

@@ -40,6 +40,7 @@ from tscl.rl.config import (
     StudentConfig,
     TeacherPPOConfig,
     network_problem,
+    rounding_note,
 )
 from tscl.spec import (
     LIST_PARAMETERS,
@@ -180,6 +181,7 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
         used: set[str] = set()
         given: dict[str, set[str]] = {}  # a teacher-parameter key -> the teachers it met
         teachers: set[str] = set()
+        rounded: dict[str, None] = {}  # budgets that whole rollouts change (once each)
         for combination in _grid(document, name):
             teacher = {**defaults, **combination, **overrides}.get("teacher", JobSpec.teacher)
             teachers.add(teacher)
@@ -205,6 +207,8 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
                 )
             values = {k: v for k, v in values.items() if not k.startswith("resources.")}
             spec = _build_spec(document, ("experiment", name), values, scale, used)
+            if note := rounding_note(spec.student_steps, spec.student):
+                rounded[note] = None
             previous = jobs.get(spec.job_id)
             declared = (previous.experiments if previous else ()) + (name,)
             kept = previous.resources if previous else resources
@@ -220,6 +224,9 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
                 )
             if key not in used:  # a parameter of no teacher here: a typo, or the wrong teacher
                 raise document.error(("experiment", name, *_path(key)), _unused(key, met))
+        for note in rounded:  # the budget that runs is not the one written: say so, once
+            located = document.error(("experiment", name, "student_steps"), note)
+            warnings.warn(str(located), DSLWarning, stacklevel=2)
     return list(jobs.values())
 
 

@@ -102,11 +102,21 @@ class _Counts:
         """For a done job whose teacher stayed on one task for COLLAPSE_STEPS steps or more,
         where and how long, and whether a learned teacher stopped learning (tscl/collapse.py);
         "" otherwise or without a results folder."""
-        if status != "done" or self.results is None:
+        if status != "done":
             return ""
-        from tscl.collapse import teacher_notes
+        from tscl.rl.config import trained_steps
 
-        return "; ".join(teacher_notes(self.results, self.jobs[job_id]))
+        spec = self.jobs[job_id].spec
+        notes = []
+        if (trained := trained_steps(spec.student_steps, spec.student)) != spec.student_steps:
+            notes.append(
+                f"trained {trained:,} student steps per CMDP step ({spec.student_steps:,} written)"
+            )
+        if self.results is not None:
+            from tscl.collapse import teacher_notes
+
+            notes += teacher_notes(self.results, self.jobs[job_id])
+        return "; ".join(notes)
 
     def update(self, job_id: str, done: int) -> None:
         self.running.add(job_id)

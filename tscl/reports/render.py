@@ -85,7 +85,8 @@ def cell_text(cell: Cell, stat: str) -> str:
         return f"{x * scale:.{digits}f}{unit}"
 
     if cell.run is None and len(cell.seeds) == 1 and stat in PER_SEED:
-        text = f"{number(a.value)} (1 seed)"  # no spread to show: not "± 0.00"
+        # no spread to show, not "± 0.00"; a partial cell's "(1/3 seeds)" below says it
+        text = number(a.value) + ("" if cell.status == "partial" else " (1 seed)")
     elif stat == "max":
         text = (
             number(a.value)

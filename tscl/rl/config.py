@@ -8,6 +8,7 @@ tab:teacherPPO. The tables' "Training steps" rows are the job-level budgets `stu
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 # The networks a config may name (built by tscl/rl/networks.py; listed here so that checking an
@@ -108,3 +109,34 @@ class TeacherPPOConfig(PPOConfig):
     # return, which grows with the steps, does not grow the value loss and the shared features.
     shared_torso: bool = True
     value_normalization: bool = False
+
+
+# A budget rounded up to whole rollouts by more than this fraction is worth a warning at plan
+# time (the thesis's 10,000 steps run as 10,240: 2.4%, said nowhere; 4,096 as 10,240: said).
+ROUNDING_WARNING = 0.05
+
+
+def whole_rollouts(steps: int, unroll_length: int, actors: int) -> int:
+    """The PPO updates that train at least `steps` environment steps in whole rollouts of
+    `unroll_length` x `actors` steps (at least one)."""
+    return max(1, math.ceil(steps / (unroll_length * actors)))
+
+
+def trained_steps(steps: int, config: StudentConfig) -> int:
+    """The environment steps a budget of `steps` per CMDP step trains: whole rollouts of
+    unroll_length x number_of_actors (10,240 for the thesis's 10,000)."""
+    rollouts = whole_rollouts(steps, config.unroll_length, config.number_of_actors)
+    return rollouts * config.unroll_length * config.number_of_actors
+
+
+def rounding_note(steps: int, config: StudentConfig) -> str:
+    """'10,240 student steps per CMDP step run where 4,096 are written (whole rollouts of 40
+    actors x 256 steps)' where rounding changes the budget by more than ROUNDING_WARNING; ''."""
+    trained = trained_steps(steps, config)
+    if trained - steps <= ROUNDING_WARNING * steps:
+        return ""
+    return (
+        f"{trained:,} student steps per CMDP step run where {steps:,} are written (whole "
+        f"rollouts of {config.number_of_actors} actors x {config.unroll_length} steps: "
+        f"student.number_of_actors x student.unroll_length)"
+    )

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from tscl.envs.suite import Suite, VecEnv
-from tscl.rl.config import PPOConfig, StudentConfig
+from tscl.rl.config import PPOConfig, StudentConfig, whole_rollouts
 from tscl.rl.networks import ActorCritic, make_network
 from tscl.rl.ppo import explained_variance, make_optimizer, ppo_update
 from tscl.rl.rollout import EpisodeTracker, RewardBonus, collect_rollout
@@ -86,7 +85,7 @@ def train(
     10,000 student steps per CMDP step are one PPO update). Starts from `env.reset()`.
     """
     config = student.config
-    updates = max(1, math.ceil(steps / (config.unroll_length * env.num_envs)))
+    updates = whole_rollouts(steps, config.unroll_length, env.num_envs)
     tracker = EpisodeTracker(env.num_envs)
     obs = env.reset()
     sums: dict[str, float] = {}
