@@ -13,10 +13,6 @@ DEMO_EXTRAS ?=
 # modules a run imports only, instead of 260 MB for every module of every package.
 PIP_FLAGS ?= --no-compile
 
-# The slow part's workers: one more than the 2 cores of this project's machines, since its
-# tests spend much of their time waiting on the processes they start (`tscl run`, Ray, the
-# football engine): measured on a fresh clone, 1161 s with 2 workers.
-SLOW_WORKERS ?= 3
 # The quick part's per-test limit in seconds: CI's check (CI=true), off elsewhere (0).
 QUICK_LIMIT_S ?= $(if $(filter true 1 yes,$(CI)),5,0)
 
@@ -51,7 +47,7 @@ demo:
 # each start compiles torch's modules again (4.4 s against 2.2 s per start, measured).
 test: install
 	env -u PYTHONDONTWRITEBYTECODE TSCL_QUICK_TEST_LIMIT_S=$(QUICK_LIMIT_S) $(BIN)/pytest -m "not slow" -n 2 --dist loadgroup --durations=0 --durations-min=5
-	env -u PYTHONDONTWRITEBYTECODE $(BIN)/pytest -m "slow and not learning" -n $(SLOW_WORKERS) --dist loadgroup --durations=0 --durations-min=5
+	env -u PYTHONDONTWRITEBYTECODE $(BIN)/pytest -m "slow and not learning" -n 2 --dist loadgroup --durations=0 --durations-min=5
 
 # The learning checks of minutes that `make test` leaves out (DoorKey-5x5 to 0.8, about 2 min).
 learning-test: install
