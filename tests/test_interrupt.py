@@ -27,7 +27,9 @@ from helpers import (
 from tscl.store import JobStore, connect, job_dirs
 
 REPO = Path(__file__).resolve().parents[1]
-# The demo's grid: 69 smoke-scale jobs of the repository's own experiments file.
+# The demo's grid at one seed: 23 of its 69 smoke-scale jobs of the repository's own
+# experiments file (the five curricula and the 18 tasks alone), enough for a Ctrl-C among many
+# jobs and a resume that finishes them, at a third of the demo's time.
 DEMO = (
     "--scale",
     "smoke",
@@ -35,6 +37,8 @@ DEMO = (
     "experiment=gridworld-best",
     "--only",
     "experiment=gridworld-none",
+    "--only",
+    "seed=1",
 )
 
 
@@ -83,7 +87,7 @@ def _no_duplicate_rows(results: Path) -> None:
 
 
 @pytest.mark.slow
-def test_ctrl_c_stops_a_69_job_grid_and_the_next_run_finishes_it(tmp_path):
+def test_ctrl_c_stops_a_23_job_grid_and_the_next_run_finishes_it(tmp_path):
     results = tmp_path / "results"
     args = ("run", str(REPO / "experiments.toml"), *DEMO, "-r", str(results), "--jobs", "2")
     run = tscl_background(*args, log=tmp_path / "run.log")
@@ -110,7 +114,7 @@ def test_ctrl_c_stops_a_69_job_grid_and_the_next_run_finishes_it(tmp_path):
     # atexit callbacks: "Exception ignored in atexit callback ... SystemExit: 143")
     assert "Traceback" not in again.stderr and "Exception ignored" not in again.stderr
     done = connect(results).execute("SELECT count(*) FROM jobs WHERE status = 'done'").fetchone()[0]
-    assert done == 69
+    assert done == 23
     _no_duplicate_rows(results)
 
 
