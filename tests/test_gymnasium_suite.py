@@ -177,3 +177,21 @@ def test_tscl_tasks_lists_an_experiments_own_tasks_with_ids_limits_and_spaces(tm
     assert both.returncode == 2 and "give a SUITE or --experiment, not both" in both.stderr
     bare = tscl("tasks", "gymnasium")
     assert bare.returncode == 2 and "tscl tasks --experiment NAME --experiments FILE" in bare.stderr
+
+
+def test_gymnasiums_own_warnings_are_passed_on_once_and_plain():
+    """CartPole-v0's deprecation came in terminal colour codes, once per environment made (a
+    grid makes one per job): once per process now, without the codes, naming the task."""
+    import warnings
+
+    from tscl.envs.gymnasium import suite as module
+    from tscl.envs.gymnasium.suite import GymnasiumSuite
+    from tscl.envs.suite import TaskDefinition
+
+    module._said.clear()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for _ in range(3):
+            GymnasiumSuite([TaskDefinition("CartPole-v0", "CartPole-v0")])
+    said = [str(w.message) for w in caught if "out of date" in str(w.message)]
+    assert len(said) == 1 and said[0].startswith("CartPole-v0: ") and "\x1b[" not in said[0]

@@ -208,3 +208,27 @@ def test_a_budget_that_whole_rollouts_change_is_said_at_its_line_and_in_the_done
     with warnings.catch_warnings():
         warnings.simplefilter("error", DSLWarning)
         expand(Document.parse('[experiment.thesis]\nteacher = "uniform"\n'))  # 10,000: quiet
+
+
+def test_jobs_whose_engine_is_not_installed_are_refused_before_any_runs(tmp_path, monkeypatch):
+    """A `make demo` install has no football engine: the grid's football jobs once failed one
+    by one, each with a traceback in its log, after the others ran. The run is refused at once
+    with the install line and the --only that leaves them out."""
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "envpool" else real(name, *a)
+    )
+    grid = tmp_path / "grid.toml"
+    grid.write_text('[experiment.a]\nteacher = "uniform"\nseed = 1\n'
+                    '[experiment.b]\nsuite = "football"\nteacher = "uniform"\nseed = 1\n')  # fmt: skip
+    done = run("run", str(grid), "--scale", "smoke", "-r", str(tmp_path / "r"))
+    assert done.exit_code == 2
+    assert (
+        "1 of the 2 selected jobs run suite 'football', whose engine is not installed: "
+        in done.output
+    )
+    assert "pip install 'tscl[football]'" in done.output
+    assert "or leave them out: --only suite=minigrid" in done.output
+    assert not (tmp_path / "r").exists()  # nothing ran

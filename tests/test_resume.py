@@ -130,6 +130,17 @@ def test_two_runs_on_one_results_folder_never_run_a_job_twice(tmp_path):
     rows = all_rows(results)
     assert len(rows["steps"]) == 12 and len({(r[0], r[1]) for r in rows["steps"]}) == 12
     assert [r[4] for r in rows["jobs"]] == ["done"] * 4
+    # each run says which jobs it ran and which the other one finished
+    import re
+
+    said = []
+    for i in range(2):
+        log = (tmp_path / f"run{i}.log").read_text()
+        ran, other = re.search(r"^(\d+) done(?:, (\d+) done by another run on .*?)?, 0 failed$",
+                               log, re.MULTILINE).groups()  # fmt: skip
+        said.append((int(ran), int(other or 0)))
+        assert log.count("(another run on this folder finished it)") == int(other or 0), log
+    assert said[0][0] + said[1][0] == 4 and all(ran + other == 4 for ran, other in said), said
 
 
 def test_a_worker_killed_inside_its_compaction_fails_only_its_job_and_the_rerun_resumes_it(

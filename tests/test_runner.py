@@ -11,7 +11,7 @@ from helpers import all_rows, assert_same_state
 from tscl import curriculum
 from tscl.migrations import final_models_of_checkpoint, migrate_checkpoint, migrate_final_models
 from tscl.rl.config import StudentConfig
-from tscl.runner import DONE, FAILED, run_job
+from tscl.runner import DONE, DONE_ELSEWHERE, FAILED, run_job
 from tscl.spec import JobSpec
 from tscl.store import JobStore, connect
 
@@ -64,8 +64,8 @@ def test_a_job_records_every_step_and_the_final_evaluation(tmp_path):
         0
     ]
     assert probabilities[0] == 1.0 and sum(probabilities) == 1.0 and len(probabilities) == 18
-    # Running it again does nothing.
-    assert run_job(spec, tmp_path) == DONE
+    # Running it again does nothing, and says another run finished it.
+    assert run_job(spec, tmp_path) == DONE_ELSEWHERE
     assert db.execute("SELECT count(*) FROM steps").fetchone() == (3,)
 
 
@@ -157,7 +157,7 @@ def test_a_resumed_jobs_row_keeps_its_first_start_and_sums_its_attempts(tmp_path
     assert set(json.loads(row["versions"])) >= {"python", "torch", "numpy", "minigrid"}
 
     # a third run of a done job changes nothing
-    assert run_job(spec, tmp_path) == DONE
+    assert run_job(spec, tmp_path) == DONE_ELSEWHERE
     assert JobStore(tmp_path, spec.job_id).job_row() == row
 
 

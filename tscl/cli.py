@@ -302,6 +302,7 @@ def run(
     """
     from tscl.grid import discard_for_rerun, plan_run, run_planned
     from tscl.plan import select
+    from tscl.progress import make_reporter
 
     try:
         _check_results_folder(results)
@@ -317,6 +318,10 @@ def run(
     except UsageError as error:
         raise _fail(error) from None
     planned = plan_run(selected, results, again)
+    try:
+        _check_installed(planned.todo, len(selected))
+    except UsageError as error:
+        raise _fail(error) from None
     if not planned.todo:
         stderr.print(f"all {len(selected)} selected jobs are done; nothing to run")
         return
@@ -339,22 +344,56 @@ def run(
         f"{planned.already_done} already done) {where}; estimated {planned.cost.describe()}; "
         f"results in {results}/"
     )
+    reporter = make_reporter(
+        planned.todo,
+        {j.job_id: planned.statuses[j.job_id].steps_done for j in planned.todo},
+        workers,
+        results,
+    )
     try:
         with stop_on_signals():
-            outcomes = run_planned(planned, results, jobs, executor.value, address)
+            outcomes = run_planned(planned, results, jobs, executor.value, address, reporter)
     except Interrupted as stop:
         stderr.print(
             _resume_line(stop, list(planned.todo), results), highlight=False, soft_wrap=True
         )
         raise typer.Exit(stop.exit_code) from None
+    finally:
+        reporter.close()
     failed = [job_id for job_id, status in outcomes.items() if status != "done"]
-    stderr.print(f"{len(outcomes) - len(failed)} done, {len(failed)} failed")
+    elsewhere = len(reporter.counts.elsewhere) if hasattr(reporter, "counts") else 0
+    stderr.print(
+        f"{len(outcomes) - len(failed) - elsewhere} done"
+        + (f", {elsewhere} done by another run on {results}/" if elsewhere else "")
+        + f", {len(failed)} failed"
+    )
     if note := _calibration_note(planned.todo, outcomes, results):
         stderr.print(note, highlight=False)
     for job_id in failed:
         stderr.print(f"  failed: {job_id}  (log: {results}/jobs/{job_id}/log.txt)")
     if failed:
         raise typer.Exit(1)
+
+
+def _check_installed(todo, selected: int) -> None:
+    """Refuse (UsageError) a run of which some jobs need an engine that is not installed (the
+    football extra after a `make demo` install), before any of them fails one by one, with the
+    install line and the --only that leaves them out."""
+    from tscl.envs.suite import missing_install
+
+    missing: dict[tuple[str, str], list] = {}
+    for job in todo:
+        if install := missing_install(job.spec.suite, job.spec.backend):
+            missing.setdefault((job.spec.suite, install), []).append(job)
+    if not missing:
+        return
+    others = sorted({j.spec.suite for j in todo} - {suite for suite, _ in missing})
+    keep = " ".join(f"--only suite={suite}" for suite in others)
+    (suite, install), jobs = next(iter(missing.items()))
+    raise UsageError(
+        f"{len(jobs)} of the {selected} selected jobs run suite {suite!r}, whose engine is not "
+        f"installed: {install}" + (f"; or leave them out: {keep}" if keep else "")
+    )
 
 
 def _calibration_note(todo, outcomes: dict[str, str], results: Path) -> str | None:
@@ -536,6 +575,10 @@ def plan(
     chosen = parse_only(only or []).get("experiment")
     for warning in _power_warnings(file, scale, selected, results, chosen):
         stderr.print(warning, highlight=False)
+    try:
+        _check_installed(selected, len(selected))
+    except UsageError as error:  # `tscl run` would refuse these jobs: say so now
+        stderr.print(f"note: {error}", highlight=False)
 
 
 def _power_warnings(

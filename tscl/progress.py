@@ -26,6 +26,7 @@ from rich.progress import (
 )
 
 from tscl.cost import job_core_seconds
+from tscl.runner import DONE_ELSEWHERE
 from tscl.spec import LABEL_KEYS, PlannedJob, differing_keys
 
 # How much modelled work the ETA's pace trusts the cost model for before this run's own pace
@@ -67,6 +68,7 @@ class _Counts:
         self.start = time.monotonic()
         self.varying = set(differing_keys([j.spec for j in jobs], LABEL_KEYS))
         self._label_counts: dict[str, int] | None = None  # how many jobs each label reads for
+        self.elsewhere: set[str] = set()  # done jobs another run finished
 
     def remaining_cost(self) -> float:
         """Modelled core-seconds left (jobs of unknown cost count as none)."""
@@ -98,6 +100,14 @@ class _Counts:
             shown = f"experiment={self.jobs[job_id].experiments[0]} {shown}"
         return " ".join(part for part in (job_id, shown) if part)
 
+    def done_line(self, job_id: str, status: str) -> str:
+        """'done   <id> <labels>[: notes]', or 'done   <id> <labels> (another run on this
+        folder finished it)': what this run did, not only the job's state."""
+        if status == DONE_ELSEWHERE:
+            return f"done   {self.describe(job_id)} (another run on this folder finished it)"
+        note = self.collapse_note(job_id, status)
+        return f"{status:6} {self.describe(job_id)}" + (f": {note}" if note else "")
+
     def collapse_note(self, job_id: str, status: str) -> str:
         """For a done job whose teacher stayed on one task for COLLAPSE_STEPS steps or more,
         where and how long, and whether a learned teacher stopped learning (tscl/collapse.py);
@@ -125,6 +135,9 @@ class _Counts:
 
     def finish(self, job_id: str, status: str) -> None:
         self.running.discard(job_id)
+        if status == DONE_ELSEWHERE:  # done, by another run on the same folder
+            self.elsewhere.add(job_id)
+            status = "done"
         self.outcomes[job_id] = status
         if status == "done":
             self.steps[job_id] = self.jobs[job_id].spec.teacher_steps
@@ -228,9 +241,9 @@ class RichReporter:
             self.display.console.print(
                 f"[red]failed[/red] {self.counts.describe(job_id)}", highlight=False, markup=True
             )
-        elif note := self.counts.collapse_note(job_id, status):
+        elif status == DONE_ELSEWHERE or self.counts.collapse_note(job_id, status):
             self.display.console.print(
-                f"done   {self.counts.describe(job_id)}: {note}", highlight=False, markup=False
+                self.counts.done_line(job_id, status), highlight=False, markup=False
             )
         self._refresh()
 
@@ -270,10 +283,9 @@ class PlainReporter:
             self._line(self._status())
 
     def finished(self, job_id: str, status: str) -> None:
+        line = self.counts.done_line(job_id, status)  # before finish: it reads the status
         self.counts.finish(job_id, status)
-        note = self.counts.collapse_note(job_id, status)
-        described = self.counts.describe(job_id) + (f": {note}" if note else "")
-        self._line(f"{status:6} {described}  [{self._status()}]")
+        self._line(f"{line}  [{self._status()}]")
 
     def close(self) -> None:
         pass

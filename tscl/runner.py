@@ -25,6 +25,9 @@ from tscl.store import JobStore
 ProgressCallback = Callable[[str, int, int], None]
 
 BUSY = "busy"  # another process holds the job (never a status in the store)
+# Done by another run on the same folder (found done once its lock was free): an executor
+# reports it as that, and counts it as done (never a status in the store).
+DONE_ELSEWHERE = "done elsewhere"
 
 
 def record_crash(
@@ -79,8 +82,9 @@ def run_job(
     progress: ProgressCallback | None = None,
     eval_processes: int = 1,
 ) -> str:
-    """Run (or resume) `spec` into the store at `results`. Returns "done", "failed" or "busy"
-    (another process holds the job's lock). A failure is recorded, never raised, except a
+    """Run (or resume) `spec` into the store at `results`. Returns "done", "failed", "busy"
+    (another process holds the job's lock) or "done elsewhere" (it was done when this process
+    took its lock: another run finished it). A failure is recorded, never raised, except a
     results folder that refuses writes (full, read-only, no permission): that raises
     StoreUnwritable, records nothing (it could not) and leaves the job resumable.
     `eval_processes`: cores to spread each evaluation over (the rows do not depend on it)."""
@@ -117,7 +121,7 @@ def _run_locked(
             return BUSY
         previous = store.job_row()
         if previous and previous["status"] == DONE:
-            return DONE
+            return DONE_ELSEWHERE
         store.remove_temporary_files()
         store.write_spec(spec.canonical_json())
         log = _job_logger(store)

@@ -273,6 +273,22 @@ def suite_backends(name: str) -> tuple[str, ...]:
     return _REGISTRY[name][1]
 
 
+def missing_install(name: str, backend: str = "") -> str | None:
+    """How to install what suite `name`'s `backend` ("" = its default) needs, when that is not
+    installed; None when it is, or when the suite declares nothing. A suite declares it as a
+    class attribute `requires = {backend: (module, install line)}` (football's EnvPool and
+    gfootball); the module is looked for, not imported."""
+    import importlib.util
+
+    requires = getattr(suite_class(name), "requires", {})
+    backend = backend or suite_backends(name)[0]
+    if backend in requires:
+        module, install = requires[backend]
+        if importlib.util.find_spec(module) is None:
+            return install
+    return None
+
+
 def suite_names() -> tuple[str, ...]:
     """The built-in suites and the installed plugins' (entry points of group tscl.suites)."""
     return tuple(sorted({*BUILTIN_SUITES, *installed_plugins(ENTRY_POINT_GROUP)}))

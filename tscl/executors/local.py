@@ -32,8 +32,8 @@ from tscl.fault_injection import fault_point
 from tscl.interrupt import exit_on_sigterm, sigint_ignored
 from tscl.lifetime import exit_with_parent
 from tscl.progress import Reporter
-from tscl.rows import FAILED
-from tscl.runner import BUSY, record_crash, run_job
+from tscl.rows import DONE, FAILED
+from tscl.runner import BUSY, DONE_ELSEWHERE, record_crash, run_job
 from tscl.spec import JobSpec, PlannedJob
 from tscl.store import wait_until_one_is_free
 
@@ -162,9 +162,9 @@ def _run_batch(
             reporter.progress(job_id, event[3], event[4])
         elif kind == "end":
             given.pop(worker_id, None)
-            outcomes[job_id] = event[3]
+            outcomes[job_id] = DONE if event[3] == DONE_ELSEWHERE else event[3]
             if event[3] != BUSY:
-                reporter.finished(job_id, event[3])
+                reporter.finished(job_id, event[3])  # "done elsewhere" said as such
             give_next(worker_id)
         elif kind == "unwritable":  # no new job starts; those running end by themselves
             given.pop(worker_id, None)

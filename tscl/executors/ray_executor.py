@@ -21,7 +21,7 @@ from pathlib import Path
 from tscl.errors import StoreUnwritable
 from tscl.progress import Reporter
 from tscl.rows import DONE, FAILED
-from tscl.runner import BUSY, record_crash, run_job
+from tscl.runner import BUSY, DONE_ELSEWHERE, record_crash, run_job
 from tscl.spec import JobSpec, PlannedJob
 from tscl.store import JobStore, wait_until_one_is_free
 
@@ -139,7 +139,7 @@ def run_ray(
                     if status == BUSY:
                         busy.append(job)
                         continue
-                    outcomes[job.job_id] = status
+                    outcomes[job.job_id] = DONE if status == DONE_ELSEWHERE else status
                     reporter.finished(job.job_id, status)
                 poller.poll({references[r].job_id for r in pending})
             todo = [] if unwritable else busy

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from typing import ClassVar
 
 import numpy as np
 
@@ -296,6 +297,10 @@ class FootballSuite(SuiteDefaults):
 
     name = "football"
     backends = BACKENDS
+    # what each backend imports, and how to install it (tscl.envs.suite.missing_install)
+    requires: ClassVar[dict[str, tuple[str, str]]] = {
+        backend: (backend, INSTALL_HINT[backend]) for backend in BACKENDS
+    }
     tasks: tuple[str, ...] = tuple(FOOTBALL_SCENARIOS)
     obs_shape = (OBS_SIZE,)
     frame_shape = FRAME_SHAPE  # the image part of the observation (for the football CNN)

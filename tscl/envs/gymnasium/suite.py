@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import contextlib
 import io
+import re
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -85,10 +87,24 @@ def encoding_of(space: spaces.Space) -> Encoding:
     )
 
 
+# Gymnasium's own warnings (CartPole-v0's deprecation, ...) carry terminal colour codes, and an
+# environment is made for every job of a grid: each is passed on once per process, plain.
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+_said: set[str] = set()
+
+
 def _make(definition: TaskDefinition) -> gymnasium.Env:
     import minigrid  # noqa: F401  (registers MiniGrid's and BabyAI's ids)
 
-    return gymnasium.make(definition.env_id, **definition.kwargs_dict())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        env = gymnasium.make(definition.env_id, **definition.kwargs_dict())
+    for warning in caught:
+        text = _ANSI.sub("", str(warning.message))
+        if text not in _said:
+            _said.add(text)
+            warnings.warn(f"{definition.env_id}: {text}", warning.category, stacklevel=2)
+    return env
 
 
 def _own_limit(env: gymnasium.Env) -> int | None:
