@@ -188,7 +188,10 @@ def test_a_rerun_stopped_at_any_removal_of_its_discard_runs_from_scratch_to_the_
         except _Stopped:
             finished = False
         _stop_at["left"] = None
-        assert run_job(job.spec, results, job.experiments) == "done"
+        status = run_job(job.spec, results, job.experiments)
+        # stopped before the job row went, the folder still holds a finished job: "done
+        # elsewhere" (done before this run looked); after, the job runs again: "done"
+        assert status == ("done elsewhere" if removals < 3 and not finished else "done"), removals
         assert same(outcome(results, job.job_id), reference), f"stopped after {removals}"
         shutil.rmtree(results)
         if finished:
