@@ -538,14 +538,21 @@ def _power_lines(jobs, results: Path) -> list[str]:
     ]
 
 
-def power_plot(results: Path) -> None:
-    """docs/figures/zoo_power.png: power against seeds per column for power_pairs."""
-    from tscl.reports.figures import save
+def power_plot_figure(results: Path):
+    """The figure of docs/figures/zoo_power.png: power against seeds per column for
+    power_pairs."""
     from tscl.reports.power import power_figure
 
     jobs = load_jobs(ROOT / "experiments.toml", "thesis")
-    fig = power_figure([curve for _, _, curve in _power_curves(jobs, results)],
-                       "Teacher zoo at the thesis's budget: power to separate totals")  # fmt: skip
+    return power_figure([curve for _, _, curve in _power_curves(jobs, results)],
+                        "Teacher zoo at the thesis's budget: power to separate totals")  # fmt: skip
+
+
+def power_plot(results: Path) -> None:
+    """docs/figures/zoo_power.png."""
+    from tscl.reports.figures import save
+
+    fig = power_plot_figure(results)
     for path in save(fig, ZOO_POWER):
         if path.suffix == ".pdf":
             path.unlink()  # the page shows the PNG
@@ -853,39 +860,55 @@ def _far_from_thesis(db) -> dict[str, float]:
 
 
 def none_curves(results: Path) -> None:
-    """docs/figures/none_far_from_thesis.png: for each task of `_far_from_thesis`, every
-    seed's learning curve and the thesis's best of 3."""
+    """docs/figures/none_far_from_thesis.png (removed while no task is far from the thesis)."""
+    import matplotlib.pyplot as plt
+
+    fig = none_figure(results)
+    if fig is None:
+        NONE_CURVES.unlink(missing_ok=True)
+        return
+    NONE_CURVES.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(NONE_CURVES, dpi=110)
+    plt.close(fig)
+    print(f"wrote {NONE_CURVES}")
+
+
+def none_figure(results: Path):
+    """For each task of `_far_from_thesis`, every seed's learning curve and the thesis's best
+    of 3 (None: no task is far from it)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from tscl.reports.style import reference_line, series_style, shared_legend
+
     db = connect(results)
     far, thesis = _far_from_thesis(db), _thesis_none()
     if not far:
-        NONE_CURVES.unlink(missing_ok=True)
-        return
-    fig, axes = plt.subplots(1, len(far), figsize=(max(6.5, 4.5 * len(far)), 3.6), squeeze=False)
-    for ax, task in zip(axes[0], far, strict=True):
-        curves: dict[int, list] = {}
+        return None
+    fig, axes = plt.subplots(1, len(far), figsize=(max(6.5, 4.5 * len(far)), 4.0),
+                             squeeze=False, layout="constrained")  # fmt: skip
+    per_task: dict[str, dict[int, list]] = {task: {} for task in far}
+    for task, curves in per_task.items():
         for seed, steps, value in db.execute(_CURVE, [task, task]).fetchall():
             curves.setdefault(seed, []).append((steps, value))
-        for seed, points in curves.items():
-            ax.plot([s / 1e6 for s, _ in points], [v for _, v in points], label=f"seed {seed}")
-        ax.axhline(thesis[task], color="0.3", linestyle="--", label="thesis (best of 3)")
+    seeds = sorted({seed for curves in per_task.values() for seed in curves})
+    for ax, (task, curves) in zip(axes[0], per_task.items(), strict=True):
+        for seed, points in sorted(curves.items()):  # seed n looks alike in every panel
+            ax.plot([s / 1e6 for s, _ in points], [v for _, v in points], label=f"seed {seed}",
+                    **series_style(seeds.index(seed), len(seeds)))  # fmt: skip
+        # under the seeds' curves: a seed on the thesis's value stays in sight
+        reference_line(ax, thesis[task], "thesis (best of 3)")
         ax.set_title(task)
         ax.set_xlabel("student steps (millions)")
         ax.set_ylim(-0.02, 1.0)
     axes[0][0].set_ylabel("mean evaluation return")
-    axes[0][0].legend(fontsize="small")
+    shared_legend(fig, list(axes[0]))
     fig.suptitle(
         f"Single-task students of algorithm version {ALGORITHM_VERSION} far from the thesis"
     )
-    fig.tight_layout()
-    NONE_CURVES.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(NONE_CURVES, dpi=110)
-    plt.close(fig)
-    print(f"wrote {NONE_CURVES}")
+    return fig
 
 
 def _thesis_none() -> dict[str, float]:
@@ -1111,16 +1134,23 @@ V2_NONE_EXPLANATION = [
 ]
 
 
-def profiles(results: Path) -> None:
-    """docs/figures/zoo_profiles.png: the zoo's performance profiles (a placeholder figure
-    that says so while no column has a run on every task)."""
+def profiles_figure(results: Path):
+    """The figure of docs/figures/zoo_profiles.png: the zoo's performance profiles (a
+    placeholder that says so while no column has a run on every task)."""
     from tscl.reports.comparisons import profile_figure
-    from tscl.reports.figures import save
 
     jobs = load_jobs(ROOT / "experiments.toml", "thesis")
     fig, _ = profile_figure(TABLES["teacher-zoo"], jobs, results, "thesis")
     if not _zoo_scores(jobs, results):
         fig.text(0.5, 0.5, "no teacher-zoo column has runs on every task yet", ha="center")
+    return fig
+
+
+def profiles(results: Path) -> None:
+    """docs/figures/zoo_profiles.png."""
+    from tscl.reports.figures import save
+
+    fig = profiles_figure(results)
     for path in save(fig, ZOO_PROFILES):
         if path.suffix == ".pdf":
             path.unlink()  # the page shows the PNG

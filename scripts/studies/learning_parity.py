@@ -156,34 +156,49 @@ def summary(runs: dict[tuple[str, str], list[dict]], tasks: list[str]) -> str:
 
 
 def figure(runs: dict[tuple[str, str], list[dict]], tasks: list[str], path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = draw(runs, tasks)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    print(f"wrote {path}")
+
+
+def draw(runs: dict[tuple[str, str], list[dict]], tasks: list[str]):
+    """A panel per task: each learner's mean curve over its seeds with a min-max band."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.ticker import FuncFormatter, MaxNLocator
 
-    fig, axes = plt.subplots(1, len(tasks), figsize=(4 * len(tasks), 3.2), squeeze=False)
+    from tscl.reports.style import REFERENCE_ZORDER, series_style, shared_legend
+
+    fig, axes = plt.subplots(1, len(tasks), figsize=(4 * len(tasks), 3.8), squeeze=False,
+                             layout="constrained")  # fmt: skip
     for ax, task in zip(axes[0], tasks, strict=True):
-        for name in LEARNERS:
+        for index, name in enumerate(LEARNERS):  # a learner looks alike in every panel
             records = runs.get((name, task))
             if not records:
                 continue
+            style = series_style(index, len(LEARNERS))
             steps = np.array([s for s, _ in records[0]["curve"]])
             values = np.array([[v for _, v in r["curve"]] for r in records])
-            (line,) = ax.plot(steps, values.mean(0), label=f"{name} ({len(records)} seeds)")
-            ax.fill_between(steps, values.min(0), values.max(0), alpha=0.15, color=line.get_color())
-        ax.set_title(task)
+            # the seed count goes in the title: in the label it made one learner two entries
+            ax.plot(steps, values.mean(0), label=name, **style)
+            ax.fill_between(steps, values.min(0), values.max(0), alpha=0.12, linewidth=0,
+                            color=style["color"], zorder=REFERENCE_ZORDER)  # fmt: skip
+        counts = sorted({len(runs[(n, task)]) for n in LEARNERS if runs.get((n, task))})
+        ax.set_title(f"{task} ({'/'.join(map(str, counts))} seeds)" if counts else task)
         ax.set_xlabel("environment steps")
         ax.xaxis.set_major_locator(MaxNLocator(4))
         ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1000:g}k"))
         ax.set_ylim(-0.02, 1.0)
     axes[0][0].set_ylabel("mean evaluation return")
-    axes[0][0].legend(loc="upper left", fontsize=8)
+    shared_legend(fig, list(axes[0]))
     fig.suptitle("tscl vs Stable-Baselines3 PPO: mean over seeds, band min to max", fontsize=10)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    print(f"wrote {path}")
+    return fig
 
 
 def main() -> None:

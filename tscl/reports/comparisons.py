@@ -30,6 +30,7 @@ from tscl.reports.statistics import (
     probability_of_improvement,
     resamples_both,
 )
+from tscl.reports.style import REFERENCE_ZORDER, legend_beside, series_style, shared_legend
 from tscl.reports.tables import TableSpec
 from tscl.spec import PlannedJob
 
@@ -143,21 +144,25 @@ def profile_figure(
     )
     left_out = []
     for ax, block in zip(axes[0], blocks, strict=True):
-        for column, _ in spec.columns:
+        for index, (column, _) in enumerate(spec.columns):
             column_scores = scores[(block, column)]
             if not column_scores or any(not v for v in column_scores.values()):
                 left_out.append(f"{block + ' / ' if block else ''}{column}")
                 continue
             value, low, high = performance_profile(column_scores, THRESHOLDS)
-            (line,) = ax.plot(THRESHOLDS, value, label=column)
-            ax.fill_between(THRESHOLDS, low, high, color=line.get_color(), alpha=0.2)
+            style = series_style(index, len(spec.columns))  # by column: alike in every block
+            ax.plot(THRESHOLDS, value, label=column, **style)
+            ax.fill_between(THRESHOLDS, low, high, color=style["color"], alpha=0.12,
+                            linewidth=0, zorder=REFERENCE_ZORDER)  # fmt: skip
         ax.set_xlabel("score threshold (mean evaluation return)")
         ax.set_ylabel("fraction of runs x tasks above")
         if block:
             ax.set_title(block)
         ax.set_ylim(0, 1)
-        if ax.lines:
-            ax.legend(fontsize="small")
+    if len(blocks) > 1:
+        shared_legend(fig, list(axes[0]))
+    else:
+        legend_beside(axes[0][0])
     fig.suptitle(profile_title(spec, scale, int(width * 11)))
     return fig, left_out
 

@@ -25,6 +25,13 @@ from matplotlib.ticker import MaxNLocator
 from tscl.plan import matches
 from tscl.reports import queries
 from tscl.reports.drawn import Drawn
+from tscl.reports.style import (
+    REFERENCE_ZORDER,
+    legend_beside,
+    series_colour,
+    series_style,
+    shared_legend,
+)
 from tscl.reports.tables import OBSERVATION_COLUMNS, TASKS, TRANSFERS, ppo_filters
 from tscl.rows import distribution_summary
 from tscl.spec import PlannedJob, teacher_tasks
@@ -135,15 +142,19 @@ def curve_figure(
     fig, axes = plt.subplots(
         1,
         len(figure.panels),
-        figsize=(max(8.0, 5.5 * len(figure.panels)), 4),
+        figsize=(max(8.0, 5.5 * len(figure.panels)), 4.4),
         squeeze=False,
         sharey=figure.panels[0].task is None,
+        layout="constrained",  # keeps the legends beside or under the panels, off the data
     )
     drawn: dict[str, list[str]] = {}
     missing: list[str] = []
     for ax, panel in zip(axes[0], figure.panels, strict=True):
         drawn[panel.title] = []
-        for series in panel.series:
+        for index, series in enumerate(panel.series):
+            # the look follows the series' place in the declaration, not what was drawn, so a
+            # series looks the same in every panel even where another one is missing
+            style = series_style(index, len(panel.series))
             curves = [
                 curve_points(data[j.job_id], panel.task, figure.tasks)
                 for j in selected[panel.title][series.label]
@@ -155,23 +166,27 @@ def curve_figure(
                 continue
             if figure.seeds == "best":
                 xs, ys = max(curves, key=lambda c: c[1][-1])
-                ax.plot(xs, ys, label=series.label)
+                ax.plot(xs, ys, label=series.label, **style)
             else:
                 length = min(len(c[0]) for c in curves)
                 stacked = np.stack([c[1][:length] for c in curves])
                 xs = curves[0][0][:length]
-                (line,) = ax.plot(xs, stacked.mean(axis=0), label=series.label)
-                ax.fill_between(
-                    xs, stacked.min(axis=0), stacked.max(axis=0), alpha=0.2, color=line.get_color()
-                )
+                ax.plot(xs, stacked.mean(axis=0), label=series.label, **style)
+                ax.fill_between(xs, stacked.min(axis=0), stacked.max(axis=0), alpha=0.15,
+                                color=style["color"], linewidth=0, zorder=REFERENCE_ZORDER)  # fmt: skip
             drawn[panel.title].append(series.label)
         ax.set_title(panel.title)
         ax.set_xlabel("student steps")
         ax.set_ylabel("total mean return" if panel.task is None else f"mean return on {panel.task}")
-        if drawn[panel.title]:
-            ax.legend(fontsize="small")
+    if (
+        len(figure.panels) > 1
+        and len({tuple(s.label for s in p.series) for p in figure.panels}) == 1
+    ):
+        shared_legend(fig, list(axes[0]))  # the same series in every panel: one legend
+    else:
+        for ax in axes[0]:
+            legend_beside(ax)
     fig.suptitle(f"{figure.title} ({figure.label}, scale {scale})")
-    fig.tight_layout()
     return fig, Drawn(drawn, missing)
 
 
@@ -181,7 +196,7 @@ def cnn_vs_mlp(jobs: Sequence[PlannedJob], results: Path, scale: str) -> tuple[p
         for net in ("mlp", "cnn")
     }
     data = job_curves(results, scale, sorted(j.job_id for g in groups.values() for j in g))
-    fig, ax = plt.subplots(figsize=(12, 4))
+    fig, ax = plt.subplots(figsize=(12, 4), layout="constrained")
     width, positions = 0.4, np.arange(len(TASKS))
     drawn, missing = {"final return": []}, []
     for k, (net, group) in enumerate(groups.items()):
@@ -196,13 +211,13 @@ def cnn_vs_mlp(jobs: Sequence[PlannedJob], results: Path, scale: str) -> tuple[p
             best.append(max(finals) if finals else np.nan)
             if not finals:
                 missing.append(f"{net.upper()}: {task}")
-        ax.bar(positions + (k - 0.5) * width, np.nan_to_num(best), width, label=net.upper())
+        ax.bar(positions + (k - 0.5) * width, np.nan_to_num(best), width, label=net.upper(),
+               color=series_colour(k))  # fmt: skip
         drawn["final return"].append(net.upper())
     ax.set_xticks(positions, TASKS, rotation=60, ha="right", fontsize="small")
     ax.set_ylabel("final mean return\n(best seed)")  # two short lines: a long one was clipped
-    ax.legend()
+    legend_beside(ax)
     ax.set_title(f"MLP vs CNN students (fig:cnnvsmlp, scale {scale})")
-    fig.tight_layout()
     return fig, Drawn(drawn, missing)
 
 
@@ -224,7 +239,7 @@ def teacher_sampling(
     by_job: dict[str, list] = defaultdict(list)
     for job_id, step, probabilities, reward in rows:
         by_job[job_id].append((step, probabilities, reward))
-    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4))
+    fig, (left, right) = plt.subplots(1, 2, figsize=(13, 4.6), layout="constrained")
     if not by_job:
         return fig, Drawn({"probabilities": []}, [what])
     best = max(
@@ -233,31 +248,37 @@ def teacher_sampling(
     steps = np.array([s for s, _, _ in by_job[best]])
     probabilities = np.array([p for _, p, _ in by_job[best]]).T
     labels = teacher_tasks(planned[best].spec)
-    left.stackplot(
-        steps, probabilities, labels=labels, colors=plt.cm.tab20(np.linspace(0, 1, len(labels)))
-    )
+    # one colour per task: tab20's 20, then a line-free hatch for any past 20
+    colours = [plt.cm.tab20(i % 20) for i in range(len(labels))]
+    areas = left.stackplot(steps, probabilities, labels=labels, colors=colours)
+    for i, area in enumerate(areas):
+        area.set_hatch(("", "//", "..", "xx")[i // 20 % 4])
     left.set_xlabel("CMDP step")
     left.set_ylabel("sampling probability")
-    left.legend(fontsize="xx-small", ncol=2, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    legend_beside(left, fontsize="xx-small", ncols=2 if len(labels) > 9 else 1)
     rewards = [(s, r) for s, _, r in by_job[best] if r is not None]
-    right.plot([s for s, _ in rewards], [r for _, r in rewards])
+    right.plot([s for s, _ in rewards], [r for _, r in rewards], label="teacher reward",
+               **series_style(0, 2))  # fmt: skip
     right.set_xlabel("CMDP step")
     right.set_ylabel("teacher reward (total mean return)")
     for axis in (left, right):  # CMDP steps are whole numbers
         axis.xaxis.set_major_locator(MaxNLocator(integer=True))
     spec = planned[best].spec
     entropy = right.twinx()  # how spread the distribution is: log(tasks) uniform, 0 one task
-    entropy.plot(steps, [distribution_summary(p)[0] for _, p, _ in by_job[best]], color="0.6",
-                 linewidth=0.8, label="entropy")  # fmt: skip
+    entropy.plot(steps, [distribution_summary(p)[0] for _, p, _ in by_job[best]],
+                 label="entropy (right axis)", **series_style(1, 2))  # fmt: skip
     entropy.set_ylim(0, np.log(len(labels)) * 1.05)
-    entropy.set_ylabel("entropy of the distribution (nats)", color="0.4")
+    entropy.set_ylabel("entropy of the distribution (nats)")
+    # one legend for both axes of the right panel, above it (the twin's axis is at its right)
+    handles = [*right.get_legend_handles_labels()[0], *entropy.get_legend_handles_labels()[0]]
+    right.legend(handles, [h.get_label() for h in handles], loc="lower center",
+                 bbox_to_anchor=(0.5, 1.01), ncols=2, fontsize="small", borderaxespad=0.0)  # fmt: skip
     shown = f"{len(by_job)} jobs" if len(by_job) > 1 else "1 job"
     fig.suptitle(
         f"{what} ({shown}): task sampling and teacher reward of the best\n"
         f"teacher {spec.teacher}, observation {spec.observation}, transfer {spec.transfer}, "
         f"seed {spec.seed}, job {best}; fig:sampleProbability, scale {scale}"
     )
-    fig.tight_layout()
     return fig, Drawn({"probabilities": list(labels)}, [])
 
 

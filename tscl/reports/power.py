@@ -213,17 +213,20 @@ def power_figure(curves: Sequence[PowerCurve], title: str, seeds_run: int = 3, m
     matplotlib.use("Agg")
     from matplotlib import pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.0, 4.2), layout="constrained")
+    from tscl.reports.style import REFERENCE_ZORDER, legend_beside, reference_line, series_style
+
+    fig, ax = plt.subplots(figsize=(10.0, 4.2), layout="constrained")  # the legend at its right
     counts = np.unique(np.geomspace(2, most, 120).astype(int))
-    for curve in curves:
+    for index, curve in enumerate(curves):
         shown = seeds_text(curve.seeds())
         ax.plot(
             counts,
             [power(curve.difference, curve.sigma, int(n)) for n in counts],
             label=f"{curve.label}: {shown} seeds for {POWER:.0%}",
+            **series_style(index, len(curves)),
         )
-    ax.axhline(POWER, color="grey", linestyle="--", linewidth=1)
-    ax.axvline(seeds_run, color="grey", linestyle=":", linewidth=1)
+    reference_line(ax, POWER)  # the guides lie under the curves
+    ax.axvline(seeds_run, color="grey", linestyle=":", linewidth=1, zorder=REFERENCE_ZORDER)
     ax.text(
         seeds_run * 1.05, 0.02, f"{seeds_run} seeds (the thesis's)", color="grey", fontsize="small"
     )
@@ -233,8 +236,7 @@ def power_figure(curves: Sequence[PowerCurve], title: str, seeds_run: int = 3, m
     ax.set_xlabel("seeds per column")
     ax.set_ylabel(f"power (two-sided t-test, alpha {ALPHA})")
     ax.set_title(title, fontsize="medium")
-    if curves:
-        ax.legend(fontsize="small", loc="upper left")
+    legend_beside(ax)  # beside the panel: over it, it covered a curve where it crossed 80%
     return fig
 
 
