@@ -874,6 +874,16 @@ def report(
             "results/published/previous. Default: this tscl's version.",
         ),
     ] = None,
+    html_page: Annotated[
+        Path | None,
+        typer.Option(
+            "--html",
+            metavar="DIR",
+            help="With --experiment or --table: one self-contained page, DIR/index.html (the "
+            "table, learning curves per task, each job's teacher sampling, the statistics "
+            "with their intervals, the jobs).",
+        ),
+    ] = None,
     results: ResultsOpt = Path("results"),
 ) -> None:
     """Regenerate a thesis table or figure from the store, saying exactly which cells are missing.
@@ -898,16 +908,21 @@ def report(
       tscl report --figure teacher-sampling --only teacher=ppo --only seed=2 --out sampling
       tscl report --table gridworld-best --results results/published/previous \\
           --algorithm-version 2
+      tscl report --experiment my-curriculum --experiments mine.toml --html report/
     """
     from tscl.reports.catalog import REPORTS, comparison_report, experiment_report, power_report
 
     if list_reports or (
         table is None and figure is None and not all_reports and experiment is None
-    ):
+        and html_page is None
+    ):  # fmt: skip
         listing = [(r.name, r.kind, r.label, r.title) for r in REPORTS.values()]
         print_table(["report", "kind", "thesis label", "title"], listing, stdout, whole=["report"])
         return
     try:
+        if html_page is not None:  # before the other options' checks: the page has them all
+            _check_page_options(experiment, table, figure is not None or all_reports or power
+                                or profile or compare_columns is not None)  # fmt: skip
         request, chosen = _report_request(
             table, figure, all_reports, experiment, experiments, results, scale, out, compare,
             algorithm_version,
@@ -918,6 +933,9 @@ def report(
         )  # fmt: skip
         if only:
             request = _selected(request, only, figure)
+        if html_page is not None:
+            _write_page(request, html_page, experiment, table)
+            return
         built = None
         if power:
             built = power_report(request, table, experiment)
@@ -958,6 +976,25 @@ def report(
     stderr.print(built.notes, highlight=False, end="")
     if strict and built.incomplete:
         raise typer.Exit(1)
+
+
+def _check_page_options(experiment: str | None, table: str | None, other: bool) -> None:
+    if other or (experiment is None) == (table is None):
+        raise UsageError(
+            "--html DIR takes --experiment NAME or --table NAME, and none of --figure, --all, "
+            "--power, --profile, --compare-columns (the page has them all)"
+        )
+
+
+def _write_page(request: Request, out: Path, experiment: str | None, table: str | None) -> None:
+    """`--html DIR`: the page of an experiment or a table (tscl/reports/page.py)."""
+    from tscl.reports.page import write_page
+
+    try:
+        path = write_page(request, out, experiment, table)
+    except OSError as error:
+        raise UsageError(f"cannot write {out}: {error.strerror}") from None
+    stderr.print(f"wrote {path}", highlight=False)
 
 
 def _report_request(

@@ -27,7 +27,7 @@ from rich.progress import (
 
 from tscl.cost import job_core_seconds
 from tscl.runner import DONE_ELSEWHERE
-from tscl.spec import LABEL_KEYS, PlannedJob, differing_keys
+from tscl.spec import LABEL_KEYS, PlannedJob, differing_keys, job_labels
 
 # How much modelled work the ETA's pace trusts the cost model for before this run's own pace
 # takes over (tscl/cost.py's core-seconds): a minute of a thesis job's CMDP steps.
@@ -79,7 +79,7 @@ class _Counts:
         )
 
     def _shown_labels(self, job_id: str) -> str:
-        values = _labels(self.jobs[job_id])
+        values = job_labels(self.jobs[job_id])
         shown = [key for key in values if key in self.varying] or [
             key for key in ("teacher", "task", "seed") if key in values
         ]
@@ -289,16 +289,6 @@ class PlainReporter:
 
     def close(self) -> None:
         pass
-
-
-def _labels(job: PlannedJob) -> dict:
-    """The parameters a job is named by (those of `tscl plan`'s columns), less those its
-    teacher and reward do not use: a curriculum job's `task` (the single-task default) and the
-    `target` of a job without the target reward."""
-    flat = job.spec.flat()
-    unused = {"task"} if job.spec.teacher != "none" else set()
-    unused |= {"target"} if job.spec.reward != "target" else set()
-    return {key: flat[key] for key in LABEL_KEYS if key not in unused}
 
 
 def _duration(seconds: float) -> str:

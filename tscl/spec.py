@@ -284,6 +284,16 @@ _DEFAULT_STORED = JobSpec().stored_dict()
 LABEL_KEYS = (*AXIS_KEYS, "student.network")
 
 
+def job_labels(job: PlannedJob) -> dict[str, Any]:
+    """The parameters a job is named by (those of `tscl plan`'s columns), less those its
+    teacher and reward do not use: a curriculum job's `task` (the single-task default) and the
+    `target` of a job without the target reward."""
+    flat = job.spec.flat()
+    unused = {"task"} if job.spec.teacher != "none" else set()
+    unused |= {"target"} if job.spec.reward != "target" else set()
+    return {key: flat[key] for key in LABEL_KEYS if key not in unused}
+
+
 def differing_keys(specs: Sequence[JobSpec], among: Sequence[str] | None = None) -> list[str]:
     """The dotted keys whose values differ between `specs`, in the spec's order (or `among`'s):
     what tells the jobs apart, for `tscl plan`'s columns, the progress lines, an experiment's

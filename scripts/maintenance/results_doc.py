@@ -803,6 +803,7 @@ def ppo_sampling(results: Path) -> None:
     import numpy as np
 
     from tscl.reports import queries
+    from tscl.reports.figures import draw_sampling_map
     from tscl.spec import teacher_tasks
 
     jobs = load_jobs(ROOT / "experiments.toml", "thesis")
@@ -826,10 +827,7 @@ def ppo_sampling(results: Path) -> None:
             found = queries.sampling(results, "thesis", [job.job_id])
             probabilities = np.array([p for _, _, p, _ in found]).T  # tasks x steps
             labels = teacher_tasks(job.spec)
-            image = ax.imshow(probabilities, aspect="auto", interpolation="nearest",
-                              cmap="Greys", vmin=0, vmax=1,
-                              extent=(-0.5, len(found) - 0.5, len(labels) - 0.5, -0.5))  # fmt: skip
-            ax.set_yticks(range(len(labels)), labels, fontsize="x-small")
+            image = draw_sampling_map(ax, probabilities, labels)
             ax.set_title(f"{column}: seed {job.spec.seed}, job {job.job_id}", fontsize="medium")
             if row == rows - 1:
                 ax.set_xlabel("CMDP step")

@@ -60,6 +60,7 @@ class CurveFigure:
     seeds: str = "best"  # "best" or "mean"
     extra: dict[str, Any] = field(default_factory=dict)
     tasks: tuple[str, ...] = TASKS  # a point of the total curve needs all of them
+    wrap: int = 0  # panels per row (0: all in one row)
 
 
 CURVE_FIGURES: dict[str, CurveFigure] = {
@@ -139,22 +140,29 @@ def curve_figure(
         {j.job_id for panel in selected.values() for group in panel.values() for j in group}
     )
     data = job_curves(results, scale, ids)
-    fig, axes = plt.subplots(
-        1,
-        len(figure.panels),
-        figsize=(max(8.0, 5.5 * len(figure.panels)), 4.4),
+    per_row = figure.wrap or len(figure.panels)
+    rows = -(-len(figure.panels) // per_row)
+    wide = 5.5 if rows == 1 else 4.2
+    fig, grid = plt.subplots(
+        rows,
+        per_row,
+        figsize=(max(8.0, wide * per_row), 4.4 if rows == 1 else 3.2 * rows + 1.0),
         squeeze=False,
         sharey=figure.panels[0].task is None,
         layout="constrained",  # keeps the legends beside or under the panels, off the data
     )
+    for spare in grid.flat[len(figure.panels) :]:
+        spare.set_axis_off()
+    axes = [list(grid.flat[: len(figure.panels)])]
     drawn: dict[str, list[str]] = {}
     missing: list[str] = []
-    for ax, panel in zip(axes[0], figure.panels, strict=True):
+    # the look follows the series' place among the figure's declared series, not what was
+    # drawn, so a series looks the same in every panel even where another one is missing
+    labels = list(dict.fromkeys(s.label for panel in figure.panels for s in panel.series))
+    for position, (ax, panel) in enumerate(zip(axes[0], figure.panels, strict=True)):
         drawn[panel.title] = []
-        for index, series in enumerate(panel.series):
-            # the look follows the series' place in the declaration, not what was drawn, so a
-            # series looks the same in every panel even where another one is missing
-            style = series_style(index, len(panel.series))
+        for series in panel.series:
+            style = series_style(labels.index(series.label), len(labels))
             curves = [
                 curve_points(data[j.job_id], panel.task, figure.tasks)
                 for j in selected[panel.title][series.label]
@@ -177,7 +185,12 @@ def curve_figure(
             drawn[panel.title].append(series.label)
         ax.set_title(panel.title)
         ax.set_xlabel("student steps")
-        ax.set_ylabel("total mean return" if panel.task is None else f"mean return on {panel.task}")
+        if rows > 1:  # a grid of tasks: their titles name them, the first column the axis
+            ax.set_ylabel("mean return" if position % per_row == 0 else "")
+        else:
+            ax.set_ylabel(
+                "total mean return" if panel.task is None else f"mean return on {panel.task}"
+            )
     if (
         len(figure.panels) > 1
         and len({tuple(s.label for s in p.series) for p in figure.panels}) == 1
@@ -280,6 +293,52 @@ def teacher_sampling(
         f"seed {spec.seed}, job {best}; fig:sampleProbability, scale {scale}"
     )
     return fig, Drawn({"probabilities": list(labels)}, [])
+
+
+def draw_sampling_map(ax: plt.Axes, probabilities: np.ndarray, labels: Sequence[str]):
+    """A teacher's task distribution over CMDP steps as an image (tasks x steps, black: all
+    probability on that task); returns the image for a shared colour bar."""
+    steps = probabilities.shape[1]
+    image = ax.imshow(probabilities, aspect="auto", interpolation="nearest", cmap="Greys",
+                      vmin=0, vmax=1, extent=(-0.5, steps - 0.5, len(labels) - 0.5, -0.5))  # fmt: skip
+    ax.set_yticks(range(len(labels)), labels, fontsize="xx-small")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    return image
+
+
+def sampling_maps(
+    jobs: Sequence[PlannedJob], results: Path, scale: str, title: str, per_row: int = 3
+) -> tuple[plt.Figure, Drawn]:
+    """A panel per job of `jobs` with a teacher and stored steps: its task distribution over
+    CMDP steps (draw_sampling_map), titled by what tells the job apart."""
+    from tscl.reports.experiment import varying
+
+    rows = queries.sampling(results, scale, [j.job_id for j in jobs]) if jobs else []
+    by_job: dict[str, list] = defaultdict(list)
+    for job_id, _, probabilities, _ in rows:
+        by_job[job_id].append(probabilities)
+    shown = [j for j in jobs if by_job.get(j.job_id)]
+    if not shown:
+        fig, _ = plt.subplots(figsize=(8, 3))
+        return fig, Drawn({"sampling": []}, [title])
+    keys = varying(shown)
+    per_row = min(per_row, len(shown))
+    count = -(-len(shown) // per_row)
+    fig, grid = plt.subplots(count, per_row, figsize=(4.6 * per_row, 3.2 * count + 0.8),
+                             squeeze=False, layout="constrained")  # fmt: skip
+    image = None
+    for ax, job in zip(grid.flat, shown, strict=False):
+        probabilities = np.array(by_job[job.job_id]).T  # tasks x steps
+        image = draw_sampling_map(ax, probabilities, teacher_tasks(job.spec))
+        flat = job.spec.flat()
+        what = ", ".join(f"{k}={flat[k]}" for k in keys if k in flat) or job.spec.teacher
+        ax.set_title(f"{what}, seed {job.spec.seed}\njob {job.job_id}", fontsize="small")
+        ax.set_xlabel("CMDP step", fontsize="small")
+    for spare in grid.flat[len(shown) :]:
+        spare.set_axis_off()
+    fig.colorbar(image, ax=grid, label="sampling probability", fraction=0.02, pad=0.01)
+    fig.suptitle(title)
+    return fig, Drawn({"sampling": [j.job_id for j in shown]}, [])
 
 
 # (jobs, results, scale, selected) -> (the figure, what it drew)
