@@ -61,6 +61,26 @@ def test_run_plan_query_and_rerun(tmp_path):
     plan = plan_json(grid, results)
     assert plan["counts"]["done"] == 2
     assert {j["task"] for j in plan["jobs"]} == {"Empty-5x5", "DoorKey-5x5"}
+    # the run left its jobs' measured and estimated core-seconds for the next estimate
+    from tscl.calibration import machine_kind
+
+    measured = json.loads((results / "calibration.json").read_text())[machine_kind()]
+    assert sorted(measured) == sorted(j["job_id"] for j in plan["jobs"])
+    for key, used, estimated in measured.values():
+        assert key == "minigrid/mlp" and used > 0 and estimated > 0
+    # once they add up to a minute of estimates, `plan` scales its estimate by their ratio
+    faster = {job_id: [key, 0.5 * 60.0, 60.0] for job_id, (key, _, _) in measured.items()}
+    (results / "calibration.json").write_text(json.dumps({machine_kind(): faster}))
+    (tmp_path / "more").mkdir()
+    more = write_grid(tmp_path / "more", steps=2, seeds="[1, 2]")  # seed 2: to run
+    calibrated = plan_json(more, results)
+    (results / "calibration.json").unlink()
+    plain = plan_json(more, results)
+    assert "minigrid/mlp x0.50 (2 jobs)" in calibrated["core_hours"]["calibrated"]
+    assert plain["core_hours"]["calibrated"] == ""
+    for scaled, measured_as in zip(calibrated["jobs"], plain["jobs"], strict=True):
+        if scaled["status"] == "pending":
+            assert scaled["core_hours"] == pytest.approx(0.5 * measured_as["core_hours"])
     table = tscl("plan", str(grid), "--scale", "tiny", "-r", str(results))
     assert "2 jobs: 2 done" in table.stderr
     # in a pipe the table is tab-separated, with whole 16-character ids

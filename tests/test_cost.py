@@ -81,3 +81,56 @@ def test_the_run_summary_says_when_the_cost_model_is_off_by_more_than_30_percent
     assert calibration([]) is None
     small = JobSpec(teacher="uniform", teacher_steps=2)  # seconds: start-up decides, no line
     assert calibration([(small, 10 * job_core_seconds(small), 1.0)]) is None
+
+
+def test_a_run_is_priced_its_start_up_once(monkeypatch):
+    monkeypatch.setattr(cost, "cost_model", lambda: {**MADE_UP, "run_start_s": 9.0})
+    spec = JobSpec(teacher_steps=4)
+    one, three = cost.estimate([(spec, 0)]), cost.estimate([(spec, 0)] * 3)
+    assert one.core_hours * 3600 == pytest.approx(9.0 + cost.job_core_seconds(spec))
+    assert three.core_hours * 3600 == pytest.approx(9.0 + 3 * cost.job_core_seconds(spec))
+    assert cost.estimate([]).core_hours == 0.0  # nothing to run: no start-up either
+
+
+def test_the_shipped_model_prices_a_runs_start_up():
+    assert cost.run_start_seconds() > 0
+
+
+def test_the_next_estimate_follows_this_machines_finished_jobs(made_up_costs, tmp_path):
+    """A run records its finished jobs' measured and estimated core-seconds beside the results
+    (tscl/calibration.py); the next estimate on the same kind of machine is scaled by their
+    ratio, per suite and network, and says so; another kind of machine, a damaged file or too
+    small an estimate to judge by leave the model as measured."""
+    from tscl import calibration
+
+    spec = JobSpec(teacher_steps=10, student_steps=10_000)
+    plain = cost.estimate([(spec, 0)])
+    # two finished jobs that took twice and four times their estimates of 50 s each
+    calibration.record(tmp_path, [("a" * 16, "minigrid/mlp", 100.0, 50.0),
+                                  ("b" * 16, "minigrid/mlp", 200.0, 50.0)])  # fmt: skip
+    found = calibration.load(tmp_path)
+    assert found.ratios == {"minigrid/mlp": (3.0, 2)}
+    scaled = cost.estimate([(spec, 0)], found)
+    assert scaled.core_hours == pytest.approx(3 * plain.core_hours)
+    assert scaled.describe().endswith(
+        f"(calibrated to this machine's finished jobs: minigrid/mlp x3.00 (2 jobs), from "
+        f"{tmp_path / 'calibration.json'})"
+    )
+    # the same job recorded again (a second run saw it done) counts once
+    calibration.record(tmp_path, [("a" * 16, "minigrid/mlp", 100.0, 50.0)])
+    assert calibration.load(tmp_path).ratios == {"minigrid/mlp": (3.0, 2)}
+    # a network without entries keeps the model's price
+    cnn = JobSpec(teacher_steps=10, student=StudentConfig(network="cnn"))
+    assert cost.calibrated_core_seconds(cnn, 0, found) == cost.job_core_seconds(cnn)
+    # another kind of machine: none of this one's entries
+    monkeypatch = pytest.MonkeyPatch()
+    monkeypatch.setattr(calibration, "machine_kind", lambda: "aarch64, another CPU, 64 CPUs")
+    assert calibration.load(tmp_path).ratios == {}
+    monkeypatch.undo()
+    # under a minute of estimates: start-up and noise decide, not applied
+    small = tmp_path / "small"
+    small.mkdir()
+    calibration.record(small, [("c" * 16, "minigrid/mlp", 40.0, 20.0)])
+    assert (small / "calibration.json").exists() and calibration.load(small).ratios == {}
+    (tmp_path / "calibration.json").write_text("{not json")
+    assert calibration.load(tmp_path).ratios == {}

@@ -397,15 +397,22 @@ def _check_installed(todo, selected: int) -> None:
 
 
 def _calibration_note(todo, outcomes: dict[str, str], results: Path) -> str | None:
-    """The cost model against the wall times the finished jobs' rows recorded."""
-    from tscl.cost import calibration
+    """The cost model against the wall times the finished jobs' rows recorded, which the
+    next estimate on this kind of machine uses (tscl/calibration.py)."""
+    from tscl.calibration import record
+    from tscl.cost import calibration, cost_key, job_core_seconds
     from tscl.store import JobStore
 
-    finished = []
+    finished, measured = [], []
     for job in todo:
         if outcomes.get(job.job_id) == "done":
             row = JobStore(results, job.job_id).job_row() or {}
             finished.append((job.spec, row.get("wall_s"), job.resources.cpus))
+            estimated = job_core_seconds(job.spec)
+            if row.get("wall_s") and estimated:
+                key = cost_key(job.spec.suite, job.spec.student.network)
+                measured.append((job.job_id, key, row["wall_s"] * job.resources.cpus, estimated))
+    record(results, measured)
     return calibration(finished)
 
 
@@ -509,13 +516,17 @@ def plan(
         selected = _load(file, scale, only)
     except UsageError as error:
         raise _fail(error) from None
-    from tscl.cost import job_core_seconds, rough_core_seconds
+    from tscl.calibration import load
+    from tscl.cost import calibrated_core_seconds, rough_core_seconds
 
+    calibration = load(results)
     rows = []
     for job in selected:
         status = job_status(results, job)
         remaining = (
-            0.0 if status.status == "done" else job_core_seconds(job.spec, status.steps_done)
+            0.0
+            if status.status == "done"
+            else calibrated_core_seconds(job.spec, status.steps_done, calibration)
         )
         rows.append(
             {
@@ -534,6 +545,13 @@ def plan(
     from tscl.plan import parse_only
 
     cost = _cost_by_experiment(rows, parse_only(only or []).get("experiment"))
+    # the total as `tscl run` prices it: the same jobs, with the run's own start-up
+    from tscl.cost import estimate
+
+    todo = [(j.spec, r["steps_done"]) for j, r in zip(selected, rows, strict=True)
+            if r["status"] != "done"]  # fmt: skip
+    whole = estimate(todo, calibration)
+    cost["total"], cost["calibrated"] = whole.core_hours, whole.calibrated
     if format == PlanFormat.json:
         document = {"jobs": rows, "counts": counts, "total": len(rows), "core_hours": cost}
         with reader_may_stop():
@@ -565,6 +583,8 @@ def plan(
         'upper bound for students that learn (docs/experiments.md, "What a run costs")',
         highlight=False,
     )
+    if cost["calibrated"]:
+        stderr.print(f"  {cost['calibrated']}", highlight=False)
     if len(cost["experiments"]) > 1:
         stderr.print(
             "core-hours by experiment (a job that several experiments declare counts in each):",

@@ -11,6 +11,10 @@ scripts/benchmarks/bench_cost.py into tscl/cost_model.json,
          + evaluations x episodes x sum over the evaluated tasks of their episode limit
            x eval_s_per_step
 
+per job, and a run's start-up (`run_start_s`) once per run. On a machine whose finished jobs
+ran faster or slower than that, the estimate is scaled by their measured ratio
+(tscl/calibration.py, RESULTS/calibration.json) and says so.
+
 where evaluations = the CMDP steps evaluated (every `eval_every`-th and the last) plus the final
 evaluation's `final_eval_seeds`. Evaluation is priced as if every episode ran to its limit (an
 untrained student, measured that way), so for a student that learns it is an upper bound.
@@ -26,6 +30,7 @@ from importlib import resources
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the CLI imports this module for its help text: keep that import light
+    from tscl.calibration import Calibration
     from tscl.spec import JobSpec
 
 # A run estimated above this asks for confirmation on a terminal and needs --yes elsewhere.
@@ -46,9 +51,14 @@ def cost_model() -> dict:
     return json.loads(resources.files("tscl").joinpath("cost_model.json").read_text())
 
 
+def cost_key(suite: str, network: str) -> str:
+    """The model's key of a job's costs (and of its calibration): its suite and network."""
+    return f"{suite}/{network}"
+
+
 def step_costs(suite: str, network: str) -> StepCosts | None:
     """The measured costs of `suite` with a `network` student (None: never measured)."""
-    found = cost_model()["costs"].get(f"{suite}/{network}")
+    found = cost_model()["costs"].get(cost_key(suite, network))
     return None if found is None else StepCosts(**found)
 
 
@@ -111,18 +121,27 @@ def rough_core_seconds(spec: JobSpec, from_step: int = 0) -> float:
     return remaining * _student_steps(spec) * costs.train_s_per_step
 
 
+def run_start_seconds() -> float:
+    """A run's own start-up, before its first job starts (the command's imports, the plan,
+    the workers' start and imports): measured into tscl/cost_model.json with the per-step
+    prices, priced once per run."""
+    return float(cost_model().get("run_start_s", 0.0))
+
+
 @dataclass(frozen=True)
 class CostEstimate:
-    core_hours: float  # of the jobs whose cost is known
+    core_hours: float  # of the jobs whose cost is known, with the run's start-up
     jobs: int
     unknown: int  # jobs with no measured costs (suite/network not in the model)
     rough_core_hours: float = 0.0  # the unknown jobs' rough_core_seconds, in hours
+    calibrated: str = ""  # how this machine's finished jobs scaled it ("": not at all)
 
     def describe(self) -> str:
         return (
             format_core_hours(self.core_hours)
             + " core-hours"
             + unknown_cost_text(self.unknown, self.rough_core_hours)
+            + (f" ({self.calibrated})" if self.calibrated else "")
         )
 
     @property
@@ -145,18 +164,37 @@ def unknown_cost_text(unknown: int, rough_core_hours: float) -> str:
     )
 
 
-def estimate(specs: Iterable[tuple[JobSpec, int]]) -> CostEstimate:
-    """The total cost of (spec, steps already done) pairs."""
+def calibrated_core_seconds(
+    spec: JobSpec, from_step: int = 0, calibration: Calibration | None = None
+) -> float | None:
+    """job_core_seconds scaled by this machine's measured ratio for the job's suite and network
+    (tscl/calibration.py); as measured where there is none."""
+    seconds = job_core_seconds(spec, from_step)
+    if seconds is None or calibration is None:
+        return seconds
+    return seconds * calibration.factor(cost_key(spec.suite, spec.student.network))
+
+
+def estimate(
+    specs: Iterable[tuple[JobSpec, int]], calibration: Calibration | None = None
+) -> CostEstimate:
+    """The total cost of (spec, steps already done) pairs, with the run's start-up, scaled by
+    `calibration` (this machine's finished jobs) where it has a ratio."""
     total, rough, jobs, unknown = 0.0, 0.0, 0, 0
+    keys = []
     for spec, done in specs:
         jobs += 1
-        seconds = job_core_seconds(spec, done)
+        seconds = calibrated_core_seconds(spec, done, calibration)
         if seconds is None:
             unknown += 1
             rough += rough_core_seconds(spec, done)
         else:
             total += seconds
-    return CostEstimate(total / 3600, jobs, unknown, rough / 3600)
+            keys.append(cost_key(spec.suite, spec.student.network))
+    if jobs:
+        total += run_start_seconds()
+    used = calibration.describe(keys) if calibration is not None else ""
+    return CostEstimate(total / 3600, jobs, unknown, rough / 3600, used)
 
 
 def format_core_hours(hours: float) -> str:

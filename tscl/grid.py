@@ -57,7 +57,9 @@ def plan_run(
     for job in rerun:
         statuses[job.job_id] = JobStatus("pending", 0)
     todo = tuple(j for j in selected if statuses[j.job_id].status != "done")
-    cost = estimate((j.spec, statuses[j.job_id].steps_done) for j in todo)
+    from tscl.calibration import load
+
+    cost = estimate([(j.spec, statuses[j.job_id].steps_done) for j in todo], load(results))
     return PlannedRun(tuple(selected), todo, statuses, cost)
 
 

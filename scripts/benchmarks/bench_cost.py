@@ -11,7 +11,10 @@ For each (suite, student network) it measures, on one core with an untrained stu
   environment steps it could have taken (episodes x the tasks' episode limits). An untrained
   student plays most episodes to the limit, so the estimate it gives is an upper bound for a
   student that learns (a trained minigrid student evaluates about 30% faster);
-- job_overhead_s: starting a job (the worker, its suite, the first compilations).
+- job_overhead_s: starting a job (the worker, its suite, the first compilations);
+- run_start_s (`--only run-start`): a `tscl run`'s own start-up, priced once per run: the
+  command's wall time on a one-step job less the job's own wall time (its row's wall_s), the
+  median of 3 runs, each in a fresh results folder.
 """
 
 from __future__ import annotations
@@ -62,11 +65,49 @@ def measure(suite_name: str, network: str, limit: int, episodes: int, rollouts: 
             "job_overhead_s": overhead}  # fmt: skip
 
 
+RUN_START = "run-start"
+ONE_STEP_JOB = """
+[scale.one]
+teacher_steps = 1
+student_steps = 10240
+[experiment.start]
+teacher = "none"
+task = "Empty-5x5"
+eval_episodes = 1
+"""
+
+
+def measure_run_start(repeats: int = 3) -> float:
+    """A `tscl run`'s start-up: its wall time on a one-step job less the job's own."""
+    import statistics
+    import subprocess
+    import sys
+    import tempfile
+
+    from tscl.store import JobStore, job_dirs
+
+    starts = []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as folder:
+            grid = Path(folder) / "one.toml"
+            grid.write_text(ONE_STEP_JOB)
+            results = Path(folder) / "results"
+            began = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "tscl", "run", str(grid), "--scale", "one",
+                            "--results", str(results), "--jobs", "1"], check=True,
+                           capture_output=True)  # fmt: skip
+            wall = time.perf_counter() - began
+            (job,) = job_dirs(results)
+            starts.append(wall - JobStore(results, job.name).job_row()["wall_s"])
+    return statistics.median(starts)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--only", nargs="+", choices=sorted(CASES), default=sorted(CASES))
+    parser.add_argument("--only", nargs="+", choices=[*sorted(CASES), RUN_START],
+                        default=[*sorted(CASES), RUN_START])  # fmt: skip
     parser.add_argument("--out", type=Path, default=OUT)
     parser.add_argument("--note", default="", help='how the machine was, e.g. "idle"')
     args = parser.parse_args()
@@ -81,7 +122,11 @@ def main() -> None:
         f"{os.cpu_count()} cores, torch {torch.__version__}, one thread"
         + (f"; {args.note}" if args.note else "")
     )
-    for name in args.only:
+    if RUN_START in args.only:
+        model["run_start_s"] = float(f"{measure_run_start():.3g}")
+        measured[RUN_START] = note
+        print(RUN_START, model["run_start_s"], flush=True)
+    for name in [n for n in args.only if n in CASES]:
         costs = measure(*CASES[name])
         model["costs"][name] = {key: float(f"{value:.4g}") for key, value in costs.items()}
         measured[name] = note
