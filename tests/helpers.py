@@ -187,11 +187,14 @@ def assert_same_state(a, b, where: str = "") -> None:
         assert a == b, where
 
 
-def replay_alone(model, suite, task: str, level_seed: int, action_seed: int) -> tuple[float, int]:
+def replay_alone(
+    model, suite, task: str, level_seed: int, action_seed: int, greedy: bool = False
+) -> tuple[float, int]:
     """One evaluation episode by hand, from the definition (tscl/rl/evaluate.py), with the
     model's plain forward pass: level `level_seed`; at step t the action is the first a with
     u_t < cdf(a) of softmax(logits), u_t the t-th uniform of the episode's own stream
-    numpy_generator(action_seed). Returns (return, steps)."""
+    numpy_generator(action_seed), or (`greedy`) the first a of the largest logit. Returns
+    (return, steps)."""
     import numpy as np
     import torch
 
@@ -205,7 +208,10 @@ def replay_alone(model, suite, task: str, level_seed: int, action_seed: int) -> 
             with torch.no_grad():
                 logits = model(torch.from_numpy(obs))[0][0].double()
             cdf = torch.cumsum(torch.softmax(logits, 0), 0).numpy()
-            action = min(int(np.searchsorted(cdf, uniforms[t], side="right")), len(cdf) - 1)
+            if greedy:
+                action = int(np.argmax(logits.numpy()))
+            else:
+                action = min(int(np.searchsorted(cdf, uniforms[t], side="right")), len(cdf) - 1)
             obs, reward, term, trunc = env.step(np.array([action]))
             total += float(reward[0])
             t += 1

@@ -22,7 +22,7 @@ LAYERS = (
     ("rows", ("tscl.rows",)),
     ("store", ("tscl.migrations", "tscl.store")),
     ("job", ("tscl.runner",)),
-    ("planning", ("tscl.plan", "tscl.cost", "tscl.progress", "tscl.collapse")),
+    ("planning", ("tscl.plan", "tscl.cost", "tscl.calibration", "tscl.progress", "tscl.collapse")),
     ("studies", ("tscl.simulated_student",)),
     ("executors", ("tscl.executors", "tscl.executors.*")),
     ("grid", ("tscl.grid",)),
