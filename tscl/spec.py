@@ -294,6 +294,13 @@ def job_labels(job: PlannedJob) -> dict[str, Any]:
     return {key: flat[key] for key in LABEL_KEYS if key not in unused}
 
 
+def labels_telling_apart(jobs: Sequence[PlannedJob]) -> list[str]:
+    """The label keys (job_labels) whose values differ between `jobs`, the seed left out."""
+    labels = [job_labels(job) for job in jobs]
+    keys = dict.fromkeys(key for values in labels for key in values if key != "seed")
+    return [k for k in keys if len({str(values.get(k, "")) for values in labels}) > 1]
+
+
 def differing_keys(specs: Sequence[JobSpec], among: Sequence[str] | None = None) -> list[str]:
     """The dotted keys whose values differ between `specs`, in the spec's order (or `among`'s):
     what tells the jobs apart, for `tscl plan`'s columns, the progress lines, an experiment's

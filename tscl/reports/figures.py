@@ -34,7 +34,7 @@ from tscl.reports.style import (
 )
 from tscl.reports.tables import OBSERVATION_COLUMNS, TASKS, TRANSFERS, ppo_filters
 from tscl.rows import distribution_summary
-from tscl.spec import PlannedJob, teacher_tasks
+from tscl.spec import PlannedJob, job_labels, labels_telling_apart, teacher_tasks
 from tscl.teachers.observations import OBSERVATIONS
 
 
@@ -311,8 +311,6 @@ def sampling_maps(
 ) -> tuple[plt.Figure, Drawn]:
     """A panel per job of `jobs` with a teacher and stored steps: its task distribution over
     CMDP steps (draw_sampling_map), titled by what tells the job apart."""
-    from tscl.reports.experiment import varying
-
     rows = queries.sampling(results, scale, [j.job_id for j in jobs]) if jobs else []
     by_job: dict[str, list] = defaultdict(list)
     for job_id, _, probabilities, _ in rows:
@@ -321,7 +319,7 @@ def sampling_maps(
     if not shown:
         fig, _ = plt.subplots(figsize=(8, 3))
         return fig, Drawn({"sampling": []}, [title])
-    keys = varying(shown)
+    keys = labels_telling_apart(shown)
     per_row = min(per_row, len(shown))
     count = -(-len(shown) // per_row)
     fig, grid = plt.subplots(count, per_row, figsize=(4.6 * per_row, 3.2 * count + 0.8),
@@ -330,8 +328,8 @@ def sampling_maps(
     for ax, job in zip(grid.flat, shown, strict=False):
         probabilities = np.array(by_job[job.job_id]).T  # tasks x steps
         image = draw_sampling_map(ax, probabilities, teacher_tasks(job.spec))
-        flat = job.spec.flat()
-        what = ", ".join(f"{k}={flat[k]}" for k in keys if k in flat) or job.spec.teacher
+        values = job_labels(job)
+        what = ", ".join(f"{k}={values[k]}" for k in keys if k in values) or job.spec.teacher
         ax.set_title(f"{what}, seed {job.spec.seed}\njob {job.job_id}", fontsize="small")
         ax.set_xlabel("CMDP step", fontsize="small")
     for spare in grid.flat[len(shown) :]:

@@ -187,13 +187,12 @@ def _statistics(spec: TableSpec, request: Request) -> list[str]:
 
 def _jobs_table(jobs: Sequence[PlannedJob], request: Request) -> str:
     from tscl.plan import job_status
-    from tscl.spec import job_labels
+    from tscl.spec import job_labels, labels_telling_apart
 
     labels = [job_labels(job) for job in jobs]
     # the parameters that tell the jobs apart, as the run's progress lines name them (a
     # curriculum job's unused single-task default left out)
-    keys = [k for k in dict.fromkeys(k for values in labels for k in values)
-            if k != "seed" and len({str(values.get(k, "")) for values in labels}) > 1]  # fmt: skip
+    keys = labels_telling_apart(jobs)
     header = ["job", "status", "CMDP steps", *keys, "seed"]
     lines = []
     for job, values in zip(jobs, labels, strict=True):
