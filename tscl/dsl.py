@@ -634,7 +634,14 @@ def _experiment_tasks(values: dict[str, Any], fail) -> dict[str, Any]:
     for key in ("tasks", "eval_tasks"):
         if key not in values:
             continue
-        listed = [task_definition(entry) for entry in values[key]]
+        # an evaluated task written by the name of one of `tasks` is that task (a string is
+        # otherwise an environment id)
+        listed = [
+            definitions[entry]
+            if key == "eval_tasks" and isinstance(entry, str) and entry in definitions
+            else task_definition(entry)
+            for entry in values[key]
+        ]
         for definition in listed:
             known = definitions.setdefault(definition.name, definition)
             if known != definition:
