@@ -18,7 +18,6 @@ import warnings
 from pathlib import Path
 
 import pytest
-
 from helpers import TIMING_COLUMNS
 
 from tscl.dsl import Document, expand, parameter_names
