@@ -146,3 +146,15 @@ def test_no_import_circle_inside_a_layer():
 def test_the_circle_check_sees_a_circle():
     graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": {"e"}}
     assert import_cycles(graph) == [["a", "b", "c"]]
+
+
+def test_mutation_testing_mutates_modules_that_exist_and_runs_tests_that_exist():
+    """pyproject's mutmut paths once named two modules that had been renamed, so the
+    statistics module was not mutated though docs/testing.md gave it a score."""
+    import tomllib
+
+    config = tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())["tool"]["mutmut"]
+    root = PACKAGE.parent
+    missing = [p for p in (*config["only_mutate"], *config["pytest_add_cli_args_test_selection"])
+               if not (root / p).exists()]  # fmt: skip
+    assert not missing, f"pyproject.toml [tool.mutmut] names what does not exist: {missing}"
