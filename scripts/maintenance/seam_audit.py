@@ -36,6 +36,9 @@ class Bug:
     tests: tuple[str, ...]  # the test files that cover the changed module
 
 
+SUITE_KIND_TESTS = ("tests/test_seams_suite_kinds.py", "tests/test_dsl.py", "tests/test_task_subsets.py")
+EVALUATION_TESTS = ("tests/test_eval_paths.py", "tests/test_eval_shards.py")
+
 BUGS = (
     Bug("an evaluation shard rebuilds the suite without its episode limit",
         "tscl/rl/eval_shards.py", "return (suite.name, suite.backend, suite.episode_limit)",
@@ -93,6 +96,34 @@ BUGS = (
         "total_updates = max(1, self.teacher_steps // self.config.unroll_length)",
         "total_updates = max(1, 1000 // self.config.unroll_length)",
         ("tests/test_ppo_teacher.py", "tests/test_seams_parameters.py")),
+    # second round: the parser's defaults per kind of suite (tests/test_seams_suite_kinds.py)
+    Bug("a task set's default target is its first task, not its last",
+        "tscl/dsl.py", 'values = {"task": tasks[0], "target": tasks[-1], **values}',
+        'values = {"task": tasks[0], "target": tasks[0], **values}', SUITE_KIND_TESTS),
+    Bug("a task set's single-task default is its last task",
+        "tscl/dsl.py", 'values = {"task": tasks[0], "target": tasks[-1], **values}',
+        'values = {"task": tasks[-1], "target": tasks[-1], **values}', SUITE_KIND_TESTS),
+    Bug("a plugin suite's version is not recorded (its jobs keep their id when its code changes)",
+        "tscl/dsl.py", '    values["suite_version"] = suite_version(values["suite"])\n    return values',
+        '    values["suite_version"] = ""\n    return values', SUITE_KIND_TESTS),
+    Bug("football's own student (tscl/suites.toml) is not applied",
+        "tscl/dsl.py", 'for k, v in suite_defaults(suite).items() if k.startswith("student.")',
+        'for k, v in suite_defaults(suite).items() if k.startswith("students.")', SUITE_KIND_TESTS),
+    Bug("an evaluated task named like one of a task set's tasks is read as an environment id",
+        "tscl/dsl.py", 'if key == "eval_tasks" and isinstance(entry, str) and entry in definitions',
+        'if key == "eval_tasks" and isinstance(entry, str) and entry in ()', SUITE_KIND_TESTS),
+    # second round: an evaluation's options on every path (tests/test_eval_paths.py)
+    Bug("an evaluation shard plays sampled actions whatever `greedy` says",
+        "tscl/rl/eval_shards.py",
+        "return episode_returns(model, get_suite(*suite_key), plan, greedy, batch_cap)",
+        "return episode_returns(model, get_suite(*suite_key), plan, False, batch_cap)",
+        EVALUATION_TESTS),
+    Bug("evaluate without a pool plays sampled actions whatever `greedy` says",
+        "tscl/rl/evaluate.py", "returns = episode_returns(model, suite, plan, greedy, batch_cap)",
+        "returns = episode_returns(model, suite, plan, False, batch_cap)", EVALUATION_TESTS),
+    Bug("a shard rebuilds a gymnasium task set without its own task definitions",
+        "tscl/envs/suite.py", "suite.registry_key = key  # type: ignore[attr-defined]",
+        "suite.registry_key = key[:3]  # type: ignore[attr-defined]", EVALUATION_TESTS),
 )  # fmt: skip
 
 
