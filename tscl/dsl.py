@@ -56,6 +56,7 @@ from tscl.spec import (
 )
 from tscl.teachers import OBSERVATIONS
 from tscl.teachers.base import TeacherParameterError
+from tscl.teachers.observations import OBSERVATION_PARAMETERS
 from tscl.teachers.registry import (
     PluginError,
     builtin_version,
@@ -182,6 +183,7 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
         given: dict[str, set[str]] = {}  # a teacher-parameter key -> the teachers it met
         teachers: set[str] = set()
         rounded: dict[str, None] = {}  # budgets that whole rollouts change (once each)
+        alike: dict[str, tuple[str, dict[str, Any]]] = {}  # see _check_read_by_observation
         for combination in _grid(document, name):
             teacher = {**defaults, **combination, **overrides}.get("teacher", JobSpec.teacher)
             teachers.add(teacher)
@@ -209,6 +211,7 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
             spec = _build_spec(document, ("experiment", name), values, scale, used)
             if note := rounding_note(spec.student_steps, spec.student):
                 rounded[note] = None
+            _check_read_by_observation(document, name, spec, combination, alike)
             previous = jobs.get(spec.job_id)
             declared = (previous.experiments if previous else ()) + (name,)
             kept = previous.resources if previous else resources
@@ -228,6 +231,44 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
             located = document.error(("experiment", name, "student_steps"), note)
             warnings.warn(str(located), DSLWarning, stacklevel=2)
     return list(jobs.values())
+
+
+def _check_read_by_observation(
+    document: Document,
+    name: str,
+    spec: JobSpec,
+    combination: dict[str, Any],
+    alike: dict[str, tuple[str, dict[str, Any]]],
+) -> None:
+    """Refuse two jobs of an experiment that differ only in an observation parameter their
+    observation does not read (`observation = "ptr", alpha = [0.1, 0.5]`): they would give the
+    same rows under two ids. `alike`: each job seen so far, by its spec without the unread
+    parameters -> (its id, its combination)."""
+    if spec.teacher != "ppo":  # the one teacher that observes (another's alpha is its own)
+        return
+    reads = OBSERVATIONS[spec.observation].reads
+    unread = [
+        (k, v) for k, v in spec.teacher_params if k in OBSERVATION_PARAMETERS and k not in reads
+    ]
+    if not unread:
+        return
+    kept = tuple((k, v) for k, v in spec.teacher_params if (k, v) not in unread)
+    same = dataclasses.replace(spec, teacher_params=kept).canonical_json()
+    seen_id, seen = alike.setdefault(same, (spec.job_id, combination))
+    if seen_id == spec.job_id:
+        return
+    differing = [k for k in combination if combination.get(k) != seen.get(k)]
+    key = next((k for k in differing if (_parameter(k) or (None, ""))[1] in dict(unread)),
+               differing[0] if differing else "observation")  # fmt: skip
+    parameter = (_parameter(key) or (None, key))[1]
+    readers = [o for o, kind in OBSERVATIONS.items() if parameter in kind.reads]
+    raise document.error(
+        ("experiment", name, *_path(key)),
+        f"observation {spec.observation!r} does not read {parameter} (only "
+        f"{', '.join(readers)} read{'s' if len(readers) == 1 else ''} it): its jobs with {parameter} = {seen.get(key)!r} and "
+        f"{combination.get(key)!r} would give the same rows; give {parameter} to an experiment "
+        "whose observations read it",
+    )
 
 
 @functools.cache

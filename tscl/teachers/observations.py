@@ -82,6 +82,9 @@ class ObservationKind:
     # features per task when the vector is the tasks' features one task after the other (RH:
     # return, last step chosen); 0 when it is not (PTR, PCA). The per-task network needs one.
     per_task: int = 0
+    # the PPO teacher's parameters this observation reads (a job whose observation does not
+    # read one gives the same rows whatever its value: the parser refuses such an axis)
+    reads: tuple[str, ...] = ()
 
     @property
     def from_history(self) -> bool:
@@ -103,12 +106,24 @@ OBSERVATIONS: dict[str, ObservationKind] = {
     "alp": ObservationKind(
         "ALP", lambda n, k: n, lambda c, r, n, a, f, s: absolute_learning_progress(c, r, n), 1
     ),
-    "ema": ObservationKind("EMA", lambda n, k: n, lambda c, r, n, a, f, s: ema(r, a, n), 1),
-    "fs-ema": ObservationKind(
-        "FS-EMA", lambda n, k: n, lambda c, r, n, a, f, s: fast_slow_ema(r, f, s, n), 1
+    "ema": ObservationKind(
+        "EMA", lambda n, k: n, lambda c, r, n, a, f, s: ema(r, a, n), 1, reads=("alpha",)
     ),
-    "pca": ObservationKind("PCA", lambda n, k: k, None),
+    "fs-ema": ObservationKind(
+        "FS-EMA",
+        lambda n, k: n,
+        lambda c, r, n, a, f, s: fast_slow_ema(r, f, s, n),
+        1,
+        reads=("fast_alpha", "slow_alpha"),
+    ),
+    "pca": ObservationKind("PCA", lambda n, k: k, None, reads=("pca_components", "pca_rounds")),
 }
+
+
+# Every parameter some observation reads.
+OBSERVATION_PARAMETERS = tuple(
+    dict.fromkeys(p for kind in OBSERVATIONS.values() for p in kind.reads)
+)
 
 
 def observation_size(name: str, num_tasks: int, pca_components: int) -> int:
