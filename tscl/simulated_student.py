@@ -35,12 +35,11 @@ either, with the same History and generators as a job's CMDP step (tscl/curricul
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from tscl.collapse import Collapse, longest_run
 from tscl.seeding import numpy_generator
 from tscl.spec import JobSpec
 from tscl.teachers import make_teacher
@@ -187,10 +186,6 @@ class Simulation:
             if p.max() > threshold:
                 return step
         return None
-
-    def longest_collapse(self, names: Sequence[str]) -> Collapse | None:
-        steps = np.arange(len(self.probabilities))
-        return longest_run(steps, np.array(self.probabilities), tuple(names))
 
 
 def simulate(
