@@ -58,7 +58,7 @@ def atomic_write_table(
 
     Only columns that repeat (names, ids, counts, flags) are dictionary-encoded: measured
     returns, losses and probabilities rarely repeat a value, and a dictionary of them made the
-    files a quarter larger (the published store's Parquet: 17.2 MB against 13.9 MB). zstd's
+    files a fifth larger (the published store's Parquet: 17.1 MB against 14.1 MB). zstd's
     default level and per-column statistics (which let DuckDB skip files a filter rules out)
     suit a running store; scripts/maintenance/publish_rows.py writes its small, read-only store
     at level 19 without statistics (its size: docs/results.md). The rows are the same either
