@@ -28,10 +28,14 @@ GRID = """
 teacher_steps = 4
 student_steps = 10240  # whole rollouts: no rounding warning
 [experiment.curricula]
-teacher = ["ppo", "uniform", "lp", "thompson"]
+teacher = "ppo"
 observation = ["ptr", "ema", "rh", "pca"]
 transfer = ["policy", "reward"]
-seed = [1, 2, 3]
+seed = [1, 2]
+[experiment.heuristics]
+teacher = ["uniform", "lp", "thompson"]
+transfer = "policy"
+seed = [1, 2]
 [experiment.none]
 teacher = "none"
 task = ["Empty-16x16", "DoorKey-16x16", "FourRooms"]

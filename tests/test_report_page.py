@@ -18,7 +18,8 @@ from tscl.reports.tables import TASKS
 from tscl.rows import JobRowBuilder
 from tscl.store import JobStore
 
-pytestmark = pytest.mark.xdist_group("report-page")  # its module fixture runs once
+# each page is a `tscl report` of its own (its figures, bootstraps and start-up: 5-10 s)
+pytestmark = [pytest.mark.xdist_group("report-page"), pytest.mark.slow]
 
 GRID = """
 [scale.syn]
@@ -179,7 +180,6 @@ def _browser():
     return webdriver.Chrome(options=options, service=service)
 
 
-@pytest.mark.slow
 def test_the_page_opens_in_headless_chromium_with_every_image_shown(store, tmp_path):
     _page(store, tmp_path / "page", "--experiment", "mine")
     driver = _browser()
@@ -202,7 +202,6 @@ def test_the_page_opens_in_headless_chromium_with_every_image_shown(store, tmp_p
     assert pixels[..., :3].std() > 0.05  # not a blank page
 
 
-@pytest.mark.slow
 def test_the_browser_check_sees_a_broken_image(tmp_path):
     """The browser test can fail: a page whose image does not decode shows it as not shown."""
     page = tmp_path / "broken.html"
