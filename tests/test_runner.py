@@ -503,9 +503,27 @@ def test_a_checkpoint_keeps_the_success_rates_and_an_older_one_reads_as_nan():
     assert state.total_student_steps == 2 * 64  # two steps of 64 student steps
 
 
+@pytest.mark.parametrize("suite", ["minigrid", "football"])
+def test_a_learning_curve_without_a_student_trains_the_student_a_file_would(suite, monkeypatch):
+    """Without `student`, a curve trains the suite's own student: the one the parser gives a
+    `teacher = "none"` job of that suite (football's tab:FixedHyperparameters from
+    tscl/suites.toml, not MiniGrid's tab:studentGWPPO), compared field by field."""
+    from tscl.dsl import Document, expand
+
+    ran = []
+    monkeypatch.setattr(
+        curriculum, "run", lambda spec, eval_tasks=None: ran.append(spec) or iter(())
+    )
+    (planned,) = expand(Document.parse(f'[experiment.x]\nsuite = "{suite}"\nteacher = "none"\n'))
+    list(curriculum.learning_curve(planned.spec.task, 64, 64, suite=suite))
+    assert ran[0].student == planned.spec.student
+    if suite == "football":
+        assert ran[0].student.network == "gfootball-cnn" and ran[0].student.unroll_length == 512
+
+
 def test_a_learning_curve_without_a_student_uses_the_suites_own():
-    """MiniGrid's student (tab:FixedHyperparameters): 40 actors x 256 steps = 10,240 samples
-    per rollout, so a curve of one 10,240-step interval is one point after one rollout."""
+    """MiniGrid's student (tab:studentGWPPO): 40 actors x 256 steps = 10,240 samples per
+    rollout, so a curve of one 10,240-step interval is one point after one rollout."""
     from tscl.dsl import suite_student
 
     config = suite_student("minigrid")
