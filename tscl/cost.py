@@ -232,6 +232,7 @@ def calibration(finished: Iterable[tuple[JobSpec, float, float]]) -> str | None:
         f"cost model: the {jobs} finished job{'s' if jobs != 1 else ''} took "
         f"{format_core_hours(measured / 3600)} core-hours against an estimate of "
         f"{format_core_hours(estimated / 3600)} ({measured / estimated:.2f}x) on this machine as "
-        "it was loaded; re-measure tscl/cost_model.json with scripts/benchmarks/bench_cost.py "
-        "on an idle machine if that persists"
+        "it was loaded; the next estimate on this kind of machine follows the finished jobs "
+        "(RESULTS/calibration.json, docs/experiments.md); re-measure tscl/cost_model.json with "
+        "scripts/benchmarks/bench_cost.py on an idle machine if that persists"
     )
