@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from helpers import tscl
 from typer.testing import CliRunner
 
 from tscl.cli import app
@@ -232,3 +233,18 @@ def test_jobs_whose_engine_is_not_installed_are_refused_before_any_runs(tmp_path
     assert "pip install 'tscl[football]'" in done.output
     assert "or leave them out: --only suite=minigrid" in done.output
     assert not (tmp_path / "r").exists()  # nothing ran
+
+
+def test_a_commands_warnings_are_those_of_the_experiments_it_selected(tmp_path):
+    """`tscl plan FILE --only experiment=A` says nothing of experiment B's rounded budget (the
+    queue's `--only experiment=gridworld-baselines` printed football's on every run)."""
+    grid = tmp_path / "two.toml"
+    grid.write_text('[experiment.a]\nteacher = "uniform"\n\n'
+                    '[experiment.b]\nteacher = "lp"\nstudent_steps = 4096\n')  # fmt: skip
+    warned = "two.toml:6: experiment.b.student_steps: 10,240 student steps"
+    every = tscl("plan", str(grid), "--results", str(tmp_path / "results"))
+    assert every.returncode == 0 and f"warning: {grid.parent / warned}" in every.stderr.replace(
+        "\n", ""
+    )
+    one = tscl("plan", str(grid), "--results", str(tmp_path / "results"), "--only", "experiment=a")
+    assert one.returncode == 0 and "warning" not in one.stderr

@@ -221,14 +221,19 @@ def _load(file: Path, scale: str | None, only: list[str] | None):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DSLWarning)
         jobs = load_jobs(file, scale)
+    selected = select(jobs, only or [])
+    chosen = {name for job in selected for name in job.experiments}
     for warning in caught:
         if issubclass(warning.category, DSLWarning):
-            stderr.print(f"warning: {warning.message}", highlight=False, markup=False)
+            # of the experiments this command runs or plans, not of every one in the file
+            experiment = getattr(warning.message, "experiment", None)
+            if experiment is None or experiment in chosen:
+                stderr.print(f"warning: {warning.message}", highlight=False, markup=False)
         else:
             warnings.warn_explicit(
                 warning.message, warning.category, warning.filename, warning.lineno
             )
-    return select(jobs, only or [])
+    return selected
 
 
 @app.command()

@@ -229,7 +229,7 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
                 raise document.error(("experiment", name, *_path(key)), _unused(key, met))
         for note in rounded:  # the budget that runs is not the one written: say so, once
             located = document.error(("experiment", name, "student_steps"), note)
-            warnings.warn(str(located), DSLWarning, stacklevel=2)
+            warnings.warn(DSLWarning(str(located), name), stacklevel=2)
     return list(jobs.values())
 
 
@@ -397,7 +397,8 @@ def _grid(document: Document, name: str) -> list[dict[str, Any]]:
                     f"{', '.join(twice)} given twice in the axis; each value is one job, so the "
                     "grid has fewer jobs than values",
                 )
-                warnings.warn(str(located), DSLWarning, stacklevel=2)
+                experiment = where[1] if where[:1] == ("experiment",) else None
+                warnings.warn(DSLWarning(str(located), experiment), stacklevel=2)
         else:
             scalars[key] = _check(document, (*where, *_path(key)), key, value)
     description = table.get("description", "")

@@ -25,7 +25,12 @@ class DSLError(UsageError):
 
 class DSLWarning(UserWarning):
     """Something in experiments.toml that is valid but likely not meant (a value given twice in
-    an axis), located as a DSLError is; `tscl` prints it as "warning: FILE:LINE: KEY: ..."."""
+    an axis), located as a DSLError is; `tscl` prints it as "warning: FILE:LINE: KEY: ...",
+    for the experiments a command selected (`experiment`: the one it is about, if any)."""
+
+    def __init__(self, message: str, experiment: str | None = None):
+        super().__init__(message)
+        self.experiment = experiment
 
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:
