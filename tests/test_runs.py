@@ -242,3 +242,16 @@ def test_an_improvement_interval_needs_two_runs_of_each_column_on_every_shared_t
 )
 def test_an_interval_endpoint_never_rounds_onto_one_half(low, high, shown):
     assert runs.probability_interval(runs.Estimate(0.4, low, high)) == shown
+
+
+def test_no_seeds_and_no_runs_give_nan_of_the_right_shape_not_an_error():
+    """A cell whose every seed is missing: NaN with no interval (not an IndexError); an IQM
+    over no runs: NaN for each resample (one per row), as over any number of runs."""
+    import math
+
+    from tscl.reports.statistics import iqm, seed_iqm, seed_mean
+
+    for aggregate in (seed_mean(np.array([])), seed_iqm(np.array([]))):
+        assert math.isnan(aggregate.value) and aggregate.low is None and aggregate.high is None
+    empty = iqm([np.zeros((5, 0))])
+    assert empty.shape == (5,) and np.isnan(empty).all()
