@@ -124,6 +124,12 @@ def _total_text(values: dict[str, float | None], unit: str = "") -> str:
     )
 
 
+# Each kind of claim is a factory (called once, building CLAIMS) and a top-level verdict
+# function the factory binds with functools.partial: a verdict written as a closure inside its
+# factory would run under the tests but count, for mutation testing, as the factory's code,
+# which only the import calls (docs/testing.md, "Mutation testing").
+
+
 def _above_all(
     name: str,
     block: str,
@@ -137,36 +143,55 @@ def _above_all(
     each column's best run's total (the thesis's metric), separated or not by P(X > Y) over
     runs x tasks against the closest of them. `others_are_best`: the others are their teachers'
     best configurations, so a failure against a measured one is final (module docstring)."""
+    return functools.partial(
+        _above_all_answer,
+        name=name,
+        block=block,
+        x=x,
+        others=others,
+        below=below,
+        others_are_best=others_are_best,
+        thesis_block=thesis_block,
+    )
 
-    def answer(evidence: Evidence) -> Answer:
-        thesis_name = "gridworld-best" if name == "gridworld-best" else name
-        columns = (x, *others)
-        theirs = {c: _thesis(thesis_name, thesis_block or block, "total", c) for c in columns}
-        ours = {c: evidence.value(name, block, "total", c) for c in columns}
-        missing = evidence.missing(name, block, columns)
-        measured = [c for c in others if ours[c] is not None]
-        runs = evidence.runs(name)
-        thesis_text = _total_text(theirs)
-        if ours[x] is None or not measured:
-            return Answer(thesis_text, _total_text(ours), "", NOT_MEASURED, missing)
-        holds = all((ours[x] < ours[c]) if below else (ours[x] > ours[c]) for c in measured)
-        # the strongest rival (the lowest, for `below`): the closest pair where the claim
-        # holds, the clearest contradiction where it does not
-        closest = (min if below else max)(measured, key=lambda c: ours[c])
-        found = _improvement(runs[(block, x)], runs[(block, closest)])
-        statistic = _p_text(x, closest, found)
-        seeds = min(evidence.seeds(name, block, c) for c in (x, closest))
-        if not _separated(found):
-            verdict = unresolved(seeds)
-        elif holds == ((found.value < 0.5) if below else (found.value > 0.5)):
-            verdict = REPRODUCED if holds else NOT_REPRODUCED
-        else:  # the best runs and the runs x tasks disagree: not a verdict either way
-            verdict = unresolved(seeds)
-        if missing and not (verdict == NOT_REPRODUCED and others_are_best and not below):
-            verdict = NOT_MEASURED
-        return Answer(thesis_text, _total_text(ours), statistic, verdict, missing)
 
-    return answer
+def _above_all_answer(
+    evidence: Evidence,
+    name: str,
+    block: str,
+    x: str,
+    others: Sequence[str],
+    below: bool = False,
+    others_are_best: bool = False,
+    thesis_block: str | None = None,
+) -> Answer:
+    """The verdict of _above_all on `evidence`."""
+    thesis_name = "gridworld-best" if name == "gridworld-best" else name
+    columns = (x, *others)
+    theirs = {c: _thesis(thesis_name, thesis_block or block, "total", c) for c in columns}
+    ours = {c: evidence.value(name, block, "total", c) for c in columns}
+    missing = evidence.missing(name, block, columns)
+    measured = [c for c in others if ours[c] is not None]
+    runs = evidence.runs(name)
+    thesis_text = _total_text(theirs)
+    if ours[x] is None or not measured:
+        return Answer(thesis_text, _total_text(ours), "", NOT_MEASURED, missing)
+    holds = all((ours[x] < ours[c]) if below else (ours[x] > ours[c]) for c in measured)
+    # the strongest rival (the lowest, for `below`): the closest pair where the claim
+    # holds, the clearest contradiction where it does not
+    closest = (min if below else max)(measured, key=lambda c: ours[c])
+    found = _improvement(runs[(block, x)], runs[(block, closest)])
+    statistic = _p_text(x, closest, found)
+    seeds = min(evidence.seeds(name, block, c) for c in (x, closest))
+    if not _separated(found):
+        verdict = unresolved(seeds)
+    elif holds == ((found.value < 0.5) if below else (found.value > 0.5)):
+        verdict = REPRODUCED if holds else NOT_REPRODUCED
+    else:  # the best runs and the runs x tasks disagree: not a verdict either way
+        verdict = unresolved(seeds)
+    if missing and not (verdict == NOT_REPRODUCED and others_are_best and not below):
+        verdict = NOT_MEASURED
+    return Answer(thesis_text, _total_text(ours), statistic, verdict, missing)
 
 
 def _per_task(
@@ -174,41 +199,44 @@ def _per_task(
 ) -> Callable[[Evidence], Answer]:
     """ "On each of `tasks`, X is better (`x_wins`; else worse) than the best of `others`" on
     the best-results table: its cells, each task's run x tasks P for the closest column."""
+    return functools.partial(_per_task_answer, tasks=tasks, x=x, others=others, x_wins=x_wins)
 
-    def answer(evidence: Evidence) -> Answer:
-        name = "gridworld-best"
-        theirs, ours, held, statistics, separated = [], [], [], [], []
-        runs = evidence.runs(name)
-        for task in tasks:
-            rival_thesis = max(others, key=lambda c: _thesis(name, "", task, c) or 0.0)
-            theirs.append(f"{task}: {x} {_thesis(name, '', task, x):.2f}, "
-                          f"{rival_thesis} {_thesis(name, '', task, rival_thesis):.2f}")  # fmt: skip
-            values = {c: evidence.value(name, "", task, c) for c in (x, *others)}
-            if any(v is None for v in values.values()):
-                continue
-            rival = max(others, key=lambda c: values[c])
-            ours.append(f"{task}: {x} {values[x]:.2f}, {rival} {values[rival]:.2f}")
-            held.append(values[x] > values[rival] if x_wins else values[x] < values[rival])
-            found = _improvement({task: runs[("", x)][task]}, {task: runs[("", rival)][task]})
-            separated.append(_separated(found))
-            if found is not None:
-                statistics.append(f"{task}: {_p_text(x, rival, found)}")
-        missing = evidence.missing(name, "", (x, *others))
-        if len(held) < len(tasks):
-            return Answer("; ".join(theirs), "; ".join(ours), "; ".join(statistics),
-                          NOT_MEASURED, missing)  # fmt: skip
-        seeds = 3
-        if all(held) and all(separated):
-            verdict = REPRODUCED
-        elif any(not h and s for h, s in zip(held, separated, strict=True)):
-            verdict = NOT_REPRODUCED + f" ({sum(held)} of {len(tasks)} tasks hold)"
-        else:
-            verdict = unresolved(seeds)
-        if missing and not verdict.startswith(NOT_REPRODUCED):
-            verdict = NOT_MEASURED
-        return Answer("; ".join(theirs), "; ".join(ours), "; ".join(statistics), verdict, missing)
 
-    return answer
+def _per_task_answer(
+    evidence: Evidence, tasks: Sequence[str], x: str, others: Sequence[str], x_wins: bool
+) -> Answer:
+    """The verdict of _per_task on `evidence`."""
+    name = "gridworld-best"
+    theirs, ours, held, statistics, separated = [], [], [], [], []
+    runs = evidence.runs(name)
+    for task in tasks:
+        rival_thesis = max(others, key=lambda c: _thesis(name, "", task, c) or 0.0)
+        theirs.append(f"{task}: {x} {_thesis(name, '', task, x):.2f}, "
+                      f"{rival_thesis} {_thesis(name, '', task, rival_thesis):.2f}")  # fmt: skip
+        values = {c: evidence.value(name, "", task, c) for c in (x, *others)}
+        if any(v is None for v in values.values()):
+            continue
+        rival = max(others, key=lambda c: values[c])
+        ours.append(f"{task}: {x} {values[x]:.2f}, {rival} {values[rival]:.2f}")
+        held.append(values[x] > values[rival] if x_wins else values[x] < values[rival])
+        found = _improvement({task: runs[("", x)][task]}, {task: runs[("", rival)][task]})
+        separated.append(_separated(found))
+        if found is not None:
+            statistics.append(f"{task}: {_p_text(x, rival, found)}")
+    missing = evidence.missing(name, "", (x, *others))
+    if len(held) < len(tasks):
+        return Answer("; ".join(theirs), "; ".join(ours), "; ".join(statistics),
+                      NOT_MEASURED, missing)  # fmt: skip
+    seeds = 3
+    if all(held) and all(separated):
+        verdict = REPRODUCED
+    elif any(not h and s for h, s in zip(held, separated, strict=True)):
+        verdict = NOT_REPRODUCED + f" ({sum(held)} of {len(tasks)} tasks hold)"
+    else:
+        verdict = unresolved(seeds)
+    if missing and not verdict.startswith(NOT_REPRODUCED):
+        verdict = NOT_MEASURED
+    return Answer("; ".join(theirs), "; ".join(ours), "; ".join(statistics), verdict, missing)
 
 
 def _lower_spread(
@@ -217,49 +245,55 @@ def _lower_spread(
     """ "The total has a lower standard deviation over seeds in block `lower` than in `higher`",
     for each of `columns`; per column the two standard deviations (3 seeds give no useful
     interval for a spread, so the verdict counts the columns only)."""
+    return functools.partial(
+        _lower_spread_answer, name=name, lower=lower, higher=higher, columns=columns
+    )
 
-    def answer(evidence: Evidence) -> Answer:
-        thesis = thesis_cells(name)
-        theirs = [
-            f"{c}: {thesis[(lower, 'total', c)][1]:.2f} vs {thesis[(higher, 'total', c)][1]:.2f}"
-            for c in columns
-        ]
-        table = evidence.table(name)
-        ours, held = [], []
-        for column in columns:
-            a, b = (table.cell(block, "total", column).aggregate for block in (lower, higher))
-            if a is None or b is None or a.spread is None or b.spread is None:
-                continue
-            ours.append(f"{column}: {a.spread:.2f} vs {b.spread:.2f}")
-            held.append(a.spread < b.spread)
-        missing = tuple(
-            dict.fromkeys(j for block in (lower, higher)
-                          for j in evidence.missing(name, block, columns))
-        )  # fmt: skip
-        if len(held) < len(columns) or missing:
-            return Answer("; ".join(theirs), "; ".join(ours), "", NOT_MEASURED, missing)
-        verdict = REPRODUCED if all(held) else NOT_REPRODUCED + f" ({sum(held)} of {len(held)})"
-        return Answer("; ".join(theirs), "; ".join(ours), "standard deviations of the total",
-                      verdict)  # fmt: skip
 
-    return answer
+def _lower_spread_answer(
+    evidence: Evidence, name: str, lower: str, higher: str, columns: Sequence[str]
+) -> Answer:
+    """The verdict of _lower_spread on `evidence`."""
+    thesis = thesis_cells(name)
+    theirs = [
+        f"{c}: {thesis[(lower, 'total', c)][1]:.2f} vs {thesis[(higher, 'total', c)][1]:.2f}"
+        for c in columns
+    ]
+    table = evidence.table(name)
+    ours, held = [], []
+    for column in columns:
+        a, b = (table.cell(block, "total", column).aggregate for block in (lower, higher))
+        if a is None or b is None or a.spread is None or b.spread is None:
+            continue
+        ours.append(f"{column}: {a.spread:.2f} vs {b.spread:.2f}")
+        held.append(a.spread < b.spread)
+    missing = tuple(
+        dict.fromkeys(j for block in (lower, higher)
+                      for j in evidence.missing(name, block, columns))
+    )  # fmt: skip
+    if len(held) < len(columns) or missing:
+        return Answer("; ".join(theirs), "; ".join(ours), "", NOT_MEASURED, missing)
+    verdict = REPRODUCED if all(held) else NOT_REPRODUCED + f" ({sum(held)} of {len(held)})"
+    return Answer("; ".join(theirs), "; ".join(ours), "standard deviations of the total",
+                  verdict)  # fmt: skip
 
 
 def _not_told_apart(name: str, block: str, x: str, y: str) -> Callable[[Evidence], Answer]:
     """ "X is very similar to Y": the claim holds when 3 seeds cannot tell them apart."""
+    return functools.partial(_not_told_apart_answer, name=name, block=block, x=x, y=y)
 
-    def answer(evidence: Evidence) -> Answer:
-        theirs = _total_text({c: _thesis(name, block, "total", c) for c in (x, y)})
-        ours = {c: evidence.value(name, block, "total", c) for c in (x, y)}
-        missing = evidence.missing(name, block, (x, y))
-        runs = evidence.runs(name)
-        if missing or any(v is None for v in ours.values()):
-            return Answer(theirs, _total_text(ours), "", NOT_MEASURED, missing)
-        found = _improvement(runs[(block, x)], runs[(block, y)])
-        verdict = NOT_REPRODUCED if _separated(found) else REPRODUCED
-        return Answer(theirs, _total_text(ours), _p_text(x, y, found), verdict)
 
-    return answer
+def _not_told_apart_answer(evidence: Evidence, name: str, block: str, x: str, y: str) -> Answer:
+    """The verdict of _not_told_apart on `evidence`."""
+    theirs = _total_text({c: _thesis(name, block, "total", c) for c in (x, y)})
+    ours = {c: evidence.value(name, block, "total", c) for c in (x, y)}
+    missing = evidence.missing(name, block, (x, y))
+    runs = evidence.runs(name)
+    if missing or any(v is None for v in ours.values()):
+        return Answer(theirs, _total_text(ours), "", NOT_MEASURED, missing)
+    found = _improvement(runs[(block, x)], runs[(block, y)])
+    verdict = NOT_REPRODUCED if _separated(found) else REPRODUCED
+    return Answer(theirs, _total_text(ours), _p_text(x, y, found), verdict)
 
 
 def _best_in_row(
@@ -267,27 +301,32 @@ def _best_in_row(
 ) -> Callable[[Evidence], Answer]:
     """ "The best results are obtained with `winners`": they are the top len(winners) of
     `columns` by best-run total, each separated from the best of the rest."""
+    return functools.partial(
+        _best_in_row_answer, name=name, block=block, winners=winners, columns=columns
+    )
 
-    def answer(evidence: Evidence) -> Answer:
-        theirs = _total_text({c: _thesis(name, block, "total", c) for c in columns})
-        ours = {c: evidence.value(name, block, "total", c) for c in columns}
-        missing = evidence.missing(name, block, columns)
-        if missing or any(v is None for v in ours.values()):
-            return Answer(theirs, _total_text(ours), "", NOT_MEASURED, missing)
-        ranked = sorted(columns, key=lambda c: -ours[c])  # type: ignore[operator]
-        rest = [c for c in ranked if c not in winners]
-        weakest = min(winners, key=lambda c: ours[c])  # type: ignore[arg-type]
-        found = _improvement(
-            evidence.runs(name)[(block, weakest)], evidence.runs(name)[(block, rest[0])]
-        )
-        holds = set(ranked[: len(winners)]) == set(winners)
-        if not _separated(found):
-            verdict = unresolved(3)
-        else:
-            verdict = REPRODUCED if holds and found.value > 0.5 else NOT_REPRODUCED
-        return Answer(theirs, _total_text(ours), _p_text(weakest, rest[0], found), verdict)
 
-    return answer
+def _best_in_row_answer(
+    evidence: Evidence, name: str, block: str, winners: Sequence[str], columns: Sequence[str]
+) -> Answer:
+    """The verdict of _best_in_row on `evidence`."""
+    theirs = _total_text({c: _thesis(name, block, "total", c) for c in columns})
+    ours = {c: evidence.value(name, block, "total", c) for c in columns}
+    missing = evidence.missing(name, block, columns)
+    if missing or any(v is None for v in ours.values()):
+        return Answer(theirs, _total_text(ours), "", NOT_MEASURED, missing)
+    ranked = sorted(columns, key=lambda c: -ours[c])  # type: ignore[operator]
+    rest = [c for c in ranked if c not in winners]
+    weakest = min(winners, key=lambda c: ours[c])  # type: ignore[arg-type]
+    found = _improvement(
+        evidence.runs(name)[(block, weakest)], evidence.runs(name)[(block, rest[0])]
+    )
+    holds = set(ranked[: len(winners)]) == set(winners)
+    if not _separated(found):
+        verdict = unresolved(3)
+    else:
+        verdict = REPRODUCED if holds and found.value > 0.5 else NOT_REPRODUCED
+    return Answer(theirs, _total_text(ours), _p_text(weakest, rest[0], found), verdict)
 
 
 BASELINE_COLUMNS = ("Uniform", "LP", "Thompson", "Window")
@@ -303,39 +342,42 @@ def _pairwise(
 ) -> Callable[[Evidence], Answer]:
     """ "X (in block a) is above Y (in block b)" for each (a, X, b, Y) of `pairs`, on the
     thesis's metric; the first pair that fails decides, each pair's P over runs x tasks."""
+    return functools.partial(_pairwise_answer, name=name, pairs=pairs)
 
-    def answer(evidence: Evidence) -> Answer:
-        theirs, ours, statistics, verdicts, missing = [], [], [], [], []
-        for a, x, b, y in pairs:
-            tx, ty = _thesis(name, a, "total", x), _thesis(name, b, "total", y)
-            theirs.append(f"{x} {a.lower()} {tx:.2f} vs {b.lower()} {ty:.2f}")
-            vx, vy = evidence.value(name, a, "total", x), evidence.value(name, b, "total", y)
-            missing += evidence.missing(name, a, (x,)) + evidence.missing(name, b, (y,))
-            if vx is None or vy is None:
-                verdicts.append(NOT_MEASURED)
-                continue
-            ours.append(f"{x} {a.lower()} {vx:.2f} vs {b.lower()} {vy:.2f}")
-            found = _improvement(evidence.runs(name)[(a, x)], evidence.runs(name)[(b, y)])
-            statistics.append(_p_text(f"{x} {a.lower()}", f"{y} {b.lower()}", found))
-            holds = vx > vy
-            verdicts.append(
-                unresolved(3) if not _separated(found)
-                else REPRODUCED if holds == (found.value > 0.5) and holds
-                else NOT_REPRODUCED if holds == (found.value > 0.5) else unresolved(3)
-            )  # fmt: skip
-        missing = tuple(dict.fromkeys(missing))
-        if NOT_MEASURED in verdicts or missing:
-            verdict = NOT_MEASURED
-        elif NOT_REPRODUCED in verdicts:
-            verdict = NOT_REPRODUCED + f" ({verdicts.count(REPRODUCED)} of {len(pairs)} pairs hold)"
-        elif all(v == REPRODUCED for v in verdicts):
-            verdict = REPRODUCED
-        else:
-            verdict = unresolved(3)
-        return Answer("; ".join(theirs), "; ".join(ours), "; ".join(s for s in statistics if s),
-                      verdict, missing)  # fmt: skip
 
-    return answer
+def _pairwise_answer(
+    evidence: Evidence, name: str, pairs: Sequence[tuple[str, str, str, str]]
+) -> Answer:
+    """The verdict of _pairwise on `evidence`."""
+    theirs, ours, statistics, verdicts, missing = [], [], [], [], []
+    for a, x, b, y in pairs:
+        tx, ty = _thesis(name, a, "total", x), _thesis(name, b, "total", y)
+        theirs.append(f"{x} {a.lower()} {tx:.2f} vs {b.lower()} {ty:.2f}")
+        vx, vy = evidence.value(name, a, "total", x), evidence.value(name, b, "total", y)
+        missing += evidence.missing(name, a, (x,)) + evidence.missing(name, b, (y,))
+        if vx is None or vy is None:
+            verdicts.append(NOT_MEASURED)
+            continue
+        ours.append(f"{x} {a.lower()} {vx:.2f} vs {b.lower()} {vy:.2f}")
+        found = _improvement(evidence.runs(name)[(a, x)], evidence.runs(name)[(b, y)])
+        statistics.append(_p_text(f"{x} {a.lower()}", f"{y} {b.lower()}", found))
+        holds = vx > vy
+        verdicts.append(
+            unresolved(3) if not _separated(found)
+            else REPRODUCED if holds == (found.value > 0.5) and holds
+            else NOT_REPRODUCED if holds == (found.value > 0.5) else unresolved(3)
+        )  # fmt: skip
+    missing = tuple(dict.fromkeys(missing))
+    if NOT_MEASURED in verdicts or missing:
+        verdict = NOT_MEASURED
+    elif NOT_REPRODUCED in verdicts:
+        verdict = NOT_REPRODUCED + f" ({verdicts.count(REPRODUCED)} of {len(pairs)} pairs hold)"
+    elif all(v == REPRODUCED for v in verdicts):
+        verdict = REPRODUCED
+    else:
+        verdict = unresolved(3)
+    return Answer("; ".join(theirs), "; ".join(ours), "; ".join(s for s in statistics if s),
+                  verdict, missing)  # fmt: skip
 
 
 def _with_solved(
@@ -343,21 +385,24 @@ def _with_solved(
 ) -> Callable[[Evidence], Answer]:
     """`answer`, its evidence followed by each column's % environments solved (the claim's
     second measure; the verdict stays the total's)."""
+    return functools.partial(_with_solved_answer, answer=answer, name=name, columns=columns)
 
-    def with_solved(evidence: Evidence) -> Answer:
-        found = answer(evidence)
-        theirs = {c: _thesis(name, "", "solved", c) for c in columns}
-        ours = {c: evidence.value(name, "", "solved", c) for c in columns}
 
-        def percent(values: dict[str, float | None]) -> str:
-            return "; solved: " + ", ".join(
-                f"{c} {'–' if v is None else f'{v:.0%}'}" for c, v in values.items()
-            )
+def _with_solved_answer(
+    evidence: Evidence, answer: Callable[[Evidence], Answer], name: str, columns: Sequence[str]
+) -> Answer:
+    """The verdict of _with_solved on `evidence`."""
+    found = answer(evidence)
+    theirs = {c: _thesis(name, "", "solved", c) for c in columns}
+    ours = {c: evidence.value(name, "", "solved", c) for c in columns}
 
-        return Answer(found.thesis + percent(theirs), found.tscl + percent(ours),
-                      found.statistic, found.verdict, found.missing)  # fmt: skip
+    def percent(values: dict[str, float | None]) -> str:
+        return "; solved: " + ", ".join(
+            f"{c} {'–' if v is None else f'{v:.0%}'}" for c, v in values.items()
+        )
 
-    return with_solved
+    return Answer(found.thesis + percent(theirs), found.tscl + percent(ours),
+                  found.statistic, found.verdict, found.missing)  # fmt: skip
 
 
 CLAIMS = (
