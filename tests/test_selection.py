@@ -15,6 +15,7 @@ resources = {cpus = 2, memory_gb = 1.5}
 
 [experiment.curricula]
 teacher = ["uniform", "ppo"]
+observation = "ema"  # the observation that reads alpha (another would refuse the axis)
 alpha = [0.5, 0.25]
 seed = [1, 2]
 
