@@ -204,6 +204,8 @@ def test_a_budget_that_whole_rollouts_change_is_said_at_its_line_and_in_the_done
     assert "where 4,096 are written (whole rollouts of 40 actors x 256 steps" in warning
     note = _Counts(jobs, {}).collapse_note(jobs[0].job_id, "done")
     assert note == "trained 10,240 student steps per CMDP step (4,096 written)"
+    thesis = expand(Document.parse('[experiment.t]\nteacher = "uniform"\n'))  # 10,000: 10,240
+    assert _Counts(thesis, {}).collapse_note(thesis[0].job_id, "done") == ""
     import warnings
 
     with warnings.catch_warnings():

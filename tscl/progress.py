@@ -114,11 +114,13 @@ class _Counts:
         "" otherwise or without a results folder."""
         if status != "done":
             return ""
-        from tscl.rl.config import trained_steps
+        from tscl.rl.config import rounding_note, trained_steps
 
         spec = self.jobs[job_id].spec
         notes = []
-        if (trained := trained_steps(spec.student_steps, spec.student)) != spec.student_steps:
+        # the plan's rule (more than a few percent): the thesis's 10,000 (10,240) says nothing
+        if rounding_note(spec.student_steps, spec.student):
+            trained = trained_steps(spec.student_steps, spec.student)
             notes.append(
                 f"trained {trained:,} student steps per CMDP step ({spec.student_steps:,} written)"
             )
