@@ -24,6 +24,7 @@ import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from tscl.reports.build import TableResult, build_table, column_run_scores
 from tscl.reports.statistics import (
@@ -124,35 +125,20 @@ def _total_text(values: dict[str, float | None], unit: str = "") -> str:
     )
 
 
-# Each kind of claim is a factory (called once, building CLAIMS) and a top-level verdict
-# function the factory binds with functools.partial: a verdict written as a closure inside its
-# factory would run under the tests but count, for mutation testing, as the factory's code,
-# which only the import calls (docs/testing.md, "Mutation testing").
+# Each kind of claim is a top-level verdict function, `verdict(evidence, *its parameters)`,
+# and a factory of claims of that kind (`_kind`), which CLAIMS calls with the parameters: a
+# verdict written as a closure inside its factory would run under the tests but count, for
+# mutation testing, as the factory's code, which only the import calls (docs/testing.md,
+# "Mutation testing").
 
 
-def _above_all(
-    name: str,
-    block: str,
-    x: str,
-    others: Sequence[str],
-    below: bool = False,
-    others_are_best: bool = False,
-    thesis_block: str | None = None,
-) -> Callable[[Evidence], Answer]:
-    """ "X is above (or, `below`, below) every one of `others`" on table `name`'s block: by
-    each column's best run's total (the thesis's metric), separated or not by P(X > Y) over
-    runs x tasks against the closest of them. `others_are_best`: the others are their teachers'
-    best configurations, so a failure against a measured one is final (module docstring)."""
-    return functools.partial(
-        _above_all_answer,
-        name=name,
-        block=block,
-        x=x,
-        others=others,
-        below=below,
-        others_are_best=others_are_best,
-        thesis_block=thesis_block,
-    )
+def _kind(verdict: Callable[..., Answer]) -> Callable[..., Callable[[Evidence], Answer]]:
+    """The factory of claims judged by `verdict`: its parameters bound, the evidence to come."""
+
+    def claim(*parameters: Any, **named: Any) -> Callable[[Evidence], Answer]:
+        return lambda evidence: verdict(evidence, *parameters, **named)
+
+    return claim
 
 
 def _above_all_answer(
@@ -165,7 +151,10 @@ def _above_all_answer(
     others_are_best: bool = False,
     thesis_block: str | None = None,
 ) -> Answer:
-    """The verdict of _above_all on `evidence`."""
+    """ "X is above (or, `below`, below) every one of `others`" on table `name`'s block: by
+    each column's best run's total (the thesis's metric), separated or not by P(X > Y) over
+    runs x tasks against the closest of them. `others_are_best`: the others are their teachers'
+    best configurations, so a failure against a measured one is final (module docstring)."""
     thesis_name = "gridworld-best" if name == "gridworld-best" else name
     columns = (x, *others)
     theirs = {c: _thesis(thesis_name, thesis_block or block, "total", c) for c in columns}
@@ -194,18 +183,14 @@ def _above_all_answer(
     return Answer(thesis_text, _total_text(ours), statistic, verdict, missing)
 
 
-def _per_task(
-    tasks: Sequence[str], x: str, others: Sequence[str], x_wins: bool
-) -> Callable[[Evidence], Answer]:
-    """ "On each of `tasks`, X is better (`x_wins`; else worse) than the best of `others`" on
-    the best-results table: its cells, each task's run x tasks P for the closest column."""
-    return functools.partial(_per_task_answer, tasks=tasks, x=x, others=others, x_wins=x_wins)
+_above_all = _kind(_above_all_answer)
 
 
 def _per_task_answer(
     evidence: Evidence, tasks: Sequence[str], x: str, others: Sequence[str], x_wins: bool
 ) -> Answer:
-    """The verdict of _per_task on `evidence`."""
+    """ "On each of `tasks`, X is better (`x_wins`; else worse) than the best of `others`" on
+    the best-results table: its cells, each task's run x tasks P for the closest column."""
     name = "gridworld-best"
     theirs, ours, held, statistics, separated = [], [], [], [], []
     runs = evidence.runs(name)
@@ -239,21 +224,15 @@ def _per_task_answer(
     return Answer("; ".join(theirs), "; ".join(ours), "; ".join(statistics), verdict, missing)
 
 
-def _lower_spread(
-    name: str, lower: str, higher: str, columns: Sequence[str]
-) -> Callable[[Evidence], Answer]:
-    """ "The total has a lower standard deviation over seeds in block `lower` than in `higher`",
-    for each of `columns`; per column the two standard deviations (3 seeds give no useful
-    interval for a spread, so the verdict counts the columns only)."""
-    return functools.partial(
-        _lower_spread_answer, name=name, lower=lower, higher=higher, columns=columns
-    )
+_per_task = _kind(_per_task_answer)
 
 
 def _lower_spread_answer(
     evidence: Evidence, name: str, lower: str, higher: str, columns: Sequence[str]
 ) -> Answer:
-    """The verdict of _lower_spread on `evidence`."""
+    """ "The total has a lower standard deviation over seeds in block `lower` than in `higher`",
+    for each of `columns`; per column the two standard deviations (3 seeds give no useful
+    interval for a spread, so the verdict counts the columns only)."""
     thesis = thesis_cells(name)
     theirs = [
         f"{c}: {thesis[(lower, 'total', c)][1]:.2f} vs {thesis[(higher, 'total', c)][1]:.2f}"
@@ -278,13 +257,11 @@ def _lower_spread_answer(
                   verdict)  # fmt: skip
 
 
-def _not_told_apart(name: str, block: str, x: str, y: str) -> Callable[[Evidence], Answer]:
-    """ "X is very similar to Y": the claim holds when 3 seeds cannot tell them apart."""
-    return functools.partial(_not_told_apart_answer, name=name, block=block, x=x, y=y)
+_lower_spread = _kind(_lower_spread_answer)
 
 
 def _not_told_apart_answer(evidence: Evidence, name: str, block: str, x: str, y: str) -> Answer:
-    """The verdict of _not_told_apart on `evidence`."""
+    """ "X is very similar to Y": the claim holds when 3 seeds cannot tell them apart."""
     theirs = _total_text({c: _thesis(name, block, "total", c) for c in (x, y)})
     ours = {c: evidence.value(name, block, "total", c) for c in (x, y)}
     missing = evidence.missing(name, block, (x, y))
@@ -296,20 +273,14 @@ def _not_told_apart_answer(evidence: Evidence, name: str, block: str, x: str, y:
     return Answer(theirs, _total_text(ours), _p_text(x, y, found), verdict)
 
 
-def _best_in_row(
-    name: str, block: str, winners: Sequence[str], columns: Sequence[str]
-) -> Callable[[Evidence], Answer]:
-    """ "The best results are obtained with `winners`": they are the top len(winners) of
-    `columns` by best-run total, each separated from the best of the rest."""
-    return functools.partial(
-        _best_in_row_answer, name=name, block=block, winners=winners, columns=columns
-    )
+_not_told_apart = _kind(_not_told_apart_answer)
 
 
 def _best_in_row_answer(
     evidence: Evidence, name: str, block: str, winners: Sequence[str], columns: Sequence[str]
 ) -> Answer:
-    """The verdict of _best_in_row on `evidence`."""
+    """ "The best results are obtained with `winners`": they are the top len(winners) of
+    `columns` by best-run total, each separated from the best of the rest."""
     theirs = _total_text({c: _thesis(name, block, "total", c) for c in columns})
     ours = {c: evidence.value(name, block, "total", c) for c in columns}
     missing = evidence.missing(name, block, columns)
@@ -329,6 +300,9 @@ def _best_in_row_answer(
     return Answer(theirs, _total_text(ours), _p_text(weakest, rest[0], found), verdict)
 
 
+_best_in_row = _kind(_best_in_row_answer)
+
+
 BASELINE_COLUMNS = ("Uniform", "LP", "Thompson", "Window")
 POLICY_OBSERVATIONS = ("RH", "PTR", "LP", "ALP", "EMA", "FS-EMA")
 # the thesis's None column is best on these 8 tasks (in bold), its "8 out of 19"
@@ -337,18 +311,11 @@ NONE_BEST = ("Empty-5x5", "Empty-6x6", "Empty-8x8", "FourRooms", "DoorKey-5x5", 
 CURRICULUM_COLUMNS = (*BASELINE_COLUMNS, "CMDP")
 
 
-def _pairwise(
-    name: str, pairs: Sequence[tuple[str, str, str, str]]
-) -> Callable[[Evidence], Answer]:
-    """ "X (in block a) is above Y (in block b)" for each (a, X, b, Y) of `pairs`, on the
-    thesis's metric; the first pair that fails decides, each pair's P over runs x tasks."""
-    return functools.partial(_pairwise_answer, name=name, pairs=pairs)
-
-
 def _pairwise_answer(
     evidence: Evidence, name: str, pairs: Sequence[tuple[str, str, str, str]]
 ) -> Answer:
-    """The verdict of _pairwise on `evidence`."""
+    """ "X (in block a) is above Y (in block b)" for each (a, X, b, Y) of `pairs`, on the
+    thesis's metric; the first pair that fails decides, each pair's P over runs x tasks."""
     theirs, ours, statistics, verdicts, missing = [], [], [], [], []
     for a, x, b, y in pairs:
         tx, ty = _thesis(name, a, "total", x), _thesis(name, b, "total", y)
@@ -380,18 +347,14 @@ def _pairwise_answer(
                   verdict, missing)  # fmt: skip
 
 
-def _with_solved(
-    answer: Callable[[Evidence], Answer], name: str, columns: Sequence[str]
-) -> Callable[[Evidence], Answer]:
-    """`answer`, its evidence followed by each column's % environments solved (the claim's
-    second measure; the verdict stays the total's)."""
-    return functools.partial(_with_solved_answer, answer=answer, name=name, columns=columns)
+_pairwise = _kind(_pairwise_answer)
 
 
 def _with_solved_answer(
     evidence: Evidence, answer: Callable[[Evidence], Answer], name: str, columns: Sequence[str]
 ) -> Answer:
-    """The verdict of _with_solved on `evidence`."""
+    """`answer`, its evidence followed by each column's % environments solved (the claim's
+    second measure; the verdict stays the total's)."""
     found = answer(evidence)
     theirs = {c: _thesis(name, "", "solved", c) for c in columns}
     ours = {c: evidence.value(name, "", "solved", c) for c in columns}
@@ -403,6 +366,9 @@ def _with_solved_answer(
 
     return Answer(found.thesis + percent(theirs), found.tscl + percent(ours),
                   found.statistic, found.verdict, found.missing)  # fmt: skip
+
+
+_with_solved = _kind(_with_solved_answer)
 
 
 CLAIMS = (
