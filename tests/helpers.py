@@ -257,3 +257,34 @@ def ray_args(grid: Path, results: Path) -> tuple[str, ...]:
     """`tscl run` of the small grid on a local Ray cluster of 2 CPUs."""
     return ("run", str(grid), "--scale", "tiny", "-r", str(results), "--executor", "ray",
             "--jobs", "2")  # fmt: skip
+
+
+def write_curve_job(root, job, steps: int, value, probabilities, student_steps: int = 100) -> None:
+    """SYNTHETIC rows of a done curriculum job, through the real store API: after CMDP step t
+    (of `steps`, each `student_steps` long) every task's mean return is value(t) and the
+    teacher's distribution over the 18 MiniGrid tasks probabilities(t), its reward 18 x value(t)."""
+    import numpy as np
+
+    from tscl.reports.tables import TASKS
+    from tscl.rows import JobRowBuilder
+    from tscl.store import JobStore
+
+    store = JobStore(root, job.job_id)
+    for step in range(steps):
+        returned, chosen = value(step), np.asarray(probabilities(step), dtype=float)
+        done = student_steps * (step + 1)
+        store.write_part("evals", step, [
+            {"job_id": job.job_id, "step": step, "total_student_steps": done, "task": task,
+             "mean_return": returned, "std_return": 0.0, "episodes": 5, "solved": returned > 0}
+            for task in TASKS
+        ])  # fmt: skip
+        store.write_part("steps", step, [
+            {"job_id": job.job_id, "step": step, "task": TASKS[step], "task_index": step,
+             "teacher_reward": 18 * returned, "teacher_observation": [],
+             "action_probabilities": chosen.tolist(), "total_student_steps": done,
+             "teacher_entropy": float(-(chosen * np.log(chosen)).sum()),
+             "teacher_max_probability": float(chosen.max()), "teacher_value": None,
+             "teacher_approx_kl": None, "teacher_clip_fraction": None}
+        ])  # fmt: skip
+    store.compact()
+    store.write_job_row(JobRowBuilder(job.spec, job.experiments, None).make("done", steps))

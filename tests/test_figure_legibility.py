@@ -10,13 +10,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from figure_checks import problems, series_count
-from helpers import load_script
+from helpers import load_script, write_curve_job
 
 from tscl.dsl import Document, expand
 from tscl.reports.figures import FIGURE_REGISTRY, make_figure
-from tscl.reports.tables import TASKS
-from tscl.rows import JobRowBuilder
-from tscl.store import JobStore
 
 pytestmark = pytest.mark.xdist_group("figure-legibility")  # its module fixtures run once
 
@@ -56,25 +53,8 @@ def store(tmp_path_factory):
     root = tmp_path_factory.mktemp("synthetic-legibility-store")
     jobs = expand(Document.parse(GRID), "syn")
     for n, job in enumerate(jobs):
-        store = JobStore(root, job.job_id)
-        for step in range(4):
-            value = _value(n, step)
-            store.write_part("evals", step, [
-                {"job_id": job.job_id, "step": step, "total_student_steps": 100 * (step + 1), "task": task,
-                 "mean_return": value, "std_return": 0.0, "episodes": 5, "solved": value > 0}
-                for task in TASKS
-            ])  # fmt: skip
-            probabilities = np.roll(np.linspace(1, 2, 18), step)
-            probabilities = (probabilities / probabilities.sum()).tolist()
-            store.write_part("steps", step, [
-                {"job_id": job.job_id, "step": step, "task": TASKS[step], "task_index": step,
-                 "teacher_reward": 18 * value, "teacher_observation": [], "action_probabilities": probabilities,
-                 "total_student_steps": 100 * (step + 1), "teacher_entropy": float(np.log(18)),
-                 "teacher_max_probability": max(probabilities), "teacher_value": None,
-                 "teacher_approx_kl": None, "teacher_clip_fraction": None}
-            ])  # fmt: skip
-        store.compact()
-        store.write_job_row(JobRowBuilder(job.spec, job.experiments, None).make("done", 4))
+        write_curve_job(root, job, 4, lambda step, n=n: _value(n, step),
+                        lambda step: np.roll(np.linspace(1, 2, 18), step) / 27)  # fmt: skip
     return root, jobs
 
 

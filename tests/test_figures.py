@@ -3,12 +3,10 @@ folder): each figure is produced, with the series and labels it should have."""
 
 import numpy as np
 import pytest
+from helpers import write_curve_job
 
 from tscl.dsl import Document, expand
 from tscl.reports.figures import FIGURES, make_figure, save
-from tscl.reports.tables import TASKS
-from tscl.rows import JobRowBuilder
-from tscl.store import JobStore
 
 pytestmark = pytest.mark.xdist_group("figures")  # its module fixtures run once
 
@@ -40,24 +38,8 @@ def store(tmp_path_factory):
     root = tmp_path_factory.mktemp("synthetic-store")
     jobs = expand(Document.parse(GRID), "syn")
     for n, job in enumerate(jobs):
-        store = JobStore(root, job.job_id)
-        for step in range(3):
-            value = 0.01 * (n + 1) * (step + 1)
-            store.write_part("evals", step, [
-                {"job_id": job.job_id, "step": step, "total_student_steps": 100 * (step + 1), "task": task,
-                 "mean_return": value, "std_return": 0.0, "episodes": 5, "solved": True}
-                for task in TASKS
-            ])  # fmt: skip
-            probabilities = np.full(18, 1 / 18).tolist()
-            store.write_part("steps", step, [
-                {"job_id": job.job_id, "step": step, "task": TASKS[step], "task_index": step,
-                 "teacher_reward": 18 * value, "teacher_observation": [], "action_probabilities": probabilities,
-                 "total_student_steps": 100 * (step + 1), "teacher_entropy": float(np.log(18)),
-                 "teacher_max_probability": 1 / 18, "teacher_value": None, "teacher_approx_kl": None,
-                 "teacher_clip_fraction": None}
-            ])  # fmt: skip
-        store.compact()
-        store.write_job_row(JobRowBuilder(job.spec, job.experiments, None).make("done", 3))
+        write_curve_job(root, job, 3, lambda step, n=n: 0.01 * (n + 1) * (step + 1),
+                        lambda step: np.full(18, 1 / 18))  # fmt: skip
     return root, jobs
 
 

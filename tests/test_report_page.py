@@ -12,11 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import write_curve_job
 
 from tscl.dsl import Document, expand
-from tscl.reports.tables import TASKS
-from tscl.rows import JobRowBuilder
-from tscl.store import JobStore
 
 # each page is a `tscl report` of its own (its figures, bootstraps and start-up: 5-10 s)
 pytestmark = [pytest.mark.xdist_group("report-page"), pytest.mark.slow]
@@ -47,25 +45,9 @@ def store(tmp_path_factory):
     for n, job in enumerate(jobs):
         if job.spec.teacher == "lp" and job.spec.seed == 2:
             continue
-        store = JobStore(results, job.job_id)
-        for step in range(3):
-            value = 0.02 * (n + 1) * (step + 1)
-            store.write_part("evals", step, [
-                {"job_id": job.job_id, "step": step, "total_student_steps": 10240 * (step + 1), "task": task,
-                 "mean_return": value, "std_return": 0.0, "episodes": 5, "solved": True}
-                for task in TASKS
-            ])  # fmt: skip
-            probabilities = np.roll(np.linspace(1, 3, 18), n + step)
-            probabilities = (probabilities / probabilities.sum()).tolist()
-            store.write_part("steps", step, [
-                {"job_id": job.job_id, "step": step, "task": TASKS[step], "task_index": step,
-                 "teacher_reward": 18 * value, "teacher_observation": [], "action_probabilities": probabilities,
-                 "total_student_steps": 10240 * (step + 1), "teacher_entropy": 2.8,
-                 "teacher_max_probability": max(probabilities), "teacher_value": None,
-                 "teacher_approx_kl": None, "teacher_clip_fraction": None}
-            ])  # fmt: skip
-        store.compact()
-        store.write_job_row(JobRowBuilder(job.spec, job.experiments, None).make("done", 3))
+        write_curve_job(results, job, 3, lambda step, n=n: 0.02 * (n + 1) * (step + 1),
+                        lambda step, n=n: np.roll(np.linspace(1, 3, 18), n + step) / 36,
+                        student_steps=10240)  # fmt: skip
     return grid, results, jobs
 
 
