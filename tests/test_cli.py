@@ -68,8 +68,9 @@ def test_run_plan_query_and_rerun(tmp_path):
     assert sorted(measured) == sorted(j["job_id"] for j in plan["jobs"])
     for key, used, estimated in measured.values():
         assert key == "minigrid/mlp" and used > 0 and estimated > 0
-    # once they add up to a minute of estimates, `plan` scales its estimate by their ratio
-    faster = {job_id: [key, 0.5 * 60.0, 60.0] for job_id, (key, _, _) in measured.items()}
+    # jobs of a minute or more, ten minutes in all: `plan` scales its estimate by their ratio
+    # (as if each had been a 10-minute job: the tiny jobs' own entries are too small to count)
+    faster = {job_id: [key, 0.5 * 600.0, 600.0] for job_id, (key, _, _) in measured.items()}
     (results / "calibration.json").write_text(json.dumps({machine_kind(): faster}))
     (tmp_path / "more").mkdir()
     more = write_grid(tmp_path / "more", steps=2, seeds="[1, 2]")  # seed 2: to run

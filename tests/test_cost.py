@@ -105,9 +105,11 @@ def test_the_next_estimate_follows_this_machines_finished_jobs(made_up_costs, tm
 
     spec = JobSpec(teacher_steps=10, student_steps=10_000)
     plain = cost.estimate([(spec, 0)])
-    # two finished jobs that took twice and four times their estimates of 50 s each
-    calibration.record(tmp_path, [("a" * 16, "minigrid/mlp", 100.0, 50.0),
-                                  ("b" * 16, "minigrid/mlp", 200.0, 50.0)])  # fmt: skip
+    # two finished jobs that took twice and four times their estimates of 500 s each, beside a
+    # 3-second one (a smoke job: start-up and noise, left out)
+    calibration.record(tmp_path, [("a" * 16, "minigrid/mlp", 1000.0, 500.0),
+                                  ("b" * 16, "minigrid/mlp", 2000.0, 500.0),
+                                  ("s" * 16, "minigrid/mlp", 1.0, 3.0)])  # fmt: skip
     found = calibration.load(tmp_path)
     assert found.ratios == {"minigrid/mlp": (3.0, 2)}
     scaled = cost.estimate([(spec, 0)], found)
@@ -117,7 +119,7 @@ def test_the_next_estimate_follows_this_machines_finished_jobs(made_up_costs, tm
         f"{tmp_path / 'calibration.json'})"
     )
     # the same job recorded again (a second run saw it done) counts once
-    calibration.record(tmp_path, [("a" * 16, "minigrid/mlp", 100.0, 50.0)])
+    calibration.record(tmp_path, [("a" * 16, "minigrid/mlp", 1000.0, 500.0)])
     assert calibration.load(tmp_path).ratios == {"minigrid/mlp": (3.0, 2)}
     # a network without entries keeps the model's price
     cnn = JobSpec(teacher_steps=10, student=StudentConfig(network="cnn"))
@@ -127,10 +129,11 @@ def test_the_next_estimate_follows_this_machines_finished_jobs(made_up_costs, tm
     monkeypatch.setattr(calibration, "machine_kind", lambda: "aarch64, another CPU, 64 CPUs")
     assert calibration.load(tmp_path).ratios == {}
     monkeypatch.undo()
-    # under a minute of estimates: start-up and noise decide, not applied
+    # under ten minutes of estimates in all, or many jobs of a few seconds: not applied
     small = tmp_path / "small"
     small.mkdir()
-    calibration.record(small, [("c" * 16, "minigrid/mlp", 40.0, 20.0)])
+    calibration.record(small, [("c" * 16, "minigrid/mlp", 400.0, 200.0)]
+                       + [(f"{k:016d}", "minigrid/mlp", 1.0, 3.0) for k in range(300)])  # fmt: skip
     assert (small / "calibration.json").exists() and calibration.load(small).ratios == {}
     (tmp_path / "calibration.json").write_text("{not json")
     assert calibration.load(tmp_path).ratios == {}

@@ -5,8 +5,11 @@ estimate on the same kind of machine follows it (tscl/cost.py `estimate`, `tscl 
 tscl/cost_model.json's per-step prices were measured on one CPU; another CPU, or a machine
 that other work shares, runs the same job faster or slower by a roughly constant factor. A
 `tscl run` records the jobs it finished (`record`); `load` gives, per suite and student network,
-the ratio of their measured to their estimated core-seconds, used once the estimates it rests
-on add up to MINIMUM_ESTIMATED_S (below that, a job's fixed start-up and noise decide).
+the ratio of their measured to their estimated core-seconds, over the jobs estimated at
+MINIMUM_JOB_S or more each, used once their estimates add up to MINIMUM_ESTIMATED_S. A smaller
+job says little of a larger one: `make demo`'s 69 smoke jobs of about 3 s (one evaluation
+episode per task where the model prices each to its episode limit) ran at 0.45x their estimates
+and would have priced a thesis-scale job at half its cost.
 
 A machine is its kind (architecture, CPU model, usable CPUs), not its host name: the fresh VMs
 of a cluster or a CI service are the same machine to the model. Entries are per job, so a job
@@ -27,7 +30,8 @@ from tscl.atomic import atomic_write_bytes
 from tscl.cpus import usable_cpus
 
 FILE_NAME = "calibration.json"
-MINIMUM_ESTIMATED_S = 60.0
+MINIMUM_JOB_S = 60.0  # a job's own estimate: shorter ones are start-up and noise
+MINIMUM_ESTIMATED_S = 600.0  # the estimates a ratio rests on, in all
 
 
 def machine_kind() -> str:
@@ -85,6 +89,8 @@ def load(results: Path | str) -> Calibration:
         try:
             key, measured, estimated = str(entry[0]), float(entry[1]), float(entry[2])
         except (TypeError, ValueError, IndexError):
+            continue
+        if estimated < MINIMUM_JOB_S:
             continue
         total = sums.setdefault(key, [0.0, 0.0, 0])
         total[0] += measured
