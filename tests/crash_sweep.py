@@ -4,7 +4,7 @@ sweep of docs/testing.md ("Crash tests"), in the spirit of SQLite's crash tests.
     .venv/bin/python tests/crash_sweep.py GRID SCALE [--eval-processes 2] [--points all]
 
 GRID must declare exactly one job. The job runs straight through first, in this process, with
-the change hook of tscl/fault_injection.py counting every change its process makes in its
+the change hook of tscl/foundation/fault_injection.py counting every change its process makes in its
 folder (a file opened for writing, a rename, an unlink, a mkdir): that count is the number of
 kill points. Then, for each chosen kill point N, in a fresh results folder:
 
@@ -44,13 +44,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # tests/helpers.py
 
 import torch
 
-from tscl.dsl import load_jobs
-from tscl.fault_injection import FAULT_VARIABLE, KILLED_BEFORE_CHANGE_EXIT
+from tscl.experiments.parser import load_jobs
+from tscl.experiments.spec import PlannedJob
+from tscl.foundation.fault_injection import FAULT_VARIABLE, KILLED_BEFORE_CHANGE_EXIT
+from tscl.job.rows import ROW_TABLES
+from tscl.job.runner import record_crash, run_job
+from tscl.job.store import JobStore, wait_until_one_is_free
 from tscl.rl.eval_shards import EvalPool
-from tscl.rows import ROW_TABLES
-from tscl.runner import record_crash, run_job
-from tscl.spec import PlannedJob
-from tscl.store import JobStore, wait_until_one_is_free
 
 
 def in_child(action, fault: str | None) -> int:
@@ -74,7 +74,7 @@ def in_child(action, fault: str | None) -> int:
             os._exit(code)
     _, status = os.waitpid(pid, 0)
     # what a killed job leaves running (its evaluation processes, which end by themselves
-    # within half a second: tscl/lifetime.py) is ended at once, so that the next run need not
+    # within half a second: tscl/foundation/lifetime.py) is ended at once, so that the next run need not
     # wait for the lock they share with it (forked, they hold the job's open lock file)
     with contextlib.suppress(ProcessLookupError):
         os.killpg(pid, signal.SIGKILL)
@@ -132,7 +132,7 @@ def kill_then_resume(
     run = attempt(job, results, eval_processes)
     killed = in_child(run, f"at=change n={kill_at}")
     # a forked evaluation process shares the killed job's lock until it notices its parent's
-    # death (within half a second, tscl/lifetime.py); a run waits for a busy job the same way
+    # death (within half a second, tscl/foundation/lifetime.py); a run waits for a busy job the same way
     wait_until_one_is_free(results, [job.job_id], poll=0.02)
     if killed == KILLED_BEFORE_CHANGE_EXIT:
         record_crash(results, job.spec, job.experiments, f"killed before change {kill_at}")

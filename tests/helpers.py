@@ -12,7 +12,7 @@ from pathlib import Path
 
 import duckdb
 
-from tscl.fault_injection import FAULT_VARIABLE, KEEP_CHECKPOINT_VARIABLE
+from tscl.foundation.fault_injection import FAULT_VARIABLE, KEEP_CHECKPOINT_VARIABLE
 
 __all__ = ["FAULT_VARIABLE", "KEEP_CHECKPOINT_VARIABLE"]
 
@@ -115,7 +115,7 @@ TIMING_COLUMNS = {"started_at", "finished_at", "wall_s", "attempts", "host"}
 
 def all_rows(results: Path) -> dict[str, list[tuple]]:
     """Every row of every table, sorted, timing columns left out."""
-    from tscl.store import connect
+    from tscl.job.store import connect
 
     connection: duckdb.DuckDBPyConnection = connect(results)
     rows = {}
@@ -132,7 +132,7 @@ def straight_run(
     """Write the small grid with `steps` CMDP steps, run it uninterrupted with the local
     executor, and return (the grid file, all its rows): the reference a crash test compares to.
     Finished jobs keep their full checkpoints here (`final_states`). `changes`: a file for the
-    change hook's log of every job's filesystem changes (tscl/fault_injection.py)."""
+    change hook's log of every job's filesystem changes (tscl/foundation/fault_injection.py)."""
     grid = write_grid(folder, steps=steps, ppo=ppo)
     logged = {FAULT_VARIABLE: f"at=change log={changes}"} if changes else {}
     done = tscl(
@@ -148,7 +148,7 @@ def final_states(results: Path) -> dict[str, dict]:
     v_prev) and its saved final models; needs the run to have kept checkpoints."""
     import torch
 
-    from tscl.store import job_dirs
+    from tscl.job.store import job_dirs
 
     return {
         d.name: {
@@ -198,7 +198,7 @@ def replay_alone(
     import numpy as np
     import torch
 
-    from tscl.seeding import numpy_generator
+    from tscl.foundation.seeding import numpy_generator
 
     env = suite.make_vec([task], [level_seed])
     uniforms = numpy_generator(action_seed).random(suite.max_steps(task))
@@ -236,7 +236,7 @@ def patience() -> float:
     per usable CPU, at least 1 (2 beside two busy loops on 2 cores, 10 at load 20). The tests'
     waits and time bounds are multiplied by it, so that a busy laptop's `make test` waits
     longer instead of failing, while an idle machine keeps the bounds as written."""
-    from tscl.cpus import usable_cpus
+    from tscl.foundation.cpus import usable_cpus
 
     return max(1.0, os.getloadavg()[0] / usable_cpus())
 
@@ -265,9 +265,9 @@ def write_curve_job(root, job, steps: int, value, probabilities, student_steps: 
     teacher's distribution over the 18 MiniGrid tasks probabilities(t), its reward 18 x value(t)."""
     import numpy as np
 
+    from tscl.job.rows import JobRowBuilder
+    from tscl.job.store import JobStore
     from tscl.reports.tables import TASKS
-    from tscl.rows import JobRowBuilder
-    from tscl.store import JobStore
 
     store = JobStore(root, job.job_id)
     for step in range(steps):

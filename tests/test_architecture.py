@@ -3,6 +3,7 @@ layer or of the layers below it (imports inside functions and under TYPE_CHECKIN
 and every module of the package is in a layer."""
 
 import ast
+import itertools
 from fnmatch import fnmatch
 from pathlib import Path
 
@@ -10,25 +11,26 @@ PACKAGE = Path(__file__).resolve().parent.parent / "tscl"
 
 # Lowest first: the pipeline's order, TOML -> specs -> one job's fold -> rows -> store -> reports.
 LAYERS = (
-    ("foundation", ("tscl", "tscl.errors", "tscl.seeding", "tscl.atomic", "tscl.terminal",
-                    "tscl.lifetime", "tscl.interrupt", "tscl.fault_injection", "tscl.plugins",
-                    "tscl.cpus")),
+    ("foundation", ("tscl", "tscl.foundation", "tscl.foundation.*")),
     ("environments", ("tscl.envs", "tscl.envs.*")),
     ("student", ("tscl.rl", "tscl.rl.*")),
-    ("spec", ("tscl.spec",)),
     ("teachers", ("tscl.teachers", "tscl.teachers.*")),
-    ("parser", ("tscl.dsl",)),
-    ("fold", ("tscl.curriculum",)),
-    ("rows", ("tscl.rows",)),
-    ("store", ("tscl.migrations", "tscl.store")),
-    ("job", ("tscl.runner",)),
-    ("planning", ("tscl.plan", "tscl.cost", "tscl.calibration", "tscl.progress", "tscl.collapse")),
-    ("studies", ("tscl.simulated_student",)),
-    ("executors", ("tscl.executors", "tscl.executors.*")),
-    ("grid", ("tscl.grid",)),
+    ("spec", ("tscl.experiments", "tscl.experiments.published_layout", "tscl.experiments.spec")),
+    ("parser", ("tscl.experiments.parser",)),
+    ("fold", ("tscl.job", "tscl.job.loop")),
+    ("rows", ("tscl.job.rows",)),
+    ("store", ("tscl.job.migrations", "tscl.job.store")),
+    ("job", ("tscl.job.runner",)),
+    ("planning", ("tscl.planning", "tscl.planning.*")),
+    ("studies", ("tscl.studies", "tscl.studies.*")),
+    ("executors", ("tscl.executors", "tscl.executors.local", "tscl.executors.ray_executor")),
+    ("grid", ("tscl.executors.batch",)),
     ("reports", ("tscl.reports", "tscl.reports.*")),
-    ("command line", ("tscl.cli", "tscl.query_output", "tscl.__main__")),
+    ("command line", ("tscl.cli", "tscl.cli.*", "tscl.__main__")),
 )  # fmt: skip
+# The packages, each a run of consecutive layers (docs/architecture.md draws them).
+PACKAGES = ("foundation", "envs", "rl", "teachers", "experiments", "job", "planning", "studies",
+            "executors", "reports", "cli")  # fmt: skip
 
 
 def modules() -> dict[str, Path]:
@@ -67,6 +69,27 @@ def test_every_module_is_in_a_layer():
         layer_of(module)
 
 
+def test_the_package_root_holds_packages_and_each_package_is_a_run_of_layers():
+    """tscl/ holds its packages (and __init__, __main__) only; each package's modules sit in
+    consecutive layers, and the packages come in the layers' order."""
+    loose = sorted(
+        p.name for p in PACKAGE.glob("*.py") if p.name not in ("__init__.py", "__main__.py")
+    )
+    assert not loose, f"modules at the package root (give them a package): {loose}"
+    assert {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()} == set(PACKAGES)
+    spans = {}
+    for module in modules():
+        if module.count(".") >= 1:
+            package = module.split(".")[1]
+            spans.setdefault(package, set()).add(layer_of(module))
+    for package, layers in spans.items():
+        assert layers == set(range(min(layers), max(layers) + 1)), (package, sorted(layers))
+    ordered = sorted(PACKAGES, key=lambda p: min(spans[p]))
+    assert ordered == list(PACKAGES)
+    for first, second in itertools.pairwise(ordered):
+        assert max(spans[first]) < min(spans[second]), (first, second)
+
+
 def test_no_module_imports_against_the_layer_order():
     known = modules()
     upward = []
@@ -86,7 +109,7 @@ def test_the_check_sees_an_upward_import(tmp_path):
     planted.write_text("def f():\n    from tscl.reports.build import build_table\n")
     targets = imports(planted, set(modules()))
     assert targets == {"tscl.reports.build"}
-    assert layer_of("tscl.reports.build") > layer_of("tscl.store")
+    assert layer_of("tscl.reports.build") > layer_of("tscl.job.store")
 
 
 def test_the_architecture_page_names_every_layer_and_module():

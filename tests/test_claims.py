@@ -5,7 +5,7 @@ tscl/reports/claims.py from rows built to give it."""
 import pytest
 from test_reports import write_job
 
-from tscl.dsl import Document, expand
+from tscl.experiments.parser import Document, expand
 from tscl.reports.claims import CLAIMS, NOT_MEASURED, NOT_REPRODUCED, REPRODUCED, Evidence
 
 GRID = """

@@ -62,7 +62,7 @@ def test_run_plan_query_and_rerun(tmp_path):
     assert plan["counts"]["done"] == 2
     assert {j["task"] for j in plan["jobs"]} == {"Empty-5x5", "DoorKey-5x5"}
     # the run left its jobs' measured and estimated core-seconds for the next estimate
-    from tscl.calibration import machine_kind
+    from tscl.planning.calibration import machine_kind
 
     measured = json.loads((results / "calibration.json").read_text())[machine_kind()]
     assert sorted(measured) == sorted(j["job_id"] for j in plan["jobs"])
@@ -186,8 +186,8 @@ def test_a_damaged_done_job_is_named_and_the_printed_rerun_repairs_it(tmp_path):
 
 
 def test_the_fill_hint_is_the_shortest_selection():
-    from tscl.dsl import Document, expand
-    from tscl.plan import shortest_selection
+    from tscl.experiments.parser import Document, expand
+    from tscl.planning.selection import shortest_selection
 
     jobs = expand(Document.parse("""
     [experiment.a]
@@ -212,9 +212,9 @@ def test_the_fill_hint_is_the_shortest_selection():
 def test_finished_jobs_keep_only_what_they_need_and_prune_cleans_older_stores(tmp_path):
     import torch
 
-    from tscl import curriculum
-    from tscl.dsl import load_jobs
-    from tscl.store import JobStore
+    from tscl.experiments.parser import load_jobs
+    from tscl.job import loop as curriculum
+    from tscl.job.store import JobStore
 
     grid = write_grid(tmp_path, steps=2)
     results = tmp_path / "results"
@@ -276,8 +276,8 @@ def test_progress_names_a_job_by_what_varies_in_the_run(tmp_path):
 
 
 def test_learning_curve_reports_its_progress():
-    from tscl.curriculum import learning_curve
-    from tscl.dsl import Document, expand
+    from tscl.experiments.parser import Document, expand
+    from tscl.job.loop import learning_curve
 
     tiny = expand(Document.parse(
         '[experiment.a]\nstudent = { number_of_actors = 2, unroll_length = 32, hidden_sizes = [[16]] }'

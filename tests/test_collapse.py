@@ -9,7 +9,10 @@ import pyarrow.parquet as pq
 import pytest
 from helpers import tscl
 
-from tscl.collapse import (
+from tscl.experiments.spec import JobSpec, PlannedJob
+from tscl.job.rows import SCHEMAS, distribution_summary
+from tscl.job.store import JobStore
+from tscl.planning.collapse import (
     COLLAPSE_STEPS,
     STALL_STEPS,
     Collapse,
@@ -19,10 +22,7 @@ from tscl.collapse import (
     longest_run,
     longest_stall,
 )
-from tscl.progress import PlainReporter
-from tscl.rows import SCHEMAS, distribution_summary
-from tscl.spec import JobSpec, PlannedJob
-from tscl.store import JobStore
+from tscl.planning.display import PlainReporter
 
 TASKS = ("a", "b", "c")
 
@@ -162,7 +162,7 @@ def test_run_and_report_explain_name_the_job_that_stayed_on_one_task(tmp_path):
 
 
 def test_the_median_first_collapse_counts_a_run_that_never_collapsed_as_latest():
-    from tscl.collapse import median_step
+    from tscl.planning.collapse import median_step
 
     assert median_step([5, 1, 3]) == 3
     assert median_step([5, 1, 3, 7]) == 4  # the mean of the middle two

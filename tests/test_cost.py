@@ -1,13 +1,13 @@
-"""The cost model (tscl/cost.py): its formula, by hand, on made-up per-step costs."""
+"""The cost model (tscl/planning/cost.py): its formula, by hand, on made-up per-step costs."""
 
 from __future__ import annotations
 
 import pytest
 
-from tscl import cost
 from tscl.envs.suite import get_suite
+from tscl.experiments.spec import JobSpec
+from tscl.planning import cost
 from tscl.rl.config import StudentConfig
-from tscl.spec import JobSpec
 
 MADE_UP = {"costs": {"minigrid/mlp": {"train_s_per_step": 1e-4, "eval_s_per_step": 1e-5,
                                       "job_overhead_s": 7.0}}}  # fmt: skip
@@ -66,8 +66,8 @@ def test_the_shipped_model_covers_the_thesis_suites_and_networks():
 
 def test_the_run_summary_says_when_the_cost_model_is_off_by_more_than_30_percent():
     """SYNTHETIC wall times around the model's own estimate of a real spec."""
-    from tscl.cost import calibration, job_core_seconds
-    from tscl.spec import JobSpec
+    from tscl.experiments.spec import JobSpec
+    from tscl.planning.cost import calibration, job_core_seconds
 
     spec = JobSpec(teacher="uniform", teacher_steps=1000)
     estimate = job_core_seconds(spec)
@@ -98,10 +98,10 @@ def test_the_shipped_model_prices_a_runs_start_up():
 
 def test_the_next_estimate_follows_this_machines_finished_jobs(made_up_costs, tmp_path):
     """A run records its finished jobs' measured and estimated core-seconds beside the results
-    (tscl/calibration.py); the next estimate on the same kind of machine is scaled by their
+    (tscl/planning/calibration.py); the next estimate on the same kind of machine is scaled by their
     ratio, per suite and network, and says so; another kind of machine, a damaged file or too
     small an estimate to judge by leave the model as measured."""
-    from tscl import calibration
+    from tscl.planning import calibration
 
     spec = JobSpec(teacher_steps=10, student_steps=10_000)
     plain = cost.estimate([(spec, 0)])

@@ -1,4 +1,4 @@
-"""Process counts follow the CPUs this process may use (tscl/cpus.py): its affinity mask and
+"""Process counts follow the CPUs this process may use (tscl/foundation/cpus.py): its affinity mask and
 its cgroup's CPU quota, not the host's CPU count. The cgroup trees here are written by the
 tests (v2's cpu.max and v1's cfs files, at the process's cgroup and above it)."""
 
@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from tscl import cpus
 from tscl.executors import local
-from tscl.spec import JobSpec, PlannedJob, Resources
+from tscl.experiments.spec import JobSpec, PlannedJob, Resources
+from tscl.foundation import cpus
 
 
 def cgroup_v2(tmp_path: Path, limits: dict[str, str]) -> tuple[Path, Path]:
@@ -76,10 +76,10 @@ def test_a_pinned_process_starts_evaluation_processes_for_its_cpus_only(monkeypa
 
 def test_the_jobs_option_defaults_to_the_usable_cpus():
     """`tscl run --help` shows where --jobs' default comes from, and the default is the count
-    tscl/cpus.py gives (read when the command line is built)."""
+    tscl/foundation/cpus.py gives (read when the command line is built)."""
     import inspect
 
-    from tscl import cli
+    from tscl.cli import run_command
 
-    default = inspect.signature(cli.run).parameters["jobs"].default
+    default = inspect.signature(run_command.run).parameters["jobs"].default
     assert default == cpus.usable_cpus()

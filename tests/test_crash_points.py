@@ -2,7 +2,7 @@
 changes, then run again, ends with the rows and final model of a straight run (docs/store.md,
 "Crash consistency"; docs/testing.md, "Crash tests").
 
-The kill points are counted, not guessed: tscl/fault_injection.py's change hook sees every
+The kill points are counted, not guessed: tscl/foundation/fault_injection.py's change hook sees every
 change the job's process makes in its folder through Python's audit events, and ends the
 process with `os._exit` before the Nth. tests/crash_sweep.py kills a single-task job and a
 PPO-teacher job (evaluating on two processes) at every point, and the resume of a first kill at
@@ -20,8 +20,8 @@ import pytest
 from crash_sweep import kill_then_resume, outcome, same
 from helpers import FAULT_VARIABLE
 
-from tscl.dsl import load_jobs
-from tscl.runner import run_job
+from tscl.experiments.parser import load_jobs
+from tscl.job.runner import run_job
 
 pytestmark = pytest.mark.xdist_group("crash_points")
 
@@ -171,7 +171,7 @@ def test_a_rerun_stopped_at_any_removal_of_its_discard_runs_from_scratch_to_the_
     import shutil
     import sys
 
-    from tscl.store import JobStore
+    from tscl.job.store import JobStore
 
     job, _, reference, finished_store = straight
     done = tmp_path / "done"

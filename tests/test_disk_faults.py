@@ -1,7 +1,7 @@
 """A sick disk ends a run with one line and exit code 3, leaves no temporary file, and loses
 nothing: the next run, on a disk that has room again, resumes to a straight run's rows
 (docs/store.md, "A sick disk"). The faults are raised by the change hook of
-tscl/fault_injection.py (`errno=`) in the job's process: a real read-only mount or a full disk
+tscl/foundation/fault_injection.py (`errno=`) in the job's process: a real read-only mount or a full disk
 needs privileges a test run does not have. The driver's own check is faulted in this process."""
 
 import errno
@@ -10,9 +10,9 @@ from pathlib import Path
 import pytest
 from helpers import FAULT_VARIABLE, tscl
 
-from tscl.atomic import atomic_write_bytes
-from tscl.errors import StoreUnwritable
-from tscl.store import check_writable
+from tscl.foundation.atomic import atomic_write_bytes
+from tscl.foundation.errors import StoreUnwritable
+from tscl.job.store import check_writable
 
 ONE_JOB = """
 [scale.tiny]
@@ -54,10 +54,10 @@ def test_a_disk_that_fills_up_mid_job_leaves_nothing_and_the_job_resumes_to_the_
     row says running; once the disk has room the job resumes to a straight run's rows."""
     from crash_sweep import outcome, same
 
-    from tscl.dsl import Document, expand
-    from tscl.fault_injection import watch_changes
-    from tscl.runner import run_job
-    from tscl.store import JobStore
+    from tscl.experiments.parser import Document, expand
+    from tscl.foundation.fault_injection import watch_changes
+    from tscl.job.runner import run_job
+    from tscl.job.store import JobStore
 
     (job,) = expand(Document.parse(ONE_JOB), "tiny")
     assert run_job(job.spec, tmp_path / "straight") == "done"
@@ -96,9 +96,9 @@ def test_a_job_refused_permission_raises_store_unwritable_and_records_nothing(
     """In this process: the job's first write is refused (EACCES); run_job raises
     StoreUnwritable (what the command turns into its line, as above) instead of recording a
     failure, and nothing is left."""
-    from tscl.dsl import Document, expand
-    from tscl.fault_injection import watch_changes
-    from tscl.runner import run_job
+    from tscl.experiments.parser import Document, expand
+    from tscl.foundation.fault_injection import watch_changes
+    from tscl.job.runner import run_job
 
     (job,) = expand(Document.parse(ONE_JOB), "tiny")
     monkeypatch.setenv(FAULT_VARIABLE, "at=change n=1 errno=13")
@@ -115,7 +115,7 @@ def test_a_job_refused_permission_raises_store_unwritable_and_records_nothing(
 def test_a_folder_that_refuses_the_probe_is_reported_before_any_worker_starts(
     tmp_path, monkeypatch
 ):
-    from tscl import store
+    from tscl.job import store
 
     def full(_fd):
         raise OSError(errno.ENOSPC, "No space left on device")
@@ -128,7 +128,7 @@ def test_a_folder_that_refuses_the_probe_is_reported_before_any_worker_starts(
 
 
 def test_a_failed_atomic_write_leaves_no_temporary_file_and_names_the_target(tmp_path, monkeypatch):
-    from tscl import atomic
+    from tscl.foundation import atomic
 
     def full(_fd):
         raise OSError(errno.ENOSPC, "No space left on device")
@@ -144,15 +144,15 @@ def test_a_failed_atomic_write_leaves_no_temporary_file_and_names_the_target(tmp
 
 
 def test_the_command_turns_a_refused_write_into_one_line_and_exit_3(tmp_path, monkeypatch, capsys):
-    """The app's own handler (tscl/cli.py), in this process: `tscl run` into a folder whose
+    """The app's own handler (tscl/cli/common.py), in this process: `tscl run` into a folder whose
     probe the disk refuses, before any worker starts."""
-    import tscl.grid
-    from tscl import cli
+    import tscl.executors.batch
+    from tscl.cli import common as cli
 
     def refuse(root):
         raise OSError(errno.EROFS, "Read-only file system", str(Path(root) / "jobs"))
 
-    monkeypatch.setattr(tscl.grid, "check_writable", refuse)
+    monkeypatch.setattr(tscl.executors.batch, "check_writable", refuse)
     grid = tmp_path / "grid.toml"
     grid.write_text(ONE_JOB)
     with pytest.raises(SystemExit) as ended:

@@ -2,9 +2,9 @@
 
 import pytest
 
-from tscl.dsl import Document, expand, locate
-from tscl.errors import DSLError
-from tscl.spec import JobSpec
+from tscl.experiments.parser import Document, expand, locate
+from tscl.experiments.spec import JobSpec
+from tscl.foundation.errors import DSLError
 
 
 def jobs_of(text: str, scale: str | None = None):
@@ -153,7 +153,7 @@ def test_expansion_is_pure():
 
 @pytest.mark.parametrize("scale", ["smoke", None])
 def test_unknown_scale_is_an_error_listing_the_defined_ones(scale):
-    from tscl.errors import DSLError
+    from tscl.foundation.errors import DSLError
 
     text = "[scale.smoke]\nteacher_steps = 1\n[experiment.a]\nseed = 1\n"
     if scale is None:

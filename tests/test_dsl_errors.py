@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 
-from tscl.dsl import Document, expand
-from tscl.errors import DSLError
+from tscl.experiments.parser import Document, expand
+from tscl.foundation.errors import DSLError
 
 CORPUS = sorted((Path(__file__).parent / "dsl_errors").glob("*.toml"))
 

@@ -10,9 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from tscl import curriculum
+from tscl.experiments.spec import JobSpec
+from tscl.job import loop as curriculum
 from tscl.rl.config import StudentConfig
-from tscl.spec import JobSpec
 from tscl.teachers import TEACHERS, make_teacher
 from tscl.teachers.base import History
 

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from tscl.envs import get_suite
+from tscl.foundation.seeding import int_seeds
 from tscl.rl.config import StudentConfig
 from tscl.rl.eval_policy import (
     CHUNK_ROWS,
@@ -16,7 +17,6 @@ from tscl.rl.eval_policy import (
     row_policy,
 )
 from tscl.rl.student import make_student
-from tscl.seeding import int_seeds
 
 SUITE = get_suite("minigrid")
 

@@ -56,7 +56,7 @@ def test_a_pool_needs_a_process():
 
 def test_a_local_job_evaluates_on_its_share_of_the_cores(monkeypatch):
     from tscl.executors import local
-    from tscl.spec import JobSpec, PlannedJob, Resources
+    from tscl.experiments.spec import JobSpec, PlannedJob, Resources
 
     monkeypatch.setattr(local, "usable_cpus", lambda: 8)
     job = PlannedJob(("a",), JobSpec(), Resources())
@@ -73,7 +73,7 @@ def test_a_local_job_evaluates_on_its_share_of_the_cores(monkeypatch):
 def test_football_evaluation_shards_give_the_same_rows():
     """Football's engines run in each shard's own server process; the rows do not change."""
     pytest.importorskip("envpool", reason="the envpool backend needs: pip install 'tscl[football]'")
-    from tscl.dsl import suite_student
+    from tscl.experiments.spec import suite_student
 
     suite = get_suite("football", "", episode_limit=12)
     model = make_student(suite, suite_student(suite.name), torch.Generator().manual_seed(0))

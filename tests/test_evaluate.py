@@ -4,6 +4,7 @@ import torch
 from helpers import replay_alone
 
 from tscl.envs import get_suite
+from tscl.foundation.seeding import int_seeds
 from tscl.rl.config import StudentConfig
 from tscl.rl.evaluate import (
     TaskEval,
@@ -15,7 +16,6 @@ from tscl.rl.evaluate import (
     total_mean_return,
 )
 from tscl.rl.student import make_student
-from tscl.seeding import int_seeds
 
 pytestmark = pytest.mark.xdist_group("evaluate")  # its module fixtures run once
 

@@ -90,8 +90,8 @@ def test_a_single_task_experiment_has_a_row_per_task_from_each_tasks_own_job(tmp
 
 
 def test_teacher_sampling_draws_the_job_only_chooses_and_its_title_names_it(mine, tmp_path):
-    from tscl.dsl import load_jobs
-    from tscl.plan import select
+    from tscl.experiments.parser import load_jobs
+    from tscl.planning.selection import select
     from tscl.reports.figures import make_figure
 
     jobs = load_jobs(mine / "mine.toml", "tiny")

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from tscl.dsl import load_jobs
-from tscl.runner import DONE, run_job
-from tscl.store import connect
+from tscl.experiments.parser import load_jobs
+from tscl.job.runner import DONE, run_job
+from tscl.job.store import connect
 
 EXPERIMENTS = Path(__file__).parent.parent / "experiments.toml"
 

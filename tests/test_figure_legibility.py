@@ -12,8 +12,8 @@ import pytest
 from figure_checks import problems, series_count
 from helpers import load_script, write_curve_job
 
-from tscl.dsl import Document, expand
-from tscl.reports.figures import FIGURE_REGISTRY, make_figure
+from tscl.experiments.parser import Document, expand
+from tscl.reports.figures import FIGURES, make_figure
 
 pytestmark = pytest.mark.xdist_group("figure-legibility")  # its module fixtures run once
 
@@ -68,7 +68,7 @@ def _checked(fig, least: int) -> None:
 
 @pytest.mark.parametrize(
     "name",
-    [name for name in FIGURE_REGISTRY if name != "value-shaping"],  # a map, no series
+    [name for name in FIGURES if name != "value-shaping"],  # a map, no series
 )
 def test_every_figure_of_report_figure_shows_every_series(store, name):
     root, jobs = store

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from helpers import write_curve_job
 
-from tscl.dsl import Document, expand
+from tscl.experiments.parser import Document, expand
 from tscl.reports.figures import FIGURES, make_figure, save
 
 pytestmark = pytest.mark.xdist_group("figures")  # its module fixtures run once

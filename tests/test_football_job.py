@@ -31,7 +31,7 @@ unroll_length = 2
 
 def test_a_football_grid_runs_and_stores_an_evaluation_of_every_scenario(tmp_path):
     from tscl.envs.football.suite import FOOTBALL_SCENARIOS
-    from tscl.store import connect
+    from tscl.job.store import connect
 
     path = tmp_path / "experiments.toml"
     # uniform alone: the PPO teacher on football is the next test's (a second job here took
@@ -57,7 +57,7 @@ def test_a_football_grid_runs_and_stores_an_evaluation_of_every_scenario(tmp_pat
 
 
 def test_a_football_curriculum_over_two_scenarios(tmp_path):
-    from tscl.store import connect
+    from tscl.job.store import connect
 
     path = tmp_path / "experiments.toml"
     subset = ["Empty Goal Close", "Run to Score"]

@@ -1,12 +1,12 @@
-"""tscl.grid: what `tscl run` does, as a library (plan, cost, rerun, run)."""
+"""tscl.executors.batch: what `tscl run` does, as a library (plan, cost, rerun, run)."""
 
 import pytest
 from helpers import write_grid
 
-from tscl.dsl import load_jobs
-from tscl.errors import UsageError
-from tscl.grid import discard_for_rerun, plan_run, run_planned
-from tscl.store import JobStore
+from tscl.executors.batch import discard_for_rerun, plan_run, run_planned
+from tscl.experiments.parser import load_jobs
+from tscl.foundation.errors import UsageError
+from tscl.job.store import JobStore
 
 
 @pytest.mark.slow  # worker processes for real jobs: about 20 s

@@ -19,7 +19,7 @@ from helpers import (
     tscl_background,
 )
 
-from tscl.store import JobStore, job_dirs
+from tscl.job.store import JobStore, job_dirs
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600), pytest.mark.xdist_group("gymnasium")]
 

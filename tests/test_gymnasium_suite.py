@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from helpers import tscl
 
-from tscl.dsl import Document, expand
 from tscl.envs.suite import TaskDefinition, get_suite
-from tscl.errors import DSLError
+from tscl.experiments.parser import Document, expand
+from tscl.foundation.errors import DSLError
+from tscl.foundation.seeding import torch_generator
 from tscl.rl.evaluate import episode_plan, episode_returns
 from tscl.rl.networks import make_network
-from tscl.seeding import torch_generator
 
 CARTPOLES = (
     TaskDefinition("CartPole-v1", "CartPole-v1"),

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tscl.spec import JobSpec
+from tscl.experiments.spec import JobSpec
 from tscl.teachers import make_teacher
 from tscl.teachers.base import History
 

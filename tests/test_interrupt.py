@@ -1,6 +1,6 @@
 """Ctrl-C and SIGTERM stop a real `tscl run` within seconds, workers included, with one line that
 says how to resume, the shell's exit code and no traceback; the store stays consistent and the
-next run finishes every job (tscl/interrupt.py)."""
+next run finishes every job (tscl/foundation/interrupt.py)."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from helpers import (
     write_grid,
 )
 
-from tscl.store import JobStore, connect, job_dirs
+from tscl.job.store import JobStore, connect, job_dirs
 
 REPO = Path(__file__).resolve().parents[1]
 # The demo's grid at one seed: 23 of its 69 smoke-scale jobs of the repository's own
@@ -122,7 +122,7 @@ def test_ctrl_c_stops_a_23_job_grid_and_the_next_run_finishes_it(tmp_path):
 def test_sigterm_exits_143_and_ends_the_workers(tmp_path):
     grid = write_grid(tmp_path, steps=400)
     # one worker: on a machine of 2 or more cores its job evaluates on a pool of processes,
-    # whose semaphores the worker releases as it exits (tscl.interrupt.exit_on_sigterm)
+    # whose semaphores the worker releases as it exits (tscl.foundation.interrupt.exit_on_sigterm)
     run = tscl_background("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r"),
                           "--jobs", "1", log=tmp_path / "run.log")  # fmt: skip
     try:

@@ -14,8 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tscl import ALGORITHM_VERSION
-from tscl.dsl import Document, expand, load_jobs
-from tscl.spec import JobSpec
+from tscl.experiments.parser import Document, expand, load_jobs
+from tscl.experiments.spec import JobSpec
 
 TASKS = ["Empty-5x5", "Empty-6x6", "DoorKey-5x5", "FourRooms", "KeyCorridor-S3R1"]
 

@@ -12,7 +12,7 @@ from tscl.envs.minigrid.arrays import ArrayMiniGridVecEnv
 from tscl.envs.minigrid.encoding import MINIGRID_TASKS
 from tscl.envs.minigrid.reference import MiniGridVecEnv
 from tscl.envs.minigrid.suite import MiniGridSuite
-from tscl.seeding import int_seeds
+from tscl.foundation.seeding import int_seeds
 
 TASKS = list(MINIGRID_TASKS)
 LEFT, RIGHT, FORWARD, PICKUP, DROP, TOGGLE = range(6)
@@ -212,9 +212,9 @@ def test_a_job_gives_the_same_records_and_weights_on_both_backends():
 
     import torch
 
-    from tscl import curriculum
+    from tscl.experiments.spec import JobSpec
+    from tscl.job import loop as curriculum
     from tscl.rl.config import StudentConfig
-    from tscl.spec import JobSpec
 
     spec = JobSpec(
         teacher="uniform", teacher_steps=3, student_steps=256, eval_episodes=2, final_eval_seeds=1,

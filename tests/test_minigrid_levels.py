@@ -17,7 +17,7 @@ from tscl.envs.minigrid.encoding import (
 )
 from tscl.envs.minigrid.kernel import BALL
 from tscl.envs.minigrid.levels import generate, level_spec
-from tscl.seeding import int_seeds
+from tscl.foundation.seeding import int_seeds
 
 PAD = np.array(THESIS_PAD_VALUE, dtype=np.uint8)
 

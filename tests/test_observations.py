@@ -21,6 +21,8 @@ RETURNS = np.array(
         [0.5, 0.0, 0.1],  # after step 3
     ]
 )
+# the PPO teacher's parameters the observations read (alpha for EMA, fast and slow for FS-EMA)
+PARAMETERS = {"alpha": 0.5, "fast_alpha": 0.9, "slow_alpha": 0.1}
 
 
 def test_reward_history_pairs_each_return_with_the_step_it_was_last_chosen():
@@ -65,7 +67,7 @@ def test_observation_sizes(name, size):
 def test_observe_by_name_before_any_evaluation_is_zeros_of_the_registered_size(name):
     from tscl.teachers.observations import observe
 
-    value = observe(name, (), RETURNS[:0], 3, 0.5, 0.9, 0.1)
+    value = observe(name, (), RETURNS[:0], 3, PARAMETERS)
     np.testing.assert_array_equal(value, np.zeros(observation_size(name, 3, pca_components=7)))
 
 
@@ -95,12 +97,25 @@ def test_before_any_evaluation_every_observation_is_zeros_of_its_size():
 def test_observe_dispatches_each_name_with_its_own_parameters(name, expected):
     from tscl.teachers.observations import observe
 
-    value = observe(name, CHOSEN, RETURNS, 3, alpha=0.5, fast_alpha=0.9, slow_alpha=0.1)
+    value = observe(name, CHOSEN, RETURNS, 3, PARAMETERS)
     np.testing.assert_allclose(value, expected, atol=1e-12)
+
+
+def test_an_observation_takes_only_the_parameters_it_reads():
+    """An observation is computed from the parameters its `reads` names and no others: EMA
+    given only alpha computes; FS-EMA without its slow alpha names the one it lacks."""
+    from tscl.teachers.observations import observe
+
+    np.testing.assert_allclose(
+        observe("ema", CHOSEN, RETURNS, 3, {"alpha": 0.5}), [0.35, 0.0, 0.175]
+    )
+    np.testing.assert_allclose(observe("ptr", CHOSEN, RETURNS, 3), [0, 0, 1, 0.1])
+    with pytest.raises(KeyError, match="slow_alpha"):
+        observe("fs-ema", CHOSEN, RETURNS, 3, {"fast_alpha": 0.9})
 
 
 def test_observe_refuses_an_unknown_name():
     from tscl.teachers.observations import observe
 
     with pytest.raises(ValueError, match="unknown observation 'pca'"):
-        observe("pca", CHOSEN, RETURNS, 3, 0.5, 0.9, 0.1)
+        observe("pca", CHOSEN, RETURNS, 3, PARAMETERS)

@@ -4,9 +4,9 @@ import dataclasses
 
 import numpy as np
 
-from tscl import curriculum
+from tscl.experiments.spec import JobSpec
+from tscl.job import loop as curriculum
 from tscl.rl.config import StudentConfig
-from tscl.spec import JobSpec
 from tscl.teachers.pca import fit_pca, flat_weights, load_or_fit, weight_dataset
 
 

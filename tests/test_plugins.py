@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from helpers import install_entry_points
 
-from tscl.dsl import Document, expand
-from tscl.errors import DSLError
-from tscl.runner import run_job
-from tscl.store import JobStore, connect
+from tscl.experiments.parser import Document, expand
+from tscl.foundation.errors import DSLError
+from tscl.job.runner import run_job
+from tscl.job.store import JobStore, connect
 
 ROOT = Path(__file__).resolve().parent.parent
 TSCL = str(Path(sys.executable).parent / "tscl")
@@ -286,7 +286,7 @@ def test_a_teacher_is_updated_with_the_steps_training_returns_and_reward(plugin)
     """What docs/teachers.md promises a teacher's `update`: the history up to this step,
     with the step's `Training` (its task, the student's environment steps, the advantages)
     and the success rates, and the teacher reward (the sum of the evaluation returns)."""
-    from tscl import curriculum
+    from tscl.job import loop as curriculum
 
     (job,) = expand(Document.parse(grid("my_teachers:Recording", "teacher_params = {index = 1}")))
     import my_teachers
@@ -332,7 +332,7 @@ def test_an_invalid_task_index_is_a_recorded_job_failure(plugin, tmp_path):
 def test_a_choice_that_is_not_a_task_index_and_a_distribution_is_refused(
     index, probabilities, message
 ):
-    from tscl.curriculum import _check_choice
+    from tscl.job.loop import _check_choice
     from tscl.teachers import Choice
 
     (job,) = expand(Document.parse(grid("uniform")))
@@ -343,7 +343,7 @@ def test_a_choice_that_is_not_a_task_index_and_a_distribution_is_refused(
 
 @pytest.mark.parametrize("index", [0, 1, np.int64(1), np.int32(0)])
 def test_a_numpy_integer_index_inside_the_tasks_is_a_valid_choice(index):
-    from tscl.curriculum import _check_choice
+    from tscl.job.loop import _check_choice
     from tscl.teachers import Choice
 
     (job,) = expand(Document.parse(grid("uniform")))

@@ -272,7 +272,10 @@ def test_reported_statistics_are_means_over_every_minibatch_update(monkeypatch):
 
     monkeypatch.setattr(torch.nn.utils, "clip_grad_norm_", clip)
     model = make_network("mlp", (5, 5, 3), 4, (16,), torch.Generator().manual_seed(0))
-    config = PPOConfig(epochs=2, minibatches=3, learning_rate=1e-2)
+    # a batch of 30 samples (15 steps x 2 actors): three minibatches of 10
+    config = PPOConfig(
+        epochs=2, minibatches=3, learning_rate=1e-2, unroll_length=15, number_of_actors=2
+    )
     batch = make_batch(model, size=30)
     stats = ppo_update(model, make_optimizer(model, config), batch, config, torch.Generator(), 1e-2)
     assert len(calls) == len(norms) == 6

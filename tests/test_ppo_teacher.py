@@ -7,10 +7,12 @@ import numpy as np
 import pytest
 import torch
 
+from tscl.experiments.spec import JobSpec
+from tscl.foundation.errors import ConfigError
 from tscl.rl.config import TeacherPPOConfig
-from tscl.spec import JobSpec
 from tscl.teachers import make_teacher
 from tscl.teachers.base import History
+from tscl.teachers.ppo_teacher import PPOTeacher
 
 TASKS = ("Empty-5x5", "Empty-6x6", "DoorKey-5x5", "FourRooms", "KeyCorridor-S3R1")
 
@@ -169,7 +171,7 @@ def test_the_per_task_network_scores_every_task_with_the_same_weights():
     """Permuting the tasks of an observation permutes the logits alike and leaves the value
     unchanged: the network has no notion of a task's position, only of its features."""
     for observation, width in (("ema", 1), ("rh", 2)):
-        per_task = dataclasses.replace(spec_with(network="per-task"), observation=observation)
+        per_task = spec(observation=observation, teacher_ppo=TeacherPPOConfig(network="per-task"))
         teacher = make_teacher(per_task, TASKS)
         features = torch.rand(3, len(TASKS), width)
         order = torch.tensor([3, 0, 4, 1, 2])
@@ -179,5 +181,13 @@ def test_the_per_task_network_scores_every_task_with_the_same_weights():
         torch.testing.assert_close(moved, logits[:, order])
         torch.testing.assert_close(same, value)
         assert teacher.model.torso[1].in_features == width
-    with pytest.raises(ValueError, match="per-task teacher network needs an observation"):
-        make_teacher(spec_with(network="per-task"), TASKS)  # PTR is not per task
+    # PTR is not per task: the spec refuses it (at its key), and so does the teacher built
+    # without one
+    with pytest.raises(
+        ConfigError, match=r"per-task network reads each task.s own features"
+    ) as refused:
+        spec_with(network="per-task")
+    assert refused.value.key == "teacher_ppo.network"
+    config = TeacherPPOConfig(network="per-task")
+    with pytest.raises(ValueError, match=r"per-task network reads each task.s own features"):
+        PPOTeacher(TASKS, observation="ptr", teacher_ppo=config, seed=0, teacher_steps=10)

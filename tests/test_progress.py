@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from tscl import progress
-from tscl.dsl import Document, expand
+from tscl.experiments.parser import Document, expand
+from tscl.planning import display as progress
 
 GRID = """
 [experiment.a]

@@ -9,8 +9,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from helpers import load_script
 
-from tscl.rows import SCHEMAS
-from tscl.store import JobStore, connect, read_rows
+from tscl.job.rows import SCHEMAS
+from tscl.job.store import JobStore, connect, read_rows
 
 
 def _job_row(job_id: str, status: str) -> dict:

@@ -19,8 +19,8 @@ import pytest
 from helpers import load_script
 
 from tscl import ALGORITHM_VERSION
-from tscl.dsl import load_jobs
-from tscl.store import JobStore, connect, job_dirs
+from tscl.experiments.parser import load_jobs
+from tscl.job.store import JobStore, connect, job_dirs
 
 # Each test reads the 13 MB store or runs `tscl report` on it (3-7 s apiece on 2 busy cores):
 # the slow part (the quick part fails an unmarked test over 5 s, tests/conftest.py)

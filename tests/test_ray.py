@@ -18,7 +18,7 @@ from helpers import (
 )
 from test_resume import steps_recorded
 
-from tscl.store import job_dirs
+from tscl.job.store import job_dirs
 
 pytest.importorskip("ray")
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600), pytest.mark.xdist_group("ray")]

@@ -7,9 +7,9 @@ import itertools
 import re
 from pathlib import Path
 
-from tscl.cost import estimate, format_core_hours
-from tscl.dsl import load_jobs
-from tscl.plan import select
+from tscl.experiments.parser import load_jobs
+from tscl.planning.cost import estimate, format_core_hours
+from tscl.planning.selection import select
 
 ROOT = Path(__file__).parent.parent
 README = (ROOT / "README.md").read_text()

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from helpers import write_curve_job
 
-from tscl.dsl import Document, expand
+from tscl.experiments.parser import Document, expand
 
 # each page is a `tscl report` of its own (its figures, bootstraps and start-up: 5-10 s)
 pytestmark = [pytest.mark.xdist_group("report-page"), pytest.mark.slow]

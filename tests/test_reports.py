@@ -5,12 +5,12 @@ values, the completeness summary against the jobs left out, and the provenance."
 import numpy as np
 import pytest
 
-from tscl.dsl import Document, expand
+from tscl.experiments.parser import Document, expand
+from tscl.job.rows import JobRowBuilder
+from tscl.job.store import JobStore
 from tscl.reports import TABLES, build_table
 from tscl.reports.render import cell_text, csv_text, explain, latex, markdown, summary
 from tscl.reports.tables import TASKS
-from tscl.rows import JobRowBuilder
-from tscl.store import JobStore
 
 GRID = """
 [scale.syn]
@@ -296,7 +296,7 @@ def test_two_matching_jobs_with_one_seed_are_refused_not_overwritten(tmp_path):
     """A grid whose uniform jobs also vary the learning rate and the entropy coefficient, which
     gridworld-transfer-baselines does not pin: its cells match three jobs with seed 1. Keeping
     any one would be a silent choice. The message names every key that tells them apart."""
-    from tscl.errors import UsageError
+    from tscl.foundation.errors import UsageError
 
     grid = """
     [scale.syn]
@@ -331,7 +331,7 @@ def test_two_matching_jobs_with_one_seed_are_refused_not_overwritten(tmp_path):
 
 
 def test_a_runs_statistic_on_a_table_of_final_evaluations_is_refused(store):
-    from tscl.errors import UsageError
+    from tscl.foundation.errors import UsageError
 
     root, jobs, _ = store
     with pytest.raises(UsageError) as error:
@@ -401,7 +401,7 @@ def test_runs_x_tasks_cells_match_hand_computed_values(store):
 
 
 def test_column_run_scores_are_each_tasks_runs_of_the_column(store):
-    from tscl.errors import UsageError
+    from tscl.foundation.errors import UsageError
     from tscl.reports.build import column_run_scores
 
     root, jobs, _ = store
@@ -591,8 +591,8 @@ def test_the_zoos_learned_column_takes_the_learned_teacher_not_its_own_torso_var
     filters a cell finds two jobs per seed and the zoo's report fails."""
     from pathlib import Path
 
-    from tscl.dsl import load_jobs
-    from tscl.plan import matches
+    from tscl.experiments.parser import load_jobs
+    from tscl.planning.selection import matches
     from tscl.reports.tables import TABLES
 
     jobs = load_jobs(Path(__file__).parent.parent / "experiments.toml", "thesis")

@@ -9,9 +9,9 @@ from helpers import tscl
 from typer.testing import CliRunner
 
 from tscl.cli import app
-from tscl.dsl import Document, expand
-from tscl.errors import DSLError, DSLWarning, UsageError
-from tscl.plan import select
+from tscl.experiments.parser import Document, expand
+from tscl.foundation.errors import DSLError, DSLWarning, UsageError
+from tscl.planning.selection import select
 
 PUBLISHED = Path(__file__).parent.parent / "results" / "published"  # a real store, committed
 
@@ -63,7 +63,7 @@ def test_a_plugin_that_cannot_be_imported_says_how_to_make_it_importable():
 
 
 def test_the_resume_line_carries_the_pythonpath_a_plugin_needed(tmp_path, monkeypatch):
-    from tscl import cli
+    from tscl.cli import run_command as cli
 
     monkeypatch.syspath_prepend(str(Path(__file__).parent.parent / "examples"))
     jobs = expand(Document.parse('[experiment.a]\nteacher = "weakest_task_teacher:WeakestTask"\n'))
@@ -84,7 +84,8 @@ def test_the_resume_line_tells_a_job_stopped_before_its_first_checkpoint_from_on
 ):
     """A job that was running but had no checkpoint yet starts again from its beginning; it is
     not "not started yet", which the user saw running a second before."""
-    from tscl import cli, plan
+    from tscl.cli import run_command as cli
+    from tscl.planning import selection as plan
 
     jobs = expand(Document.parse("[experiment.a]\nseed = [1, 2, 3, 4, 5]\n"))
     found = dict(zip([j.job_id for j in jobs], [plan.JobStatus("done", 3),
@@ -103,7 +104,7 @@ def test_a_terminal_breaks_a_list_of_experiments_after_commas_not_inside_names()
 
     from rich.console import Console
 
-    from tscl.terminal import print_table
+    from tscl.foundation.terminal import print_table
 
     names = "gridworld-transfer,gridworld-teacher-reward,gridworld-alpha,teacher-mlp-vs-lstm"
     row = [["b047d650304e86c1", names, "1", "pending"]]
@@ -125,8 +126,8 @@ def test_a_query_table_on_a_terminal_keeps_ids_and_names_whole():
 
     from rich.console import Console
 
-    from tscl import cli
-    from tscl.terminal import print_table
+    from tscl.cli import query_command as cli
+    from tscl.foundation.terminal import print_table
 
     columns = ["job_id", "experiments", "teacher", "task"]
     cells = [["0d69a17bd7dc0bfa", "gridworld-baselines,gridworld-best,first-result,teacher-zoo",
@@ -146,7 +147,7 @@ def test_an_experiments_column_headers_name_only_what_tells_the_columns_apart():
     """The teacher zoo's ten columns vary teacher, observation, reward and four PPO-teacher
     settings; only the two PPO columns need more than their teacher to be told apart (every
     header named all seven keys, hundreds of characters)."""
-    from tscl.dsl import load_jobs
+    from tscl.experiments.parser import load_jobs
     from tscl.reports.experiment import experiment_table
 
     jobs = load_jobs(Path(__file__).parent.parent / "experiments.toml", "smoke")
@@ -194,7 +195,7 @@ def test_the_target_reward_on_a_task_subset_without_a_target_says_how_to_set_one
 def test_a_budget_that_whole_rollouts_change_is_said_at_its_line_and_in_the_done_line():
     """student_steps = 4096 trains 10,240 steps per CMDP step with 40 actors x 256: once a
     silent 2.5x; the thesis's 10,000 (10,240, 2.4% more) is not worth a warning."""
-    from tscl.progress import _Counts
+    from tscl.planning.display import _Counts
 
     text = '[experiment.small]\nteacher = "uniform"\nstudent_steps = 4096\nseed = [1, 2]\n'
     with pytest.warns(DSLWarning) as caught:

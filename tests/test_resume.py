@@ -2,7 +2,7 @@
 runs on one results folder, a worker killed mid-job, a worker lost before it starts its job.
 
 Every kill happens at a chosen place of a chosen CMDP step through the runner's fault hook
-(tscl/fault_injection.py), never after a sleep; "bit for bit" compares every row of every table
+(tscl/foundation/fault_injection.py), never after a sleep; "bit for bit" compares every row of every table
 (timing columns aside) and each job's whole final state: student weights and Adam moments, the
 PPO teacher's network, optimizer and update count, the evaluation history, the saved models."""
 
@@ -24,8 +24,8 @@ from helpers import (
     write_grid,
 )
 
-from tscl.cpus import usable_cpus
-from tscl.store import JobStore, job_dirs
+from tscl.foundation.cpus import usable_cpus
+from tscl.job.store import JobStore, job_dirs
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600), pytest.mark.xdist_group("resume")]
 

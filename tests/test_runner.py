@@ -8,12 +8,12 @@ import pytest
 import torch
 from helpers import all_rows, assert_same_state
 
-from tscl import curriculum
-from tscl.migrations import final_models_of_checkpoint, migrate_checkpoint, migrate_final_models
+from tscl.experiments.spec import JobSpec
+from tscl.job import loop as curriculum
+from tscl.job.migrations import final_models_of_checkpoint, migrate_checkpoint, migrate_final_models
+from tscl.job.runner import DONE, DONE_ELSEWHERE, FAILED, run_job
+from tscl.job.store import JobStore, connect
 from tscl.rl.config import StudentConfig
-from tscl.runner import DONE, DONE_ELSEWHERE, FAILED, run_job
-from tscl.spec import JobSpec
-from tscl.store import JobStore, connect
 
 SMALL = StudentConfig(number_of_actors=2, unroll_length=32, hidden_sizes=(32,))
 
@@ -333,9 +333,9 @@ def test_the_final_evaluation_uses_each_evaluation_seeds_documented_seed():
     """Evaluation seed k of the final evaluation evaluates with
     int_seeds(spec.seed, "final-eval", k)[0] (docs/evaluation.md): recomputed here with
     `evaluate` directly, and the two seeds' episodes differ."""
+    from tscl.experiments.spec import evaluation_tasks, resolve
+    from tscl.foundation.seeding import int_seeds
     from tscl.rl.evaluate import evaluate
-    from tscl.seeding import int_seeds
-    from tscl.spec import evaluation_tasks, resolve
 
     spec = small_spec(teacher_steps=1, final_eval_seeds=2, eval_episodes=4, seed=5)
     state = curriculum.initial_state(spec)
@@ -430,10 +430,10 @@ def test_a_cmdp_step_is_its_documented_parts_with_their_documented_seeds(teacher
     the Training's advantages (positive or absolute), learnability the success rates."""
     from contextlib import closing
 
+    from tscl.experiments.spec import evaluation_tasks, resolve, teacher_tasks
+    from tscl.foundation.seeding import int_seeds, numpy_generator, torch_generator
     from tscl.rl.evaluate import evaluate
     from tscl.rl.student import make_student, train
-    from tscl.seeding import int_seeds, numpy_generator, torch_generator
-    from tscl.spec import evaluation_tasks, resolve, teacher_tasks
     from tscl.teachers.base import Training
 
     spec = small_spec(teacher=teacher, teacher_params=params, tasks=("Empty-5x5", "DoorKey-5x5"),
@@ -495,7 +495,7 @@ def test_a_checkpoint_keeps_the_success_rates_and_an_older_one_reads_as_nan():
     old = curriculum.load_state(spec, migrate_checkpoint(older))
     assert np.isnan(np.array(old.success_rates)).all()
     assert np.array(old.success_rates).shape == np.array(state.success_rates).shape
-    # before the rename (tscl.migrations.RENAMED_COLUMNS) the step count was "student_steps"
+    # before the rename (tscl.job.migrations.RENAMED_COLUMNS) the step count was "student_steps"
     renamed = {("student_steps" if k == "total_student_steps" else k): v for k, v in saved.items()}
     resumed = curriculum.load_state(spec, migrate_checkpoint(renamed))
     assert resumed.total_student_steps == state.total_student_steps
@@ -507,8 +507,8 @@ def test_a_checkpoint_keeps_the_success_rates_and_an_older_one_reads_as_nan():
 def test_a_learning_curve_without_a_student_trains_the_student_a_file_would(suite, monkeypatch):
     """Without `student`, a curve trains the suite's own student: the one the parser gives a
     `teacher = "none"` job of that suite (football's tab:FixedHyperparameters from
-    tscl/suites.toml, not MiniGrid's tab:studentGWPPO), compared field by field."""
-    from tscl.dsl import Document, expand
+    the football suite's defaults, not MiniGrid's tab:studentGWPPO), compared field by field."""
+    from tscl.experiments.parser import Document, expand
 
     ran = []
     monkeypatch.setattr(
@@ -524,7 +524,7 @@ def test_a_learning_curve_without_a_student_trains_the_student_a_file_would(suit
 def test_a_learning_curve_without_a_student_uses_the_suites_own():
     """MiniGrid's student (tab:studentGWPPO): 40 actors x 256 steps = 10,240 samples per
     rollout, so a curve of one 10,240-step interval is one point after one rollout."""
-    from tscl.dsl import suite_student
+    from tscl.experiments.spec import suite_student
 
     config = suite_student("minigrid")
     batch = config.number_of_actors * config.unroll_length

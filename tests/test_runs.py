@@ -118,7 +118,7 @@ def test_tasks_may_have_different_numbers_of_runs_and_need_at_least_one():
 
 
 def test_compare_columns_reads_names_that_contain_commas():
-    from tscl.errors import UsageError
+    from tscl.foundation.errors import UsageError
     from tscl.reports.comparisons import split_columns
     from tscl.reports.tables import TableSpec
 

@@ -5,11 +5,11 @@ each thesis teacher's parameters in teacher_params) with the consumers that must
 and checks every consumer:
 
 - `id`: the job id changes (the store never mistakes the changed job for the old one);
-- `dsl`: an experiment can set the key (tscl.dsl.parameter_names);
+- `dsl`: an experiment can set the key (tscl.experiments.parser.parameter_names);
 - `job`: a micro job's rows (every CMDP step's record and the final evaluation) change;
-- `teacher`: the teacher the job builds (tscl.curriculum.initial_state) chooses differently on
-  a simulated student (tscl/simulated_student.py), over histories of many evaluated rows;
-- `cost`: the cost model's estimate of the job (tscl.cost.job_core_seconds) changes.
+- `teacher`: the teacher the job builds (tscl.job.loop.initial_state) chooses differently on
+  a simulated student (tscl/studies/simulated_student.py), over histories of many evaluated rows;
+- `cost`: the cost model's estimate of the job (tscl.planning.cost.job_core_seconds) changes.
 
 A consumer not listed for a key must give the same answer with and without the change: the
 table says exactly which consumers read which key. Besides, every changed job is run twice,
@@ -18,7 +18,7 @@ once evaluating in this process and once with its evaluations spread over two pr
 but a shard's does not (the evaluation's episode limit, the network) shows there.
 
 Two consumers need no row of their own: the executors (local processes, Ray) hand the whole
-frozen spec to `tscl.runner.run_job`, which runs it in-process (tests/test_ray.py compares Ray's
+frozen spec to `tscl.job.runner.run_job`, which runs it in-process (tests/test_ray.py compares Ray's
 rows with local ones), and the reports find a job by the id experiments.toml gives it (the `id`
 consumer) and label columns by `differing_keys` over every dotted key (tests/test_reports.py).
 
@@ -36,15 +36,16 @@ import numpy as np
 import pytest
 import torch
 
-from tscl import curriculum
-from tscl.cost import job_core_seconds
-from tscl.dsl import parameter_names
 from tscl.envs.suite import TaskDefinition
+from tscl.experiments.parser import parameter_names
+from tscl.experiments.published_layout import top_level_keys
+from tscl.experiments.spec import JobSpec, teacher_tasks
+from tscl.job import loop as curriculum
+from tscl.planning.cost import job_core_seconds
 from tscl.rl import ppo
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
 from tscl.rl.eval_shards import EvalPool
-from tscl.simulated_student import TASKS, SimulatedStudent, simulate
-from tscl.spec import TOP_LEVEL_TEACHER_KEYS, JobSpec, teacher_tasks
+from tscl.studies.simulated_student import TASKS, SimulatedStudent, simulate
 
 pytestmark = pytest.mark.xdist_group("seams_parameters")  # one evaluation pool for the module
 
@@ -180,9 +181,9 @@ FIELDS: dict[str, Field] = {
     "algorithm_version": placed(2, "id"),
     # the student (tab:studentGWPPO)
     "student.learning_rate": placed(0.01, *STUDENT_RUNS),
-    # the student's learning rate is constant (tab:studentGWPPO names no schedule): tscl.dsl
-    # refuses true, and nothing reads the key
-    "student.linear_learning_rate_schedule": placed(True, "id", "dsl"),
+    # the student's learning rate is constant (tab:studentGWPPO names no schedule):
+    # StudentConfig refuses true (tests/test_config_rules.py), so no spec holds another value
+    "student.linear_learning_rate_schedule": placed(None, "dsl", unchecked=ONE_VALUE),
     "student.discount": placed(0.5, *STUDENT_RUNS),
     "student.entropy_loss_coefficient": placed(0.5, *STUDENT_RUNS),
     "student.value_loss_coefficient": placed(1.0, *STUDENT_RUNS),
@@ -217,8 +218,8 @@ FIELDS: dict[str, Field] = {
         )
     },
     "teacher_ppo.optimizer": placed(None, "dsl", unchecked=ONE_VALUE),
-    # one actor is the only valid value (tscl.dsl refuses another): nothing reads the key
-    "teacher_ppo.number_of_actors": placed(2, "id", "dsl", context=PPO),
+    # one actor is the only valid value (TeacherPPOConfig refuses another)
+    "teacher_ppo.number_of_actors": placed(None, "dsl", unchecked=ONE_VALUE),
     "teacher_ppo.micro_batch": placed(1, *TEACHER_PARAMETER, context=PPO, unchecked=ROUNDING_ONLY),
 }
 # fmt: on
@@ -286,7 +287,7 @@ def answer(consumer: str, spec: JobSpec, key: str) -> Any:
 def test_every_field_is_placed():
     """The table lists exactly the spec's keys: a new field fails here until it is placed."""
     keys = [k for k in JobSpec().flat() if not k.startswith("teacher_params.")]
-    thesis_teachers = [f"teacher_params.{k}" for k in TOP_LEVEL_TEACHER_KEYS]
+    thesis_teachers = [f"teacher_params.{k}" for k in top_level_keys()]
     assert sorted(FIELDS) == sorted([*keys, "teacher_params", *thesis_teachers])
     for key, row in FIELDS.items():
         assert row.consumers <= set(CONSUMERS), key

@@ -1,7 +1,7 @@
 """Every key a file sets reaches the job for every kind of suite (docs/testing.md, "Seams"):
 MiniGrid, football, a gymnasium task set (`tasks` tables) and a plugin suite
 (examples/corridor_suite.py) each get their own defaults from the parser (football's student
-and scenarios from tscl/suites.toml, a task set's first task as `task` and its last as
+and scenarios from its suite's defaults, a task set's first task as `task` and its last as
 `target`, a plugin's version), which tests/test_seams_parameters.py, built on MiniGrid specs,
 does not follow from the file.
 
@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 from helpers import TIMING_COLUMNS
 
-from tscl.dsl import Document, expand, parameter_names
+from tscl.experiments.parser import Document, expand, parameter_names
 
 ROOT = Path(__file__).resolve().parent.parent
 # the same micro budget and student for every kind, so that a job of each runs in a second or
@@ -77,7 +77,7 @@ CASES = {
     "student.normalize_advantage": ({}, lambda tasks: False),
 }
 # Keys the parser reads the same way whatever the suite (no suite default of its own in
-# tscl/suites.toml or a plugin): tests/test_seams_parameters.py follows each from the spec.
+# the suite's class or a plugin): tests/test_seams_parameters.py follows each from the spec.
 KIND_INDEPENDENT = {
     "suite": "the kind itself",
     "backend": "a suite's engine: each kind's own test (tests/test_football_job.py, test_minigrid_backend.py)",
@@ -183,8 +183,8 @@ def test_every_key_has_a_case_or_a_reason():
 def test_a_changed_key_changes_the_rows_of_every_kind_that_runs_here(kind, key, tmp_path):
     """The micro job of each kind, with and without the change: its evaluations or its
     training rows differ (football's: tests/test_football_job.py, which needs the extra)."""
-    from tscl.runner import run_job
-    from tscl.store import JobStore
+    from tscl.job.runner import run_job
+    from tscl.job.store import JobStore
 
     context, changed = CASES[key]
     rows = []

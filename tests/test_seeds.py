@@ -1,14 +1,14 @@
 """A job's seed reaches every random component of a CMDP step, each through its own stream
-(tscl/seeding.py): the student's initial weights, the teacher's draw, the training
+(tscl/foundation/seeding.py): the student's initial weights, the teacher's draw, the training
 environments and updates, the evaluation. Every stream a step uses is recorded here, for two
 seeds and two steps, and all of them must differ: a component that ignored the seed, the step
 or its purpose would repeat another's stream."""
 
 import dataclasses
 
-from tscl import curriculum
+from tscl.experiments.spec import JobSpec
+from tscl.job import loop as curriculum
 from tscl.rl.config import StudentConfig
-from tscl.spec import JobSpec
 
 SPEC = JobSpec(
     teacher="uniform", tasks=("Empty-5x5", "DoorKey-5x5"), teacher_steps=2, student_steps=16,

@@ -2,9 +2,9 @@
 
 import pytest
 
-from tscl.dsl import Document, expand
-from tscl.errors import UsageError
-from tscl.plan import select
+from tscl.experiments.parser import Document, expand
+from tscl.foundation.errors import UsageError
+from tscl.planning.selection import select
 
 GRID = """
 [experiment.single]
@@ -126,7 +126,7 @@ def test_ray_is_asked_for_the_jobs_resources(jobs):
     "resources", ["{cpus = 0}", "{gpus = -1}", "{memory_gb = -2}", "{disks = 1}"]
 )
 def test_bad_resources_are_refused_with_their_location(resources):
-    from tscl.errors import DSLError
+    from tscl.foundation.errors import DSLError
 
     text = f'[experiment.a]\nteacher = "uniform"\nresources = {resources}\n'
     with pytest.raises(DSLError, match=r"experiment\.a\.resources"):

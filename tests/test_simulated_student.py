@@ -1,11 +1,12 @@
-"""The simulated student (tscl/simulated_student.py): its documented dynamics by hand, its
+"""The simulated student (tscl/studies/simulated_student.py): its documented dynamics by hand, its
 pinned task table, and teachers run on it as a job runs them."""
 
 import numpy as np
 import pytest
 
 from tscl.envs.suite import get_suite
-from tscl.simulated_student import (
+from tscl.experiments.spec import JobSpec
+from tscl.studies.simulated_student import (
     TASKS,
     NoiseStudent,
     SimulatedStudent,
@@ -13,7 +14,6 @@ from tscl.simulated_student import (
     simulate,
     simulate_spec,
 )
-from tscl.spec import JobSpec
 from tscl.teachers import make_teacher
 from tscl.teachers.base import Choice
 

@@ -69,12 +69,16 @@ def test_the_iqm_is_scipys_trim_mean_bit_for_bit(runs):
 
 def test_every_statistic_is_registered_by_its_cli_name():
     assert {"max": maximum, "mean": mean, "iqm": interquartile_mean} == STATISTICS
-    from tscl.cli import StatisticName
-    from tscl.reports.statistics import RUN_LABELS, RUN_STATISTICS
+    from tscl.cli.report_command import StatisticName
+    from tscl.reports.statistic_names import STATISTIC_RECORDS
+    from tscl.reports.statistics import RUN_STATISTICS, iqm, optimality_gap
 
     # the CLI lists its --stat choices without importing the statistics; they must be the registries'
     assert [s.value for s in StatisticName] == [*STATISTICS, *RUN_STATISTICS]
-    assert set(RUN_LABELS) == set(RUN_STATISTICS)
+    assert RUN_STATISTICS["iqm-runs"] is iqm and RUN_STATISTICS["optimality-gap"] is optimality_gap
+    # a runs x tasks statistic names its total row; only the gap is better low
+    assert all(r.label for r in STATISTIC_RECORDS if r.name in RUN_STATISTICS)
+    assert [r.name for r in STATISTIC_RECORDS if r.lower_is_better] == ["optimality-gap"]
 
 
 def test_the_mean_interval_is_the_percentile_bootstrap_by_enumeration():

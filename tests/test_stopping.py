@@ -1,7 +1,7 @@
 """How a run's processes stop, piece by piece (tests/test_interrupt.py stops real runs).
 
 A stop signal that lands inside numba or llvmlite is taken once the process is back in
-ordinary Python, not raised there (tscl/interrupt.py): raised in llvmlite's object-cache
+ordinary Python, not raised there (tscl/foundation/interrupt.py): raised in llvmlite's object-cache
 callback it crashed a worker with a segfault. Each such case runs in a process of its own,
 since the handlers act on the whole process. Workers that do not exit on SIGTERM share one
 grace period before SIGKILL (tscl/executors/local.py)."""
@@ -50,7 +50,7 @@ def test_sigterm_inside_a_native_callback_exits_143_once_back_in_python():
     done = _python(
         _CALLBACK
         + """
-from tscl.interrupt import exit_on_sigterm
+from tscl.foundation.interrupt import exit_on_sigterm
 with exit_on_sigterm():
     try:
         callback(signal.SIGTERM)
@@ -69,7 +69,7 @@ def test_ctrl_c_inside_a_native_callback_interrupts_once_back_in_python():
     done = _python(
         _CALLBACK
         + """
-from tscl.interrupt import Interrupted, stop_on_signals
+from tscl.foundation.interrupt import Interrupted, stop_on_signals
 try:
     with stop_on_signals():
         callback(signal.SIGINT)
@@ -90,7 +90,7 @@ def test_sigterm_while_numba_compiles_waits_for_the_compilation():
 import os, signal, time
 import numba
 from numba.extending import overload
-from tscl.interrupt import exit_on_sigterm
+from tscl.foundation.interrupt import exit_on_sigterm
 
 def noted():
     pass

@@ -5,8 +5,8 @@ import multiprocessing as mp
 import pyarrow.parquet as pq
 import pytest
 
-from tscl.rows import SCHEMAS
-from tscl.store import JobStore, connect, table_files
+from tscl.job.rows import SCHEMAS
+from tscl.job.store import JobStore, connect, table_files
 
 
 def eval_rows(job_id, step, n=2):
@@ -160,7 +160,7 @@ def test_a_row_with_a_missing_or_unknown_column_is_refused_not_written_as_nulls(
     assert not (store.dir / "parts").exists()
 
 
-# -- columns added to `steps` since stores were first written (tscl.migrations.ADDED_COLUMNS)
+# -- columns added to `steps` since stores were first written (tscl.job.migrations.ADDED_COLUMNS)
 ADDED = ("teacher_entropy", "teacher_max_probability", "teacher_value", "teacher_approx_kl",
          "teacher_clip_fraction")  # fmt: skip
 
@@ -192,7 +192,7 @@ def test_steps_written_before_the_teacher_columns_read_with_them(tmp_path):
 
     import numpy as np
 
-    from tscl.rows import distribution_summary
+    from tscl.job.rows import distribution_summary
 
     old = JobStore(tmp_path, "old")
     _write_old_steps(old, 0, DISTRIBUTIONS)
@@ -216,7 +216,7 @@ def test_steps_written_before_the_teacher_columns_read_with_them(tmp_path):
 
 
 def test_old_and_new_steps_side_by_side_keep_the_new_values(tmp_path):
-    from tscl.rows import distribution_summary
+    from tscl.job.rows import distribution_summary
 
     _write_old_steps(JobStore(tmp_path, "old"), 0, DISTRIBUTIONS[:1])
     new_row = {**_old_step_rows("new", 0, DISTRIBUTIONS[2:3])[0], "teacher_entropy": 0.8,

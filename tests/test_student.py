@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 import torch
 
-from tscl.curriculum import learning_curve
 from tscl.envs import get_suite
+from tscl.experiments.spec import JobSpec
+from tscl.foundation.seeding import int_seeds, torch_generator
+from tscl.job.loop import learning_curve
 from tscl.rl.config import StudentConfig
 from tscl.rl.evaluate import evaluate
 from tscl.rl.student import make_student, train
-from tscl.seeding import int_seeds, torch_generator
-from tscl.spec import JobSpec
 
 
 def train_once(seed: int, network: str = "mlp", steps: int = 256):

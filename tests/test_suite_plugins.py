@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from helpers import install_entry_points
 
-from tscl.dsl import Document, expand
-from tscl.errors import DSLError
-from tscl.runner import run_job
-from tscl.store import connect
+from tscl.experiments.parser import Document, expand
+from tscl.foundation.errors import DSLError
+from tscl.job.runner import run_job
+from tscl.job.store import connect
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -4,7 +4,7 @@ each has a case that passes it and one that breaks it, and the cases that pass a
 what the job then is. The last test runs a held-out target (evaluated, rewarded on, never
 chosen) end to end.
 
-The rules (tscl/dsl.py): every task of `tasks`, `eval_tasks`, `sequence`, `task` and `target`
+The rules (tscl/experiments/parser.py): every task of `tasks`, `eval_tasks`, `sequence`, `task` and `target`
 is a task of the suite; `tasks` and `eval_tasks` list no task twice (`sequence` may); the
 evaluated tasks include the teacher's; `sequence` and the `none` teacher's `task` are among the
 teacher's tasks; the target is among the evaluated tasks where it is used (the `target`
@@ -18,9 +18,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tscl import curriculum
-from tscl.dsl import Document, expand
-from tscl.errors import DSLError
+from tscl.experiments.parser import Document, expand
+from tscl.foundation.errors import DSLError
+from tscl.job import loop as curriculum
 from tscl.rl.config import StudentConfig
 
 TWO = '["Empty-5x5", "DoorKey-5x5"]'

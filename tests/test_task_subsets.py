@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import pytest
 
-from tscl.dsl import Document, expand
-from tscl.errors import DSLError
-from tscl.runner import DONE, run_job
-from tscl.store import connect
+from tscl.experiments.parser import Document, expand
+from tscl.foundation.errors import DSLError
+from tscl.job.runner import DONE, run_job
+from tscl.job.store import connect
 
 SUBSET = ["Empty-5x5", "DoorKey-5x5", "FourRooms"]
 GRID = f"""

@@ -16,9 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from tscl.dsl import Document, expand
-from tscl.errors import DSLError
-from tscl.spec import THESIS_TEACHER_PARAMETERS, TOP_LEVEL_TEACHER_KEYS, JobSpec
+from tscl.experiments.parser import Document, expand
+from tscl.experiments.published_layout import PUBLISHED_LAYOUT_TEACHERS, top_level_keys
+from tscl.experiments.spec import JobSpec
+from tscl.foundation.errors import DSLError
 from tscl.teachers.registry import own_parameters, teacher_class
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
@@ -36,14 +37,46 @@ def jobs_of(body: str) -> list:
     return expand(Document.parse(f'[experiment.a]\ntasks = ["Empty-5x5", "DoorKey-5x5"]\n{body}'))
 
 
-@pytest.mark.parametrize("teacher", THESIS_TEACHER_PARAMETERS)
-def test_the_stored_layout_names_each_thesis_teachers_constructor_parameters(teacher):
-    """spec.py's table of the thesis teachers' parameters and defaults is their constructors'."""
-    parameters = own_parameters(teacher_class(teacher))
-    assert tuple(parameters) == THESIS_TEACHER_PARAMETERS[teacher]
-    for name, parameter in parameters.items():
-        assert parameter.default is not inspect.Parameter.empty, name
-        assert parameter.default == TOP_LEVEL_TEACHER_KEYS[name], name
+# The top-level keys every published job's stored spec has, with the value a job whose teacher
+# takes no such parameter stores: every published id hashes them.
+PUBLISHED_TOP_LEVEL = {
+    "alpha": 0.5, "fast_alpha": 0.5, "slow_alpha": 0.1, "pca_components": 16, "pca_rounds": 8,
+    "window": 10, "buffer_size": 10, "epsilon": 0.0, "sequence": (), "switch_rule": "every",
+    "switch_every": 100, "switch_threshold": 0.5,
+}  # fmt: skip
+
+
+def test_the_layouts_top_level_keys_are_the_published_teachers_parameters():
+    """A parameter added to a thesis teacher would need a place in the published layout: the
+    layout's keys are every parameter of its teachers, and each has a default (the spec
+    completes a job's teacher_params from the constructor)."""
+    assert top_level_keys() == PUBLISHED_TOP_LEVEL
+    names = set()
+    for teacher in PUBLISHED_LAYOUT_TEACHERS:
+        for name, parameter in own_parameters(teacher_class(teacher)).items():
+            assert parameter.default is not inspect.Parameter.empty, (teacher, name)
+            names.add(name)
+    assert names == set(PUBLISHED_TOP_LEVEL)
+
+
+def test_a_job_stores_its_teachers_values_and_the_layouts_for_the_others():
+    """A PPO job's stored `alpha` is its own (the constructor's default where none was given);
+    a uniform job's is the layout's, so that its id does not follow the PPO teacher's default."""
+    assert JobSpec(teacher="ppo", teacher_params={"alpha": 0.3}).stored_dict()["alpha"] == 0.3
+    assert JobSpec(teacher="ppo").stored_dict()["alpha"] == 0.5
+    stored = JobSpec(teacher="uniform", teacher_params={}).stored_dict()
+    assert {k: stored[k] for k in PUBLISHED_TOP_LEVEL} == json.loads(
+        json.dumps(PUBLISHED_TOP_LEVEL)
+    )
+
+
+def test_a_spec_reads_back_from_what_a_worker_gets_and_from_what_the_store_keeps():
+    jobs = expand(Document.load(Path(__file__).parent.parent / "experiments.toml"), "smoke")
+    for job in jobs:
+        plain = JobSpec.from_dict(json.loads(json.dumps(job.spec.to_dict())))
+        stored = JobSpec.from_dict(json.loads(job.spec.canonical_json()))
+        assert plain == job.spec == stored
+        assert plain.job_id == job.job_id
 
 
 def test_every_spelling_of_a_thesis_teachers_parameter_is_one_job():
@@ -61,8 +94,8 @@ def test_the_store_keeps_the_published_layout_and_reads_it_back():
     (job,) = jobs_of('teacher = "window"\nwindow = 4\nepsilon = 0.2')
     stored = json.loads(job.spec.canonical_json())
     # every top-level key present, the window teacher's at its values, the others at defaults
-    assert {k: stored[k] for k in TOP_LEVEL_TEACHER_KEYS} == {
-        **{k: json.loads(json.dumps(v)) for k, v in TOP_LEVEL_TEACHER_KEYS.items()},
+    assert {k: stored[k] for k in PUBLISHED_TOP_LEVEL} == {
+        **{k: json.loads(json.dumps(v)) for k, v in PUBLISHED_TOP_LEVEL.items()},
         "window": 4,
         "epsilon": 0.2,
     }
@@ -75,8 +108,8 @@ def test_a_table_teachers_parameters_stay_in_teacher_params():
     (job,) = jobs_of('teacher = "plr"\nteacher_params = {temperature = 0.3}')
     stored = json.loads(job.spec.canonical_json())
     assert dict(stored["teacher_params"])["temperature"] == 0.3
-    assert {k: stored[k] for k in TOP_LEVEL_TEACHER_KEYS} == json.loads(
-        json.dumps(TOP_LEVEL_TEACHER_KEYS)
+    assert {k: stored[k] for k in PUBLISHED_TOP_LEVEL} == json.loads(
+        json.dumps(PUBLISHED_TOP_LEVEL)
     )
     assert JobSpec.from_dict(stored) == job.spec
 
@@ -167,3 +200,10 @@ def test_a_spec_refuses_a_parameter_its_thesis_teacher_does_not_take():
     with pytest.raises(ValueError, match="teacher 'lp' takes no parameter 'window'"):
         JobSpec(teacher="lp", teacher_params={"window": 3})
     assert JobSpec(teacher="lp").teacher_params == (("epsilon", 0.0),)
+
+
+def test_the_thesis_tables_alpha_is_the_ppo_teachers_default():
+    from tscl.experiments.published_layout import teacher_defaults
+    from tscl.reports.tables import THESIS_ALPHA
+
+    assert teacher_defaults("ppo")["alpha"] == THESIS_ALPHA

@@ -6,10 +6,10 @@ import itertools
 
 import pytest
 
-from tscl import curriculum
+from tscl.experiments.spec import JobSpec
+from tscl.job import loop as curriculum
 from tscl.rl.config import StudentConfig
 from tscl.rl.evaluate import TaskEval
-from tscl.spec import JobSpec
 
 EVALS = [
     TaskEval("Empty-5x5", 0.75, 0.0, 4),

@@ -13,8 +13,8 @@ import time
 import numpy as np
 import pytest
 
-from tscl.dsl import Document, expand
-from tscl.errors import DSLError
+from tscl.experiments.parser import Document, expand
+from tscl.foundation.errors import DSLError
 from tscl.rl.evaluate import summarize
 from tscl.teachers.bandits import Exp3STeacher, Exp3Teacher
 from tscl.teachers.base import History, Training
@@ -440,7 +440,7 @@ def test_every_new_teacher_resumes_bit_for_bit_after_sigkill(tmp_path):
 
 
 def test_a_teachers_parameters_label_a_column_only_where_they_tell_its_jobs_apart():
-    from tscl.spec import differing_keys
+    from tscl.experiments.spec import differing_keys
 
     specs = [job.spec for job in expand(grid("plr")) + expand(grid("exp3s"))]
     assert differing_keys(specs) == ["teacher"]  # each teacher's defaults: nothing new
@@ -449,7 +449,7 @@ def test_a_teachers_parameters_label_a_column_only_where_they_tell_its_jobs_apar
 
 
 def test_only_selects_by_a_teachers_parameter():
-    from tscl.plan import select
+    from tscl.planning.selection import select
 
     jobs = expand(grid("plr")) + expand(grid("plr", "temperature = 0.3")) + expand(grid("exp3"))
     (chosen,) = select(jobs, ["teacher_params.temperature=0.3"])

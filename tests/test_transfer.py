@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 import torch
 
-from tscl import curriculum
 from tscl.envs import get_suite
+from tscl.experiments.spec import JobSpec
+from tscl.foundation.seeding import torch_generator
+from tscl.job import loop as curriculum
 from tscl.rl import student as student_module
 from tscl.rl.config import StudentConfig
 from tscl.rl.gae import gae
 from tscl.rl.rollout import EpisodeTracker, collect_rollout
 from tscl.rl.student import make_student
-from tscl.seeding import torch_generator
-from tscl.spec import JobSpec
 
 SMALL = StudentConfig(number_of_actors=2, unroll_length=16, hidden_sizes=(16,))
 

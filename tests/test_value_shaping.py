@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 import torch
 
-from tscl import curriculum
-from tscl.dsl import Document, expand
+from tscl.experiments.parser import Document, expand
+from tscl.job import loop as curriculum
+from tscl.job.runner import DONE, run_job
+from tscl.job.store import JobStore
 from tscl.reports.value_shaping import TASKS, value_map, value_shaping
-from tscl.runner import DONE, run_job
-from tscl.store import JobStore
 
 GRID = """
 [scale.t]

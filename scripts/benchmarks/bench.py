@@ -25,10 +25,10 @@ from minigrid.wrappers import FullyObsWrapper
 
 from tscl.envs import get_suite
 from tscl.envs.minigrid.encoding import MINIGRID_TASKS
+from tscl.foundation.seeding import int_seeds, torch_generator
 from tscl.rl.config import StudentConfig
 from tscl.rl.evaluate import evaluate
 from tscl.rl.student import make_student, student_on_task, train
-from tscl.seeding import int_seeds, torch_generator
 
 DEFAULT_TASKS = ["Empty-5x5", "DoorKey-8x8", "MultiRoom-N6-S10", "KeyCorridor-S3R3"]
 

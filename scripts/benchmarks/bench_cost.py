@@ -1,5 +1,5 @@
 """Measure the cost model behind `tscl plan`'s estimates and `tscl run`'s confirmation and ETA
-(tscl/cost.py), and write it to tscl/cost_model.json.
+(tscl/planning/cost.py), and write it to tscl/planning/cost_model.json.
 
     python scripts/benchmarks/bench_cost.py                    # minigrid mlp and cnn, football: ~10 min
     python scripts/benchmarks/bench_cost.py --only minigrid/mlp
@@ -29,13 +29,13 @@ from pathlib import Path
 
 import torch
 
-from tscl.dsl import suite_student
 from tscl.envs.suite import get_suite
+from tscl.experiments.spec import suite_student
+from tscl.foundation.seeding import torch_generator
 from tscl.rl.evaluate import evaluate
 from tscl.rl.student import student_on_task, train
-from tscl.seeding import torch_generator
 
-OUT = Path(__file__).resolve().parents[2] / "tscl" / "cost_model.json"
+OUT = Path(__file__).resolve().parents[2] / "tscl" / "planning" / "cost_model.json"
 # (suite, network, episode limit used to bound the measurement, evaluation episodes per task,
 #  training rollouts, training task)
 CASES = {
@@ -84,7 +84,7 @@ def measure_run_start(repeats: int = 3) -> float:
     import sys
     import tempfile
 
-    from tscl.store import JobStore, job_dirs
+    from tscl.job.store import JobStore, job_dirs
 
     starts = []
     for _ in range(repeats):

@@ -31,13 +31,13 @@ from pathlib import Path
 
 import torch
 
-from tscl.dsl import load_jobs
 from tscl.envs import get_suite
+from tscl.experiments.parser import load_jobs
+from tscl.foundation.seeding import torch_generator
 from tscl.rl.config import StudentConfig
 from tscl.rl.eval_shards import EvalPool
 from tscl.rl.evaluate import evaluate, total_mean_return
 from tscl.rl.student import make_student, student_on_task, train
-from tscl.seeding import torch_generator
 
 ROOT = Path(__file__).resolve().parents[2]
 EPISODES = 100

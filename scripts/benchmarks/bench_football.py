@@ -21,12 +21,13 @@ import time
 import numpy as np
 import torch
 
-from tscl.cost import StepCosts, job_core_seconds
-from tscl.dsl import load_jobs, suite_student
 from tscl.envs.football.suite import FOOTBALL_SCENARIOS, FootballSuite
 from tscl.envs.suite import get_suite
+from tscl.experiments.parser import load_jobs
+from tscl.experiments.spec import suite_student
+from tscl.foundation.seeding import int_seeds
+from tscl.planning.cost import StepCosts, job_core_seconds
 from tscl.rl.student import make_student, train
-from tscl.seeding import int_seeds
 
 
 def env_steps_per_second(
@@ -90,7 +91,7 @@ def main() -> None:
 
 def estimate(rates: dict[str, float], train_rate: float) -> None:
     """One thesis-scale football job at the rates just measured, by the cost model's own
-    formula (tscl.cost.job_core_seconds): training at `train_rate`, every evaluation episode at
+    formula (tscl.planning.cost.job_core_seconds): training at `train_rate`, every evaluation episode at
     its scenario's time limit (an upper bound: the full games and the lazy 11 vs 11 run their
     3,000 frames), the academy scenarios at the Empty Goal Close rate, the games at 11 vs 11's.
     """

@@ -28,8 +28,8 @@ import time
 import torch
 
 from tscl.envs.football.spaces import FRAME_SHAPE, FRAME_SIZE, NUM_ACTIONS, OBS_SIZE
+from tscl.foundation.seeding import torch_generator
 from tscl.rl.networks import GFootballCNNActorCritic, _same_max_pool
-from tscl.seeding import torch_generator
 
 CHUNK = 64
 

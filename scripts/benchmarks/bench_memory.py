@@ -41,7 +41,7 @@ import json, resource, sys, time, numpy as np, torch
 torch.set_num_threads(1)
 from tscl.envs import get_suite
 from tscl.rl.ppo import Batch, _minibatch_losses
-from tscl.dsl import suite_student
+from tscl.experiments.spec import suite_student
 from tscl.rl.student import make_student
 micro = int(sys.argv[1])
 suite = get_suite("football")
@@ -66,9 +66,9 @@ print(json.dumps({"peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss 
 _MINIGRID = """
 import json, resource, sys, torch
 torch.set_num_threads(1)
-from tscl import curriculum
+from tscl.job import loop as curriculum
 from tscl.rl.config import StudentConfig
-from tscl.spec import JobSpec
+from tscl.experiments.spec import JobSpec
 spec = JobSpec(teacher="uniform", teacher_steps=1, student=StudentConfig(network=sys.argv[1]),
                final_eval_seeds=0)
 for _ in curriculum.run(spec):
@@ -132,8 +132,8 @@ def football_job(cores: str, memory_gb: float = 0.0) -> None:
     with tempfile.TemporaryDirectory() as folder:
         grid = Path(folder) / "experiments.toml"
         grid.write_text(_FOOTBALL_JOB + declared)
-        from tscl.dsl import load_jobs
         from tscl.executors.local import eval_processes
+        from tscl.experiments.parser import load_jobs
 
         (planned,) = load_jobs(grid, "memory")
         processes = eval_processes(planned, int(workers))  # what `tscl run` will give it

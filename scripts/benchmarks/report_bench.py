@@ -17,12 +17,12 @@ import time
 import numpy as np
 import pyarrow as pa
 
-from tscl.atomic import atomic_write_table
-from tscl.dsl import load_jobs
+from tscl.experiments.parser import load_jobs
+from tscl.foundation.atomic import atomic_write_table
+from tscl.job.rows import SCHEMAS, JobRowBuilder
+from tscl.job.store import JobStore, connect
 from tscl.reports import TABLES, build_table
 from tscl.reports.tables import TASKS
-from tscl.rows import SCHEMAS, JobRowBuilder
-from tscl.store import JobStore, connect
 
 
 def main() -> None:

@@ -11,9 +11,9 @@ checked) and every surviving mutant; `--show` prints each survivor's diff.
     .venv/bin/python scripts/maintenance/mutation.py --report     # the report of the last run only
     .venv/bin/python scripts/maintenance/mutation.py --show       # ... with the diff of every survivor
     .venv/bin/python scripts/maintenance/mutation.py --recheck    # re-run mutmut on the survivors
-    .venv/bin/python scripts/maintenance/mutation.py --recheck 'tscl.dsl.*'   # ... of one module
+    .venv/bin/python scripts/maintenance/mutation.py --recheck 'tscl.experiments.parser.*'   # ... of one module
     .venv/bin/python scripts/maintenance/mutation.py --confirm    # after adding tests: survivors vs every test
-    .venv/bin/python scripts/maintenance/mutation.py --confirm 'tscl.dsl.x__check*'   # ... some of them
+    .venv/bin/python scripts/maintenance/mutation.py --confirm 'tscl.experiments.parser.x__check*'   # ... some of them
 
 mutmut runs a mutant only against the tests that called the mutated function during its first,
 recording run. A module-scoped fixture calls it once, while setting up the module's first test,
@@ -47,7 +47,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from fnmatch import fnmatch
 from pathlib import Path
 
-from tscl.cpus import usable_cpus
+from tscl.foundation.cpus import usable_cpus
 
 ROOT = Path(__file__).resolve().parents[2]
 MUTMUT = Path(sys.executable).parent / "mutmut"
@@ -228,7 +228,7 @@ def main() -> None:
         const="*",
         metavar="PATTERN",
         help="re-run the last run's survivors and untested mutants (those whose name matches "
-        "PATTERN, e.g. 'tscl.dsl.*'; default all)",
+        "PATTERN, e.g. 'tscl.experiments.parser.*'; default all)",
     )
     parser.add_argument(
         "--confirm",

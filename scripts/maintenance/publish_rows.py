@@ -7,7 +7,7 @@ A store given as both source and target is rewritten in place (compacted again, 
 results/published/previous after a change of the writer).
 
 Only jobs whose status is "done" are copied (a job's compacted tables and its spec.json), each
-table rewritten in today's schema (tscl/rows.py; columns renamed or added since are
+table rewritten in today's schema (tscl/job/rows.py; columns renamed or added since are
 migrated) at zstd level 19 and without column statistics: the same rows in fewer bytes (the
 repository's store must stay under 50 MB). Copying again replaces them. The target is a store
 like any other: `tscl report`, `tscl query` and `tscl plan --results TARGET` read it.
@@ -19,9 +19,9 @@ import argparse
 import shutil
 from pathlib import Path
 
-from tscl.atomic import atomic_write_table
-from tscl.rows import STORE_TABLES
-from tscl.store import JobStore, job_dirs, read_rows
+from tscl.foundation.atomic import atomic_write_table
+from tscl.job.rows import STORE_TABLES
+from tscl.job.store import JobStore, job_dirs, read_rows
 
 PUBLISHED_LEVEL = 19  # written once, read often: zstd's slow, small end
 

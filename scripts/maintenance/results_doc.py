@@ -19,14 +19,14 @@ import json
 from pathlib import Path
 
 from tscl import ALGORITHM_VERSION
-from tscl.atomic import atomic_write_bytes
-from tscl.dsl import load_jobs
 from tscl.envs.suite import get_suite
+from tscl.experiments.parser import load_jobs
+from tscl.foundation.atomic import atomic_write_bytes
+from tscl.job.store import connect
 from tscl.reports.build import build_table
 from tscl.reports.render import markdown
 from tscl.reports.tables import TABLES
 from tscl.reports.thesis import thesis_cells
-from tscl.store import connect
 
 ROOT = Path(__file__).resolve().parents[2]
 PREVIOUS_VERSION = 2  # the algorithm version of results/published/previous
@@ -147,7 +147,7 @@ def claims(jobs, results: Path) -> list[str]:
     """The thesis's claims about its grid-world results, one row each (tscl/reports/claims.py):
     its sentence and section, its evidence, the store's, the statistic, the verdict, and for a
     claim not measured yet the `tscl run` that measures it."""
-    from tscl.plan import job_status, shortest_selection
+    from tscl.planning.selection import job_status, shortest_selection
     from tscl.reports.claims import NOT_MEASURED, answer_all
 
     by_id = {j.job_id: j for j in jobs}
@@ -209,7 +209,7 @@ def _thesis_totals() -> dict[str, float]:
 
 def _column_stalls(jobs, results: Path, column: str) -> list:
     """(job, its longest uniform run or None) for each finished seed of zoo column `column`."""
-    from tscl.collapse import job_stall
+    from tscl.planning.collapse import job_stall
 
     return [(j, job_stall(results, j)) for j in _column_jobs(jobs, results, column)]
 
@@ -295,7 +295,7 @@ def _brief_zoo(scores: dict[str, dict[str, list[float]]]) -> str:
 
 
 def _brief_learned(jobs, results: Path, totals: dict[str, list[float]]) -> str:
-    from tscl.collapse import STALL_STEPS
+    from tscl.planning.collapse import STALL_STEPS
     from tscl.reports.power import seeds_text
 
     stalls = []
@@ -446,7 +446,7 @@ def _pair_verdicts(scores: dict[str, dict[str, list[float]]], best: str | None) 
 
 def _zoo_totals(jobs, results: Path) -> dict[str, list[float]]:
     """{column: the total mean return of each finished seed} of the teacher-zoo table."""
-    from tscl.plan import matches
+    from tscl.planning.selection import matches
     from tscl.reports.build import per_job_returns, row_value
 
     spec = TABLES["teacher-zoo"]
@@ -744,7 +744,7 @@ PPO_COLUMNS = ("CMDP", "Learned", "Learned (own torso)")
 
 def _column_jobs(jobs, results: Path, column: str) -> list:
     """The finished thesis-scale jobs of teacher-zoo column `column`, by seed."""
-    from tscl.plan import matches
+    from tscl.planning.selection import matches
 
     stored = {row[0] for row in connect(results).execute(
         "SELECT job_id FROM jobs WHERE status = 'done'").fetchall()}  # fmt: skip
@@ -759,8 +759,8 @@ def ppo_choices(jobs, results: Path) -> list[str]:
     steps' distributions."""
     import numpy as np
 
-    from tscl.collapse import COLLAPSE_PROBABILITY, longest_run, longest_stall
-    from tscl.spec import teacher_tasks
+    from tscl.experiments.spec import teacher_tasks
+    from tscl.planning.collapse import COLLAPSE_PROBABILITY, longest_run, longest_stall
 
     db = connect(results)
     lines = [
@@ -802,9 +802,9 @@ def ppo_sampling(results: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
+    from tscl.experiments.spec import teacher_tasks
     from tscl.reports import queries
     from tscl.reports.figures import draw_sampling_map
-    from tscl.spec import teacher_tasks
 
     jobs = load_jobs(ROOT / "experiments.toml", "thesis")
     chosen = {c: found for c in PPO_COLUMNS if (found := _column_jobs(jobs, results, c))}
@@ -1050,7 +1050,7 @@ def _zoo_column(job) -> str:
     """The teacher-zoo table's column of a curriculum job (its filters, tscl/reports/tables.py:
     the thesis's PPO teacher, the learned teacher and its own-torso variant are all teacher
     "ppo", told apart by their specs), or the teacher's name where no column takes it."""
-    from tscl.plan import matches
+    from tscl.planning.selection import matches
 
     spec = TABLES["teacher-zoo"]
     return next((c for c, filters in spec.columns if matches(job, filters)), job.spec.teacher)

@@ -12,11 +12,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from tscl.cpus import usable_cpus
-from tscl.dsl import load_jobs
-from tscl.grid import plan_run, run_planned
-from tscl.plan import select
-from tscl.store import connect
+from tscl.executors.batch import plan_run, run_planned
+from tscl.experiments.parser import load_jobs
+from tscl.foundation.cpus import usable_cpus
+from tscl.job.store import connect
+from tscl.planning.selection import select
 
 QUERY = """
 WITH last AS (

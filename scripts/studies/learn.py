@@ -16,9 +16,8 @@ import time
 
 import torch
 
-from tscl.curriculum import learning_curve
-from tscl.dsl import suite_student
-from tscl.spec import JobSpec
+from tscl.experiments.spec import JobSpec, suite_student
+from tscl.job.loop import learning_curve
 
 
 def main() -> None:

@@ -15,7 +15,7 @@ run, P(tscl > SB3), with its 95% bootstrap interval over the seeds (tscl.reports
 statistic of `tscl report --compare-columns`). The target: every interval contains 0.5 or lies
 above it.
 
-Learners: `tscl` (tscl.curriculum.learning_curve, the "None" job's fold),
+Learners: `tscl` (tscl.job.loop.learning_curve, the "None" job's fold),
 `tscl-halved-value-loss` (the same with c1 / 2: algorithm version 2's update, docs/ppo.md), `sb3`
 (scripts/studies/sb3_baseline.py) and `sb3-no-bootstrap` (SB3 with truncations as terminations, as
 tscl treats them). Settings (`--settings fast`, the default): 8 actors x 128 steps, 4 epochs,
@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tscl.lifetime import exit_with_parent
+from tscl.foundation.lifetime import exit_with_parent
 from tscl.rl.config import StudentConfig
 
 LEARNERS = ("tscl", "tscl-halved-value-loss", "sb3", "sb3-no-bootstrap")
@@ -72,8 +72,8 @@ def train(learner: str, task: str, seed: int, steps: int, settings: str, episode
     torch.set_num_threads(1)
     config, start = SETTINGS[settings], time.perf_counter()
     if learner.startswith("tscl"):
-        from tscl.curriculum import learning_curve
-        from tscl.spec import JobSpec
+        from tscl.experiments.spec import JobSpec
+        from tscl.job.loop import learning_curve
 
         if learner == "tscl-halved-value-loss":
             config = dataclasses.replace(
@@ -87,10 +87,10 @@ def train(learner: str, task: str, seed: int, steps: int, settings: str, episode
     else:
         from sb3_baseline import make_sb3_ppo, to_tscl
 
-        from tscl.curriculum import eval_seed
         from tscl.envs.suite import get_suite
+        from tscl.experiments.spec import JobSpec
+        from tscl.job.loop import eval_seed
         from tscl.rl.evaluate import evaluate
-        from tscl.spec import JobSpec
 
         model = make_sb3_ppo(task, seed, config, bootstrap_truncation=learner == "sb3")
         suite, curve = get_suite("minigrid"), []
@@ -227,7 +227,7 @@ def main() -> None:
         steps = sum(item[4] for item in todo)
         print(f"{len(todo)} runs to train ({steps:,} environment steps) on {args.jobs} "
               f"process(es); finished runs go to {args.out}/{args.settings}", flush=True)  # fmt: skip
-    from tscl.atomic import atomic_write_bytes
+    from tscl.foundation.atomic import atomic_write_bytes
 
     try:
         with ProcessPoolExecutor(

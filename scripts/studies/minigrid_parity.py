@@ -18,7 +18,7 @@ import numpy as np
 from tscl.envs.minigrid.arrays import ArrayMiniGridVecEnv
 from tscl.envs.minigrid.encoding import MINIGRID_TASKS
 from tscl.envs.minigrid.reference import MiniGridVecEnv
-from tscl.seeding import int_seeds
+from tscl.foundation.seeding import int_seeds
 
 # more grid-changing actions than uniform, so pickups, drops and toggles happen often
 ACTION_PROBABILITIES = [0.15, 0.15, 0.3, 0.14, 0.12, 0.14]

@@ -29,10 +29,10 @@ from torch import nn
 
 from tscl.envs.minigrid.encoding import GRID_SIZE, MINIGRID_TASKS, THESIS_PAD_VALUE
 from tscl.envs.suite import get_suite
+from tscl.foundation.seeding import torch_generator
 from tscl.rl.config import StudentConfig
 from tscl.rl.networks import ActorCritic
 from tscl.rl.student import make_student
-from tscl.seeding import torch_generator
 
 
 class PadTo25(gym.ObservationWrapper):

@@ -28,7 +28,7 @@ from tscl.rl.evaluate import evaluate
 
 
 def tscl_curve(store: Path, task: str) -> list[tuple[int, float]]:
-    from tscl.store import connect
+    from tscl.job.store import connect
 
     return (
         connect(store)

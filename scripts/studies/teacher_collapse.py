@@ -16,8 +16,8 @@ import dataclasses
 
 import numpy as np
 
+from tscl.experiments.spec import JobSpec
 from tscl.rl.config import TeacherPPOConfig
-from tscl.spec import JobSpec
 from tscl.teachers import History, make_teacher
 
 TASKS = tuple(f"task{i}" for i in range(18))

@@ -1,6 +1,6 @@
 """The PPO teacher beside a reference PPO: tscl's teacher (tab:teacherPPO) and
 Stable-Baselines3's PPO with the same settings, observation (PTR) and seeds, on the two
-synthetic CMDPs of tscl/simulated_student.py (docs/teachers.md has its last table).
+synthetic CMDPs of tscl/studies/simulated_student.py (docs/teachers.md has its last table).
 
     pip install -e ".[reference]"
     .venv/bin/python scripts/studies/teacher_reference.py --jobs 2               # both CMDPs, 10 seeds
@@ -30,11 +30,11 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from tscl.collapse import median_step
-from tscl.lifetime import exit_with_parent
+from tscl.experiments.spec import JobSpec
+from tscl.foundation.lifetime import exit_with_parent
+from tscl.planning.collapse import median_step
 from tscl.rl.config import TeacherPPOConfig
-from tscl.simulated_student import NoiseStudent, SimulatedStudent, simulate_spec
-from tscl.spec import JobSpec
+from tscl.studies.simulated_student import NoiseStudent, SimulatedStudent, simulate_spec
 
 STUDENTS = {"noise": NoiseStudent(), "simulated": SimulatedStudent()}
 DIFFERENCES = [
@@ -67,7 +67,7 @@ def run_sb3(student: str, seed: int, shared: bool, steps: int, stop_at_collapse:
     from stable_baselines3.common.callbacks import BaseCallback
     from torch import nn
 
-    from tscl.seeding import numpy_generator
+    from tscl.foundation.seeding import numpy_generator
     from tscl.teachers.observations import observe
 
     torch.set_num_threads(1)
@@ -95,7 +95,7 @@ def run_sb3(student: str, seed: int, shared: bool, steps: int, stop_at_collapse:
             self.rows.append(returns)
             self.t += 1
             self.total = model_student.expected_total(self.skills)  # kept past the auto-reset
-            obs = observe("ptr", self.chosen, np.array(self.rows), n, 0.5, 0.5, 0.1)
+            obs = observe("ptr", self.chosen, np.array(self.rows), n)
             return obs.astype(np.float32), float(returns.sum()), False, self.t >= steps, {}
 
     from stable_baselines3.common.torch_layers import BaseFeaturesExtractor

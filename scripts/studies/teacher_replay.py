@@ -38,9 +38,9 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from tscl.curriculum import resolve  # noqa: E402
-from tscl.spec import JobSpec  # noqa: E402
-from tscl.store import JobStore  # noqa: E402
+from tscl.experiments.spec import JobSpec  # noqa: E402
+from tscl.job.loop import resolve  # noqa: E402
+from tscl.job.store import JobStore  # noqa: E402
 from tscl.teachers.registry import make_teacher  # noqa: E402
 
 SHOWN = (4, 8, 16, 32, 64, 100, 200, 300, 500, 1000)  # after this many steps

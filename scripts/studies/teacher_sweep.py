@@ -1,4 +1,4 @@
-"""A sweep of the PPO teacher's settings on the simulated student (tscl/simulated_student.py),
+"""A sweep of the PPO teacher's settings on the simulated student (tscl/studies/simulated_student.py),
 beside the heuristic teachers and a greedy oracle: which configuration of a learned teacher, if
 any, beats uniform sampling (docs/teachers.md, "A learned teacher that works").
 
@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tscl.lifetime import exit_with_parent
+from tscl.foundation.lifetime import exit_with_parent
 
 LEARNING_RATES = (0.03, 0.01, 0.003, 0.001, 0.0003)
 HEURISTICS = ("uniform", "lp", "thompson", "window", "exp3", "exp3s", "plr", "learnability")
@@ -119,9 +119,9 @@ GRIDS = {"first": configurations, "extended": extended, "per-task": per_task, "p
 def run(name: str, changes: dict, seed: int, steps: int) -> dict:
     import torch
 
+    from tscl.experiments.spec import JobSpec
     from tscl.rl.config import TeacherPPOConfig
-    from tscl.simulated_student import SimulatedStudent, simulate_spec
-    from tscl.spec import JobSpec
+    from tscl.studies.simulated_student import SimulatedStudent, simulate_spec
 
     torch.set_num_threads(1)
     teacher = "ppo" if name.startswith("ppo") else name
@@ -154,9 +154,9 @@ def load(out: Path) -> dict[str, dict[int, dict]]:
 
 
 def summary(runs: dict[str, dict[int, dict]], steps: int) -> str:
-    from tscl.collapse import median_step
+    from tscl.planning.collapse import median_step
     from tscl.reports.statistics import probability_of_improvement
-    from tscl.simulated_student import SimulatedStudent, greedy_oracle
+    from tscl.studies.simulated_student import SimulatedStudent, greedy_oracle
 
     uniform = [r["total"] for r in runs.get("uniform", {}).values()]
     rows = []

@@ -13,7 +13,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from tscl.plugins import (
+from tscl.foundation.plugins import (
     PluginError,
     check_methods,
     declared_version,
@@ -115,8 +115,9 @@ class Suite(Protocol):
 
     name, tasks (in the teacher's order), obs_shape, num_actions: the spaces the student sees.
     backend: the engine in use; episode_limit: the job's cut-off (0 = each task's own limit).
-    (A built-in suite's job defaults, such as football's student, are the parser's data:
-    tscl/suites.toml.) eval_batch: the most environments an evaluation keeps alive at
+    defaults (a class attribute, optional): the suite's job defaults as an experiment's
+    `[defaults]` table would give them (football's scenarios and student), the lowest layer of
+    every job of the suite (`job_defaults`). eval_batch: the most environments an evaluation keeps alive at
     once (0 = no cap). job_memory_gb, eval_process_memory_gb: a job's footprint with one
     evaluation process and each further one's (0 = no limit). frame_shape, extra_inputs: for an observation that is an image
     (frame_shape) followed by a vector of extra_inputs entries (None, 0 for a plain one).
@@ -162,7 +163,7 @@ class SuiteDefaults:
     eval_batch: int = 0
     # A job's memory with one evaluation process, and what each further one adds (0: small
     # enough not to limit them): a job that declares resources.memory_gb evaluates on no more
-    # processes than fit in it (tscl.spec.PlannedJob.evaluation_processes).
+    # processes than fit in it (tscl.experiments.spec.PlannedJob.evaluation_processes).
     job_memory_gb: float = 0.0
     eval_process_memory_gb: float = 0.0
     frame_shape: tuple[int, ...] | None = None
@@ -212,37 +213,30 @@ def episode_cutoff(own_limit: int, episode_limit: int) -> int:
     return min(own_limit, episode_limit) if episode_limit > 0 else own_limit
 
 
-# name -> (factory(backend, episode_limit, tasks), the valid backends; the first is the default)
+# A suite's factory: (backend, episode_limit, tasks) -> the suite object.
 Factory = Callable[[str, int, tuple[TaskDefinition, ...]], Suite]
-_REGISTRY: dict[str, tuple[Factory, tuple[str, ...]]] = {}
+
+
+@dataclass(frozen=True)
+class SuiteEntry:
+    """What the registry knows of one suite name, read once from its class (`_load`)."""
+
+    factory: Factory
+    backends: tuple[str, ...]  # the first is the default
+    same_results: bool = False  # every backend gives identical rows (tested): not in the id
+    tasks_from_experiment: bool = False  # its tasks are the experiment file's (gymnasium)
+    version: str = ""  # a plugin's declared version, part of its jobs' ids
+
+
+_REGISTRY: dict[str, SuiteEntry] = {}
+# (name, backend, episode_limit, tasks) -> the suite built for it, and back (by object): how an
+# evaluation worker rebuilds the same suite (`registry_key`)
 _CACHE: dict[tuple[str, str, int, tuple[TaskDefinition, ...]], Suite] = {}
-# suites whose backends all give identical results (tested), so a job's id leaves them out
-_SAME_RESULTS: set[str] = set()
-# suites whose tasks the experiment file defines (TaskDefinition), e.g. gymnasium
-_TASKS_FROM_EXPERIMENT: set[str] = set()
-_VERSIONS: dict[str, str] = {}
+_KEYS: dict[int, tuple[str, str, int, tuple[TaskDefinition, ...]]] = {}
 ENTRY_POINT_GROUP = "tscl.suites"
 # what a suite class must have (the Suite protocol's methods; its attributes are checked on
 # the object it builds, tscl.envs.suite.check_suite)
 PROTOCOL = ("make_vec", "max_steps")
-
-
-def register_suite(
-    name: str,
-    factory: Factory,
-    backends: Sequence[str],
-    same_results: bool = False,
-    tasks_from_experiment: bool = False,
-    version: str = "",
-) -> None:
-    """`same_results`: every backend gives the same observations, rewards and episode ends
-    (the backend is a way of computing, not part of the experiment)."""
-    _REGISTRY[name] = (factory, tuple(backends) or ("",))
-    if same_results:
-        _SAME_RESULTS.add(name)
-    if tasks_from_experiment:
-        _TASKS_FROM_EXPERIMENT.add(name)
-    _VERSIONS[name] = version
 
 
 def backends_give_same_results(name: str) -> bool:
@@ -252,25 +246,25 @@ def backends_give_same_results(name: str) -> bool:
     if name not in BUILTIN_SUITES:
         return False
     _load(name)
-    return name in _SAME_RESULTS
+    return _REGISTRY[name].same_results
 
 
 def takes_tasks_from_experiment(name: str) -> bool:
     """Whether suite `name`'s tasks are the experiment file's (TaskDefinition entries)."""
     _load(name)
-    return name in _TASKS_FROM_EXPERIMENT
+    return _REGISTRY[name].tasks_from_experiment
 
 
 def suite_version(name: str) -> str:
     """A plugin suite's declared version ("" for a built-in suite): part of its jobs' ids."""
     _load(name)
-    return _VERSIONS[name]
+    return _REGISTRY[name].version
 
 
 def suite_backends(name: str) -> tuple[str, ...]:
     """The engine backends of suite `name`, the default first."""
     _load(name)
-    return _REGISTRY[name][1]
+    return _REGISTRY[name].backends
 
 
 def missing_install(name: str, backend: str = "") -> str | None:
@@ -287,6 +281,12 @@ def missing_install(name: str, backend: str = "") -> str | None:
         if importlib.util.find_spec(module) is None:
             return install
     return None
+
+
+def job_defaults(name: str) -> dict[str, Any]:
+    """The job defaults suite `name` declares (its class's `defaults`, a table as an
+    experiment's `[defaults]`; {} for none); the parser checks them as a file's values."""
+    return dict(getattr(suite_class(name), "defaults", {}))
 
 
 def suite_names() -> tuple[str, ...]:
@@ -311,29 +311,36 @@ def get_suite(
     valid ones (a PluginError for a plugin that cannot be used); a suite that cannot be built
     from `tasks` raises ValueError saying why."""
     _load(name)
-    factory, backends = _REGISTRY[name]
+    entry = _REGISTRY[name]
+    backends = entry.backends
     backend = backend or backends[0]
     if backend not in backends:
         raise ValueError(
             f"unknown backend {backend!r} of suite {name!r}; valid backends: {', '.join(backends)}"
         )
-    if name in _TASKS_FROM_EXPERIMENT and not tasks:
+    if entry.tasks_from_experiment and not tasks:
         raise ValueError(f"suite {name!r} takes its tasks from the experiment: give `tasks`")
-    if tasks and name not in _TASKS_FROM_EXPERIMENT:
+    if tasks and not entry.tasks_from_experiment:
         raise ValueError(
             f"suite {name!r} has its own tasks; task tables are for suites that take them"
         )
     key = (name, backend, episode_limit, tuple(tasks))
     if key not in _CACHE:
-        suite = factory(backend, episode_limit, tuple(tasks))
+        suite = entry.factory(backend, episode_limit, tuple(tasks))
         if name not in BUILTIN_SUITES:
             for attribute, default in vars(SuiteDefaults).items():  # the optional attributes
                 if not attribute.startswith("_") and not hasattr(suite, attribute):
                     setattr(suite, attribute, default)
             check_suite(name, suite)
-        suite.registry_key = key  # type: ignore[attr-defined]  # how a worker rebuilds it
         _CACHE[key] = suite
+        _KEYS[id(suite)] = key  # the cache keeps the object, so its id stays its own
     return _CACHE[key]
+
+
+def registry_key(suite: Suite) -> tuple[str, str, int, tuple[TaskDefinition, ...]]:
+    """What `get_suite` built `suite` from, for a process that rebuilds it (an evaluation
+    worker); a suite object built outside get_suite by its name, backend and episode limit."""
+    return _KEYS.get(id(suite), (suite.name, suite.backend, suite.episode_limit, ()))
 
 
 def check_suite(name: str, suite: Suite) -> None:
@@ -406,10 +413,9 @@ def _load(name: str) -> None:
         extra = {"tasks": tasks} if takes_tasks else {}
         return cls(backend=backend, episode_limit=limit, **extra)
 
-    register_suite(
-        name,
+    _REGISTRY[name] = SuiteEntry(
         factory,
-        getattr(cls, "backends", ()),
+        tuple(getattr(cls, "backends", ())) or ("",),
         same_results=name in BUILTIN_SUITES and bool(getattr(cls, "same_results", False)),
         tasks_from_experiment=takes_tasks,
         version="" if name in BUILTIN_SUITES else str(cls.version),  # checked by suite_class

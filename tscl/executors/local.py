@@ -4,12 +4,9 @@ Workers are long-lived (torch is imported once per worker, not once per job). Th
 process hands each worker its next job over a pipe of its own when the worker has finished the
 last one, and each worker reports back on a second pipe, both written synchronously: a worker
 killed at any moment loses none of the events it sent before, and the run always knows which
-job each worker holds. No `multiprocessing.Queue` is involved: a queue writes from a feeder
-thread, so a SIGKILL right after "job done" could drop that event or deadlock the other workers
-on the queue's lock, and at the exit after a Ctrl-C the feeder thread could still be releasing
-the queue's named semaphores when the interpreter stopped it, which left the resource tracker
-warning of a "leaked semaphore" it could no longer find. A job's failure is recorded by the job
-itself (tscl/runner.py); a worker that dies outright (a segfault, the OOM killer) is noticed
+job each worker holds (no `multiprocessing.Queue`, whose feeder thread can drop an event at a
+SIGKILL; docs/design.md, "Measured facts"). A job's failure is recorded by the job
+itself (tscl/job/runner.py); a worker that dies outright (a segfault, the OOM killer) is noticed
 here, its job recorded as failed, and a new worker takes its place, so one crash never stops the
 other jobs. A worker exits when the `tscl run` process that started it dies (even by SIGKILL),
 leaving its job to be resumed from the last checkpoint by the next `tscl run`.
@@ -26,20 +23,19 @@ from collections.abc import Sequence
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 
-from tscl.cpus import usable_cpus
-from tscl.errors import StoreUnwritable, is_unwritable
-from tscl.fault_injection import fault_point
-from tscl.interrupt import exit_on_sigterm, sigint_ignored
-from tscl.lifetime import exit_with_parent
-from tscl.progress import Reporter
-from tscl.rows import DONE, FAILED
-from tscl.runner import BUSY, DONE_ELSEWHERE, record_crash, run_job
-from tscl.spec import JobSpec, PlannedJob
-from tscl.store import wait_until_one_is_free
+from tscl.experiments.spec import JobSpec, PlannedJob
+from tscl.foundation.cpus import usable_cpus
+from tscl.foundation.errors import StoreUnwritable, is_unwritable
+from tscl.foundation.fault_injection import fault_point
+from tscl.foundation.interrupt import exit_on_sigterm, sigint_ignored
+from tscl.foundation.lifetime import exit_with_parent
+from tscl.job.rows import DONE, FAILED
+from tscl.job.runner import BUSY, DONE_ELSEWHERE, record_crash, run_job
+from tscl.planning.display import Reporter
 
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 # How long terminated workers have, all together, to exit by themselves before SIGKILL: a worker
-# that numba is compiling for waits for the compilation to end (tscl/interrupt.py), which on a
+# that numba is compiling for waits for the compilation to end (tscl/foundation/interrupt.py), which on a
 # busy machine can take longer than a Ctrl-C should.
 _EXIT_GRACE_S = 5.0
 
@@ -101,7 +97,7 @@ def _run_batch(
     pending: deque[tuple[str, WorkItem]] = deque(
         (
             job.job_id,
-            (job.spec.canonical_json(), list(job.experiments), eval_processes(job, running)),
+            (json.dumps(job.spec.to_dict()), list(job.experiments), eval_processes(job, running)),
         )
         for job in jobs
     )
@@ -124,7 +120,7 @@ def _run_batch(
         )
         with (
             sigint_ignored()
-        ):  # Ctrl-C is for `tscl run`, which ends the workers (tscl/interrupt.py)
+        ):  # Ctrl-C is for `tscl run`, which ends the workers (tscl/foundation/interrupt.py)
             process.start()
         job_reader.close()  # the worker's copies are its own: its death closes the pipes
         event_writer.close()
@@ -211,8 +207,8 @@ def _run_batch(
                     processes[worker_id] = start(worker_id)
         finished = True
     finally:
-        # On an interrupt (tscl/interrupt.py) or any error: end the workers (their evaluation
-        # shards follow them, tscl/lifetime.py). When every job is done, the workers have their
+        # On an interrupt (tscl/foundation/interrupt.py) or any error: end the workers (their evaluation
+        # shards follow them, tscl/foundation/lifetime.py). When every job is done, the workers have their
         # stop signals: let them exit by themselves.
         for connection in (*senders.values(), *readers.values()):
             connection.close()
@@ -242,24 +238,15 @@ def end_workers(
             process.join()
 
 
-def run_local(
-    jobs: Sequence[PlannedJob],
-    results: Path | str,
-    workers: int,
-    reporter: Reporter,
-    poll: float = 2.0,
-) -> dict[str, str]:
-    """Run `jobs` with `workers` processes; returns {job_id: "done" | "failed"}.
+class LocalExecutor:
+    """`workers` processes on this machine (tscl/executors/batch.py's Executor): each batch
+    starts its workers, hands them the jobs and ends them."""
 
-    Jobs that another `tscl run` process holds ("busy") are waited for and then taken again:
-    they are done by then, or resumed here if that process died.
-    """
-    results = Path(results)
-    outcomes: dict[str, str] = {}
-    todo = list(jobs)
-    while todo:
-        batch = _run_batch(todo, results, workers, reporter)
-        outcomes.update(batch)
-        todo = [j for j in todo if batch.get(j.job_id) == BUSY]
-        wait_until_one_is_free(results, [j.job_id for j in todo], poll)
-    return outcomes
+    def __init__(self, results: Path | str, reporter: Reporter, workers: int):
+        self.results, self.reporter, self.workers = Path(results), reporter, workers
+
+    def run_batch(self, jobs: Sequence[PlannedJob]) -> dict[str, str]:
+        return _run_batch(list(jobs), self.results, self.workers, self.reporter)
+
+    def close(self) -> None:
+        pass

@@ -18,12 +18,12 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
-from tscl.errors import StoreUnwritable
-from tscl.progress import Reporter
-from tscl.rows import DONE, FAILED
-from tscl.runner import BUSY, DONE_ELSEWHERE, record_crash, run_job
-from tscl.spec import JobSpec, PlannedJob
-from tscl.store import JobStore, wait_until_one_is_free
+from tscl.experiments.spec import JobSpec, PlannedJob
+from tscl.foundation.errors import StoreUnwritable
+from tscl.job.rows import DONE, FAILED
+from tscl.job.runner import BUSY, DONE_ELSEWHERE, record_crash, run_job
+from tscl.job.store import JobStore
+from tscl.planning.display import Reporter
 
 # A worker that dies (killed, out of memory, node lost) is retried this many times.
 MAX_RETRIES = 3
@@ -76,52 +76,55 @@ def task_options(job: PlannedJob) -> dict:
     }
 
 
-def run_ray(
-    jobs: Sequence[PlannedJob],
-    results: Path | str,
-    reporter: Reporter,
-    address: str | None = None,
-    num_cpus: int | None = None,
-    poll: float = 1.0,
-) -> dict[str, str]:
-    """Run `jobs` as Ray tasks; returns {job_id: "done" | "failed"}.
+class RayExecutor:
+    """Ray tasks (tscl/executors/batch.py's Executor). `address` None starts a local cluster
+    (with `num_cpus` CPUs, default all); "auto" or "HOST:PORT" joins a running one. The results
+    folder must be the same path on every node."""
 
-    address None starts a local cluster (with `num_cpus` CPUs, default all); "auto" or
-    "HOST:PORT" joins a running one. The results folder must be the same path on every node.
-    """
-    import ray
+    def __init__(
+        self,
+        results: Path | str,
+        reporter: Reporter,
+        address: str | None = None,
+        num_cpus: int | None = None,
+        poll: float = 1.0,
+    ):
+        import ray
 
-    results = Path(results).resolve()
-    started_here = not ray.is_initialized()
-    if started_here:
-        ray.init(
-            address=address,
-            num_cpus=num_cpus if address is None else None,
-            include_dashboard=False,
-            log_to_driver=False,
-            configure_logging=False,
-        )
-    remote = ray.remote(_ray_job)
-    poller = _ProgressPoller(results, jobs, reporter)
-    outcomes: dict[str, str] = {}
-    todo = list(jobs)
-    pending: list = []
-    unwritable: StoreUnwritable | None = None
-    try:
-        while todo:
-            references = {
-                remote.options(**task_options(job)).remote(
-                    job.spec.canonical_json(),
-                    list(job.experiments),
-                    str(results),
-                    job.evaluation_processes(max(1, int(job.resources.cpus))),
-                ): job
-                for job in todo
-            }
-            pending = list(references)
-            busy: list[PlannedJob] = []
+        self.results, self.reporter, self.poll = Path(results).resolve(), reporter, poll
+        self.started_here = not ray.is_initialized()
+        if self.started_here:
+            ray.init(
+                address=address,
+                num_cpus=num_cpus if address is None else None,
+                include_dashboard=False,
+                log_to_driver=False,
+                configure_logging=False,
+            )
+        self.remote = ray.remote(_ray_job)
+
+    def run_batch(self, jobs: Sequence[PlannedJob]) -> dict[str, str]:
+        """One task per job; {job id: "done", "failed" or BUSY (held by another run)}. A results
+        folder that refuses writes ends the batch once its running tasks end (StoreUnwritable);
+        an interrupt cancels them (they resume from their checkpoints next time)."""
+        import ray
+
+        poller = _ProgressPoller(self.results, jobs, self.reporter)
+        references = {
+            self.remote.options(**task_options(job)).remote(
+                json.dumps(job.spec.to_dict()),
+                list(job.experiments),
+                str(self.results),
+                job.evaluation_processes(max(1, int(job.resources.cpus))),
+            ): job
+            for job in jobs
+        }
+        pending = list(references)
+        outcomes: dict[str, str] = {}
+        unwritable: StoreUnwritable | None = None
+        try:
             while pending:
-                ready, pending = ray.wait(pending, num_returns=len(pending), timeout=poll)
+                ready, pending = ray.wait(pending, num_returns=len(pending), timeout=self.poll)
                 for reference in ready:
                     job = references[reference]
                     try:
@@ -135,24 +138,23 @@ def run_ray(
                     except Exception as error:  # retries exhausted, or the task could not run
                         status = FAILED
                         message = f"Ray task failed: {type(error).__name__}: {error}"
-                        record_crash(results, job.spec, job.experiments, message)
-                    if status == BUSY:
-                        busy.append(job)
-                        continue
+                        record_crash(self.results, job.spec, job.experiments, message)
                     outcomes[job.job_id] = DONE if status == DONE_ELSEWHERE else status
-                    reporter.finished(job.job_id, status)
+                    if status != BUSY:
+                        self.reporter.finished(job.job_id, status)
                 poller.poll({references[r].job_id for r in pending})
-            todo = [] if unwritable else busy
-            wait_until_one_is_free(results, [j.job_id for j in todo], poll)
+        except BaseException:
+            # interrupted (tscl/foundation/interrupt.py) or failed: end this run's tasks on a
+            # cluster that outlives the driver; they resume from their checkpoints next time
+            for reference in pending:
+                ray.cancel(reference, force=True)
+            raise
         if unwritable is not None:
             raise unwritable
-    except BaseException:
-        # interrupted (tscl/interrupt.py) or failed: end this run's tasks on a cluster that
-        # outlives the driver; they resume from their checkpoints next time
-        for reference in pending:
-            ray.cancel(reference, force=True)
-        raise
-    finally:
-        if started_here:
+        return outcomes
+
+    def close(self) -> None:
+        import ray
+
+        if self.started_here:
             ray.shutdown()
-    return {job_id: (DONE if s == DONE else FAILED) for job_id, s in outcomes.items()}

@@ -9,12 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
-from tscl.errors import UsageError
-from tscl.plan import matches
+from tscl.experiments.spec import PlannedJob, differing_keys
+from tscl.foundation.errors import UsageError
+from tscl.planning.selection import matches
 from tscl.reports.queries import final_returns, last_step_returns
 from tscl.reports.statistics import RUN_STATISTICS, STATISTICS, Aggregate, estimate, fraction_above
 from tscl.reports.tables import TableSpec, generality_filters
-from tscl.spec import PlannedJob, differing_keys
 
 
 @dataclass(frozen=True)
@@ -265,19 +265,28 @@ def build_table(
     spec, choices = resolve_configurations(spec, jobs, data)
     best_run = spec.best_run and stat == "max"
     cells = []
+    # the jobs of each (block, column), matched once rather than once per row: a row narrows
+    # them further (a task, a generality row), and matching is most of a report's time
+    selected: dict[tuple[str, str], list[PlannedJob]] = {}
     for block, block_filters in spec.blocks:
         for row in spec.rows:
             for column, column_filters in spec.columns:
                 filters = {**spec.base, **block_filters, **column_filters}
-                if spec.source == "final":
-                    filters = {**filters, **generality_filters(row)}
                 per_task = column in spec.per_task_columns
                 if per_task and row == "total" and not by_runs:  # the runs x tasks have one
                     cells.append(Cell(block, row, column, None, (), (), (), 0, applicable=False))
                     continue
-                if per_task and row not in ("solved", "total"):
-                    filters = {**filters, "task": row}
-                needed = [j for j in jobs if matches(j, filters)]
+                row_filters = (
+                    generality_filters(row) if spec.source == "final"
+                    else {"task": row} if per_task and row not in ("solved", "total")
+                    else {}
+                )  # fmt: skip
+                if set(row_filters) & set(filters):  # the row's value replaces the column's
+                    needed = [j for j in jobs if matches(j, {**filters, **row_filters})]
+                else:
+                    if (block, column) not in selected:
+                        selected[block, column] = [j for j in jobs if matches(j, filters)]
+                    needed = [j for j in selected[block, column] if matches(j, row_filters)]
                 used = [j for j in needed if j.job_id in data]
                 if not (per_task and row in ("solved", "total")):  # one job per task and seed
                     _one_job_per_seed(f"{block or spec.name}/{row}/{column}", used)

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from tscl.errors import UsageError
-from tscl.spec import PlannedJob
+from tscl.experiments.spec import PlannedJob
+from tscl.foundation.errors import UsageError
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -64,7 +64,7 @@ class Report:
 
 def build_store_table(spec: TableSpec, request: Request) -> Built:
     """A table whose cells come from the store (a thesis table or an experiment's)."""
-    from tscl.plan import job_status
+    from tscl.planning.selection import job_status
     from tscl.reports.build import build_table
     from tscl.reports.render import RENDERERS, explain, summary
 
@@ -81,8 +81,8 @@ def build_store_table(spec: TableSpec, request: Request) -> Built:
 def _collapses(result: Any, request: Request) -> str:
     """For `--explain`: each job of the table whose teacher stayed on one task for
     COLLAPSE_STEPS CMDP steps or more, or whose learned teacher stayed uniform for
-    STALL_STEPS (tscl/collapse.py)."""
-    from tscl.collapse import COLLAPSE_STEPS, STALL_STEPS, teacher_notes
+    STALL_STEPS (tscl/planning/collapse.py)."""
+    from tscl.planning.collapse import COLLAPSE_STEPS, STALL_STEPS, teacher_notes
 
     planned = {j.job_id: j for j in request.jobs}
     used = dict.fromkeys(job_id for cell in result.cells for job_id in cell.used)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from tscl.experiments.spec import PlannedJob
 from tscl.reports.build import TableResult, build_table, column_run_scores
 from tscl.reports.statistics import (
     Estimate,
@@ -35,7 +36,6 @@ from tscl.reports.statistics import (
 )
 from tscl.reports.tables import TABLES
 from tscl.reports.thesis import thesis_cells
-from tscl.spec import PlannedJob
 
 REPRODUCED = "reproduced"
 NOT_REPRODUCED = "not reproduced"
@@ -89,6 +89,8 @@ class Evidence:
         found: dict[str, None] = {}
         for column in columns:
             cell = table.cell(block, "total", column)
+            if not cell.applicable:  # a column of one job per task (None): its solved row's
+                cell = table.cell(block, "solved", column)
             found.update(dict.fromkeys(j for j in cell.needed if j not in cell.used))
             if (choice := table.choices.get((block, column))) is not None:
                 found.update(dict.fromkeys(choice.missing))

@@ -21,7 +21,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from tscl.errors import UsageError
+from tscl.experiments.spec import PlannedJob
+from tscl.foundation.errors import UsageError
 from tscl.reports.build import column_run_scores
 from tscl.reports.statistics import (
     REPS,
@@ -32,7 +33,6 @@ from tscl.reports.statistics import (
 )
 from tscl.reports.style import REFERENCE_ZORDER, legend_beside, series_style, shared_legend
 from tscl.reports.tables import TableSpec
-from tscl.spec import PlannedJob
 
 THRESHOLDS = np.linspace(0.0, 1.0, 101)
 

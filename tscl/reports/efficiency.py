@@ -19,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tscl.plan import matches
+from tscl.experiments.spec import PlannedJob
+from tscl.planning.selection import matches
 from tscl.reports.figures import curve_points, job_curves
 from tscl.reports.tables import PPO
-from tscl.spec import PlannedJob
 
 TASKS = ("Empty-16x16", "DoorKey-16x16", "FourRooms")  # the thesis's fig:sampleEfficiency
 CURRICULUM = {**PPO, "observation": "ptr", "transfer": "policy"}

@@ -17,15 +17,14 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 
-from tscl.errors import UsageError
+from tscl.experiments.spec import PlannedJob, differing_keys, evaluation_tasks
+from tscl.foundation.errors import UsageError
 from tscl.reports.drawn import Drawn
-from tscl.reports.figures import CurveFigure, Panel, Series, curve_figure, teacher_sampling
+from tscl.reports.figures import EXPERIMENT_FIGURES, FIGURE_REGISTRY
 from tscl.reports.tables import TableSpec
-from tscl.spec import PlannedJob, differing_keys, evaluation_tasks
 
 # Parameters that never make a column: they label or place a job, they do not compare.
 _NOT_COMPARED = {"seed", "scale", "algorithm_version", "backend", "teacher_version"}
-EXPERIMENT_FIGURES = ("learning-curves", "teacher-sampling")
 
 
 def experiment_jobs(jobs: Sequence[PlannedJob], name: str) -> list[PlannedJob]:
@@ -97,27 +96,12 @@ def experiment_table(jobs: Sequence[PlannedJob], name: str) -> TableSpec:
 def experiment_figure(
     figure: str, jobs: Sequence[PlannedJob], name: str, results: Path, scale: str
 ) -> tuple[plt.Figure, Drawn]:
-    """`learning-curves` (total mean return over student steps, mean over seeds with a min-max
-    band, a line per column of the table) or `teacher-sampling` (the best job's task
-    distribution) of experiment `name`."""
-    if figure not in EXPERIMENT_FIGURES:
+    """The figure `figure` of experiment `name` (an entry of tscl/reports/figures.py's registry
+    with an experiment builder: learning-curves, teacher-sampling)."""
+    entry = FIGURE_REGISTRY.get(figure)
+    if entry is None or entry.of_experiment is None:
         raise UsageError(
             f"--figure {figure!r} with --experiment: one of {', '.join(EXPERIMENT_FIGURES)}"
         )
     table = experiment_table(jobs, name)
-    own = experiment_jobs(jobs, name)
-    if figure == "teacher-sampling":
-        chosen = [j for j in own if j.spec.teacher != "none"]
-        return teacher_sampling(jobs, results, scale, chosen, f"Experiment {name}")
-    if table.per_task_columns:  # single-task jobs: a panel per task
-        panels = tuple(
-            Panel(task, tuple(Series(h, {**f, "task": task}) for h, f in table.columns), task=task)
-            for task in table.tasks
-        )
-    else:
-        panels = (Panel("total mean return", tuple(Series(h, f) for h, f in table.columns)),)
-    curves = CurveFigure(
-        f"experiment-{name}", "mean over seeds, min-max band", f"{name}: learning curves",
-        panels, seeds="mean", tasks=table.tasks,
-    )  # fmt: skip
-    return curve_figure(curves, jobs, results, scale)
+    return entry.of_experiment(table, experiment_jobs(jobs, name), jobs, name, results, scale)

@@ -22,7 +22,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
-from tscl.plan import matches
+from tscl.experiments.spec import PlannedJob, job_labels, labels_telling_apart, teacher_tasks
+from tscl.job.rows import distribution_summary
+from tscl.planning.selection import matches
 from tscl.reports import queries
 from tscl.reports.drawn import Drawn
 from tscl.reports.style import (
@@ -32,9 +34,7 @@ from tscl.reports.style import (
     series_style,
     shared_legend,
 )
-from tscl.reports.tables import OBSERVATION_COLUMNS, TASKS, TRANSFERS, ppo_filters
-from tscl.rows import distribution_summary
-from tscl.spec import PlannedJob, job_labels, labels_telling_apart, teacher_tasks
+from tscl.reports.tables import OBSERVATION_COLUMNS, TASKS, TRANSFER_BLOCKS, TableSpec, ppo_filters
 from tscl.teachers.observations import OBSERVATIONS
 
 
@@ -70,7 +70,7 @@ CURVE_FIGURES: dict[str, CurveFigure] = {
             "transfer-learning-curves", "fig:transferMethodLC", "Learning curves per transfer method (best seed)",
             panels=tuple(
                 Panel(block, tuple(Series(h, ppo_filters(o, **flt)) for h, o in (*OBSERVATION_COLUMNS, (OBSERVATIONS["pca"].label, "pca"))))
-                for block, flt in TRANSFERS
+                for block, flt in TRANSFER_BLOCKS
             ),
         ),
         CurveFigure(
@@ -345,11 +345,44 @@ Draw = Callable[[Sequence[PlannedJob], Path, str, bool], tuple[plt.Figure, Drawn
 
 @dataclass(frozen=True)
 class FigureEntry:
-    """A figure of `tscl report --figure`: its label in the thesis, its title, its builder."""
+    """A figure of `tscl report --figure`: its label in the thesis, its title, its builder of
+    the thesis's figure (None: a figure of experiments only), and its builder of one
+    experiment's (`--experiment NAME --figure ...`; None: the thesis's only)."""
 
     label: str
     title: str
-    draw: Draw
+    draw: Draw | None
+    of_experiment: ExperimentDraw | None = None
+
+
+# (the experiment's table, its jobs, every job, its name, the store, the scale) -> the figure
+ExperimentDraw = Callable[
+    [TableSpec, Sequence[PlannedJob], Sequence[PlannedJob], str, Path, str],
+    tuple[plt.Figure, Drawn],
+]
+
+
+def _experiment_curves(table, own, jobs, name, results, scale):
+    """Total mean return over student steps, mean over seeds with a min-max band, a line per
+    column of the experiment's table (a panel per task for single-task jobs)."""
+    if table.per_task_columns:  # single-task jobs: a panel per task
+        panels = tuple(
+            Panel(task, tuple(Series(h, {**f, "task": task}) for h, f in table.columns), task=task)
+            for task in table.tasks
+        )
+    else:
+        panels = (Panel("total mean return", tuple(Series(h, f) for h, f in table.columns)),)
+    curves = CurveFigure(
+        f"experiment-{name}", "mean over seeds, min-max band", f"{name}: learning curves",
+        panels, seeds="mean", tasks=table.tasks,
+    )  # fmt: skip
+    return curve_figure(curves, jobs, results, scale)
+
+
+def _experiment_sampling(table, own, jobs, name, results, scale):
+    """The task distribution of the experiment's best job."""
+    chosen = [j for j in own if j.spec.teacher != "none"]
+    return teacher_sampling(jobs, results, scale, chosen, f"Experiment {name}")
 
 
 def _curves(figure: CurveFigure) -> Draw:
@@ -377,16 +410,22 @@ FIGURE_REGISTRY: dict[str, FigureEntry] = {
         "fig:cnnvsmlp", "Single-task students: MLP vs CNN (final return, best seed)",
         lambda jobs, results, scale, selected: cnn_vs_mlp(jobs, results, scale),
     ),
+    "learning-curves": FigureEntry(
+        "beyond the thesis", "An experiment's learning curves, a line per column of its table",
+        None, _experiment_curves,
+    ),
     "teacher-sampling": FigureEntry(
         "fig:sampleProbability", "Task sampling probabilities of one PPO teacher (PTR)",
-        _teacher_sampling,
+        _teacher_sampling, _experiment_sampling,
     ),
     "value-shaping": FigureEntry(
         "fig:valuaFunctionViz", "Reward added by value-function shaping, per cell (reward vs both)",
         _value_shaping,
     ),
 }  # fmt: skip
-FIGURES = {name: (entry.label, entry.title) for name, entry in FIGURE_REGISTRY.items()}
+# the thesis's figures (`--figure NAME` without --experiment), and an experiment's
+FIGURES = {n: (e.label, e.title) for n, e in FIGURE_REGISTRY.items() if e.draw is not None}
+EXPERIMENT_FIGURES = tuple(n for n, e in FIGURE_REGISTRY.items() if e.of_experiment is not None)
 
 
 def make_figure(
@@ -396,8 +435,8 @@ def make_figure(
     `selected`: `jobs` are the user's choice (`--only`): teacher-sampling draws the best of
     them, whatever their teacher, instead of the best PPO teacher (PTR, policy transfer)."""
     entry = FIGURE_REGISTRY.get(name)
-    if entry is None:
-        raise ValueError(f"unknown figure {name!r}; figures: {', '.join(FIGURE_REGISTRY)}")
+    if entry is None or entry.draw is None:
+        raise ValueError(f"unknown figure {name!r}; figures: {', '.join(FIGURES)}")
     fig, drawn = entry.draw(jobs, Path(results), scale, selected)
     if drawn.empty:
         fig.suptitle(f"{entry.title} ({entry.label})")

@@ -6,8 +6,8 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from tscl.atomic import atomic_write_bytes
-from tscl.errors import UsageError
+from tscl.foundation.atomic import atomic_write_bytes
+from tscl.foundation.errors import UsageError
 from tscl.reports.catalog import FIGURE, REPORTS, Request
 from tscl.reports.figures import save
 

@@ -24,11 +24,11 @@ from pathlib import Path
 
 from markdown_it import MarkdownIt
 
-from tscl.atomic import atomic_write_bytes
-from tscl.errors import UsageError
+from tscl.experiments.spec import PlannedJob
+from tscl.foundation.atomic import atomic_write_bytes
+from tscl.foundation.errors import UsageError
 from tscl.reports.catalog import Request, build_store_table
 from tscl.reports.tables import TableSpec
-from tscl.spec import PlannedJob
 
 PAGE_NAME = "index.html"
 MOST_COMPARED = 8  # columns in the probability-of-improvement table (pairs grow as n^2)
@@ -186,8 +186,8 @@ def _statistics(spec: TableSpec, request: Request) -> list[str]:
 
 
 def _jobs_table(jobs: Sequence[PlannedJob], request: Request) -> str:
-    from tscl.plan import job_status
-    from tscl.spec import job_labels, labels_telling_apart
+    from tscl.experiments.spec import job_labels, labels_telling_apart
+    from tscl.planning.selection import job_status
 
     labels = [job_labels(job) for job in jobs]
     # the parameters that tell the jobs apart, as the run's progress lines name them (a

@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from tscl.errors import UsageError
+from tscl.experiments.spec import PlannedJob
+from tscl.foundation.errors import UsageError
 from tscl.reports.build import build_table, per_job_returns, row_value
 from tscl.reports.tables import TableSpec
 from tscl.reports.thesis import thesis_cells
-from tscl.spec import PlannedJob
 
 ALPHA = 0.05
 POWER = 0.8

@@ -1,6 +1,6 @@
 """Every query the reports run on the store, in one place: the SQL, and the rows it returns.
 
-Each reads the store's DuckDB views (tscl.store.connect) of one scale; the tables and figures
+Each reads the store's DuckDB views (tscl.job.store.connect) of one scale; the tables and figures
 build on these rows only, so what a report cell is made of can be read here (and rerun by hand
 with `tscl query`, docs/reports.md).
 """
@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from tscl.store import connect
+from tscl.job.store import connect
 
 # Per done job of the scale: the per-task mean returns of the evaluation after its last step.
 LAST_STEP = """

@@ -8,12 +8,11 @@ import io
 from collections.abc import Callable, Sequence
 
 from tscl import ALGORITHM_VERSION
-from tscl.plan import shortest_selection
+from tscl.experiments.spec import NO_SCALE_LABEL, PlannedJob
+from tscl.planning.selection import shortest_selection
 from tscl.reports.build import Cell, TableResult
-from tscl.reports.statistic_names import PER_SEED
-from tscl.reports.statistics import LOWER_IS_BETTER, RUN_LABELS
+from tscl.reports.statistic_names import RECORDS, RUNS, SEEDS
 from tscl.reports.thesis import best_results_sources, thesis_cells
-from tscl.spec import NO_SCALE_LABEL, PlannedJob
 
 ROW_LABELS = {"total": "Total mean return", "solved": "% environments solved"}
 
@@ -21,9 +20,9 @@ ROW_LABELS = {"total": "Total mean return", "solved": "% environments solved"}
 def row_label(row: str, stat: str) -> str:
     """Under a runs x tasks statistic (tscl/reports/statistics.py) the aggregate rows mean something
     else, and say so."""
-    if stat in RUN_LABELS:
+    if RECORDS[stat].over == RUNS:
         if row == "total":
-            return RUN_LABELS[stat]
+            return RECORDS[stat].label
         if row == "solved":
             return "% runs x tasks solved"
     return ROW_LABELS.get(row, row)
@@ -84,10 +83,10 @@ def cell_text(cell: Cell, stat: str) -> str:
     def number(x: float) -> str:
         return f"{x * scale:.{digits}f}{unit}"
 
-    if cell.run is None and len(cell.seeds) == 1 and stat in PER_SEED:
+    if cell.run is None and len(cell.seeds) == 1 and RECORDS[stat].over == SEEDS:
         # no spread to show, not "± 0.00"; a partial cell's "(1/3 seeds)" below says it
         text = number(a.value) + ("" if cell.status == "partial" else " (1 seed)")
-    elif stat == "max":
+    elif RECORDS[stat].spread:
         text = (
             number(a.value)
             if _is_percent(cell) or cell.run is not None  # one run's value has no spread
@@ -140,7 +139,9 @@ def _table(
     lines = []
     for block, row, cells in _grid(result):
         # a gap is better low; the fraction solved stays better high under any statistic
-        best = _best(cells, lower_is_better=result.stat in LOWER_IS_BETTER and row != "solved")
+        best = _best(
+            cells, lower_is_better=RECORDS[result.stat].lower_is_better and row != "solved"
+        )
         texts = [
             bold(escape(cell_text(c, result.stat)))
             if i in best
@@ -148,9 +149,8 @@ def _table(
             for i, c in enumerate(cells)
         ]
         # a runs x tasks aggregate is not the thesis's total or % solved, a gap not a return
-        comparable = result.stat not in RUN_LABELS or (
-            row not in ROW_LABELS and result.stat not in LOWER_IS_BETTER
-        )
+        record = RECORDS[result.stat]
+        comparable = record.over != RUNS or (row not in ROW_LABELS and not record.lower_is_better)
         if compare and comparable:
             others = _other_runs(result)
             texts = [
@@ -336,7 +336,7 @@ def summary(
     jobs: Sequence[PlannedJob] = (),
 ) -> str:
     """What is missing, and the `tscl run` that fills it (the shortest `--only` selection of
-    `jobs` that does, tscl.plan.shortest_selection). A job that is done but whose rows are not in
+    `jobs` that does, tscl.planning.selection.shortest_selection). A job that is done but whose rows are not in
     the store is damaged: `--rerun` runs it again from scratch."""
     cells = [c for c in result.cells if c.status != "n/a"]
     complete = sum(c.status == "complete" for c in cells)

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tscl.reports.statistic_names import PER_RUN, PER_SEED
+from tscl.reports.statistic_names import RUNS, SEEDS, STATISTIC_RECORDS
 
 REPS = 2000
 CONFIDENCE = 0.95
@@ -74,22 +74,6 @@ def optimality_gap(scores: Sequence[np.ndarray]) -> np.ndarray:
 def fraction_above(threshold: float) -> Statistic:
     """The performance profile at `threshold`: the fraction of runs x tasks scoring above it."""
     return lambda scores: (_flat(scores) > threshold).mean(axis=-1)
-
-
-RUN_STATISTICS: dict[str, Statistic] = {
-    "iqm-runs": iqm,
-    "mean-runs": mean,
-    "median-runs": median,
-    "optimality-gap": optimality_gap,
-}
-# What a table's aggregate row is called under each (tscl/reports/render.py).
-RUN_LABELS: dict[str, str] = {
-    "iqm-runs": "IQM over runs x tasks",
-    "mean-runs": "Mean over runs x tasks",
-    "median-runs": "Median over tasks",
-    "optimality-gap": "Optimality gap (lower is better)",
-}
-LOWER_IS_BETTER = {"optimality-gap"}
 
 
 @dataclass(frozen=True)
@@ -246,11 +230,10 @@ def seed_iqm(values: np.ndarray) -> Aggregate:
     return _over_seeds(values, iqm)
 
 
+# The functions of the statistics' records (tscl/reports/statistic_names.py), by name.
 STATISTICS: dict[str, Callable[[np.ndarray], Aggregate]] = {
-    "max": maximum,
-    "mean": seed_mean,
-    "iqm": seed_iqm,
+    r.name: globals()[r.function] for r in STATISTIC_RECORDS if r.over == SEEDS
 }
-
-# one name per statistic (tscl/reports/statistic_names.py, which the CLI lists)
-assert tuple(STATISTICS) == PER_SEED and tuple(RUN_STATISTICS) == PER_RUN
+RUN_STATISTICS: dict[str, Statistic] = {
+    r.name: globals()[r.function] for r in STATISTIC_RECORDS if r.over == RUNS
+}

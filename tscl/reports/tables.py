@@ -28,15 +28,20 @@ OBSERVATION_COLUMNS = tuple(
     (kind.label, name) for name, kind in OBSERVATIONS.items() if kind.from_history
 )
 BASELINES = (("Uniform", "uniform"), ("LP", "lp"), ("Thompson", "thompson"), ("Window", "window"))
-TRANSFERS = (
+# A block (or a configuration) per transfer method: its label and its spec filter.
+TRANSFER_BLOCKS = (
     ("Policy", {"transfer": "policy"}),
     ("Reward", {"transfer": "reward"}),
     ("Both", {"transfer": "both"}),
 )
+# The thesis's EMA alpha ("we propose to use an alpha value of 0.5", 4.2.5), the PPO teacher's
+# default (tests/test_teacher_params.py holds them equal); a number here, so that building the
+# tables does not import the teacher and torch.
+THESIS_ALPHA = 0.5
 # A PPO teacher as the thesis ran it, unless a table varies one of these.
 PPO = {
     "teacher": "ppo",
-    "teacher_params.alpha": 0.5,
+    "teacher_params.alpha": THESIS_ALPHA,
     "teacher_ppo.network": "mlp",
     "reward": "source",
     "student.network": "mlp",
@@ -103,7 +108,7 @@ TABLES: dict[str, TableSpec] = {
             # the baselines' best transfer method (the thesis's Thompson column is its reward
             # transfer run); the CMDP column is the configuration the thesis's column is
             # (PTR, policy transfer: its total 4.44 is that run's, tab:gridworldTransferMethod)
-            configurations={header: TRANSFERS for header, _ in BASELINES},
+            configurations={header: TRANSFER_BLOCKS for header, _ in BASELINES},
             best_run=True,
         ),
         TableSpec(
@@ -131,13 +136,13 @@ TABLES: dict[str, TableSpec] = {
             "gridworld-transfer", "tab:gridworldTransferMethod", "PPO teacher: transfer methods x observations",
             columns=(*((h, ppo_filters(o)) for h, o in OBSERVATION_COLUMNS), (OBSERVATIONS["pca"].label, ppo_filters("pca"))),
             rows=("total", "solved", *HARD_TASKS),
-            blocks=TRANSFERS,
+            blocks=TRANSFER_BLOCKS,
         ),
         TableSpec(
             "gridworld-transfer-baselines", "tab:gridworldTransferBaseline", "Baselines: transfer methods",
             columns=tuple((h, {**HEURISTIC, "teacher": name}) for h, name in BASELINES),
             rows=("total", "solved", *HARD_TASKS),
-            blocks=TRANSFERS,
+            blocks=TRANSFER_BLOCKS,
         ),
         TableSpec(
             "gridworld-teacher-reward", "tab:gridworldTeacherReward", "PPO teacher: source vs target reward",

@@ -16,12 +16,12 @@ import numpy as np
 import torch
 
 from tscl.envs import get_suite
-from tscl.plan import matches
+from tscl.experiments.spec import PlannedJob
+from tscl.job.runner import finished_models
+from tscl.planning.selection import matches
 from tscl.reports.drawn import Drawn
 from tscl.reports.tables import PPO
 from tscl.rl.networks import ActorCritic
-from tscl.runner import finished_models
-from tscl.spec import PlannedJob
 
 TASKS = ("Empty-8x8", "Empty-16x16")
 

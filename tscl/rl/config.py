@@ -3,13 +3,15 @@
 Field names are the row names of the thesis's hyperparameter tables in snake_case, so that the
 `student` and `teacher_ppo` tables of experiments.toml read like tab:studentGWPPO and
 tab:teacherPPO. The tables' "Training steps" rows are the job-level budgets `student_steps` and
-`teacher_steps` instead (tscl/spec.py), since a scale preset changes them.
+`teacher_steps` instead (tscl/experiments/spec.py), since a scale preset changes them.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from tscl.foundation.errors import ConfigError, check_range
 
 # The networks a config may name (built by tscl/rl/networks.py; listed here so that checking an
 # experiment file does not import torch).
@@ -63,6 +65,30 @@ class PPOConfig:
     # is the same up to float rounding (not part of the thesis: a memory bound for laptops).
     micro_batch: int = 0
 
+    def __post_init__(self) -> None:
+        """The ranges every PPO config keeps, wherever it is built (a ConfigError names the
+        field): the parser reports them at the file's line."""
+        check_range(self, ("minibatches", "epochs", "unroll_length", "number_of_actors"), 1)
+        check_range(self, ("discount", "gae_lambda"), 0, 1)
+        check_range(self, ("micro_batch",), 0)
+        if self.learning_rate <= 0:
+            raise ConfigError(
+                "learning_rate", f"expected a positive number, found {self.learning_rate}"
+            )
+        if self.minibatches > self.batch_size:
+            raise ConfigError(
+                "minibatches",
+                f"{self.minibatches} minibatches exceed the batch of {self.batch_size} samples",
+            )
+        if self.batch_size % self.minibatches:
+            # PPO takes batch // minibatches samples per minibatch: a remainder would mean more
+            # (and smaller) minibatch updates than asked for, and samples left out of every epoch
+            raise ConfigError(
+                "minibatches",
+                f"expected a divisor of the batch of {self.batch_size} samples "
+                f"(unroll_length x number_of_actors), found {self.minibatches}",
+            )
+
     @property
     def batch_size(self) -> int:
         return self.unroll_length * self.number_of_actors
@@ -75,7 +101,7 @@ class PPOConfig:
 @dataclass(frozen=True)
 class StudentConfig(PPOConfig):
     """The student: PPO plus its network. Defaults are the grid-world student's
-    (tab:studentGWPPO); the football suite's defaults (tscl/suites.toml, `tscl.dsl.suite_student`)
+    (tab:studentGWPPO); the football suite's defaults (its class's `defaults`, `tscl.experiments.spec.suite_student`)
     set tab:FixedHyperparameters and its network for football jobs.
 
     network: "mlp" (thesis "Experimental Setup", fig:studentNetwork), "cnn" (appendix
@@ -86,6 +112,17 @@ class StudentConfig(PPOConfig):
 
     network: str = "mlp"
     hidden_sizes: tuple[int, ...] = (192, 192)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.linear_learning_rate_schedule:
+            # tscl/rl/student.py trains at a constant rate (tab:studentGWPPO names no schedule):
+            # accepting true would change the job id and nothing else
+            raise ConfigError(
+                "linear_learning_rate_schedule",
+                "the student trains at a constant learning rate (tab:studentGWPPO); the linear "
+                "schedule is the PPO teacher's (teacher_ppo.linear_learning_rate_schedule)",
+            )
 
 
 @dataclass(frozen=True)
@@ -109,6 +146,24 @@ class TeacherPPOConfig(PPOConfig):
     # return, which grows with the steps, does not grow the value loss and the shared features.
     shared_torso: bool = True
     value_normalization: bool = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.number_of_actors != 1:
+            # the CMDP is one environment (tscl/teachers/ppo_teacher.py): no second actor to
+            # read it, so the key would change the job id and nothing else
+            raise ConfigError(
+                "number_of_actors",
+                f"the teacher's CMDP has one actor (one student); expected 1, found "
+                f"{self.number_of_actors}",
+            )
+        if self.network == "lstm" and not self.shared_torso:
+            raise ConfigError(
+                "shared_torso",
+                "only the mlp teacher network can be split into two torsos; the lstm teacher "
+                "shares its embedding and LSTM between policy and value (leave shared_torso "
+                "true)",
+            )
 
 
 # A budget rounded up to whole rollouts by more than this fraction is worth a warning at plan

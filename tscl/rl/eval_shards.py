@@ -21,8 +21,8 @@ from multiprocessing.connection import Connection
 import numpy as np
 import torch
 
-from tscl.envs.suite import Suite, get_suite
-from tscl.lifetime import exit_with_parent
+from tscl.envs.suite import Suite, get_suite, registry_key
+from tscl.foundation.lifetime import exit_with_parent
 from tscl.rl.evaluate import Episode, episode_returns
 from tscl.rl.networks import ActorCritic
 
@@ -41,18 +41,12 @@ def _serve(requests: Connection, parent_pid: int) -> None:
             return
         try:
             reply = ("returns", _play_shard(*request))
-        except Exception:  # the job fails with the shard's traceback (tscl/runner.py)
+        except Exception:  # the job fails with the shard's traceback (tscl/job/runner.py)
             reply = ("error", traceback.format_exc())
         try:
             requests.send(reply)
         except OSError:  # the job closed the pool meanwhile (it is stopping)
             return
-
-
-def _suite_key(suite: Suite) -> tuple:
-    """How a worker rebuilds `suite` with get_suite: the key it was built under (a suite made
-    directly, as tests do, by its name, backend and episode limit)."""
-    return getattr(suite, "registry_key", (suite.name, suite.backend, suite.episode_limit))
 
 
 def _play_shard(
@@ -114,7 +108,7 @@ class EvalPool:
         for shard, (worker, connection) in zip(shards[1:], self._workers, strict=True):
             if shard.size:
                 episodes = [plan[i] for i in shard]
-                request = (buffer.getvalue(), _suite_key(suite), episodes, greedy, batch_cap)
+                request = (buffer.getvalue(), registry_key(suite), episodes, greedy, batch_cap)
                 self._send(worker, connection, request)
                 sent.append((shard, worker, connection))
         returns = np.empty(len(plan), dtype=np.float64)

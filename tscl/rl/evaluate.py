@@ -22,9 +22,9 @@ import numpy as np
 import torch
 
 from tscl.envs.suite import Suite, check_task, incremental
+from tscl.foundation.seeding import int_seeds, numpy_generator
 from tscl.rl.eval_policy import row_policy
 from tscl.rl.networks import ActorCritic
-from tscl.seeding import int_seeds, numpy_generator
 
 
 @dataclass(frozen=True)

@@ -8,11 +8,11 @@ import numpy as np
 import torch
 
 from tscl.envs.suite import Suite, VecEnv
+from tscl.foundation.seeding import int_seeds, torch_generator
 from tscl.rl.config import PPOConfig, StudentConfig, whole_rollouts
 from tscl.rl.networks import ActorCritic, make_network
 from tscl.rl.ppo import explained_variance, make_optimizer, ppo_update
 from tscl.rl.rollout import EpisodeTracker, RewardBonus, collect_rollout
-from tscl.seeding import int_seeds, torch_generator
 
 
 @dataclass

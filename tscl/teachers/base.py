@@ -1,6 +1,6 @@
 """The teacher protocol: choose a task from the history, learn from the step's results.
 
-A teacher never logs or plots; the job loop (tscl/curriculum.py) records what it did. Its
+A teacher never logs or plots; the job loop (tscl/job/loop.py) records what it did. Its
 state must be checkpointable: `state_dict` / `load_state_dict`. A teacher is constructed as
 `Class(tasks, **parameters)` (tscl/teachers/registry.py): `tasks` is the tuple of task names it
 chooses among (its action i is the i-th), each parameter a key of the job's spec by that name.
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -93,7 +93,7 @@ class History:
 
 class TeacherParameterError(ValueError):
     """A teacher's constructor parameter out of its range. `key` names it, so that an experiment
-    file's error points at `teacher_params.KEY` (tscl/dsl.py)."""
+    file's error points at `teacher_params.KEY` (tscl/experiments/parser.py)."""
 
     def __init__(self, key: str, message: str):
         super().__init__(message)
@@ -128,6 +128,25 @@ def checked_choice(key: str, value: str, allowed: tuple[str, ...]) -> str:
     if value not in allowed:
         raise TeacherParameterError(key, f"unknown value {value!r}; allowed: {', '.join(allowed)}")
     return value
+
+
+class JobParameters(Protocol):
+    """What a teacher is built from: a job's spec (tscl.experiments.spec.JobSpec, a layer above
+    the teachers), by the fields the teachers read; the registry passes the ones a teacher's
+    constructor names (registry.JOB_PARAMETERS)."""
+
+    teacher: str
+    teacher_params: tuple[tuple[str, Any], ...]
+    task: str
+    observation: str
+    seed: int
+    teacher_steps: int
+    teacher_ppo: Any  # tscl.rl.config.TeacherPPOConfig
+    student: Any  # tscl.rl.config.StudentConfig
+
+    def teacher_parameter(self, name: str) -> Any: ...
+
+    def resolved(self) -> Any: ...  # the suite and tasks (tscl.experiments.spec.ResolvedJob)
 
 
 class Teacher(Protocol):

@@ -56,12 +56,10 @@ class WindowTeacher(StatelessTeacher):
     as one being learned); the thesis does not say. Ties (and fewer than two evaluations) are
     broken uniformly; `epsilon` adds Matiisen et al.'s epsilon-greedy exploration (thesis: 0).
 
-    The slope is the closed form sum((x - mean x)(y - mean y)) / sum((x - mean x)^2), which is
-    exactly 0 for a task whose returns did not change: a general least-squares solver
-    (np.polyfit, version 1) gave such a task a slope of about 1e-17, enough to win a tie that
-    should have been uniform (tests/test_teachers_long_histories.py). It is summed in a fixed
-    order, so a tie is a tie on every CPU: on the three published thesis-scale Window jobs the
-    distributions are those the jobs recorded at each of their 1,000 steps.
+    The slope is the closed form sum((x - mean x)(y - mean y)) / sum((x - mean x)^2), summed in
+    a fixed order: exactly 0 for a task whose returns did not change, so a tie is a tie on
+    every CPU (a general least-squares solver's 1e-17 would break it; docs/teachers.md,
+    "Ties").
     """
 
     # the built-in teachers' versions work as a plugin's (tscl/teachers/registry.py): a change

@@ -8,7 +8,7 @@ zeros of its size. The PCA observation needs the student's weights: see tscl/tea
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,7 +78,8 @@ class ObservationKind:
 
     label: str
     size: Callable[[int, int], int]  # (num_tasks, pca_components) -> length
-    compute: Callable[[Sequence[int], np.ndarray, int, float, float, float], np.ndarray] | None
+    # (chosen, returns, num_tasks, {parameter: value} of those it reads) -> the observation
+    compute: Callable[[Sequence[int], np.ndarray, int, Mapping[str, float]], np.ndarray] | None
     # features per task when the vector is the tasks' features one task after the other (RH:
     # return, last step chosen); 0 when it is not (PTR, PCA). The per-task network needs one.
     per_task: int = 0
@@ -94,25 +95,21 @@ class ObservationKind:
 # Every observation once, in the thesis's column order (tab:gridworldObservations); the DSL,
 # the PPO teacher and the reports' columns read it.
 OBSERVATIONS: dict[str, ObservationKind] = {
-    "rh": ObservationKind(
-        "RH", lambda n, k: 2 * n, lambda c, r, n, a, f, s: reward_history(c, r, n), 2
-    ),
+    "rh": ObservationKind("RH", lambda n, k: 2 * n, lambda c, r, n, p: reward_history(c, r, n), 2),
     "ptr": ObservationKind(
-        "PTR", lambda n, k: n + 1, lambda c, r, n, a, f, s: previous_task_reward(c, r, n)
+        "PTR", lambda n, k: n + 1, lambda c, r, n, p: previous_task_reward(c, r, n)
     ),
-    "lp": ObservationKind(
-        "LP", lambda n, k: n, lambda c, r, n, a, f, s: learning_progress(c, r, n), 1
-    ),
+    "lp": ObservationKind("LP", lambda n, k: n, lambda c, r, n, p: learning_progress(c, r, n), 1),
     "alp": ObservationKind(
-        "ALP", lambda n, k: n, lambda c, r, n, a, f, s: absolute_learning_progress(c, r, n), 1
+        "ALP", lambda n, k: n, lambda c, r, n, p: absolute_learning_progress(c, r, n), 1
     ),
     "ema": ObservationKind(
-        "EMA", lambda n, k: n, lambda c, r, n, a, f, s: ema(r, a, n), 1, reads=("alpha",)
+        "EMA", lambda n, k: n, lambda c, r, n, p: ema(r, p["alpha"], n), 1, reads=("alpha",)
     ),
     "fs-ema": ObservationKind(
         "FS-EMA",
         lambda n, k: n,
-        lambda c, r, n, a, f, s: fast_slow_ema(r, f, s, n),
+        lambda c, r, n, p: fast_slow_ema(r, p["fast_alpha"], p["slow_alpha"], n),
         1,
         reads=("fast_alpha", "slow_alpha"),
     ),
@@ -126,6 +123,19 @@ OBSERVATION_PARAMETERS = tuple(
 )
 
 
+def per_task_network_problem(observation: str) -> str | None:
+    """Why the PPO teacher's per-task network cannot read `observation` (None: it can): it
+    reads each task's own features, so it needs an observation made of them."""
+    kind = OBSERVATIONS.get(observation)
+    if kind is not None and kind.per_task:
+        return None
+    per_task = ", ".join(name for name, o in OBSERVATIONS.items() if o.per_task)
+    return (
+        f"the per-task network reads each task's own features: it needs one of the "
+        f"observations {per_task}, not {observation!r}"
+    )
+
+
 def observation_size(name: str, num_tasks: int, pca_components: int) -> int:
     return OBSERVATIONS[name].size(num_tasks, pca_components)
 
@@ -135,12 +145,12 @@ def observe(
     chosen: Sequence[int],
     returns: np.ndarray,
     num_tasks: int,
-    alpha: float,
-    fast_alpha: float,
-    slow_alpha: float,
+    parameters: Mapping[str, float] | None = None,
 ) -> np.ndarray:
-    """The named history observation (everything but "pca")."""
+    """The named history observation (everything but "pca"); `parameters`: the teacher's, of
+    which it takes those it reads (a KeyError names one it reads and was not given)."""
     kind = OBSERVATIONS.get(name)
     if kind is None or kind.compute is None:
         raise ValueError(f"unknown observation {name!r}")
-    return kind.compute(chosen, returns, num_tasks, alpha, fast_alpha, slow_alpha)
+    given = parameters or {}
+    return kind.compute(chosen, returns, num_tasks, {key: given[key] for key in kind.reads})

@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from tscl.foundation.seeding import int_seeds, numpy_generator, torch_generator
 from tscl.rl.student import make_student, train
-from tscl.seeding import int_seeds, numpy_generator, torch_generator
-from tscl.spec import JobSpec, resolve
+from tscl.teachers.base import JobParameters
 
 
 def flat_weights(model: torch.nn.Module) -> np.ndarray:
@@ -53,9 +53,9 @@ def fit_pca(snapshots: np.ndarray, components: int) -> PCABasis:
     return PCABasis(mean, basis)
 
 
-def weight_dataset(spec: JobSpec) -> np.ndarray:
+def weight_dataset(spec: JobParameters) -> np.ndarray:
     """(pca_rounds * num_tasks, D) student weights at different tasks and training stages."""
-    job = resolve(spec)
+    job = spec.resolved()
     suite, tasks = job.suite, job.teacher_tasks  # students trained on the teacher's tasks
     student = make_student(suite, spec.student, torch_generator(spec.seed, "pca-dataset", "init"))
     actors = spec.student.number_of_actors
@@ -79,7 +79,7 @@ def weight_dataset(spec: JobSpec) -> np.ndarray:
     return np.stack(snapshots)
 
 
-def load_or_fit(spec: JobSpec, folder: Path | None) -> PCABasis:
+def load_or_fit(spec: JobParameters, folder: Path | None) -> PCABasis:
     path = folder / "pca.npz" if folder is not None else None
     if path is not None and path.exists():
         saved = np.load(path)
@@ -88,7 +88,7 @@ def load_or_fit(spec: JobSpec, folder: Path | None) -> PCABasis:
     if path is not None:
         import io
 
-        from tscl.atomic import atomic_write_bytes
+        from tscl.foundation.atomic import atomic_write_bytes
 
         buffer = io.BytesIO()
         np.savez(buffer, mean=basis.mean, components=basis.components)

@@ -16,6 +16,7 @@ import math
 import numpy as np
 import torch
 
+from tscl.foundation.seeding import torch_generator
 from tscl.rl.config import TeacherPPOConfig
 from tscl.rl.gae import gae
 from tscl.rl.networks import (
@@ -25,9 +26,13 @@ from tscl.rl.networks import (
     make_network,
 )
 from tscl.rl.ppo import Batch, make_optimizer, ppo_update
-from tscl.seeding import torch_generator
 from tscl.teachers.base import Choice, History, checked_count, checked_fraction
-from tscl.teachers.observations import OBSERVATIONS, observation_size, observe
+from tscl.teachers.observations import (
+    OBSERVATIONS,
+    observation_size,
+    observe,
+    per_task_network_problem,
+)
 from tscl.teachers.pca import PCABasis
 
 LSTM_SIZE = 128  # the thesis's LSTM hidden state
@@ -60,7 +65,12 @@ class PPOTeacher:
         if observation == "pca" and pca_basis is None:
             raise ValueError("the PCA observation needs its fitted basis (`pca_basis`)")
         self.observation_name = observation
-        self.ema_parameters = (alpha, fast_alpha, slow_alpha)
+        # what the history observations read (OBSERVATIONS[...].reads)
+        self.observation_parameters = {
+            "alpha": alpha,
+            "fast_alpha": fast_alpha,
+            "slow_alpha": slow_alpha,
+        }
         self.pca_basis = pca_basis
         self.config = teacher_ppo
         self.seed = seed
@@ -74,13 +84,9 @@ class PPOTeacher:
             )
             self.recurrent_state = torch.zeros(2 * LSTM_SIZE)
         elif self.config.network == "per-task":
+            if problem := per_task_network_problem(observation):
+                raise ValueError(problem)
             per_task = OBSERVATIONS[observation].per_task
-            if not per_task:
-                raise ValueError(
-                    f"the per-task teacher network needs an observation of per-task features "
-                    f"({', '.join(k for k, o in OBSERVATIONS.items() if o.per_task)}), not "
-                    f"{observation!r}"
-                )
             self.model = PerTaskActorCritic(
                 self.num_tasks, per_task, self.config.hidden_sizes, generator,
                 self.config.shared_torso,
@@ -110,14 +116,10 @@ class PPOTeacher:
 
     @staticmethod
     def check_parameters(
-        alpha: float = 0.5,
-        fast_alpha: float = 0.5,
-        slow_alpha: float = 0.1,
-        pca_components: int = 16,
-        pca_rounds: int = 8,
+        alpha: float, fast_alpha: float, slow_alpha: float, pca_components: int, pca_rounds: int
     ) -> None:
         """The ranges of the teacher's own parameters (without building its networks, so that
-        a file is checked at plan time in milliseconds)."""
+        a file is checked at plan time in milliseconds); their defaults are the constructor's."""
         for key, value in (
             ("alpha", alpha),
             ("fast_alpha", fast_alpha),
@@ -138,7 +140,7 @@ class PPOTeacher:
             history.chosen,
             history.evaluated(),
             self.num_tasks,
-            *self.ema_parameters,
+            self.observation_parameters,
         )
 
     def _input(self, observation: np.ndarray) -> torch.Tensor:

@@ -3,7 +3,7 @@
 A teacher class is constructed as `Class(tasks, **parameters)`: `tasks` is the tuple of task
 names it chooses among. Its other parameters come from one place, the job's `teacher_params`
 (an experiment's `teacher_params` table, or the thesis teachers' top-level aliases such as
-`epsilon`; tscl/dsl.py), checked against the constructor when the file is read, so a teacher
+`epsilon`; tscl/experiments/parser.py), checked against the constructor when the file is read, so a teacher
 sees its own parameters and nothing else of the job. A few parameters describe the job rather
 than the teacher and are passed from the spec by name (JOB_PARAMETERS: the single-task
 teacher's `task`, the PPO teacher's `observation`, `teacher_ppo`, `seed`, `teacher_steps`),
@@ -16,10 +16,13 @@ import inspect
 from pathlib import Path
 from typing import Any
 
-from tscl import ALGORITHM_VERSION, plugins
-from tscl.plugins import PluginError
-from tscl.spec import LIST_PARAMETERS, JobSpec
-from tscl.teachers.base import Teacher
+from tscl import ALGORITHM_VERSION
+from tscl.foundation import plugins
+from tscl.foundation.plugins import PluginError
+from tscl.teachers.base import JobParameters, Teacher
+
+# The one teacher parameter whose value is a list (of task names); every other is a scalar.
+LIST_PARAMETERS = ("sequence",)
 
 # name in experiment files -> "module:Class", imported only when a job makes one (the PPO
 # teacher imports torch; checking an experiment file does not).
@@ -172,7 +175,9 @@ def _kind(value: Any) -> str:
     return f"a {type(value).__name__}"
 
 
-def make_teacher(spec: JobSpec, tasks: tuple[str, ...], folder: Path | None = None) -> Teacher:
+def make_teacher(
+    spec: JobParameters, tasks: tuple[str, ...], folder: Path | None = None
+) -> Teacher:
     """The teacher of `spec` over `tasks`: `Class(tasks, **job parameters, **teacher_params)`.
     `folder`: where the job keeps files it derives from its spec (the PCA basis); None keeps
     them in memory only."""
@@ -184,7 +189,7 @@ def make_teacher(spec: JobSpec, tasks: tuple[str, ...], folder: Path | None = No
     return cls(tasks, **job, **dict(spec.teacher_params))
 
 
-def check_parameters(spec: JobSpec, tasks: tuple[str, ...]) -> None:
+def check_parameters(spec: JobParameters, tasks: tuple[str, ...]) -> None:
     """Check the ranges of a built-in teacher's parameters at plan time, as its constructor
     does (a TeacherParameterError naming the key): by building it, or, where building is not
     cheap (the PPO teacher's networks), by the class's own `check_parameters`."""
@@ -196,7 +201,7 @@ def check_parameters(spec: JobSpec, tasks: tuple[str, ...]) -> None:
         make_teacher(spec, tasks)
 
 
-def _pca_basis(spec: JobSpec, folder: Path | None) -> Any:
+def _pca_basis(spec: JobParameters, folder: Path | None) -> Any:
     if spec.observation != "pca":
         return None
     from tscl.teachers.pca import load_or_fit

@@ -312,6 +312,23 @@ class FootballSuite(SuiteDefaults):
     # further evaluation process adds about 3.4 GB (a shard and its 40 engines).
     job_memory_gb = 6.0
     eval_process_memory_gb = 3.4
+    # Every football job's defaults, the lowest layer of an experiment (under [defaults],
+    # docs/experiments.md): the thesis's scenario defaults and its student,
+    # tab:FixedHyperparameters. Checked by the parser as a file's values are.
+    defaults: ClassVar[dict] = {
+        "task": "Empty Goal Close",
+        "target": "11 vs 11 hard",
+        "student": {
+            "learning_rate": 0.0011879, "discount": 0.997, "entropy_loss_coefficient": 0.00155,
+            "gradient_norm_clip": 0.76, "value_loss_coefficient": 0.5, "gae_lambda": 0.95,
+            "clipping_range": 0.115, "normalize_advantage": True, "minibatches": 4, "epochs": 2,
+            "unroll_length": 512, "number_of_actors": 40, "network": "gfootball-cnn",
+            # Not the thesis's: its minibatch of 5,120 stacked frames through the CNN peaked at
+            # 15 GB; 128 at a time with accumulated gradients peaks at 2.95 GB, the same update
+            # up to float rounding (scripts/benchmarks/bench_memory.py).
+            "micro_batch": 128,
+        },
+    }  # fmt: skip
 
     def __init__(self, backend: str = DEFAULT_BACKEND, episode_limit: int = 0):
         self.backend = backend

@@ -23,6 +23,29 @@ class DSLError(UsageError):
         super().__init__(f"{location}: {key}: {message}" if key else f"{location}: {message}")
 
 
+class ConfigError(ValueError):
+    """A value a spec or a config refuses (tscl/rl/config.py, tscl/experiments/spec.py), with
+    the key that set it (a field, dotted below the spec: "teacher_ppo.network"), which the
+    parser turns into file:line:key."""
+
+    def __init__(self, key: str, message: str):
+        super().__init__(message)
+        self.key = key
+
+
+def check_range(config: object, keys: Iterable[str], low: float, high: float | None = None) -> None:
+    """Each of `keys` of `config` in [low, high] (no upper bound for None), else a ConfigError
+    at the first one outside, saying what was expected as the parser always has."""
+    if high is not None:
+        expected = f"a number in [{low:g}, {high:g}]"
+    else:
+        expected = "a positive integer" if low == 1 else f"an integer >= {low:g}"
+    for key in keys:
+        value = getattr(config, key)
+        if value < low or (high is not None and value > high):
+            raise ConfigError(key, f"expected {expected}, found {value}")
+
+
 class DSLWarning(UserWarning):
     """Something in experiments.toml that is valid but likely not meant (a value given twice in
     an axis), located as a DSLError is; `tscl` prints it as "warning: FILE:LINE: KEY: ...",

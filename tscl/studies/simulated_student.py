@@ -30,7 +30,7 @@ returns are uniform in [0, 0.3] at every step, so that any preference a teacher 
 from its own update, not from a signal.
 
 `simulate` runs any tscl teacher (built-in or plugin, through tscl.teachers.make_teacher) on
-either, with the same History and generators as a job's CMDP step (tscl/curriculum.py).
+either, with the same History and generators as a job's CMDP step (tscl/job/loop.py).
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tscl.seeding import numpy_generator
-from tscl.spec import JobSpec
+from tscl.experiments.spec import JobSpec
+from tscl.foundation.seeding import numpy_generator
 from tscl.teachers import make_teacher
 from tscl.teachers.base import History, Teacher, Training
 
@@ -197,13 +197,13 @@ def simulate(
     spec: JobSpec | None = None,
 ) -> Simulation:
     """`steps` CMDP steps of `teacher` on `student`, the teacher's generators, History and
-    reward as in a job (tscl.curriculum.step; the reward is `spec`'s, by default the thesis's
+    reward as in a job (tscl.job.loop.step; the reward is `spec`'s, by default the thesis's
     source reward); the evaluation noise from its own stream (seed, "sim-eval", step), so that
     two teachers that choose alike see the same evaluations. As in a job, a step that
     `spec.eval_every` leaves unevaluated gives the teacher a NaN row and a NaN reward (the
     simulation's totals still record the student's returns). `stop(simulation)` after a step
     ends the run early (e.g. at the first collapse)."""
-    from tscl.curriculum import is_evaluated, teacher_reward  # the job's rules, one definition
+    from tscl.job.loop import is_evaluated, teacher_reward  # the job's rules, one definition
     from tscl.rl.evaluate import TaskEval
 
     spec = spec or JobSpec()

@@ -7,10 +7,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from tscl.dsl import parameter_names
-from tscl.errors import UsageError, did_you_mean
-from tscl.spec import JobSpec, PlannedJob
-from tscl.store import JobStore
+from tscl.experiments.parser import parameter_names
+from tscl.experiments.spec import JobSpec, PlannedJob
+from tscl.foundation.errors import UsageError, did_you_mean
+from tscl.job.store import JobStore
 
 STATUSES = ("done", "running", "partial", "failed", "pending")
 

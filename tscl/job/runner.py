@@ -12,14 +12,14 @@ import traceback
 from collections.abc import Callable
 from pathlib import Path
 
-from tscl import curriculum
-from tscl.errors import StoreUnwritable, is_unwritable
-from tscl.fault_injection import fault_point, keep_checkpoint, watch_changes
+from tscl.experiments.spec import JobSpec
+from tscl.foundation.errors import StoreUnwritable, is_unwritable
+from tscl.foundation.fault_injection import fault_point, keep_checkpoint, watch_changes
+from tscl.job import loop as curriculum
+from tscl.job.rows import DONE, FAILED, RUNNING, JobRowBuilder, as_dicts, final_rows, step_rows
+from tscl.job.store import JobStore
 from tscl.rl.eval_shards import EvalPool
 from tscl.rl.networks import ActorCritic
-from tscl.rows import DONE, FAILED, RUNNING, JobRowBuilder, as_dicts, final_rows, step_rows
-from tscl.spec import JobSpec
-from tscl.store import JobStore
 
 # (job_id, steps done, steps total)
 ProgressCallback = Callable[[str, int, int], None]

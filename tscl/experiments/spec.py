@@ -18,14 +18,24 @@ from functools import cached_property
 from typing import Any
 
 from tscl import ALGORITHM_VERSION
-from tscl.envs.suite import Suite, TaskDefinition, backends_give_same_results, get_suite
+from tscl.envs.suite import (
+    Suite,
+    TaskDefinition,
+    backends_give_same_results,
+    get_suite,
+    job_defaults,
+)
+from tscl.experiments import published_layout
+from tscl.foundation.errors import ConfigError, check_range
 from tscl.rl.config import StudentConfig, TeacherPPOConfig
+from tscl.teachers.observations import per_task_network_problem
+from tscl.teachers.registry import LIST_PARAMETERS
 
 # The keys of a job that are its axes in reports and `--only` (teachers and observations are
-# checked against tscl.teachers' registries by tscl.dsl, rewards and transfers against these).
+# checked against tscl.teachers' registries by tscl.experiments.parser, rewards and transfers against these).
 AXIS_KEYS = ("suite", "teacher", "observation", "reward", "transfer", "task", "target", "seed")
 # The teacher's reward (thesis "Reward Signal") and the transfer methods ("Transfer Method"),
-# implemented by the job loop (tscl/curriculum.py).
+# implemented by the job loop (tscl/job/loop.py).
 # `progress` is not the thesis's: the return gain of the task just trained (tscl/teachers/
 # progress.py), the learning-progress signal of Matiisen et al. and Graves et al.
 REWARDS = ("source", "target", "progress")
@@ -51,56 +61,8 @@ class Resources:
     eval_processes: int = 0
 
 
-# The scale label of a job planned without a `[scale.NAME]` preset (tscl.dsl).
+# The scale label of a job planned without a `[scale.NAME]` preset (tscl.experiments.parser).
 NO_SCALE_LABEL = "none"
-
-# The parameters of the thesis's teachers, each with its default (tab:teacherPPO, "Baseline
-# Teachers", docs/teachers.md), and which teacher takes which. Their jobs were published with
-# these as top-level keys of the spec, every key present for every job, and the stored spec and
-# the job id keep that layout (`stored_dict`), so that every published id stays; in memory a
-# job has one home for its teacher's parameters, `teacher_params`. tests/test_teacher_params.py
-# holds these equal to the teachers' constructors.
-TOP_LEVEL_TEACHER_KEYS: dict[str, Any] = {
-    "alpha": 0.5,  # EMA observation
-    "fast_alpha": 0.5,  # FS-EMA
-    "slow_alpha": 0.1,
-    "pca_components": 16,  # PCA observation
-    "pca_rounds": 8,  # its weight dataset
-    "window": 10,  # `window`
-    "buffer_size": 10,  # `thompson`
-    "epsilon": 0.0,  # exploration of `lp` and `window`
-    "sequence": (),  # `sequence`
-    "switch_rule": "every",
-    "switch_every": 100,
-    "switch_threshold": 0.5,
-}
-THESIS_TEACHER_PARAMETERS: dict[str, tuple[str, ...]] = {
-    "none": (),
-    "uniform": (),
-    "lp": ("epsilon",),
-    "thompson": ("buffer_size",),
-    "window": ("window", "epsilon"),
-    "sequence": ("sequence", "switch_rule", "switch_every", "switch_threshold"),
-    "ppo": ("alpha", "fast_alpha", "slow_alpha", "pca_components", "pca_rounds"),
-}
-# The one teacher parameter whose value is a list (of task names); every other is a scalar.
-LIST_PARAMETERS = ("sequence",)
-
-# Keys added after the version-2 job ids were first published: at their default they are left
-# out of the id, so adding them did not change the id of any job that does not use them.
-_OMITTED_AT_DEFAULT = {
-    # top-level keys
-    "": (
-        "tasks",
-        "eval_tasks",
-        "teacher_params",
-        "teacher_version",
-        "task_definitions",
-        "suite_version",
-    ),
-    "student": ("micro_batch",),
-    "teacher_ppo": ("micro_batch", "shared_torso", "value_normalization"),
-}
 
 
 @dataclass(frozen=True)
@@ -133,7 +95,7 @@ class JobSpec:
     `tscl.teachers`) or a plugin class as "package.module:ClassName"; teacher_params: the
     teacher's own constructor parameters (docs/teachers.md), sorted (name, value) pairs, the
     one home of every teacher's parameters: those of a thesis teacher are completed at their
-    defaults here (THESIS_TEACHER_PARAMETERS), a plugin's by tscl.dsl from its constructor;
+    defaults here (from its constructor), a plugin's by tscl.experiments.parser from its constructor;
     teacher_version: a plugin class's `version` (or a built-in teacher's, registry.py).
     """
 
@@ -165,27 +127,42 @@ class JobSpec:
 
     def __post_init__(self) -> None:
         # One normal form per job: a thesis teacher's parameters completed at their defaults
-        # (a plugin's are completed from its constructor by tscl.dsl), sorted, lists as tuples.
+        # (a plugin's are completed from its constructor by tscl.experiments.parser), sorted, lists as tuples.
         # A mapping is accepted too: JobSpec(teacher="lp", teacher_params={"epsilon": 0.1}).
         params = dict(
             self.teacher_params.items()
             if isinstance(self.teacher_params, dict)
             else self.teacher_params
         )
-        if self.teacher in THESIS_TEACHER_PARAMETERS:
-            own = THESIS_TEACHER_PARAMETERS[self.teacher]
+        if self.teacher in published_layout.PUBLISHED_LAYOUT_TEACHERS:
+            own = published_layout.teacher_defaults(self.teacher)  # its constructor's
             if unknown := sorted(set(params) - set(own)):
                 raise ValueError(
                     f"teacher {self.teacher!r} takes no parameter {unknown[0]!r}; its "
                     f"parameters: {', '.join(own) or 'none'}"
                 )
-            params = {name: params.get(name, TOP_LEVEL_TEACHER_KEYS[name]) for name in own}
+            params = {name: params.get(name, default) for name, default in own.items()}
         for name in LIST_PARAMETERS:
             if isinstance(params.get(name), list):
                 params[name] = tuple(params[name])
         object.__setattr__(self, "teacher_params", tuple(sorted(params.items())))
+        self._check()
         if self.scale == "":  # the label older tscl wrote for "no preset"
             object.__setattr__(self, "scale", NO_SCALE_LABEL)
+
+    def _check(self) -> None:
+        """The rules a job keeps however it is built (a ConfigError names the key; the parser
+        reports it at the file's line). Its configs check their own (tscl/rl/config.py)."""
+        check_range(self, ("teacher_steps", "student_steps", "eval_episodes", "eval_every"), 1)
+        check_range(self, ("final_eval_seeds", "episode_limit"), 0)
+        per_task = self.teacher == "ppo" and self.teacher_ppo.network == "per-task"
+        if per_task and (problem := per_task_network_problem(self.observation)):
+            raise ConfigError("teacher_ppo.network", problem)
+
+    def resolved(self) -> ResolvedJob:
+        """The suite object and the teacher's and evaluated tasks of this job (`resolve`): for
+        the teachers' layer below this one, which takes a spec by what it reads."""
+        return resolve(self)
 
     def teacher_parameter(self, name: str) -> Any:
         """The value of the teacher's parameter `name` (a KeyError if it has none)."""
@@ -196,39 +173,17 @@ class JobSpec:
         return json.loads(json.dumps(dataclasses.asdict(self)))
 
     def stored_dict(self) -> dict[str, Any]:
-        """The spec as the store keeps it and the job id hashes it: a thesis teacher's
-        parameters as top-level keys, every one of TOP_LEVEL_TEACHER_KEYS present for every job
-        (at its default where the teacher has no such parameter), as published."""
-        data = self.to_dict()
-        params = dict(data["teacher_params"])
-        thesis_layout = self.teacher in THESIS_TEACHER_PARAMETERS
-        for name, default in TOP_LEVEL_TEACHER_KEYS.items():
-            value = params[name] if thesis_layout and name in params else default
-            data[name] = json.loads(json.dumps(value))
-        if thesis_layout:
-            data["teacher_params"] = []
-        return data
+        """The spec as the store keeps it (tscl/experiments/published_layout.py)."""
+        return published_layout.stored_layout(self.to_dict())
 
     def canonical_json(self) -> str:
         return json.dumps(self.stored_dict(), sort_keys=True, separators=(",", ":"))
 
     def identity_json(self) -> str:
-        """What the job id hashes: the canonical spec, with `backend` read as the default ("")
-        where the suite's backends are ways of computing the same results (minigrid's numpy and
-        minigrid)."""
-        data = self.stored_dict()
-        if data["scale"] == NO_SCALE_LABEL:  # hashed as the "" it was first published with
-            data["scale"] = ""
-        if backends_give_same_results(self.suite):
-            data["backend"] = ""
-        for table, keys in _OMITTED_AT_DEFAULT.items():
-            default = type(getattr(self, table))() if table else _DEFAULT_STORED
-            node = data[table] if table else data
-            for key in keys:
-                reference = default[key] if not table else getattr(default, key)
-                if node[key] == json.loads(json.dumps(reference)):
-                    del node[key]
-        return json.dumps(data, sort_keys=True, separators=(",", ":"))
+        """What the job id hashes (tscl/experiments/published_layout.py, `identity_layout`)."""
+        return published_layout.identity_layout(
+            self.to_dict(), _default_plain(), backends_give_same_results(self.suite)
+        )
 
     # Cached: the spec and its sub-tables are frozen, and a report asks for thousands of ids,
     # each a JSON dump and a hash (a runs x tasks table of the test store: 3.4 s before, 0.2 s).
@@ -238,7 +193,8 @@ class JobSpec:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> JobSpec:
-        data = dict(data)
+        """The spec of its plain form (`to_dict`) or of the store's layout (`stored_dict`)."""
+        data = published_layout.plain(data)
         student = dict(data.pop("student", {}))
         teacher = dict(data.pop("teacher_ppo", {}))
         for sub in (student, teacher):
@@ -251,12 +207,6 @@ class JobSpec:
             data["task_definitions"] = tuple(
                 TaskDefinition.from_dict(d) for d in data["task_definitions"]
             )
-        params = dict(data.pop("teacher_params", ()))
-        # the stored layout: a thesis teacher's parameters are top-level keys (stored_dict)
-        top_level = {k: data.pop(k) for k in TOP_LEVEL_TEACHER_KEYS if k in data}
-        own = THESIS_TEACHER_PARAMETERS.get(data.get("teacher", JobSpec.teacher), ())
-        params.update({k: v for k, v in top_level.items() if k in own})
-        data["teacher_params"] = tuple(params.items())
         return cls(
             student=StudentConfig(**student), teacher_ppo=TeacherPPOConfig(**teacher), **data
         )
@@ -278,7 +228,10 @@ class JobSpec:
         return flat
 
 
-_DEFAULT_STORED = JobSpec().stored_dict()
+@functools.cache
+def _default_plain() -> dict[str, Any]:
+    return JobSpec().to_dict()
+
 
 # What names a job in `tscl plan`'s columns and the progress lines: its axes and its network.
 LABEL_KEYS = (*AXIS_KEYS, "student.network")
@@ -382,3 +335,10 @@ def resolve(spec: JobSpec) -> ResolvedJob:
     suite = get_suite(spec.suite, spec.backend, spec.episode_limit, spec.task_definitions)
     tasks = spec.tasks or suite.tasks
     return ResolvedJob(spec, suite, tuple(tasks), tuple(spec.eval_tasks or tasks))
+
+
+def suite_student(suite: str, **overrides: Any) -> StudentConfig:
+    """The suite's own student (its class's `defaults`: tab:FixedHyperparameters for football;
+    tab:studentGWPPO where it has none), with `overrides`."""
+    declared = job_defaults(suite).get("student", {})
+    return StudentConfig(**{**declared, **overrides})

@@ -11,7 +11,7 @@ function of the student at the end of the previous CMDP step to the environment 
 r_i + v_prev(s_i) (none on the first step). `both` keeps the weights and adds the same reward. `step(state, spec)` advances the state
 by one CMDP step and returns what happened; the state after a step is the checkpoint.
 
-Every generator of a step is derived from (spec.seed, purpose, step) (tscl/seeding.py) and the
+Every generator of a step is derived from (spec.seed, purpose, step) (tscl/foundation/seeding.py) and the
 environments are re-created and re-seeded at every step, so the state holds no random-number
 state at all: a job resumed from a checkpoint repeats an uninterrupted run bit for bit.
 """
@@ -26,13 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from tscl.dsl import suite_student
+from tscl.experiments.spec import JobSpec, resolve, suite_student
+from tscl.foundation.seeding import int_seeds, numpy_generator, torch_generator
 from tscl.rl.eval_shards import EvalPool
 from tscl.rl.evaluate import TaskEval, evaluate
 from tscl.rl.networks import ActorCritic
 from tscl.rl.student import Student, TrainStats, make_student, train
-from tscl.seeding import int_seeds, numpy_generator, torch_generator
-from tscl.spec import JobSpec, resolve
 from tscl.teachers import Teacher, make_teacher
 from tscl.teachers.base import Choice, History, Training, teacher_diagnostics
 from tscl.teachers.pca import flat_weights
@@ -125,7 +124,7 @@ def step(
     """Run CMDP step `state.step` and advance `state` in place.
 
     eval_tasks: the tasks to evaluate on; default (and in every job) the spec's evaluation tasks
-    (tscl.spec.evaluation_tasks; a library caller may evaluate fewer, e.g. learning_curve).
+    (tscl.experiments.spec.evaluation_tasks; a library caller may evaluate fewer, e.g. learning_curve).
     pool: processes to spread the evaluation over (tscl/rl/eval_shards.py); the rows are the
     same with any pool.
     """
@@ -239,7 +238,7 @@ def state_dict(state: JobState) -> dict:
 
 def load_state(spec: JobSpec, saved: dict, folder: Path | None = None) -> JobState:
     """The state a checkpoint (`state_dict`) holds; one written by an older tscl goes through
-    tscl.migrations.migrate_checkpoint first (tscl.store.JobStore.load_checkpoint does)."""
+    tscl.job.migrations.migrate_checkpoint first (tscl.job.store.JobStore.load_checkpoint does)."""
     state = initial_state(spec, folder)
     state.step = saved["step"]
     state.student.load_state_dict(saved["student"])
@@ -315,7 +314,7 @@ def learning_curve(
 
 
 def final_models(state: JobState) -> dict:
-    """What a finished job keeps (tscl/store.py, `final_student.pt`): the final student's
+    """What a finished job keeps (tscl/job/store.py, `final_student.pt`): the final student's
     weights, and the frozen value function of reward shaping if the job has one, without the
     optimizer, teacher or history a resume would need (a third of a checkpoint's size)."""
     return {
@@ -327,7 +326,7 @@ def final_models(state: JobState) -> dict:
 
 
 def load_final_models(spec: JobSpec, saved: dict) -> tuple[ActorCritic, ActorCritic | None]:
-    """(final student, v_prev or None) from `final_models` output (tscl.store.JobStore.load_final
+    """(final student, v_prev or None) from `final_models` output (tscl.job.store.JobStore.load_final
     gives it for stores of any version)."""
     suite = resolve(spec).suite
     student = make_student(suite, spec.student, torch_generator(spec.seed, "student-init")).model

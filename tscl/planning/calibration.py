@@ -1,8 +1,8 @@
 """The cost model as this machine runs it: each finished job's measured core-seconds beside the
 model's estimate, kept in RESULTS/calibration.json per kind of machine, so that the next
-estimate on the same kind of machine follows it (tscl/cost.py `estimate`, `tscl plan`).
+estimate on the same kind of machine follows it (tscl/planning/cost.py `estimate`, `tscl plan`).
 
-tscl/cost_model.json's per-step prices were measured on one CPU; another CPU, or a machine
+tscl/planning/cost_model.json's per-step prices were measured on one CPU; another CPU, or a machine
 that other work shares, runs the same job faster or slower by a roughly constant factor. A
 `tscl run` records the jobs it finished (`record`); `load` gives, per suite and student network,
 the ratio of their measured to their estimated core-seconds, over the jobs estimated at
@@ -26,8 +26,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from tscl.atomic import atomic_write_bytes
-from tscl.cpus import usable_cpus
+from tscl.foundation.atomic import atomic_write_bytes
+from tscl.foundation.cpus import usable_cpus
 
 FILE_NAME = "calibration.json"
 MINIMUM_JOB_S = 60.0  # a job's own estimate: shorter ones are start-up and noise

@@ -10,7 +10,7 @@ exec of a spawned process (and Python keeps it ignored at startup), so the worke
 children (evaluation shards) ignore it too, from their first instruction on.
 
 A job killed this way loses at most its unfinished CMDP step: every store file is written
-atomically, and a resumed job drops the rows written after its checkpoint (tscl/store.py).
+atomically, and a resumed job drops the rows written after its checkpoint (tscl/job/store.py).
 
 Both handlers raise, and Python runs a handler between any two bytecodes of the main thread,
 including in Python code that native code has called back into. An exception there cannot

@@ -9,7 +9,7 @@ are the table's columns in order, and the functions that turn what a job did int
 
 The Parquet schemas (SCHEMAS) are derived from the dataclasses' annotations, so a column added to
 a dataclass is in the schema, and a builder that forgets it fails at construction instead of
-writing nulls. tscl.store writes and reads the rows; it never names a column.
+writing nulls. tscl.job.store writes and reads the rows; it never names a column.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import datetime as dt
+import functools
 import json
 import math
 import platform
@@ -32,10 +33,10 @@ import numpy as np
 import pyarrow as pa
 
 from tscl import ALGORITHM_VERSION, __version__
-from tscl.spec import JobSpec
+from tscl.experiments.spec import JobSpec
 
 if TYPE_CHECKING:  # the job loop imports torch; building rows does not need it
-    from tscl.curriculum import StepRecord
+    from tscl.job.loop import StepRecord
     from tscl.rl.evaluate import TaskEval
 
 # Job statuses in the `jobs` table's `status` column ("running" while a worker holds the job).
@@ -239,6 +240,7 @@ def final_rows(job_id: str, evaluations: Iterable[tuple[int, TaskEval]]) -> list
     ]  # fmt: skip
 
 
+@functools.cache  # a process's loaded libraries do not change while it runs
 def package_versions() -> str:
     """The `versions` column: the Python and library versions the job ran with, as JSON."""
     import importlib.metadata as md

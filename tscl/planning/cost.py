@@ -1,11 +1,11 @@
 """What a job costs before it runs: core-hours from measured per-step costs.
 
 `tscl plan` prints these estimates per experiment and in total, `tscl run` asks before starting
-more than `CONFIRM_ABOVE_CORE_HOURS` (tscl/cli.py), and the progress ETA is the model's remaining
-cost, scaled by how fast this run has gone so far (tscl/progress.py).
+more than `CONFIRM_ABOVE_CORE_HOURS` (tscl/cli/run_command.py), and the progress ETA is the model's remaining
+cost, scaled by how fast this run has gone so far (tscl/planning/display.py).
 
 The model (docs/experiments.md, "What a run costs"): per (suite, student network), measured by
-scripts/benchmarks/bench_cost.py into tscl/cost_model.json,
+scripts/benchmarks/bench_cost.py into tscl/planning/cost_model.json,
 
     cost = overhead + CMDP steps x student steps (whole rollouts) x train_s_per_step
          + evaluations x episodes x sum over the evaluated tasks of their episode limit
@@ -13,7 +13,7 @@ scripts/benchmarks/bench_cost.py into tscl/cost_model.json,
 
 per job, and a run's start-up (`run_start_s`) once per run. On a machine whose finished jobs
 ran faster or slower than that, the estimate is scaled by their measured ratio
-(tscl/calibration.py, RESULTS/calibration.json) and says so.
+(tscl/planning/calibration.py, RESULTS/calibration.json) and says so.
 
 where evaluations = the CMDP steps evaluated (every `eval_every`-th and the last) plus the final
 evaluation's `final_eval_seeds`. Evaluation is priced as if every episode ran to its limit (an
@@ -30,8 +30,8 @@ from importlib import resources
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the CLI imports this module for its help text: keep that import light
-    from tscl.calibration import Calibration
-    from tscl.spec import JobSpec
+    from tscl.experiments.spec import JobSpec
+    from tscl.planning.calibration import Calibration
 
 # A run estimated above this asks for confirmation on a terminal and needs --yes elsewhere.
 CONFIRM_ABOVE_CORE_HOURS = 2.0
@@ -46,9 +46,9 @@ class StepCosts:
 
 @functools.cache
 def cost_model() -> dict:
-    """tscl/cost_model.json: {"measured": {"suite/network": where and when}, "costs":
+    """tscl/planning/cost_model.json: {"measured": {"suite/network": where and when}, "costs":
     {"suite/network": {...}}}."""
-    return json.loads(resources.files("tscl").joinpath("cost_model.json").read_text())
+    return json.loads(resources.files("tscl.planning").joinpath("cost_model.json").read_text())
 
 
 def cost_key(suite: str, network: str) -> str:
@@ -66,7 +66,7 @@ def evaluations(spec: JobSpec) -> int:
     """Full evaluations a job runs: the evaluated CMDP steps and the final evaluation's seeds."""
     evaluated = spec.teacher_steps // spec.eval_every
     if spec.teacher_steps % spec.eval_every:
-        evaluated += 1  # the last step is always evaluated (tscl.curriculum.is_evaluated)
+        evaluated += 1  # the last step is always evaluated (tscl.job.loop.is_evaluated)
     return evaluated + spec.final_eval_seeds
 
 
@@ -96,7 +96,7 @@ def job_core_seconds(
         return None
     remaining = max(0, spec.teacher_steps - from_step)
     fraction = remaining / spec.teacher_steps if spec.teacher_steps else 0.0
-    from tscl.spec import evaluation_tasks
+    from tscl.experiments.spec import evaluation_tasks
 
     training = remaining * _student_steps(spec) * costs.train_s_per_step
     per_evaluation = (
@@ -123,7 +123,7 @@ def rough_core_seconds(spec: JobSpec, from_step: int = 0) -> float:
 
 def run_start_seconds() -> float:
     """A run's own start-up, before its first job starts (the command's imports, the plan,
-    the workers' start and imports): measured into tscl/cost_model.json with the per-step
+    the workers' start and imports): measured into tscl/planning/cost_model.json with the per-step
     prices, priced once per run."""
     return float(cost_model().get("run_start_s", 0.0))
 
@@ -168,7 +168,7 @@ def calibrated_core_seconds(
     spec: JobSpec, from_step: int = 0, calibration: Calibration | None = None
 ) -> float | None:
     """job_core_seconds scaled by this machine's measured ratio for the job's suite and network
-    (tscl/calibration.py); as measured where there is none."""
+    (tscl/planning/calibration.py); as measured where there is none."""
     seconds = job_core_seconds(spec, from_step)
     if seconds is None or calibration is None:
         return seconds
@@ -216,7 +216,7 @@ def calibration(finished: Iterable[tuple[JobSpec, float, float]]) -> str | None:
     seconds over all its attempts, the cpus it asked for). None while the measured core-hours
     are within CALIBRATION_TOLERANCE of the estimate, or the estimate is below
     CALIBRATION_MINIMUM_S (a few small jobs: start-up and noise decide); else one line
-    with both, so that a stale tscl/cost_model.json (or a loaded machine) shows."""
+    with both, so that a stale tscl/planning/cost_model.json (or a loaded machine) shows."""
     measured = estimated = 0.0
     jobs = 0
     for spec, wall_s, cpus in finished:
@@ -233,6 +233,6 @@ def calibration(finished: Iterable[tuple[JobSpec, float, float]]) -> str | None:
         f"{format_core_hours(measured / 3600)} core-hours against an estimate of "
         f"{format_core_hours(estimated / 3600)} ({measured / estimated:.2f}x) on this machine as "
         "it was loaded; the next estimate on this kind of machine follows the finished jobs "
-        "(RESULTS/calibration.json, docs/experiments.md); re-measure tscl/cost_model.json with "
+        "(RESULTS/calibration.json, docs/experiments.md); re-measure tscl/planning/cost_model.json with "
         "scripts/benchmarks/bench_cost.py on an idle machine if that persists"
     )

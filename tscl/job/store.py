@@ -36,8 +36,8 @@ import duckdb
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from tscl.atomic import atomic_write_bytes, atomic_write_table
-from tscl.migrations import (
+from tscl.foundation.atomic import atomic_write_bytes, atomic_write_table
+from tscl.job.migrations import (
     ADDED_COLUMNS,
     RENAMED_COLUMNS,
     REWRITTEN_VALUES,
@@ -45,7 +45,7 @@ from tscl.migrations import (
     migrate_final_models,
     migrate_table,
 )
-from tscl.rows import ROW_TABLES, SCHEMAS, STORE_TABLES
+from tscl.job.rows import ROW_TABLES, SCHEMAS, STORE_TABLES
 
 # A finished job keeps its rows, spec, log and final models; these only serve a resume.
 FINAL_MODELS = "final_student.pt"
@@ -234,7 +234,7 @@ class JobStore:
         atomic_write_bytes(self.final_path, buffer.getvalue())
 
     def load_final(self) -> dict | None:
-        """The finished job's models (tscl.curriculum.final_models), or its checkpoint in a store
+        """The finished job's models (tscl.job.loop.final_models), or its checkpoint in a store
         written before finished jobs dropped theirs; None if it has neither."""
         if self.final_path.exists():
             import torch
@@ -267,7 +267,7 @@ def check_writable(root: Path | str) -> None:
     """Raise StoreUnwritable now if the results folder cannot take a write (a read-only mount,
     no permission, a full disk), before any worker starts: a probe file is written, synced and
     removed."""
-    from tscl.errors import StoreUnwritable, is_unwritable
+    from tscl.foundation.errors import StoreUnwritable, is_unwritable
 
     jobs = Path(root) / "jobs"
     probe = jobs / f".write-check.{os.getpid()}.tmp"
@@ -354,7 +354,7 @@ def _select_list(table: str, columns: list[str]) -> str:
 def connect(root: Path | str = "results") -> duckdb.DuckDBPyConnection:
     """An in-memory DuckDB connection with one view per store table (jobs, steps, evals, train,
     final) over the Parquet files under `root`, as they are at the time of the call. Files
-    written before a column was renamed (tscl.migrations.RENAMED_COLUMNS) read under the new name."""
+    written before a column was renamed (tscl.job.migrations.RENAMED_COLUMNS) read under the new name."""
     connection = duckdb.connect()
     for table in STORE_TABLES:
         files = table_files(root, table)

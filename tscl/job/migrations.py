@@ -2,7 +2,7 @@
 
 A store outlives the code that wrote it (docs/store.md): a job started by an older tscl is
 resumed by a newer one, and published rows are read by every later version. Each change of a
-file's layout is one entry here, applied where the file is read (tscl/store.py), so that the
+file's layout is one entry here, applied where the file is read (tscl/job/store.py), so that the
 code that uses a checkpoint, a model file or a table sees only today's form:
 
 - table columns renamed (`RENAMED_COLUMNS`) or added (`ADDED_COLUMNS`, with the value a file
@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from tscl.rows import SCHEMAS, distribution_summary
+from tscl.job.rows import SCHEMAS, distribution_summary
 
 # Columns renamed since a store was first written: {table: {old name: new name}}. A store's
-# views read the old files under the new names (tscl.store.connect).
+# views read the old files under the new names (tscl.job.store.connect).
 RENAMED_COLUMNS: dict[str, dict[str, str]] = {
     "steps": {"student_steps": "total_student_steps"},
     "evals": {"student_steps": "total_student_steps"},
@@ -78,7 +78,7 @@ def migrate_table(table: str, data: pa.Table) -> pa.Table:
 
 
 def migrate_checkpoint(saved: dict) -> dict:
-    """A job's checkpoint (tscl.curriculum.state_dict, any version) in today's form."""
+    """A job's checkpoint (tscl.job.loop.state_dict, any version) in today's form."""
     saved = dict(saved)
     if "total_student_steps" not in saved:  # renamed (RENAMED_COLUMNS): "student_steps"
         saved["total_student_steps"] = saved.pop("student_steps")
@@ -88,7 +88,7 @@ def migrate_checkpoint(saved: dict) -> dict:
 
 
 def final_models_of_checkpoint(saved: dict) -> dict:
-    """tscl.curriculum.final_models from a finished job's full checkpoint: the store of a job
+    """tscl.job.loop.final_models from a finished job's full checkpoint: the store of a job
     finished before finished jobs dropped their checkpoint (`tscl prune` writes it out)."""
     return {"student": saved["student"]["model"], "previous_value": saved["previous_value"]}
 

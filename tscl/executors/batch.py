@@ -2,9 +2,9 @@
 them. `tscl run` is this module behind a command line (it asks about the cost, prints, stops on
 Ctrl-C); a script or a notebook calls the same two functions:
 
-    from tscl.dsl import load_jobs
-    from tscl.grid import plan_run, run_planned
-    from tscl.plan import select
+    from tscl.experiments.parser import load_jobs
+    from tscl.executors.batch import plan_run, run_planned
+    from tscl.planning.selection import select
 
     jobs = select(load_jobs("experiments.toml", "mini"), ["experiment=first-result"])
     planned = plan_run(jobs, "results")
@@ -17,15 +17,28 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
-from tscl.cost import CostEstimate, estimate
-from tscl.errors import UsageError
-from tscl.plan import JobStatus, job_status
-from tscl.progress import Reporter, make_reporter
-from tscl.spec import PlannedJob
-from tscl.store import JobStore, check_writable
+from tscl.experiments.spec import PlannedJob
+from tscl.foundation.errors import UsageError
+from tscl.job.rows import DONE, FAILED
+from tscl.job.runner import BUSY
+from tscl.job.store import JobStore, check_writable, wait_until_one_is_free
+from tscl.planning.cost import CostEstimate, estimate
+from tscl.planning.display import Reporter, make_reporter
+from tscl.planning.selection import JobStatus, job_status
 
 LOCAL, RAY = "local", "ray"  # the executors
+
+
+class Executor(Protocol):
+    """Where jobs run (tscl/executors/local.py, ray_executor.py): a batch of jobs at a time."""
+
+    def run_batch(self, jobs: Sequence[PlannedJob]) -> dict[str, str]:
+        """Run `jobs`: {job id: "done", "failed", or BUSY where another run holds the job}."""
+        ...
+
+    def close(self) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -57,7 +70,7 @@ def plan_run(
     for job in rerun:
         statuses[job.job_id] = JobStatus("pending", 0)
     todo = tuple(j for j in selected if statuses[j.job_id].status != "done")
-    from tscl.calibration import load
+    from tscl.planning.calibration import load
 
     cost = estimate([(j.spec, statuses[j.job_id].steps_done) for j in todo], load(results))
     return PlannedRun(tuple(selected), todo, statuses, cost)
@@ -84,7 +97,7 @@ def run_planned(
     """Run `planned.todo` ({job id: "done" or "failed"}): `workers` processes here (`local`),
     or Ray tasks (`ray`, on the cluster at `address`, else a local one with `workers` CPUs).
     `reporter`: the progress display (default: a bar on a terminal, plain lines otherwise).
-    A stop signal raises tscl.interrupt.Interrupted where `stop_on_signals` is active."""
+    A stop signal raises tscl.foundation.interrupt.Interrupted where `stop_on_signals` is active."""
     if not planned.todo:
         return {}
     check_writable(results)  # a read-only or full folder: one clear error, no worker started
@@ -93,13 +106,39 @@ def run_planned(
         planned.todo, steps_done, min(workers, len(planned.todo)), Path(results)
     )
     try:
-        if executor == RAY:
-            from tscl.executors.ray_executor import run_ray
-
-            return run_ray(planned.todo, results, shown, address=address, num_cpus=workers)
-        from tscl.executors.local import run_local
-
-        return run_local(planned.todo, results, workers, shown)
+        return _until_none_is_busy(
+            _executor(executor, results, shown, workers, address), planned.todo, results
+        )
     finally:
         if reporter is None:
             shown.close()
+
+
+def _executor(
+    name: str, results: Path | str, reporter: Reporter, workers: int, address: str | None
+) -> Executor:
+    if name == RAY:
+        from tscl.executors.ray_executor import RayExecutor
+
+        return RayExecutor(results, reporter, address=address, num_cpus=workers)
+    from tscl.executors.local import LocalExecutor
+
+    return LocalExecutor(results, reporter, workers)
+
+
+def _until_none_is_busy(
+    executor: Executor, jobs: Sequence[PlannedJob], results: Path | str, poll: float = 1.0
+) -> dict[str, str]:
+    """Run `jobs` on `executor`; those another `tscl run` holds are waited for and taken again:
+    they are done by then, or resumed here if that process died. {job id: "done" | "failed"}."""
+    outcomes: dict[str, str] = {}
+    todo = list(jobs)
+    try:
+        while todo:
+            batch = executor.run_batch(todo)
+            outcomes.update({job_id: s for job_id, s in batch.items() if s != BUSY})
+            todo = [j for j in todo if batch.get(j.job_id) == BUSY]
+            wait_until_one_is_free(results, [j.job_id for j in todo], poll)
+    finally:
+        executor.close()
+    return {job_id: (DONE if s == DONE else FAILED) for job_id, s in outcomes.items()}

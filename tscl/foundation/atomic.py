@@ -4,7 +4,7 @@ Every file tscl writes into a result store or a report folder goes through here:
 written to `.NAME.PID.tmp` beside the target, flushed to disk, renamed over the target (atomic
 on POSIX) and the folder's entry is flushed too, so the rename survives a power cut. A writer
 killed before the rename leaves only its `.tmp` file, which the job's next lock holder deletes
-(tscl.store.JobStore.remove_temporary_files).
+(tscl.job.store.JobStore.remove_temporary_files).
 """
 
 from __future__ import annotations

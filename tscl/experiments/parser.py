@@ -17,7 +17,7 @@ import re
 import tomllib
 import typing
 import warnings
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,12 +28,25 @@ from tscl.envs.suite import (
     TaskDefinition,
     get_suite,
     is_suite_plugin,
+    job_defaults,
     suite_backends,
     suite_names,
     suite_version,
     takes_tasks_from_experiment,
 )
-from tscl.errors import DSLError, DSLWarning, did_you_mean
+from tscl.experiments import published_layout
+from tscl.experiments.spec import (
+    LIST_PARAMETERS,
+    NO_SCALE_LABEL,
+    REWARDS,
+    TRANSFERS,
+    JobSpec,
+    PlannedJob,
+    Resources,
+    evaluation_tasks,
+    teacher_tasks,
+)
+from tscl.foundation.errors import ConfigError, DSLError, DSLWarning, did_you_mean
 from tscl.rl.config import (
     STUDENT_NETWORKS,
     TEACHER_NETWORKS,
@@ -41,18 +54,6 @@ from tscl.rl.config import (
     TeacherPPOConfig,
     network_problem,
     rounding_note,
-)
-from tscl.spec import (
-    LIST_PARAMETERS,
-    NO_SCALE_LABEL,
-    REWARDS,
-    TOP_LEVEL_TEACHER_KEYS,
-    TRANSFERS,
-    JobSpec,
-    PlannedJob,
-    Resources,
-    evaluation_tasks,
-    teacher_tasks,
 )
 from tscl.teachers import OBSERVATIONS
 from tscl.teachers.base import TeacherParameterError
@@ -85,10 +86,10 @@ PARAMS = "teacher_params"
 # before teacher_params was their home): aliases of `teacher_params.KEY`, typed by their default.
 _ALIAS_TYPES: dict[str, Any] = {
     k: tuple[str, ...] if isinstance(v, tuple) else type(v)
-    for k, v in TOP_LEVEL_TEACHER_KEYS.items()
+    for k, v in published_layout.top_level_keys().items()
 }
 _SPEC_TYPES = {k: v for k, v in typing.get_type_hints(JobSpec).items() if k not in _RESERVED}
-# `resources` reads like a sub-table but is not part of the spec (tscl.spec.Resources).
+# `resources` reads like a sub-table but is not part of the spec (tscl.experiments.spec.Resources).
 _SUB_TYPES = {
     name: typing.get_type_hints(cls) for name, cls in {**SUBTABLES, "resources": Resources}.items()
 }
@@ -99,7 +100,6 @@ _NAME = re.compile(r"^[A-Za-z0-9_-]+$")
 # the preset of that name.
 BUILTIN_SCALES = Path(__file__).with_name("scales.toml")
 # each built-in suite's job defaults (football's student), the lowest layer of a job
-SUITE_PRESETS = Path(__file__).with_name("suites.toml")
 # The scale label of jobs run without --scale (no preset applied). Reserved: a file cannot
 # define [scale.none].
 NO_SCALE = NO_SCALE_LABEL
@@ -273,7 +273,7 @@ def _check_read_by_observation(
 
 @functools.cache
 def _data_file(path: Path) -> Document:
-    """One of tscl's own TOML files (scales.toml, suites.toml), read once."""
+    """One of tscl's own TOML files (scales.toml), read once."""
     return Document.load(path)
 
 
@@ -318,26 +318,18 @@ def _suite_defaults(document: Document, name: str, values: dict[str, Any]) -> di
 
 
 def suite_defaults(suite: str) -> dict[str, Any]:
-    """The built-in suite's job defaults ({dotted key: value}, tscl/suites.toml), checked as
-    any experiment file's values are; {} for a suite without any."""
+    """The suite's job defaults ({dotted key: value}: its class's `defaults`), checked as any
+    experiment file's values are; {} for a suite without any."""
     return dict(_suite_values(suite))
 
 
 @functools.cache
 def _suite_values(suite: str) -> tuple[tuple[str, Any], ...]:
-    presets = _data_file(SUITE_PRESETS)
-    if suite not in _table(presets, ("suite",)):
+    declared = job_defaults(suite)
+    if not declared:
         return ()
-    return tuple(_flat_values(presets, ("suite", suite), _table(presets, ("suite", suite))).items())
-
-
-def suite_student(suite: str, **overrides: Any) -> StudentConfig:
-    """The suite's own student (tscl/suites.toml: tab:FixedHyperparameters for football;
-    tab:studentGWPPO where it has none), with `overrides`."""
-    values = {
-        k.split(".", 1)[1]: v for k, v in suite_defaults(suite).items() if k.startswith("student.")
-    }
-    return StudentConfig(**{**values, **overrides})
+    where = Document(Path(f"the defaults of suite {suite!r}"), "", {"suite": {suite: declared}})
+    return tuple(_flat_values(where, ("suite", suite), declared).items())
 
 
 def load_jobs(
@@ -706,12 +698,6 @@ def _own_task_defaults(values: dict[str, Any], tasks: tuple[str, ...]) -> dict[s
     return values
 
 
-_NON_NEGATIVE = (
-    "final_eval_seeds",
-    "episode_limit",
-    "student.micro_batch",
-    "teacher_ppo.micro_batch",
-)
 _CHOICES: dict[str, Any] = {
     "observation": lambda: OBSERVATIONS,
     "reward": lambda: REWARDS,
@@ -721,81 +707,13 @@ _CHOICES: dict[str, Any] = {
     "student.optimizer": lambda: ("adam",),
     "teacher_ppo.optimizer": lambda: ("adam",),
 }
-_POSITIVE = (
-    "teacher_steps",
-    "student_steps",
-    "eval_episodes",
-    "eval_every",
-    *(
-        f"{t}.{k}"
-        for t in SUBTABLES
-        for k in ("minibatches", "epochs", "unroll_length", "number_of_actors")
-    ),
-)
-_UNIT_INTERVAL = (*(f"{t}.{k}" for t in SUBTABLES for k in ("discount", "gae_lambda")),)
 
 
-def _build_spec(
-    document: Document,
-    where: tuple[str, ...],
-    values: dict[str, Any],
-    scale: str,
-    used: set[str] | None = None,
-) -> JobSpec:
-    """The job of one combination's `values`. `used` collects the teacher-parameter keys its
-    teacher took (a key no teacher of an experiment takes is an error, tscl.dsl.expand)."""
-
-    def fail(key: str, message: str) -> DSLError:
-        return document.error((*where, *_path(key)), message)
-
-    teacher = values.get("teacher", JobSpec.teacher)
-    params, origin = _teacher_parameters(document, where, values, teacher)
-    if used is not None:
-        used.update(origin.values())
-    values = {k: v for k, v in values.items() if _parameter(k) is None}
-    for key, value in values.items():
-        if key in _CHOICES and value not in (choices := tuple(_CHOICES[key]())):
-            raise fail(key, f"unknown value {value!r}; allowed: {', '.join(choices)}")
-        if key in _POSITIVE and value < 1:
-            raise fail(key, f"expected a positive integer, found {value}")
-        if key in _UNIT_INTERVAL and not 0 <= value <= 1:
-            raise fail(key, f"expected a number in [0, 1], found {value}")
-        if key.endswith("learning_rate") and value <= 0:
-            raise fail(key, f"expected a positive number, found {value}")
-        if key in _NON_NEGATIVE and value < 0:
-            raise fail(key, f"expected an integer >= 0, found {value}")
-    suite = values.get("suite", JobSpec.suite)
-    if takes_tasks_from_experiment(suite):
-        values = _experiment_tasks(values, fail)
-    else:
-        for key in ("tasks", "eval_tasks"):
-            if any(isinstance(entry, dict) for entry in values.get(key, ())):
-                raise fail(
-                    key,
-                    f"task tables define the tasks of a suite that takes them from the "
-                    f"experiment (gymnasium); suite {suite!r} has its own: name them",
-                )
-        if is_suite_plugin(suite):
-            try:
-                own = get_suite(suite, values.get("backend", ""), values.get("episode_limit", 0))
-            except ValueError as error:  # the object the plugin builds lacks the protocol's
-                raise fail("suite", str(error)) from None
-            values = _own_task_defaults(values, own.tasks)
-    top = {k: v for k, v in values.items() if "." not in k}
-    top["teacher_params"] = params
-    top["teacher_version"] = (
-        builtin_version(teacher) if is_builtin(teacher) else check_plugin(teacher)[1]
-    )
-    subs = {
-        t: {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith(t + ".")}
-        for t in SUBTABLES
-    }
-    spec = JobSpec(
-        student=StudentConfig(**subs["student"]),
-        teacher_ppo=TeacherPPOConfig(**subs["teacher_ppo"]),
-        scale=scale,
-        **top,
-    )
+def _check_tasks(
+    spec: JobSpec, values: dict, fail: Callable[[str, str], DSLError]
+) -> tuple[str, ...]:
+    """The suite's tasks and the spec's task keys agree (names, no repeats, every teacher task
+    evaluated, the target and single task among them); the teacher's tasks."""
     try:
         resolved = get_suite(spec.suite, spec.backend, spec.episode_limit, spec.task_definitions)
     except ValueError as error:  # a suite that cannot be built from its tasks, or a plugin's
@@ -854,54 +772,74 @@ def _build_spec(
                     f"unknown task {name!r}: not one of {what} in suite {spec.suite!r} "
                     f"({', '.join(allowed)})",
                 )
-    for key in SUBTABLES:
-        config = getattr(spec, key)
-        if config.minibatches > config.batch_size:
-            raise fail(
-                f"{key}.minibatches",
-                f"{config.minibatches} minibatches exceed the batch of {config.batch_size} samples",
-            )
-        if config.batch_size % config.minibatches:
-            # PPO takes batch // minibatches samples per minibatch: a remainder would mean more
-            # (and smaller) minibatch updates than asked for, and samples left out of every epoch
-            raise fail(
-                f"{key}.minibatches",
-                f"expected a divisor of the batch of {config.batch_size} samples "
-                f"(unroll_length x number_of_actors), found {config.minibatches}",
-            )
-    if (
-        spec.teacher == "ppo"
-        and spec.teacher_ppo.network == "per-task"
-        and not OBSERVATIONS[spec.observation].per_task
-    ):
-        per_task = ", ".join(name for name, kind in OBSERVATIONS.items() if kind.per_task)
-        raise fail(
-            "teacher_ppo.network",
-            f"the per-task network reads each task's own features: it needs one of the "
-            f"observations {per_task}, not {spec.observation!r}",
-        )
-    if spec.student.linear_learning_rate_schedule:
-        # tscl/rl/student.py trains at a constant rate (tab:studentGWPPO names no schedule):
-        # accepting true would change the job id and nothing else
-        raise fail(
-            "student.linear_learning_rate_schedule",
-            "the student trains at a constant learning rate (tab:studentGWPPO); the linear "
-            "schedule is the PPO teacher's (teacher_ppo.linear_learning_rate_schedule)",
-        )
-    if spec.teacher_ppo.number_of_actors != 1:
-        # the CMDP is one environment (tscl/teachers/ppo_teacher.py): no second actor to read
-        # it, so the key would change the job id and nothing else
-        raise fail(
-            "teacher_ppo.number_of_actors",
-            f"the teacher's CMDP has one actor (one student); expected 1, found "
-            f"{spec.teacher_ppo.number_of_actors}",
-        )
-    if spec.teacher_ppo.network == "lstm" and not spec.teacher_ppo.shared_torso:
-        raise fail(
-            "teacher_ppo.shared_torso",
-            "only the mlp teacher network can be split into two torsos; the lstm teacher "
-            "shares its embedding and LSTM between policy and value (leave shared_torso true)",
-        )
+    return tasks
+
+
+def _checked_spec(
+    top: dict, subs: dict, scale: str, fail: Callable[[str, str], DSLError]
+) -> JobSpec:
+    """The spec of a combination's values: the rules are the spec's and its configs' own
+    (ConfigError), reported here at the key that set the value."""
+    table = None
+    try:
+        configs = {}
+        for table, config in (("student", StudentConfig), ("teacher_ppo", TeacherPPOConfig)):
+            configs[table] = config(**subs[table])
+        table = None
+        return JobSpec(**configs, scale=scale, **top)
+    except ConfigError as error:
+        raise fail(f"{table}.{error.key}" if table else error.key, str(error)) from None
+
+
+def _build_spec(
+    document: Document,
+    where: tuple[str, ...],
+    values: dict[str, Any],
+    scale: str,
+    used: set[str] | None = None,
+) -> JobSpec:
+    """The job of one combination's `values`. `used` collects the teacher-parameter keys its
+    teacher took (a key no teacher of an experiment takes is an error, tscl.experiments.parser.expand)."""
+
+    def fail(key: str, message: str) -> DSLError:
+        return document.error((*where, *_path(key)), message)
+
+    teacher = values.get("teacher", JobSpec.teacher)
+    params, origin = _teacher_parameters(document, where, values, teacher)
+    if used is not None:
+        used.update(origin.values())
+    values = {k: v for k, v in values.items() if _parameter(k) is None}
+    for key, value in values.items():
+        if key in _CHOICES and value not in (choices := tuple(_CHOICES[key]())):
+            raise fail(key, f"unknown value {value!r}; allowed: {', '.join(choices)}")
+    suite = values.get("suite", JobSpec.suite)
+    if takes_tasks_from_experiment(suite):
+        values = _experiment_tasks(values, fail)
+    else:
+        for key in ("tasks", "eval_tasks"):
+            if any(isinstance(entry, dict) for entry in values.get(key, ())):
+                raise fail(
+                    key,
+                    f"task tables define the tasks of a suite that takes them from the "
+                    f"experiment (gymnasium); suite {suite!r} has its own: name them",
+                )
+        if is_suite_plugin(suite):
+            try:
+                own = get_suite(suite, values.get("backend", ""), values.get("episode_limit", 0))
+            except ValueError as error:  # the object the plugin builds lacks the protocol's
+                raise fail("suite", str(error)) from None
+            values = _own_task_defaults(values, own.tasks)
+    top = {k: v for k, v in values.items() if "." not in k}
+    top["teacher_params"] = params
+    top["teacher_version"] = (
+        builtin_version(teacher) if is_builtin(teacher) else check_plugin(teacher)[1]
+    )
+    subs = {
+        t: {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith(t + ".")}
+        for t in SUBTABLES
+    }
+    spec = _checked_spec(top, subs, scale, fail)
+    tasks = _check_tasks(spec, values, fail)
     if is_builtin(spec.teacher):
         # the ranges of a built-in teacher's parameters are its constructor's: checked here, at
         # plan time, instead of failing the job later

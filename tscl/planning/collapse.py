@@ -2,7 +2,7 @@
 steps whose distribution put more than COLLAPSE_PROBABILITY on the same task, from the steps
 table. A PPO teacher that collapses (docs/teachers.md, "Why the PPO teacher collapses") shows
 as a run of hundreds of steps; a greedy heuristic (LP, Window, Thompson) as shorter runs on its
-current best task. Named in a job's done line (tscl/progress.py) and in `tscl report --explain`
+current best task. Named in a job's done line (tscl/planning/display.py) and in `tscl report --explain`
 when the run lasts COLLAPSE_STEPS steps or more.
 
 The opposite failure too: a learned teacher (one whose steps rows report PPO updates) whose
@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tscl.spec import PlannedJob, teacher_tasks
-from tscl.store import JobStore
+from tscl.experiments.spec import PlannedJob, teacher_tasks
+from tscl.job.store import JobStore
 
 COLLAPSE_PROBABILITY = 0.95
 COLLAPSE_STEPS = 50

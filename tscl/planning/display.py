@@ -1,7 +1,7 @@
 """Progress of a grid run on stderr: a Rich display on a terminal, plain lines otherwise.
 
 Both count CMDP steps across all jobs and jobs by outcome (done, running, failed). The ETA is
-the cost model's remaining core-seconds (tscl/cost.py) scaled by this run's own pace: the wall
+the cost model's remaining core-seconds (tscl/planning/cost.py) scaled by this run's own pace: the wall
 time so far over the modelled cost of the steps this process ran (a resumed job's steps from
 before its checkpoint are no progress of this run), shrunk toward the model's own pace by
 PRIOR_CORE_SECONDS of modelled work (before the first step, the modelled cost shared by the
@@ -25,12 +25,12 @@ from rich.progress import (
     TimeElapsedColumn,
 )
 
-from tscl.cost import job_core_seconds
-from tscl.runner import DONE_ELSEWHERE
-from tscl.spec import LABEL_KEYS, PlannedJob, differing_keys, job_labels
+from tscl.experiments.spec import LABEL_KEYS, PlannedJob, differing_keys, job_labels
+from tscl.job.runner import DONE_ELSEWHERE
+from tscl.planning.cost import job_core_seconds
 
 # How much modelled work the ETA's pace trusts the cost model for before this run's own pace
-# takes over (tscl/cost.py's core-seconds): a minute of a thesis job's CMDP steps.
+# takes over (tscl/planning/cost.py's core-seconds): a minute of a thesis job's CMDP steps.
 PRIOR_CORE_SECONDS = 60.0
 
 # The terminal width from which the live display draws a bar (below, the numbers alone fit 80
@@ -110,7 +110,7 @@ class _Counts:
 
     def collapse_note(self, job_id: str, status: str) -> str:
         """For a done job whose teacher stayed on one task for COLLAPSE_STEPS steps or more,
-        where and how long, and whether a learned teacher stopped learning (tscl/collapse.py);
+        where and how long, and whether a learned teacher stopped learning (tscl/planning/collapse.py);
         "" otherwise or without a results folder."""
         if status != "done":
             return ""
@@ -125,7 +125,7 @@ class _Counts:
                 f"trained {trained:,} student steps per CMDP step ({spec.student_steps:,} written)"
             )
         if self.results is not None:
-            from tscl.collapse import teacher_notes
+            from tscl.planning.collapse import teacher_notes
 
             notes += teacher_notes(self.results, self.jobs[job_id])
         return "; ".join(notes)
@@ -307,7 +307,7 @@ def make_reporter(
     results: Path | None = None,
 ) -> Reporter:
     """A live bar on a terminal, plain lines otherwise. `results`: the store, from which a
-    finished job's done line says whether its teacher stayed on one task (tscl/collapse.py)."""
+    finished job's done line says whether its teacher stayed on one task (tscl/planning/collapse.py)."""
     console = Console(stderr=True)
     if console.is_terminal:
         return RichReporter(jobs, steps_done, console, workers=workers, results=results)

@@ -1,0 +1,1 @@
+"""Teachers without a real student: the simulated student and its noise CMDP."""
