@@ -72,6 +72,7 @@ def in_child(action, fault: str | None) -> int:
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(code)
+    in_child.last_pid = pid  # the child's pid, for those that record its death by it
     _, status = os.waitpid(pid, 0)
     # what a killed job leaves running (its evaluation processes, which end by themselves
     # within half a second: tscl/foundation/lifetime.py) is ended at once, so that the next run need not

@@ -21,6 +21,7 @@ LAYERS = (
     ("rows", ("tscl.job.rows",)),
     ("store", ("tscl.job.migrations", "tscl.job.store")),
     ("job", ("tscl.job.runner",)),
+    ("object storage", ("tscl.remote", "tscl.remote.*")),
     ("planning", ("tscl.planning", "tscl.planning.*")),
     ("studies", ("tscl.studies", "tscl.studies.*")),
     ("executors", ("tscl.executors", "tscl.executors.local", "tscl.executors.ray_executor")),
@@ -29,7 +30,7 @@ LAYERS = (
     ("command line", ("tscl.cli", "tscl.cli.*", "tscl.__main__")),
 )  # fmt: skip
 # The packages, each a run of consecutive layers (docs/architecture.md draws them).
-PACKAGES = ("foundation", "envs", "rl", "teachers", "experiments", "job", "planning", "studies",
+PACKAGES = ("foundation", "envs", "rl", "teachers", "experiments", "job", "remote", "planning", "studies",
             "executors", "reports", "cli")  # fmt: skip
 
 

@@ -31,9 +31,11 @@ class _App(typer.Typer):
                 raise
             if isinstance(error, OSError):
                 error = StoreUnwritable.from_os_error(error, "the results folder")
+            from tscl.remote.bucket import BUCKET_ADVICE, BucketUnreachable
+
+            advice = BUCKET_ADVICE if isinstance(error, BucketUnreachable) else _UNWRITABLE_ADVICE
             stderr.print(
-                Text.assemble(("error:", "bold red"), f" {error}. {_UNWRITABLE_ADVICE}"),
-                highlight=False,
+                Text.assemble(("error:", "bold red"), f" {error}. {advice}"), highlight=False
             )
             sys.exit(UNWRITABLE_EXIT)
 
@@ -83,9 +85,15 @@ OnlyOpt = Annotated[
         "student.learning_rate). Repeat a key for any of several values; different keys must all match.",
     ),
 ]
+# A folder, or s3://BUCKET/PREFIX (docs/cluster.md): a str, since a Path would fold the `//`;
+# tscl.remote.location.as_results turns it into what the store functions take.
 ResultsOpt = Annotated[
-    Path, typer.Option("--results", "-r", metavar="FOLDER", help="The results folder.")
-]
+    str,
+    typer.Option(
+        "--results", "-r", metavar="FOLDER",
+        help="The results folder, or s3://BUCKET/PREFIX on object storage (docs/cluster.md).",
+    ),
+]  # fmt: skip
 ExperimentsFileOpt = Annotated[
     Path,
     typer.Option(

@@ -39,7 +39,7 @@ def plan(
     file: FileArg,
     scale: ScaleOpt = None,
     only: OnlyOpt = None,
-    results: ResultsOpt = Path("results"),
+    results: ResultsOpt = "results",
     format: Annotated[
         PlanFormat, typer.Option("--format", "-f", help="table or json.")
     ] = PlanFormat.table,
@@ -54,8 +54,10 @@ def plan(
       tscl plan experiments.toml --scale mini --format json | jq '.core_hours.total'
     """
     from tscl.planning.selection import STATUSES, parse_only
+    from tscl.remote.location import as_results, readable
 
     try:
+        results = readable(as_results(results))  # a bucket's rows: in the local cache, now
         check_results_folder(results)
         selected = load_selected(file, scale, only)
     except UsageError as error:

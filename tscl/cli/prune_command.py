@@ -9,7 +9,7 @@ from tscl.foundation.errors import UsageError
 
 
 @app.command()
-def prune(results: ResultsOpt = Path("results")) -> None:
+def prune(results: ResultsOpt = "results") -> None:
     """Free the disk that finished jobs no longer need: their checkpoints and PCA bases.
 
     A finished job keeps its rows, spec, log and final student (final_student.pt, written from
@@ -20,17 +20,27 @@ def prune(results: ResultsOpt = Path("results")) -> None:
     Examples:
       tscl prune
       tscl prune --results /shared/tscl-results
+      tscl prune --results s3://my-bucket/tscl
     """
+    from tscl.remote.bucket import is_bucket_url
+
+    if is_bucket_url(results):
+        from tscl.remote.location import prune_bucket
+
+        pruned, freed = prune_bucket(results)
+        stderr.print(f"pruned {pruned} finished jobs, freed {freed / 2**20:.1f} MiB in {results}/")
+        return
     from tscl.job.migrations import final_models_of_checkpoint
     from tscl.job.store import JobStore, job_dirs
 
+    folder = Path(results)
     try:
-        require_store(results)
+        require_store(folder)
     except UsageError as error:
         raise fail(error) from None
     freed, pruned = 0, 0
-    for folder in job_dirs(results):
-        store = JobStore(results, folder.name)
+    for job_dir in job_dirs(folder):
+        store = JobStore(folder, job_dir.name)
         with store.lock() as acquired:
             row = store.job_row() if acquired else None
             if not row or row["status"] != "done":

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import sys
 from enum import StrEnum
-from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -34,7 +33,7 @@ def query(
             metavar="SQL", help="DuckDB SQL over the tables jobs, steps, evals, train, final."
         ),
     ],
-    results: ResultsOpt = Path("results"),
+    results: ResultsOpt = "results",
     format: Annotated[
         TableFormat, typer.Option("--format", "-f", help="table, csv or json.")
     ] = TableFormat.table,
@@ -53,10 +52,12 @@ def query(
 
     from tscl.cli.query_output import fetched_rows, write_csv, write_json
     from tscl.job.store import connect
+    from tscl.remote.location import as_results, readable
 
     try:
-        require_store(results)
-        answer = connect(results).execute(sql)
+        folder = readable(as_results(results))
+        require_store(folder)
+        answer = connect(folder).execute(sql)
         if answer.description is None:
             return
         columns = [described[0] for described in answer.description]

@@ -26,6 +26,7 @@ from tscl.cli.common import (
 from tscl.experiments.spec import NO_SCALE_LABEL
 from tscl.foundation.errors import UsageError
 from tscl.foundation.terminal import print_table, reader_may_stop
+from tscl.remote.bucket import is_bucket_url
 from tscl.reports.statistic_names import PER_RUN, PER_SEED
 
 if TYPE_CHECKING:  # the reports import matplotlib: only the commands that need them do
@@ -451,7 +452,7 @@ def report(
     only: FigureOnlyOpt = None,
     algorithm_version: AlgorithmVersionOpt = None,
     html_page: HtmlOpt = None,
-    results: ResultsOpt = Path("results"),
+    results: ResultsOpt = "results",
 ) -> None:
     """Regenerate a thesis table or figure from the store, saying exactly which cells are missing.
 
@@ -485,12 +486,16 @@ def report(
         compare_columns=compare_columns, profile=profile, experiment=experiment,
         format=format.value, stat=stat.value, out=out, strict=strict, explain=explain,
         compare=compare, threshold=threshold, only=tuple(only or ()), scale=scale,
-        experiments=experiments, algorithm_version=algorithm_version, results=results,
+        experiments=experiments, algorithm_version=algorithm_version, results=Path(results),
     )  # fmt: skip
     if list_reports or not any(getattr(options, name) not in (None, False) for name in MODES):
         _list_reports()
         return
     try:
+        if is_bucket_url(results):  # its rows, brought into the local cache now
+            from tscl.remote.location import readable
+
+            options = replace(options, results=readable(results))
         _mode(options).write(options)
     except UsageError as error:
         raise fail(error) from None

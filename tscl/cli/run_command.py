@@ -26,9 +26,11 @@ from tscl.foundation.cpus import usable_cpus
 from tscl.foundation.errors import UsageError
 from tscl.foundation.interrupt import Interrupted, stop_on_signals
 from tscl.planning.cost import CONFIRM_ABOVE_CORE_HOURS, CostEstimate, format_core_hours
+from tscl.remote.bucket import is_bucket_url
 
 if TYPE_CHECKING:  # annotations only
     from tscl.experiments.spec import JobSpec
+    from tscl.remote.location import Results
 
 
 class Executor(StrEnum):
@@ -84,7 +86,7 @@ def run(
     scale: ScaleOpt = None,
     only: OnlyOpt = None,
     jobs: JobsOpt = usable_cpus(),  # noqa: B008  (read once, at import: the help shows it)
-    results: ResultsOpt = Path("results"),
+    results: ResultsOpt = "results",
     executor: ExecutorOpt = Executor.local,
     address: AddressOpt = None,
     yes: YesOpt = False,
@@ -104,12 +106,15 @@ def run(
       tscl run experiments.toml --scale mini --only task=Empty-5x5 --jobs 2
       tscl run experiments.toml --scale thesis --only experiment=gridworld-none --yes
       tscl run experiments.toml --scale smoke --executor ray --address auto
+      tscl run experiments.toml --scale mini --results s3://my-bucket/tscl --executor ray
     """
     from tscl.executors.batch import discard_for_rerun, plan_run
+    from tscl.remote.location import as_results
 
+    target = as_results(results)  # a folder, or a bucket (docs/cluster.md)
     try:
-        selected, again = _selection(file, scale, only, rerun, results, executor, address)
-        planned = plan_run(selected, results, again)
+        selected, again = _selection(file, scale, only, rerun, target, executor, address)
+        planned = plan_run(selected, target, again)
         check_installed(planned.todo, len(selected))
     except UsageError as error:
         raise fail(error) from None
@@ -120,7 +125,7 @@ def run(
     if planned.cost.needs_confirmation and not yes:
         _confirm_cost(planned.cost, workers)
     try:
-        discard_for_rerun(results, again)
+        discard_for_rerun(target, again)
     except UsageError as error:
         raise fail(error) from None
     for job in again:
@@ -135,15 +140,16 @@ def run(
         f"{planned.already_done} already done) {where}; estimated {planned.cost.describe()}; "
         f"results in {results}/"
     )
-    _run_and_report(planned, results, jobs, workers, executor, address)
+    _run_and_report(planned, target, jobs, workers, executor, address)
 
 
 def _selection(file: Path, scale: str | None, only: list[str] | None, rerun: list[str] | None,
-               results: Path, executor: Executor, address: str | None) -> tuple[list, list]:  # fmt: skip
+               results: Results, executor: Executor, address: str | None) -> tuple[list, list]:  # fmt: skip
     """The checked options: (the selected jobs, those of them --rerun discards)."""
     from tscl.planning.selection import select
 
-    check_results_folder(results)
+    if not is_bucket_url(results):
+        check_results_folder(Path(results))
     selected = load_selected(file, scale, only)
     again = select(selected, rerun, "--rerun") if rerun else []
     if executor == Executor.ray:
@@ -156,22 +162,24 @@ def _selection(file: Path, scale: str | None, only: list[str] | None, rerun: lis
     return selected, again
 
 
-def _run_and_report(planned, results: Path, jobs: int, workers: int, executor: Executor,
+def _run_and_report(planned, results: Results, jobs: int, workers: int, executor: Executor,
                     address: str | None) -> None:  # fmt: skip
     """Run the planned jobs with a progress display; the done line, the failures (exit 1), or
     after a stop the line that says how to resume (exit 130/143)."""
     from tscl.executors.batch import run_planned
     from tscl.planning.display import make_reporter
+    from tscl.remote.location import readable
 
     steps = {j.job_id: planned.statuses[j.job_id].steps_done for j in planned.todo}
-    reporter = make_reporter(planned.todo, steps, workers, results)
+    # the done lines' teacher notes read a folder's finished rows (a bucket's: none)
+    notes_from = None if is_bucket_url(results) else Path(results)
+    reporter = make_reporter(planned.todo, steps, workers, notes_from)
     try:
         with stop_on_signals():
             outcomes = run_planned(planned, results, jobs, executor.value, address, reporter)
     except Interrupted as stop:
-        stderr.print(
-            _resume_line(stop, list(planned.todo), results), highlight=False, soft_wrap=True
-        )
+        todo = list(planned.todo)
+        stderr.print(_resume_line(stop, todo, readable(results)), highlight=False, soft_wrap=True)
         raise typer.Exit(stop.exit_code) from None
     finally:
         reporter.close()
@@ -182,7 +190,7 @@ def _run_and_report(planned, results: Path, jobs: int, workers: int, executor: E
         + (f", {elsewhere} done by another run on {results}/" if elsewhere else "")
         + f", {len(failed)} failed"
     )
-    if note := _calibration_note(planned.todo, outcomes, results):
+    if note := _calibration_note(planned.todo, outcomes, readable(results)):
         stderr.print(note, highlight=False)
     for job_id in failed:
         stderr.print(f"  failed: {job_id}  (log: {results}/jobs/{job_id}/log.txt)")

@@ -23,10 +23,17 @@ from tscl.experiments.spec import PlannedJob
 from tscl.foundation.errors import UsageError
 from tscl.job.rows import DONE, FAILED
 from tscl.job.runner import BUSY
-from tscl.job.store import JobStore, check_writable, wait_until_one_is_free
 from tscl.planning.cost import CostEstimate, estimate
 from tscl.planning.display import Reporter, make_reporter
 from tscl.planning.selection import JobStatus, job_status
+from tscl.remote.location import (
+    Results,
+    check_writable_at,
+    discard_at,
+    is_bucket_url,
+    readable,
+    wait_until_one_is_free_at,
+)
 
 LOCAL, RAY = "local", "ray"  # the executors
 
@@ -62,10 +69,12 @@ class PlannedRun:
 
 
 def plan_run(
-    selected: Sequence[PlannedJob], results: Path | str, rerun: Sequence[PlannedJob] = ()
+    selected: Sequence[PlannedJob], results: Results, rerun: Sequence[PlannedJob] = ()
 ) -> PlannedRun:
-    """The run of `selected` into the store at `results`; `rerun`: jobs of `selected` to run
-    again from scratch (`discard_for_rerun` empties them before the run)."""
+    """The run of `selected` into the store at `results` (a folder, or a bucket's rows read
+    now); `rerun`: jobs of `selected` to run again from scratch (`discard_for_rerun` empties
+    them before the run)."""
+    results = readable(results)
     statuses = {j.job_id: job_status(results, j) for j in selected}
     for job in rerun:
         statuses[job.job_id] = JobStatus("pending", 0)
@@ -76,11 +85,11 @@ def plan_run(
     return PlannedRun(tuple(selected), todo, statuses, cost)
 
 
-def discard_for_rerun(results: Path | str, jobs: Sequence[PlannedJob]) -> None:
+def discard_for_rerun(results: Results, jobs: Sequence[PlannedJob]) -> None:
     """Empty each job's folder so that it runs from scratch (refused for a job another process
     is running: UsageError, and nothing is touched for it)."""
     for job in jobs:
-        if not JobStore(results, job.job_id).discard():
+        if not discard_at(results, job.job_id):
             raise UsageError(
                 f"--rerun: job {job.job_id} is running in another process; not touched"
             )
@@ -88,7 +97,7 @@ def discard_for_rerun(results: Path | str, jobs: Sequence[PlannedJob]) -> None:
 
 def run_planned(
     planned: PlannedRun,
-    results: Path | str,
+    results: Results,
     workers: int,
     executor: str = LOCAL,
     address: str | None = None,
@@ -100,10 +109,12 @@ def run_planned(
     A stop signal raises tscl.foundation.interrupt.Interrupted where `stop_on_signals` is active."""
     if not planned.todo:
         return {}
-    check_writable(results)  # a read-only or full folder: one clear error, no worker started
+    check_writable_at(results)  # a read-only or full store: one clear error, no worker started
     steps_done = {j.job_id: planned.statuses[j.job_id].steps_done for j in planned.todo}
+    # the done lines' teacher notes read finished rows from a folder (a bucket's: none)
+    notes_from = None if is_bucket_url(results) else Path(results)
     shown = reporter or make_reporter(
-        planned.todo, steps_done, min(workers, len(planned.todo)), Path(results)
+        planned.todo, steps_done, min(workers, len(planned.todo)), notes_from
     )
     try:
         return _until_none_is_busy(
@@ -115,7 +126,7 @@ def run_planned(
 
 
 def _executor(
-    name: str, results: Path | str, reporter: Reporter, workers: int, address: str | None
+    name: str, results: Results, reporter: Reporter, workers: int, address: str | None
 ) -> Executor:
     if name == RAY:
         from tscl.executors.ray_executor import RayExecutor
@@ -127,7 +138,7 @@ def _executor(
 
 
 def _until_none_is_busy(
-    executor: Executor, jobs: Sequence[PlannedJob], results: Path | str, poll: float = 1.0
+    executor: Executor, jobs: Sequence[PlannedJob], results: Results, poll: float = 1.0
 ) -> dict[str, str]:
     """Run `jobs` on `executor`; those another `tscl run` holds are waited for and taken again:
     they are done by then, or resumed here if that process died. {job id: "done" | "failed"}."""
@@ -138,7 +149,7 @@ def _until_none_is_busy(
             batch = executor.run_batch(todo)
             outcomes.update({job_id: s for job_id, s in batch.items() if s != BUSY})
             todo = [j for j in todo if batch.get(j.job_id) == BUSY]
-            wait_until_one_is_free(results, [j.job_id for j in todo], poll)
+            wait_until_one_is_free_at(results, [j.job_id for j in todo], poll)
     finally:
         executor.close()
     return {job_id: (DONE if s == DONE else FAILED) for job_id, s in outcomes.items()}

@@ -21,7 +21,6 @@ import time
 from collections import deque
 from collections.abc import Sequence
 from multiprocessing.connection import Connection, wait
-from pathlib import Path
 
 from tscl.experiments.spec import JobSpec, PlannedJob
 from tscl.foundation.cpus import usable_cpus
@@ -30,8 +29,9 @@ from tscl.foundation.fault_injection import fault_point
 from tscl.foundation.interrupt import exit_on_sigterm, sigint_ignored
 from tscl.foundation.lifetime import exit_with_parent
 from tscl.job.rows import DONE, FAILED
-from tscl.job.runner import BUSY, DONE_ELSEWHERE, record_crash, run_job
+from tscl.job.runner import BUSY, DONE_ELSEWHERE
 from tscl.planning.display import Reporter
+from tscl.remote.location import Results, record_crash_at, run_job_at
 
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 # How long terminated workers have, all together, to exit by themselves before SIGKILL: a worker
@@ -70,7 +70,7 @@ def _worker(
             fault_point("taken", spec.job_id)
             events.send(("take", worker_id, spec.job_id))
             try:
-                status = run_job(spec, results, tuple(experiments), report, eval_processes)
+                status = run_job_at(results, spec, tuple(experiments), report, eval_processes)
             except StoreUnwritable as error:  # the run stops: every job would hit the same
                 events.send(("unwritable", worker_id, spec.job_id, error))
                 continue
@@ -87,7 +87,7 @@ def eval_processes(job: PlannedJob, workers: int) -> int:
 
 
 def _run_batch(
-    jobs: Sequence[PlannedJob], results: Path, workers: int, reporter: Reporter
+    jobs: Sequence[PlannedJob], results: Results, workers: int, reporter: Reporter
 ) -> dict[str, str]:
     for variable in _THREAD_VARIABLES:  # inherited by the spawned workers
         os.environ.setdefault(variable, "1")
@@ -196,7 +196,7 @@ def _run_batch(
                     )
                     job = by_id[job_id]
                     try:
-                        record_crash(results, job.spec, job.experiments, message)
+                        record_crash_at(results, job.spec, job.experiments, message, process.pid)
                     except OSError as error:
                         if not is_unwritable(error):
                             raise
@@ -242,8 +242,8 @@ class LocalExecutor:
     """`workers` processes on this machine (tscl/executors/batch.py's Executor): each batch
     starts its workers, hands them the jobs and ends them."""
 
-    def __init__(self, results: Path | str, reporter: Reporter, workers: int):
-        self.results, self.reporter, self.workers = Path(results), reporter, workers
+    def __init__(self, results: Results, reporter: Reporter, workers: int):
+        self.results, self.reporter, self.workers = results, reporter, workers
 
     def run_batch(self, jobs: Sequence[PlannedJob]) -> dict[str, str]:
         return _run_batch(list(jobs), self.results, self.workers, self.reporter)

@@ -15,15 +15,17 @@ Guarantees, and what gives them:
 from __future__ import annotations
 
 import json
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
 from tscl.experiments.spec import JobSpec, PlannedJob
 from tscl.foundation.errors import StoreUnwritable
 from tscl.job.rows import DONE, FAILED
-from tscl.job.runner import BUSY, DONE_ELSEWHERE, record_crash, run_job
+from tscl.job.runner import BUSY, DONE_ELSEWHERE
 from tscl.job.store import JobStore
 from tscl.planning.display import Reporter
+from tscl.remote.location import Results, is_bucket_url, job_row_at, record_crash_at, run_job_at
 
 # A worker that dies (killed, out of memory, node lost) is retried this many times.
 MAX_RETRIES = 3
@@ -35,28 +37,36 @@ def _ray_job(spec_json: str, experiments: list[str], results: str, eval_processe
     torch.set_num_threads(1)
     spec = JobSpec.from_dict(json.loads(spec_json))
     # the job's reserved CPUs evaluate in parallel (tscl/rl/eval_shards.py)
-    return run_job(spec, results, tuple(experiments), eval_processes=eval_processes)
+    return run_job_at(results, spec, tuple(experiments), eval_processes=eval_processes)
 
 
 class _ProgressPoller:
-    """Reads the steps_done of unfinished jobs from their rows, when their file changed."""
+    """Reads the steps_done of unfinished jobs from their rows: in a folder when their file
+    changed, in a bucket every BUCKET_POLL_S (one request per running job)."""
 
-    def __init__(self, results: Path, jobs: Sequence[PlannedJob], reporter: Reporter):
+    BUCKET_POLL_S = 10.0
+
+    def __init__(self, results: Results, jobs: Sequence[PlannedJob], reporter: Reporter):
         self.results, self.reporter = results, reporter
         self.jobs = {j.job_id: j for j in jobs}
         self.seen: dict[str, float] = {}
+        self.last_bucket_poll = 0.0
 
     def poll(self, unfinished: set[str]) -> None:
+        if is_bucket_url(self.results):
+            if time.monotonic() - self.last_bucket_poll < self.BUCKET_POLL_S:
+                return
+            self.last_bucket_poll = time.monotonic()
         for job_id in unfinished:
-            store = JobStore(self.results, job_id)
-            try:
-                mtime = store.job_row_path.stat().st_mtime
-            except FileNotFoundError:
-                continue
-            if self.seen.get(job_id) == mtime:
-                continue
-            self.seen[job_id] = mtime
-            row = store.job_row()
+            if not is_bucket_url(self.results):
+                try:
+                    mtime = JobStore(self.results, job_id).job_row_path.stat().st_mtime
+                except FileNotFoundError:
+                    continue
+                if self.seen.get(job_id) == mtime:
+                    continue
+                self.seen[job_id] = mtime
+            row = job_row_at(self.results, job_id)
             if row:
                 self.reporter.progress(
                     job_id, row["steps_done"], self.jobs[job_id].spec.teacher_steps
@@ -83,7 +93,7 @@ class RayExecutor:
 
     def __init__(
         self,
-        results: Path | str,
+        results: Results,
         reporter: Reporter,
         address: str | None = None,
         num_cpus: int | None = None,
@@ -91,7 +101,8 @@ class RayExecutor:
     ):
         import ray
 
-        self.results, self.reporter, self.poll = Path(results).resolve(), reporter, poll
+        self.results = results if is_bucket_url(results) else Path(results).resolve()
+        self.reporter, self.poll = reporter, poll
         self.started_here = not ray.is_initialized()
         if self.started_here:
             ray.init(
@@ -138,7 +149,7 @@ class RayExecutor:
                     except Exception as error:  # retries exhausted, or the task could not run
                         status = FAILED
                         message = f"Ray task failed: {type(error).__name__}: {error}"
-                        record_crash(self.results, job.spec, job.experiments, message)
+                        record_crash_at(self.results, job.spec, job.experiments, message)
                     outcomes[job.job_id] = DONE if status == DONE_ELSEWHERE else status
                     if status != BUSY:
                         self.reporter.finished(job.job_id, status)

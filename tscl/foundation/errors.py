@@ -94,5 +94,11 @@ class StoreUnwritable(Exception):  # noqa: N818  (the disk's condition, not tscl
         return cls(str(error.filename or where), reason)
 
 
+class StoreLost(Exception):  # noqa: N818  (a condition, not a bug)
+    """The job is no longer this process's to write: another process took it over (on object
+    storage, after this one stalled past its lease). It stops without recording anything; the
+    other process carries it on to the same rows."""
+
+
 def is_unwritable(error: BaseException) -> bool:
     return isinstance(error, OSError) and error.errno in UNWRITABLE_ERRNOS

@@ -28,6 +28,15 @@ them, the crash tests' "kill before every filesystem change" (docs/testing.md):
                     and the path in the job's folder ("1a2b... 17 os.rename .checkpoint.pt...")
     job=1a2b        as above
 
+A third kind does the same for the writes of a job to object storage (tscl/remote/bucket.py:
+every put and delete of the job's objects and lease, by the process running the job), the
+object-storage crash tests' "kill before every request":
+
+    at=request n=9  end the job's process (os._exit, or `kill=` as above) right before its
+                    9th write request
+    log=PATH        append one line per request: the job, its number, "put" or "delete", the key
+    job=1a2b        as above
+
 `TSCL_KEEP_CHECKPOINT=1` keeps a finished job's full checkpoint (student, optimizer, teacher,
 history) so a test can compare the whole final state of two runs, which `final_student.pt`
 alone does not hold.
@@ -44,6 +53,7 @@ FAULT_VARIABLE = "TSCL_FAULT"
 KEEP_CHECKPOINT_VARIABLE = "TSCL_KEEP_CHECKPOINT"
 MOMENTS = ("taken", "parts", "checkpoint")
 CHANGE = "change"
+REQUEST = "request"
 # The exit code of a process the change hook ended (what the executor records as its death).
 KILLED_BEFORE_CHANGE_EXIT = 86
 # Audit events that change a folder: (the event, the index of its path argument, of its dir_fd).
@@ -94,9 +104,9 @@ def keep_checkpoint() -> bool:
 
 def _plan(text: str) -> dict[str, str]:
     plan = dict(item.split("=", 1) for item in text.split())
-    if plan.get("at") not in (*MOMENTS, CHANGE):
+    if plan.get("at") not in (*MOMENTS, CHANGE, REQUEST):
         raise ValueError(
-            f"{FAULT_VARIABLE}: at= must be one of {(*MOMENTS, CHANGE)}, found {text!r}"
+            f"{FAULT_VARIABLE}: at= must be one of {(*MOMENTS, CHANGE, REQUEST)}, found {text!r}"
         )
     return plan
 
@@ -152,5 +162,34 @@ def _on_audit_event(event: str, args: tuple) -> None:
             raise OSError(code, os.strerror(code), path)
     elif "n" in plan and _watch["count"] == int(plan["n"]):
         if "kill" in plan:  # a SIGKILL, as at the moments above
+            _sigkill(plan["kill"])
+        os._exit(KILLED_BEFORE_CHANGE_EXIT)
+
+
+_requests: dict = {"job": None, "plan": None, "count": 0}
+
+
+def watch_requests(job_id: str) -> None:
+    """Count this process's write requests for `job_id` from now on, if `TSCL_FAULT` has
+    `at=request` for it (tscl/remote/location.py calls this as a job starts in a bucket)."""
+    text = os.environ.get(FAULT_VARIABLE)
+    plan = _plan(text) if text else None
+    if plan is None or plan["at"] != REQUEST or not job_id.startswith(plan.get("job", "")):
+        _requests.update(job=None, plan=None)
+        return
+    _requests.update(job=job_id, plan=plan, count=0)
+
+
+def request_point(kind: str, key: str) -> None:
+    """Called before each write request to object storage (`kind` "put" or "delete")."""
+    job_id, plan = _requests["job"], _requests["plan"]
+    if plan is None or job_id not in key:
+        return
+    _requests["count"] += 1
+    if "log" in plan:
+        with open(plan["log"], "a") as log:
+            log.write(f"{job_id} {_requests['count']} {kind} {key}\n")
+    if "n" in plan and _requests["count"] == int(plan["n"]):
+        if "kill" in plan:
             _sigkill(plan["kill"])
         os._exit(KILLED_BEFORE_CHANGE_EXIT)

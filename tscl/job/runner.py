@@ -13,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from tscl.experiments.spec import JobSpec
-from tscl.foundation.errors import StoreUnwritable, is_unwritable
+from tscl.foundation.errors import StoreLost, StoreUnwritable, is_unwritable
 from tscl.foundation.fault_injection import fault_point, keep_checkpoint, watch_changes
 from tscl.job import loop as curriculum
 from tscl.job.rows import DONE, FAILED, RUNNING, JobRowBuilder, as_dicts, final_rows, step_rows
@@ -23,6 +23,9 @@ from tscl.rl.networks import ActorCritic
 
 # (job_id, steps done, steps total)
 ProgressCallback = Callable[[str, int, int], None]
+# Called after each write of the job row (each CMDP step's, the done or failed row): where the
+# store is a scratch copy of object storage, this is where it is uploaded (tscl/remote/).
+CommitCallback = Callable[[], None]
 
 BUSY = "busy"  # another process holds the job (never a status in the store)
 # Done by another run on the same folder (found done once its lock was free): an executor
@@ -37,6 +40,8 @@ def record_crash(
     lost Ray task), at the steps its last row says were done; an executor calls this."""
     store = JobStore(results, spec.job_id)
     previous = store.job_row()
+    if previous and previous["status"] == DONE:
+        return  # it died after its done row (dropping its resume files: `tscl prune` does it)
     steps = previous["steps_done"] if previous else 0
     row = JobRowBuilder(spec, experiments, previous).make(FAILED, steps, message[:2000])
     store.write_job_row(row)
@@ -81,17 +86,22 @@ def run_job(
     experiments: tuple[str, ...] = ("",),
     progress: ProgressCallback | None = None,
     eval_processes: int = 1,
+    on_commit: CommitCallback | None = None,
 ) -> str:
     """Run (or resume) `spec` into the store at `results`. Returns "done", "failed", "busy"
     (another process holds the job's lock) or "done elsewhere" (it was done when this process
     took its lock: another run finished it). A failure is recorded, never raised, except a
     results folder that refuses writes (full, read-only, no permission): that raises
     StoreUnwritable, records nothing (it could not) and leaves the job resumable.
-    `eval_processes`: cores to spread each evaluation over (the rows do not depend on it)."""
+    `eval_processes`: cores to spread each evaluation over (the rows do not depend on it).
+    `on_commit`: called after each job row is written; what it raises ends the job unrecorded
+    (it is the store's own condition: a lost lease, an unreachable bucket)."""
     store = JobStore(results, spec.job_id)
     watch_changes(store.dir, spec.job_id)  # the crash tests' kill points (a no-op otherwise)
     try:
-        return _run_locked(store, spec, experiments, progress, eval_processes)
+        return _run_locked(
+            store, spec, experiments, progress, eval_processes, on_commit or (lambda: None)
+        )
     except OSError as error:
         if _is_the_stores(error, store):
             raise StoreUnwritable.from_os_error(error, store.dir) from None
@@ -115,6 +125,7 @@ def _run_locked(
     experiments: tuple[str, ...],
     progress: ProgressCallback | None,
     eval_processes: int,
+    on_commit: CommitCallback,
 ) -> str:
     with store.lock() as acquired:
         if not acquired:
@@ -141,6 +152,7 @@ def _run_locked(
                 store.remove_rows()
             store.drop_parts_from(state.step)
             store.write_job_row(row.make(RUNNING, state.step))
+            on_commit()
             log.info(
                 "%s job %s at CMDP step %d/%d (pid %d on %s)",
                 "resuming" if saved else "starting",
@@ -162,6 +174,7 @@ def _run_locked(
                 fault_point("checkpoint", spec.job_id, record.step)
                 steps_done = state.step
                 store.write_job_row(row.make(RUNNING, state.step))
+                on_commit()
                 log.info(
                     "step %d task=%s total_student_steps=%d teacher_reward=%s entropy=%.3f",
                     record.step, record.task, record.total_student_steps, record.teacher_reward,
@@ -175,16 +188,18 @@ def _run_locked(
             store.compact()
             store.save_final(curriculum.final_models(state))
             store.write_job_row(row.make(DONE, spec.teacher_steps))
+            on_commit()
             if not keep_checkpoint():
                 store.drop_resume_files()  # killed before this: `tscl prune` finishes it
             log.info("done in %.1f s", row.make(DONE, 0)["wall_s"])
             return DONE
         except Exception as error:  # recorded as the job's failure; the other jobs go on
-            if _is_the_stores(error, store):
+            if _is_the_stores(error, store) or isinstance(error, (StoreUnwritable, StoreLost)):
                 raise  # not the job's failure, and nothing could record it (run_job)
             message = f"{type(error).__name__}: {error}"
             log.error("failed: %s\n%s", message, traceback.format_exc())
             store.write_job_row(row.make(FAILED, steps_done, message))
+            on_commit()
             return FAILED
         finally:
             if pool is not None:

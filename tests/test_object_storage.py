@@ -1,0 +1,340 @@
+"""Results on object storage (`--results s3://BUCKET/PREFIX`, docs/cluster.md) against a real
+S3-compatible server: moto's server mode, started on 127.0.0.1 for this module (a separate
+process speaking S3's HTTP API, the conditional puts included), never a mock of the client.
+
+The local store's promises, on a bucket: the rows of a folder's run, a killed worker or a
+killed run resumed to the same rows, two drivers running each job once, a kill before any of a
+job's write requests, and Ray workers with no shared folder. Skipped, with the reason, where
+moto or boto3 is not installed (`make test` installs both)."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+from helpers import (
+    FAULT_VARIABLE,
+    all_rows,
+    patience,
+    straight_run,
+    tscl,
+    tscl_background,
+    wait_for,
+    write_grid,
+)
+
+pytest.importorskip("boto3", reason="object storage needs boto3 (make test installs it)")
+pytest.importorskip("moto", reason="the S3 server of these tests is moto's (make test installs it)")
+
+from tscl.remote import lease as leases
+from tscl.remote.bucket import Bucket
+from tscl.remote.location import readable
+from tscl.remote.sync import JobMirror, pull_rows
+
+pytestmark = [pytest.mark.timeout(600), pytest.mark.xdist_group("object-storage")]
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def s3_server(tmp_path_factory):
+    """moto's S3 server in its own process, and the environment every client here and every
+    `tscl` these tests start reads: its endpoint, dummy credentials, a scratch and a cache
+    folder of this module's own."""
+    port = _free_port()
+    server = subprocess.Popen(
+        [sys.executable, "-m", "moto.server", "-H", "127.0.0.1", "-p", str(port)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    folder = tmp_path_factory.mktemp("s3")
+    variables = {
+        "AWS_ENDPOINT_URL": f"http://127.0.0.1:{port}",
+        "AWS_ACCESS_KEY_ID": "testing",
+        "AWS_SECRET_ACCESS_KEY": "testing",
+        "AWS_DEFAULT_REGION": "us-east-1",
+        "TSCL_SCRATCH": str(folder / "scratch"),
+        "TSCL_CACHE": str(folder / "cache"),
+    }
+    saved = {k: os.environ.get(k) for k in variables}
+    os.environ.update(variables)
+
+    def answers() -> bool:
+        with socket.socket() as probe:
+            return probe.connect_ex(("127.0.0.1", port)) == 0
+
+    wait_for(answers, 60, "moto's server to listen")
+    yield variables
+    server.terminate()
+    server.wait(30)
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
+def new_bucket() -> str:
+    """A bucket of its own for a test, and its URL with a prefix."""
+    import boto3
+
+    name = f"tscl-{uuid.uuid4().hex[:12]}"
+    boto3.client("s3").create_bucket(Bucket=name)
+    return f"s3://{name}/results"
+
+
+def objects(url: str) -> list[str]:
+    bucket = Bucket(url)
+    return sorted(bucket.listing(""))
+
+
+# -- leases and the row's fencing, in process (seconds)
+
+
+def test_a_lease_has_one_holder_until_it_expires_and_a_taken_over_holder_knows_it():
+    bucket = Bucket(new_bucket())
+    first = leases.acquire(bucket, "job1", "first", ttl_s=1.0)
+    assert first is not None
+    assert leases.acquire(bucket, "job1", "second", ttl_s=1.0) is None  # held
+    assert leases.is_held(bucket, "job1")
+    assert first.renew()  # the holder renews while it holds it
+    time.sleep(2.5)  # past the ttl by the server's clock (Last-Modified has 1 s resolution)
+    assert not leases.is_held(bucket, "job1")
+    second = leases.acquire(bucket, "job1", "second", ttl_s=1.0)
+    assert second is not None and leases.holder(bucket, "job1") == "second"
+    assert not first.renew() and first.lost.is_set()  # the stalled holder learns it lost
+    with pytest.raises(leases.LeaseLost):
+        first.check()
+    first.release()  # not its own any more: the new holder's lease stays
+    assert leases.holder(bucket, "job1") == "second"
+    second.release()
+    assert leases.holder(bucket, "job1") is None
+    assert leases.acquire(bucket, "job1", "third", ttl_s=1.0) is not None  # free again
+
+
+def test_a_writer_whose_job_row_another_wrote_cannot_overwrite_it(tmp_path):
+    """The job row is put on the ETag its writer last saw: after another process wrote it (it
+    took the job over), the old writer's next upload is refused before it changes anything."""
+    bucket = Bucket(new_bucket())
+    mine = JobMirror(bucket, "job1", tmp_path / "mine")
+    mine.pull()
+    (mine.job_dir / "job.parquet").write_bytes(b"mine, step 1")
+    mine.push()
+    theirs = JobMirror(bucket, "job1", tmp_path / "theirs")
+    theirs.pull()
+    (theirs.job_dir / "job.parquet").write_bytes(b"theirs, step 1 again")
+    theirs.push()
+    (mine.job_dir / "job.parquet").write_bytes(b"mine, step 2")
+    with pytest.raises(leases.LeaseLost):
+        mine.push()
+    assert bucket.get("jobs/job1/job.parquet").data == b"theirs, step 1 again"
+
+
+def test_a_push_deletes_what_the_job_deleted_and_uploads_only_what_changed(tmp_path):
+    bucket = Bucket(new_bucket())
+    mirror = JobMirror(bucket, "job1", tmp_path / "job1")
+    mirror.pull()
+    for name in ("parts/steps/0000000.parquet", "checkpoint.pt", "job.parquet"):
+        (mirror.job_dir / name).parent.mkdir(parents=True, exist_ok=True)
+        (mirror.job_dir / name).write_bytes(name.encode())
+    (mirror.job_dir / "lock").write_bytes(b"")  # the local flock's file: never uploaded
+    (mirror.job_dir / ".checkpoint.pt.123.tmp").write_bytes(b"half")  # being written: never
+    mirror.push()
+    assert objects(bucket.url) == [
+        "jobs/job1/checkpoint.pt", "jobs/job1/job.parquet", "jobs/job1/parts/steps/0000000.parquet"
+    ]  # fmt: skip
+    puts = []
+    original = bucket.put
+    bucket.put = lambda key, data, **kw: puts.append(key) or original(key, data, **kw)
+    (mirror.job_dir / "parts/steps/0000000.parquet").unlink()
+    (mirror.job_dir / "steps.parquet").write_bytes(b"compacted")
+    mirror.push()
+    assert puts == ["jobs/job1/steps.parquet"]
+    assert objects(bucket.url) == [
+        "jobs/job1/checkpoint.pt",
+        "jobs/job1/job.parquet",
+        "jobs/job1/steps.parquet",
+    ]
+
+
+def test_readers_download_only_what_changed_and_see_deletions(tmp_path):
+    """The cache is refreshed by ETag: a second read downloads nothing, a rewritten file is
+    fetched again, a deleted one leaves the cache."""
+    bucket = Bucket(new_bucket())
+    for key in ("jobs/a/steps.parquet", "jobs/a/spec.json", "jobs/a/checkpoint.pt"):
+        bucket.put(key, key.encode())
+    gets = []
+    original = bucket.get
+    bucket.get = lambda key: gets.append(key) or original(key)
+    cache = pull_rows(bucket)
+    assert sorted(gets) == ["jobs/a/spec.json", "jobs/a/steps.parquet"]  # no checkpoint
+    gets.clear()
+    pull_rows(bucket)
+    assert gets == []
+    bucket.put("jobs/a/spec.json", b"rewritten")
+    bucket.delete("jobs/a/steps.parquet")
+    pull_rows(bucket)
+    assert gets == ["jobs/a/spec.json"]
+    assert (cache / "jobs/a/spec.json").read_bytes() == b"rewritten"
+    assert not (cache / "jobs/a/steps.parquet").exists()
+
+
+def test_a_bucket_that_does_not_exist_is_one_line_and_exit_3(tmp_path):
+    grid = write_grid(tmp_path, steps=1)
+    url = f"s3://tscl-absent-{uuid.uuid4().hex[:8]}/results"
+    answer = tscl("run", str(grid), "--scale", "tiny", "-r", url)
+    assert answer.returncode == 3, answer.stderr
+    assert "NoSuchBucket" in answer.stderr and "Traceback" not in answer.stderr
+    assert "AWS_ENDPOINT_URL" in answer.stderr
+    assert not list(Path(os.environ["TSCL_SCRATCH"]).rglob("*.parquet"))
+
+
+# -- whole runs through `tscl` (slow: real jobs, tens of seconds)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The small grid with the PPO-teacher job, run straight into a folder."""
+    return straight_run(tmp_path_factory.mktemp("folder"), steps=3, ppo=True)
+
+
+def bucket_rows(url: str) -> dict:
+    return all_rows(readable(url))
+
+
+@pytest.mark.slow
+def test_a_grid_in_a_bucket_gives_the_rows_of_a_folder_and_leaves_only_rows(reference):
+    grid, rows = reference
+    url = new_bucket()
+    done = tscl("run", str(grid), "--scale", "tiny", "-r", url, "--jobs", "2")
+    assert done.returncode == 0, done.stderr
+    assert bucket_rows(url) == rows
+    held = objects(url)
+    resume_only = ("checkpoint.pt", "pca.npz")
+    assert not [k for k in held if k.startswith("leases/") or "/parts/" in k
+                or k.endswith(resume_only)], held  # fmt: skip
+    plan = tscl("plan", str(grid), "--scale", "tiny", "-r", url, "--format", "json")
+    assert json.loads(plan.stdout)["counts"]["done"] == 3
+    sql = "SELECT job_id, step, task, mean_return FROM evals ORDER BY ALL"
+    here = tscl("query", sql, "-r", str(grid.parent / "results"), "--format", "csv")
+    there = tscl("query", sql, "-r", url, "--format", "csv")
+    assert there.returncode == 0 and there.stdout == here.stdout
+    again = tscl("run", str(grid), "--scale", "tiny", "-r", url)
+    assert again.returncode == 0 and "nothing to run" in again.stderr
+
+
+@pytest.mark.slow
+def test_a_killed_worker_and_a_killed_run_resume_from_the_bucket_to_the_same_rows(
+    reference, tmp_path
+):
+    """A worker SIGKILLed after a step's rows were uploaded: the run records its death (taking
+    the dead worker's lease at once), the next run resumes. Then the run and its worker killed
+    together: their lease stays until its ttl, the next run waits for it and takes over."""
+    grid, rows = reference
+    url = new_bucket()
+    once = tmp_path / "fired"
+    killed = tscl(
+        "run", str(grid), "--scale", "tiny", "-r", url, "--jobs", "1",
+        env={FAULT_VARIABLE: f"at=parts step=1 kill=worker once={once}"},
+    )  # fmt: skip
+    assert killed.returncode == 1 and once.exists(), killed.stderr
+    assert not [k for k in objects(url) if k.startswith("leases/")]
+    resumed = tscl("run", str(grid), "--scale", "tiny", "-r", url, "--jobs", "2")
+    assert resumed.returncode == 0, resumed.stderr
+    assert bucket_rows(url) == rows
+
+    url = new_bucket()
+    short = {"TSCL_LEASE_S": "3"}
+    killed = tscl(
+        "run", str(grid), "--scale", "tiny", "-r", url, "--jobs", "1",
+        env={FAULT_VARIABLE: "at=checkpoint step=1 kill=run", **short},
+    )  # fmt: skip
+    assert killed.returncode != 0
+    assert [k for k in objects(url) if k.startswith("leases/")]  # the dead worker's
+    resumed = tscl("run", str(grid), "--scale", "tiny", "-r", url, "--jobs", "2", env=short)
+    assert resumed.returncode == 0, resumed.stderr
+    assert bucket_rows(url) == rows
+
+
+@pytest.mark.slow
+def test_two_drivers_on_one_bucket_run_each_job_once(reference, tmp_path):
+    grid, rows = reference
+    url = new_bucket()
+    runs = [
+        tscl_background("run", str(grid), "--scale", "tiny", "-r", url, "--jobs", "2",
+                        log=tmp_path / f"run{i}.log")
+        for i in range(2)
+    ]  # fmt: skip
+    for run in runs:
+        assert run.wait(300 * patience()) == 0, (tmp_path / "run0.log").read_text()
+    assert bucket_rows(url) == rows
+    jobs = readable(url) / "jobs"
+    for job_dir in jobs.iterdir():
+        log = Bucket(url).get(f"jobs/{job_dir.name}/log.txt").data.decode()
+        assert log.count("starting job") == 1 and "resuming" not in log, log
+
+
+@pytest.mark.slow
+def test_a_kill_before_any_write_request_of_a_job_resumes_to_the_same_rows(tmp_path):
+    """The bucket's kill points, by construction: one single-task job's write requests (puts
+    and deletes of its objects and lease) are listed, and its process is ended right before a
+    sample of them (inside a step's upload, between a checkpoint and its row, the done row,
+    the deletions after it); each resumes to a straight run's rows.
+    scripts/maintenance/bucket_crash_sweep.py runs every point."""
+    grid = write_grid(tmp_path, steps=2)
+    job = ("--scale", "tiny", "--only", "task=Empty-5x5")
+    straight = tscl("run", str(grid), *job, "-r", str(tmp_path / "folder"))
+    assert straight.returncode == 0, straight.stderr
+    rows = all_rows(tmp_path / "folder")
+    log = tmp_path / "requests.txt"
+    listed = tscl("run", str(grid), *job, "-r", new_bucket(),
+                  env={FAULT_VARIABLE: f"at=request log={log}"})  # fmt: skip
+    assert listed.returncode == 0, listed.stderr
+    requests = log.read_text().splitlines()
+    for n in sample_points(requests):
+        url = new_bucket()
+        killed = tscl("run", str(grid), *job, "-r", url, env={FAULT_VARIABLE: f"at=request n={n}"})
+        assert killed.returncode == 1, (n, killed.stderr)
+        resumed = tscl("run", str(grid), *job, "-r", url)
+        assert resumed.returncode == 0, (n, requests[n - 1], resumed.stderr)
+        assert bucket_rows(url) == rows, (n, requests[n - 1])
+
+
+def sample_points(requests: list[str]) -> list[int]:
+    """Request numbers (1-based) worth a kill in CI: the second step's first part, its
+    checkpoint, its row, the done row, the first deletion after it."""
+
+    def first(predicate, after: int = 0) -> int:
+        return next(i + 1 for i, line in enumerate(requests) if i >= after and predicate(line))
+
+    step1 = first(lambda line: "parts/" in line and "0000001" in line)
+    checkpoint = first(lambda line: line.endswith("checkpoint.pt"), step1)
+    row = first(lambda line: line.endswith("job.parquet"), checkpoint)
+    done_row = max(i + 1 for i, line in enumerate(requests) if line.endswith("job.parquet"))
+    deletion = first(lambda line: " delete " in line, done_row)
+    return sorted({step1, checkpoint, row, done_row, deletion})
+
+
+@pytest.mark.slow
+def test_ray_workers_with_no_shared_folder_give_the_local_rows(reference, tmp_path):
+    """Each Ray task works in a scratch folder of its own process (TSCL_SCRATCH/<host>-<pid>),
+    removed when its job ends; the driver reads the bucket only."""
+    pytest.importorskip("ray")
+    grid, rows = reference
+    url = new_bucket()
+    done = tscl("run", str(grid), "--scale", "tiny", "-r", url, "--executor", "ray", "--jobs", "2",
+                cwd=tmp_path)  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    assert bucket_rows(url) == rows
+    scratch = Path(os.environ["TSCL_SCRATCH"])
+    assert not list(scratch.rglob("*.parquet"))  # every job's scratch copy is gone
