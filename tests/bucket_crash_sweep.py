@@ -79,8 +79,7 @@ def main() -> None:
         log = scratch / "requests.log"
 
         def run(url: str):
-            # "done elsewhere" (a kill after the done row: the resume finds it done) is done
-            return lambda: run_job_at(url, job.spec, job.experiments).replace(" elsewhere", "")
+            return lambda: run_job_at(url, job.spec, job.experiments)
 
         counted = in_child(run(new_bucket()), f"at=request log={log}")
         assert counted == 0, f"the counting run did not finish (exit code {counted})"

@@ -65,7 +65,8 @@ def in_child(action, fault: str | None) -> int:
                 os.environ.pop(FAULT_VARIABLE, None)
             else:
                 os.environ[FAULT_VARIABLE] = fault
-            code = 0 if action() == "done" else 1
+            # "done elsewhere": a resume of a job killed after its done row finds it done
+            code = 0 if action() in ("done", "done elsewhere") else 1
         except BaseException:
             traceback.print_exc()
         finally:

@@ -45,6 +45,10 @@ hidden_sizes = [64]
 teacher = "none"
 task = ["Empty-5x5", "DoorKey-5x5"]
 seed = {seeds}
+{evaluated}"""
+# two tasks, not all 18: a job of this grid takes 3 s instead of 9
+TWO_TASKS = """tasks = ["Empty-5x5", "DoorKey-5x5"]
+eval_tasks = ["Empty-5x5", "DoorKey-5x5"]
 """
 
 
@@ -55,16 +59,23 @@ PPO_EXPERIMENT = """
 teacher = "ppo"
 observation = "ptr"
 tasks = ["Empty-5x5", "DoorKey-5x5"]
+eval_tasks = ["Empty-5x5", "DoorKey-5x5"]
 seed = 1
 [experiment.curriculum.teacher_ppo]
 unroll_length = 2
 """
 
 
-def write_grid(folder: Path, steps: int = 3, seeds: str = "[1]", ppo: bool = False) -> Path:
-    """The small grid (two single-task jobs), and with `ppo` the PPO-teacher job as well."""
+def write_grid(
+    folder: Path, steps: int = 3, seeds: str = "[1]", ppo: bool = False, every_task: bool = False
+) -> Path:
+    """The small grid (two single-task jobs), and with `ppo` the PPO-teacher job as well; each
+    job evaluates Empty-5x5 and DoorKey-5x5 only, or with `every_task` all 18 tasks (the
+    built-in default: what a test of the cost of a thesis-budget job needs)."""
     path = folder / "experiments.toml"
-    path.write_text(SMALL_GRID.format(steps=steps, seeds=seeds) + (PPO_EXPERIMENT if ppo else ""))
+    evaluated = "" if every_task else TWO_TASKS
+    text = SMALL_GRID.format(steps=steps, seeds=seeds, evaluated=evaluated)
+    path.write_text(text + (PPO_EXPERIMENT if ppo else ""))
     return path
 
 

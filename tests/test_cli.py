@@ -103,8 +103,8 @@ def test_run_plan_query_and_rerun(tmp_path):
         "csv",
     )
     lines = csv.stdout.strip().splitlines()
-    assert lines[0] == "task,n" and len(lines) == 19  # 18 tasks
-    assert all(line.endswith(",4") for line in lines[1:])  # 2 jobs x 2 evaluated steps
+    assert lines == ["task,n", "DoorKey-5x5,4", "Empty-5x5,4"]  # the 2 evaluated tasks
+    # (each: 2 jobs x 2 evaluated steps)
     rows = json.loads(
         tscl("query", "SELECT job_id, status FROM jobs", "-r", str(results), "-f", "json").stdout
     )
@@ -251,7 +251,7 @@ def test_report_reads_the_stores_only_scale_and_an_empty_figure_says_so(tmp_path
     # without --scale the file's own values hold: the built-in (thesis) budget, so it is
     # refused (four such jobs: above 2 core-hours whatever the cost model's per-step costs)
     (tmp_path / "big").mkdir()
-    big = write_grid(tmp_path / "big", steps=2, seeds="[1, 2, 3, 4]")
+    big = write_grid(tmp_path / "big", steps=2, seeds="[1, 2, 3, 4]", every_task=True)
     refused = tscl("run", str(big), "-r", str(results))
     assert refused.returncode == 2 and "core-hours" in refused.stderr, refused.stderr
     # a second scale in the store: the report asks which

@@ -146,13 +146,13 @@ def test_a_failed_atomic_write_leaves_no_temporary_file_and_names_the_target(tmp
 def test_the_command_turns_a_refused_write_into_one_line_and_exit_3(tmp_path, monkeypatch, capsys):
     """The app's own handler (tscl/cli/common.py), in this process: `tscl run` into a folder whose
     probe the disk refuses, before any worker starts."""
-    import tscl.executors.batch
+    import tscl.job.store
     from tscl.cli import common as cli
 
     def refuse(root):
         raise OSError(errno.EROFS, "Read-only file system", str(Path(root) / "jobs"))
 
-    monkeypatch.setattr(tscl.executors.batch, "check_writable", refuse)
+    monkeypatch.setattr(tscl.job.store, "check_writable", refuse)
     grid = tmp_path / "grid.toml"
     grid.write_text(ONE_JOB)
     with pytest.raises(SystemExit) as ended:

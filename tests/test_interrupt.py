@@ -252,7 +252,8 @@ def test_hours_of_a_suite_without_a_cost_model_are_refused_off_a_terminal_too(tm
 
 @pytest.mark.slow
 def test_yes_starts_an_expensive_run(tmp_path):
-    grid = write_grid(tmp_path, steps=200_000)  # tiny steps, but so many that it costs hours
+    # tiny steps, but so many that it costs hours
+    grid = write_grid(tmp_path, steps=200_000, every_task=True)
     args = ("run", str(grid), "--scale", "tiny", "-r", str(tmp_path / "r"))
     assert tscl(*args).returncode == 2
     run = tscl_background(*args, "--yes", log=tmp_path / "run.log")

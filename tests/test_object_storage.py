@@ -205,7 +205,7 @@ def test_a_bucket_that_does_not_exist_is_one_line_and_exit_3(tmp_path):
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The small grid with the PPO-teacher job, run straight into a folder."""
-    return straight_run(tmp_path_factory.mktemp("folder"), steps=3, ppo=True)
+    return straight_run(tmp_path_factory.mktemp("folder"), steps=2, ppo=True)
 
 
 def bucket_rows(url: str) -> dict:
@@ -213,14 +213,25 @@ def bucket_rows(url: str) -> dict:
 
 
 @pytest.mark.slow
-def test_a_grid_in_a_bucket_gives_the_rows_of_a_folder_and_leaves_only_rows(reference):
+def test_two_drivers_on_one_bucket_give_a_folders_rows_running_each_job_once(reference, tmp_path):
+    """Two `tscl run` on one bucket at once: every job ran once (one start in its log, no
+    resume), the rows are the folder's, and the bucket holds rows only (no lease, part or
+    checkpoint); plan, query and a third run read it as they read a folder."""
     grid, rows = reference
     url = new_bucket()
-    done = tscl("run", str(grid), "--scale", "tiny", "-r", url, "--jobs", "2")
-    assert done.returncode == 0, done.stderr
+    runs = [
+        tscl_background("run", str(grid), "--scale", "tiny", "-r", url, "--jobs", "2",
+                        log=tmp_path / f"run{i}.log")
+        for i in range(2)
+    ]  # fmt: skip
+    for i, run in enumerate(runs):
+        assert run.wait(300 * patience()) == 0, (tmp_path / f"run{i}.log").read_text()
     assert bucket_rows(url) == rows
-    held = objects(url)
+    for job_dir in (readable(url) / "jobs").iterdir():
+        log = Bucket(url).get(f"jobs/{job_dir.name}/log.txt").data.decode()
+        assert log.count("starting job") == 1 and "resuming" not in log, log
     resume_only = ("checkpoint.pt", "pca.npz")
+    held = objects(url)
     assert not [k for k in held if k.startswith("leases/") or "/parts/" in k
                 or k.endswith(resume_only)], held  # fmt: skip
     plan = tscl("plan", str(grid), "--scale", "tiny", "-r", url, "--format", "json")
@@ -267,74 +278,46 @@ def test_a_killed_worker_and_a_killed_run_resume_from_the_bucket_to_the_same_row
 
 
 @pytest.mark.slow
-def test_two_drivers_on_one_bucket_run_each_job_once(reference, tmp_path):
-    grid, rows = reference
-    url = new_bucket()
-    runs = [
-        tscl_background("run", str(grid), "--scale", "tiny", "-r", url, "--jobs", "2",
-                        log=tmp_path / f"run{i}.log")
-        for i in range(2)
-    ]  # fmt: skip
-    for run in runs:
-        assert run.wait(300 * patience()) == 0, (tmp_path / "run0.log").read_text()
-    assert bucket_rows(url) == rows
-    jobs = readable(url) / "jobs"
-    for job_dir in jobs.iterdir():
-        log = Bucket(url).get(f"jobs/{job_dir.name}/log.txt").data.decode()
-        assert log.count("starting job") == 1 and "resuming" not in log, log
+def test_a_kill_before_every_write_request_of_a_job_resumes_to_the_same_rows(tmp_path):
+    """tests/bucket_crash_sweep.py: a single-task job killed right before each of its write
+    requests to the bucket (its lease, each step's parts, checkpoint and row, its tables, the
+    done row, the deletions after it), its death recorded, resumed: every point gives the
+    folder's rows and final model."""
+    grid = write_grid(tmp_path, steps=2).read_text()
+    single = tmp_path / "single.toml"
+    single.write_text(grid.replace('task = ["Empty-5x5", "DoorKey-5x5"]', 'task = "Empty-5x5"'))
+    sweep = subprocess.run(
+        [sys.executable, str(Path(__file__).parent / "bucket_crash_sweep.py"), str(single), "tiny"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert sweep.returncode == 0, sweep.stderr[-3000:]
+    report = json.loads(sweep.stdout)
+    requests = report["requests"]
+    kinds = {line.split()[2] + " " + line.split()[3].rsplit("/", 1)[-1] for line in requests}
+    assert {"put job.parquet", "put checkpoint.pt", "delete checkpoint.pt"} <= kinds
+    assert len(report["points"]) == len(requests) > 20
+    wrong = [(p, requests[p["n"] - 1]) for p in report["points"] if not p["identical"]]
+    assert not wrong, wrong
 
 
 @pytest.mark.slow
-def test_a_kill_before_any_write_request_of_a_job_resumes_to_the_same_rows(tmp_path):
-    """The bucket's kill points, by construction: one single-task job's write requests (puts
-    and deletes of its objects and lease) are listed, and its process is ended right before a
-    sample of them (inside a step's upload, between a checkpoint and its row, the done row,
-    the deletions after it); each resumes to a straight run's rows.
-    scripts/maintenance/bucket_crash_sweep.py runs every point."""
-    grid = write_grid(tmp_path, steps=2)
-    job = ("--scale", "tiny", "--only", "task=Empty-5x5")
-    straight = tscl("run", str(grid), *job, "-r", str(tmp_path / "folder"))
-    assert straight.returncode == 0, straight.stderr
-    rows = all_rows(tmp_path / "folder")
-    log = tmp_path / "requests.txt"
-    listed = tscl("run", str(grid), *job, "-r", new_bucket(),
-                  env={FAULT_VARIABLE: f"at=request log={log}"})  # fmt: skip
-    assert listed.returncode == 0, listed.stderr
-    requests = log.read_text().splitlines()
-    for n in sample_points(requests):
-        url = new_bucket()
-        killed = tscl("run", str(grid), *job, "-r", url, env={FAULT_VARIABLE: f"at=request n={n}"})
-        assert killed.returncode == 1, (n, killed.stderr)
-        resumed = tscl("run", str(grid), *job, "-r", url)
-        assert resumed.returncode == 0, (n, requests[n - 1], resumed.stderr)
-        assert bucket_rows(url) == rows, (n, requests[n - 1])
-
-
-def sample_points(requests: list[str]) -> list[int]:
-    """Request numbers (1-based) worth a kill in CI: the second step's first part, its
-    checkpoint, its row, the done row, the first deletion after it."""
-
-    def first(predicate, after: int = 0) -> int:
-        return next(i + 1 for i, line in enumerate(requests) if i >= after and predicate(line))
-
-    step1 = first(lambda line: "parts/" in line and "0000001" in line)
-    checkpoint = first(lambda line: line.endswith("checkpoint.pt"), step1)
-    row = first(lambda line: line.endswith("job.parquet"), checkpoint)
-    done_row = max(i + 1 for i, line in enumerate(requests) if line.endswith("job.parquet"))
-    deletion = first(lambda line: " delete " in line, done_row)
-    return sorted({step1, checkpoint, row, done_row, deletion})
-
-
-@pytest.mark.slow
-def test_ray_workers_with_no_shared_folder_give_the_local_rows(reference, tmp_path):
+def test_ray_workers_with_no_shared_folder_one_of_them_killed_give_the_local_rows(
+    reference, tmp_path
+):
     """Each Ray task works in a scratch folder of its own process (TSCL_SCRATCH/<host>-<pid>),
-    removed when its job ends; the driver reads the bucket only."""
+    removed when its job ends; the driver reads the bucket only. One worker is SIGKILLed after
+    a step's upload: Ray retries its task, which finds the dead worker's lease held and says
+    so; the driver waits for the lease to expire and runs the job again, from its last
+    uploaded checkpoint."""
     pytest.importorskip("ray")
     grid, rows = reference
     url = new_bucket()
+    once = tmp_path / "fired"
+    fault = {FAULT_VARIABLE: f"at=parts step=1 kill=worker once={once}", "TSCL_LEASE_S": "3"}
     done = tscl("run", str(grid), "--scale", "tiny", "-r", url, "--executor", "ray", "--jobs", "2",
-                cwd=tmp_path)  # fmt: skip
+                cwd=tmp_path, env=fault)  # fmt: skip
     assert done.returncode == 0, done.stderr
+    assert once.exists()
     assert bucket_rows(url) == rows
-    scratch = Path(os.environ["TSCL_SCRATCH"])
-    assert not list(scratch.rglob("*.parquet"))  # every job's scratch copy is gone
+    assert not [p for p in Path(os.environ["TSCL_SCRATCH"]).rglob("*.parquet")
+                if url.split("/")[2] in str(p)]  # every job's scratch copy is gone  # fmt: skip

@@ -97,8 +97,8 @@ def run(
     Prints the estimated cost first; above 2 core-hours it asks (off a terminal: needs --yes).
     Ctrl-C stops every worker within seconds and prints the command that resumes. Exit code 0
     when every selected job is done, 1 when any failed, 2 on bad input, 3 when the results
-    folder refuses writes (full, read-only, no permission: fix it and run again), 130/143 when
-    stopped.
+    folder refuses writes (full, read-only, no permission: fix it and run again) or the bucket
+    cannot be reached, 130/143 when stopped.
 
     \b
     Examples:
@@ -106,13 +106,13 @@ def run(
       tscl run experiments.toml --scale mini --only task=Empty-5x5 --jobs 2
       tscl run experiments.toml --scale thesis --only experiment=gridworld-none --yes
       tscl run experiments.toml --scale smoke --executor ray --address auto
-      tscl run experiments.toml --scale mini --results s3://my-bucket/tscl --executor ray
+      tscl run experiments.toml --scale mini -r s3://my-bucket/tscl --executor ray
     """
     from tscl.executors.batch import discard_for_rerun, plan_run
     from tscl.remote.location import as_results
 
-    target = as_results(results)  # a folder, or a bucket (docs/cluster.md)
     try:
+        target = as_results(results)  # a folder, or a bucket (docs/cluster.md)
         selected, again = _selection(file, scale, only, rerun, target, executor, address)
         planned = plan_run(selected, target, again)
         check_installed(planned.todo, len(selected))

@@ -196,13 +196,15 @@ def _run_batch(
                     )
                     job = by_id[job_id]
                     try:
-                        record_crash_at(results, job.spec, job.experiments, message, process.pid)
+                        status = record_crash_at(
+                            results, job.spec, job.experiments, message, process.pid
+                        )
                     except OSError as error:
                         if not is_unwritable(error):
                             raise
                         raise StoreUnwritable.from_os_error(error, results) from None
-                    outcomes[job_id] = FAILED
-                    reporter.finished(job_id, FAILED)
+                    outcomes[job_id] = status  # DONE where it died after its done row
+                    reporter.finished(job_id, status)
                 if pending:  # every start hands out a job, so crashing workers use them up
                     processes[worker_id] = start(worker_id)
         finished = True

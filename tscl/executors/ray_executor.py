@@ -147,9 +147,8 @@ class RayExecutor:
                         outcomes[job.job_id] = FAILED
                         continue
                     except Exception as error:  # retries exhausted, or the task could not run
-                        status = FAILED
                         message = f"Ray task failed: {type(error).__name__}: {error}"
-                        record_crash_at(self.results, job.spec, job.experiments, message)
+                        status = record_crash_at(self.results, job.spec, job.experiments, message)
                     outcomes[job.job_id] = DONE if status == DONE_ELSEWHERE else status
                     if status != BUSY:
                         self.reporter.finished(job.job_id, status)

@@ -35,16 +35,19 @@ DONE_ELSEWHERE = "done elsewhere"
 
 def record_crash(
     results: Path | str, spec: JobSpec, experiments: tuple[str, ...], message: str
-) -> None:
+) -> str:
     """Record as failed a job whose process died without recording anything (a killed worker, a
-    lost Ray task), at the steps its last row says were done; an executor calls this."""
+    lost Ray task), at the steps its last row says were done; an executor calls this. Returns
+    the job's status: FAILED, or DONE where it died after its done row (while dropping its
+    resume files, which `tscl prune` finishes), which stays."""
     store = JobStore(results, spec.job_id)
     previous = store.job_row()
     if previous and previous["status"] == DONE:
-        return  # it died after its done row (dropping its resume files: `tscl prune` does it)
+        return DONE
     steps = previous["steps_done"] if previous else 0
     row = JobRowBuilder(spec, experiments, previous).make(FAILED, steps, message[:2000])
     store.write_job_row(row)
+    return FAILED
 
 
 def finished_models(

@@ -8,6 +8,7 @@ readers read a local cache of the bucket's rows.
 
 from __future__ import annotations
 
+import os
 import shutil
 import socket
 import time
@@ -16,9 +17,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from tscl.experiments.spec import JobSpec
+from tscl.foundation.errors import UsageError
 from tscl.foundation.fault_injection import watch_requests
 from tscl.job import store
-from tscl.job.rows import DONE
+from tscl.job.rows import DONE, FAILED
 from tscl.remote.bucket import Bucket, is_bucket_url
 from tscl.remote.lease import Lease, acquire, holder, is_held, lease_path, new_owner
 from tscl.remote.sync import JobMirror, pull_rows, remove_dead_scratch, scratch_root
@@ -31,9 +33,29 @@ Results = Path | str  # a folder, or an s3:// URL (a str)
 __all__ = ["Results", "is_bucket_url"]
 
 
+def upload_every() -> int:
+    """`TSCL_UPLOAD_EVERY` (default 1): upload a job in a bucket at every Nth commit point
+    (CMDP step) only, and always at its end. Fewer requests and bytes (the checkpoint is most of
+    them), at the price of redoing up to N-1 steps after a kill; the rows are the same."""
+    value = os.environ.get("TSCL_UPLOAD_EVERY", "1")
+    if not value.isdigit() or int(value) < 1:
+        raise UsageError(f"TSCL_UPLOAD_EVERY={value}: expected a whole number of steps >= 1")
+    return int(value)
+
+
 def as_results(value: str | Path) -> Results:
-    """A --results value: an s3:// URL stays a string (a Path would fold its `//`)."""
-    return value if is_bucket_url(str(value)) else Path(value)
+    """A --results value: an s3:// URL stays a string (a Path would fold its `//`); another
+    URL scheme is refused rather than taken for a folder named after it."""
+    text = str(value)
+    if is_bucket_url(text):
+        return text
+    if "://" in text and isinstance(value, str):
+        scheme = text.split("://", 1)[0]
+        raise UsageError(
+            f"--results {text}: {scheme}:// is not supported; a folder or s3://BUCKET/PREFIX "
+            "(an S3-compatible server through AWS_ENDPOINT_URL; docs/cluster.md)"
+        )
+    return Path(value)
 
 
 def run_job_at(
@@ -59,13 +81,18 @@ def run_job_at(
     try:
         with lease.renewing():
             mirror.pull()
+            every, commits = upload_every(), [0]
 
             def upload() -> None:
-                mirror.push(lease.check)
+                commits[0] += 1
+                if commits[0] % every == 0:
+                    mirror.push(lease.check)
 
             status = runner.run_job(spec, scratch, experiments, progress, eval_processes, upload)
-            if status == DONE:
-                upload()  # what the job deleted after its done row (its checkpoint)
+            if status in (DONE, FAILED):
+                # the done or failed row, if skipped above, and what the job deleted after
+                # its done row (its checkpoint)
+                mirror.push(lease.check)
             return status
     finally:
         shutil.rmtree(mirror.job_dir, ignore_errors=True)
@@ -77,20 +104,20 @@ def record_crash_at(
     experiments: tuple[str, ...],
     message: str,
     worker_pid: int | None = None,
-) -> None:
-    """runner.record_crash at `results`. In a bucket the dead worker's lease (owner
-    `host:worker_pid:...`) is taken over at once rather than after its ttl; a lease held by
-    anyone else means the job is alive elsewhere, and nothing is recorded."""
+) -> str:
+    """runner.record_crash at `results`, and its answer. In a bucket the dead worker's lease
+    (owner `host:worker_pid:...`) is taken over at once rather than after its ttl; a lease held
+    by anyone else means the job is alive elsewhere: nothing is recorded (FAILED is returned,
+    for this run; the job's own row says what became of it)."""
     from tscl.job import runner
 
     if not is_bucket_url(results):
-        runner.record_crash(results, spec, experiments, message)
-        return
+        return runner.record_crash(results, spec, experiments, message)
     bucket = Bucket(str(results))
     owner = holder(bucket, spec.job_id)
     dead = f"{socket.gethostname()}:{worker_pid}:"
     if owner is not None and not owner.startswith(dead):
-        return
+        return FAILED
     current = bucket.get(lease_path(spec.job_id))
     lease = (
         acquire(bucket, spec.job_id, new_owner())
@@ -98,14 +125,15 @@ def record_crash_at(
         else Lease(bucket, spec.job_id, owner or "", current.etag, 0.0)
     )
     if lease is None:
-        return
+        return FAILED
     scratch = scratch_root(bucket)
     mirror = JobMirror(bucket, spec.job_id, scratch / "jobs" / spec.job_id)
     try:
         mirror.pull()
-        runner.record_crash(scratch, spec, experiments, message)
+        status = runner.record_crash(scratch, spec, experiments, message)
         mirror.push()
         bucket.delete(lease_path(spec.job_id))
+        return status
     finally:
         shutil.rmtree(mirror.job_dir, ignore_errors=True)
 
