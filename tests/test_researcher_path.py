@@ -214,6 +214,26 @@ def test_a_budget_that_whole_rollouts_change_is_said_at_its_line_and_in_the_done
         expand(Document.parse('[experiment.thesis]\nteacher = "uniform"\n'))  # 10,000: quiet
 
 
+def test_a_rounded_budget_is_located_where_the_file_writes_it():
+    """The warning names the line that writes the budget: a scale's table (it overrides the
+    experiment), the experiment, or [defaults]; the experiment's name where no line does."""
+
+    def warned(text: str, scale: str | None = None) -> str:
+        with pytest.warns(DSLWarning) as caught:
+            expand(Document.parse(text), scale)
+        return str(caught[0].message).split(": 10,240")[0]
+
+    experiment = '[experiment.a]\ntask = "Empty-5x5"\n'
+    scale = "[scale.small]\nstudent_steps = 4096\n"
+    assert warned(scale + experiment, "small") == "experiments.toml:2: scale.small.student_steps"
+    defaults = "[defaults]\nstudent_steps = 4096\n"
+    assert warned(defaults + experiment) == "experiments.toml:2: defaults.student_steps"
+    both = defaults + experiment + "student_steps = 2048\n"
+    assert warned(both) == "experiments.toml:5: experiment.a.student_steps"
+    actors = '[experiment.a]\ntask = "Empty-5x5"\nstudent = { number_of_actors = 100 }\n'
+    assert warned(actors).startswith("experiments.toml:1: experiment.a")
+
+
 def test_jobs_whose_engine_is_not_installed_are_refused_before_any_runs(tmp_path, monkeypatch):
     """A `make demo` install has no football engine: the grid's football jobs once failed one
     by one, each with a traceback in its log, after the others ran. The run is refused at once

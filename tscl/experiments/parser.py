@@ -228,9 +228,22 @@ def expand(document: Document, scale: str | None = None) -> list[PlannedJob]:
             if key not in used:  # a parameter of no teacher here: a typo, or the wrong teacher
                 raise document.error(("experiment", name, *_path(key)), _unused(key, met))
         for note in rounded:  # the budget that runs is not the one written: say so, once
-            located = document.error(("experiment", name, "student_steps"), note)
+            located = document.error(_written_at(document, name, scale, "student_steps"), note)
             warnings.warn(DSLWarning(str(located), name), stacklevel=2)
     return list(jobs.values())
+
+
+def _written_at(document: Document, name: str, scale: str | None, key: str) -> tuple[str, ...]:
+    """Where the file writes `key` for experiment `name`, by the grid's precedence (the scale's
+    table, the experiment, [defaults]); the experiment's own key where the file does not
+    write it (a built-in default or scale)."""
+    for path in (("scale", scale or "", key), ("experiment", name, key), ("defaults", key)):
+        table: Any = document.data
+        for part in path:
+            table = table.get(part) if isinstance(table, dict) else None
+        if table is not None:
+            return path
+    return ("experiment", name, key)
 
 
 def _check_read_by_observation(
