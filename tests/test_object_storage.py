@@ -242,6 +242,14 @@ def test_two_drivers_on_one_bucket_give_a_folders_rows_running_each_job_once(ref
     assert there.returncode == 0 and there.stdout == here.stdout
     again = tscl("run", str(grid), "--scale", "tiny", "-r", url)
     assert again.returncode == 0 and "nothing to run" in again.stderr
+    # what a worker stopped after its done row leaves (its last deletions): prune removes it
+    job_id = next(iter(readable(url).joinpath("jobs").iterdir())).name
+    leftovers = [f"jobs/{job_id}/checkpoint.pt", f"jobs/{job_id}/parts/steps/0000000.parquet"]
+    for key in leftovers:
+        Bucket(url).put(key, b"left behind")
+    pruned = tscl("prune", "-r", url)
+    assert pruned.returncode == 0 and "pruned 1 finished jobs" in pruned.stderr, pruned.stderr
+    assert not set(leftovers) & set(objects(url)) and bucket_rows(url) == rows
 
 
 @pytest.mark.slow
