@@ -34,7 +34,7 @@ demo:
 	$(MAKE) --no-print-directory install EXTRAS="$(DEMO_EXTRAS)"
 	$(BIN)/tscl run experiments.toml --scale smoke --only experiment=gridworld-best --only experiment=gridworld-none
 	$(BIN)/tscl report --table gridworld-best --scale smoke
-	@echo "smoke scale: 2 CMDP steps per job and 1 evaluation episode per task: the table shows that every teacher runs end to end through the store and the report, not which one is better. Its columns differ by the luck of single episodes (a task solved once reads 1.00, else 0.00); --scale mini shows learning."
+	@echo "smoke scale: 2 CMDP steps per job and 1 evaluation episode per task: the table shows that every teacher runs end to end through the store and the report, not which one is better. Its columns differ by the luck of single episodes (a task solved once reads 1.00, else 0.00); --scale mini shows learning. The jobs it names as missing are the heuristic teachers' reward and both transfer, among which the table would pick each teacher's best configuration, as the thesis's does."
 
 # The quick part first, exactly as the README gives it (so it keeps collecting), then the slow
 # part. A module with module fixtures runs in one worker (xdist_group), so each fixture is
