@@ -189,6 +189,34 @@ def test_readers_download_only_what_changed_and_see_deletions(tmp_path):
     assert not (cache / "jobs/a/steps.parquet").exists()
 
 
+def test_a_job_whose_lease_another_took_stops_writing_and_says_busy(tmp_path, monkeypatch):
+    """A worker that stalled past its lease while another process took the job over: at its
+    next commit point the renewal is refused, so it uploads nothing more, and answers BUSY (the
+    run then waits for the job's holder) instead of failing or crashing."""
+    from tscl.experiments.parser import load_jobs
+    from tscl.job.runner import BUSY
+    from tscl.remote.location import run_job_at
+
+    (job,) = load_jobs(write_grid(tmp_path, steps=3), "tiny")[:1]
+    url = new_bucket()
+    bucket = Bucket(url)
+    checks = []
+
+    def taken_after_the_first_step(lease):
+        checks.append(1)
+        if len(checks) == 3:  # the start's row, step 0's row, then: taken over
+            bucket.put(leases.lease_path(job.job_id), b'{"owner": "other", "ttl_s": 60}')
+        real_check(lease)
+
+    real_check = leases.Lease.check
+    monkeypatch.setattr(leases.Lease, "check", taken_after_the_first_step)
+    assert run_job_at(url, job.spec, job.experiments) == BUSY
+    held = objects(url)
+    assert leases.holder(bucket, job.job_id) == "other"  # not released by the stalled one
+    assert f"jobs/{job.job_id}/parts/steps/0000000.parquet" in held
+    assert f"jobs/{job.job_id}/parts/steps/0000001.parquet" not in held  # nothing after
+
+
 def test_a_bucket_that_does_not_exist_is_one_line_and_exit_3(tmp_path):
     grid = write_grid(tmp_path, steps=1)
     url = f"s3://tscl-absent-{uuid.uuid4().hex[:8]}/results"

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from tscl.experiments.spec import JobSpec
-from tscl.foundation.errors import UsageError
+from tscl.foundation.errors import StoreLost, UsageError
 from tscl.foundation.fault_injection import watch_requests
 from tscl.job import store
 from tscl.job.rows import DONE, FAILED
@@ -65,7 +65,9 @@ def run_job_at(
     progress: ProgressCallback | None = None,
     eval_processes: int = 1,
 ) -> str:
-    """runner.run_job at `results`: the same statuses, the same rows."""
+    """runner.run_job at `results`: the same statuses, the same rows. In a bucket, BUSY also
+    where another process took the job over while this one ran it (this one stalled past its
+    lease): the executor waits for that one and then finds the job done."""
     from tscl.job import runner  # the job loop and torch: only where a job runs
 
     if not is_bucket_url(results):
@@ -88,11 +90,16 @@ def run_job_at(
                 if commits[0] % every == 0:
                     mirror.push(lease.check)
 
-            status = runner.run_job(spec, scratch, experiments, progress, eval_processes, upload)
-            if status in (DONE, FAILED):
-                # the done or failed row, if skipped above, and what the job deleted after
-                # its done row (its checkpoint)
-                mirror.push(lease.check)
+            try:
+                status = runner.run_job(
+                    spec, scratch, experiments, progress, eval_processes, upload
+                )
+                if status in (DONE, FAILED):
+                    # the done or failed row, if skipped above, and what the job deleted after
+                    # its done row (its checkpoint)
+                    mirror.push(lease.check)
+            except StoreLost:  # another process took the job over: it is that one's now
+                return runner.BUSY
             return status
     finally:
         shutil.rmtree(mirror.job_dir, ignore_errors=True)
