@@ -8,6 +8,7 @@ readers read a local cache of the bucket's rows.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import socket
@@ -22,7 +23,7 @@ from tscl.foundation.fault_injection import watch_requests
 from tscl.job import store
 from tscl.job.rows import DONE, FAILED
 from tscl.remote.bucket import Bucket, is_bucket_url
-from tscl.remote.lease import Lease, acquire, holder, is_held, lease_path, new_owner
+from tscl.remote.lease import Lease, acquire, is_held, lease_path, new_owner
 from tscl.remote.sync import JobMirror, pull_rows, remove_dead_scratch, scratch_root
 
 if TYPE_CHECKING:
@@ -121,16 +122,14 @@ def record_crash_at(
     if not is_bucket_url(results):
         return runner.record_crash(results, spec, experiments, message)
     bucket = Bucket(str(results))
-    owner = holder(bucket, spec.job_id)
-    dead = f"{socket.gethostname()}:{worker_pid}:"
-    if owner is not None and not owner.startswith(dead):
-        return FAILED
     current = bucket.get(lease_path(spec.job_id))
-    lease = (
-        acquire(bucket, spec.job_id, new_owner())
-        if current is None
-        else Lease(bucket, spec.job_id, owner or "", current.etag, 0.0)
-    )
+    if current is None:  # it died before taking its lease, or after giving it back
+        lease = acquire(bucket, spec.job_id, new_owner())
+    else:
+        owner = json.loads(current.data).get("owner", "")
+        if not owner.startswith(f"{socket.gethostname()}:{worker_pid}:"):
+            return FAILED
+        lease = Lease(bucket, spec.job_id, owner, current.etag, 0.0)  # the dead worker's
     if lease is None:
         return FAILED
     scratch = scratch_root(bucket)
@@ -139,7 +138,7 @@ def record_crash_at(
         mirror.pull()
         status = runner.record_crash(scratch, spec, experiments, message)
         mirror.push()
-        bucket.delete(lease_path(spec.job_id))
+        lease.release()
         return status
     finally:
         shutil.rmtree(mirror.job_dir, ignore_errors=True)

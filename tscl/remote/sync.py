@@ -20,6 +20,7 @@ import os
 import shutil
 import socket
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -82,10 +83,10 @@ class JobMirror:
             atomic_write_bytes(self.job_dir / relative, got.data)
             self.mirrored[relative] = _Mirrored(got.etag, _files_stat(self.job_dir / relative))
 
-    def push(self, lease_check: object = None) -> None:
+    def push(self, lease_check: Callable[[], None] | None = None) -> None:
         """Make the bucket's copy equal to the local folder, in the order of the module's
         docstring. `lease_check`: called first (Lease.check raises LeaseLost)."""
-        if callable(lease_check):
+        if lease_check is not None:
             lease_check()
         local = _files(self.job_dir)
         changed = [r for r, stat in local.items() if self._changed(r, stat)]
@@ -120,12 +121,16 @@ def _files_stat(path: Path) -> tuple[int, int]:
     return (stat.st_size, stat.st_mtime_ns)
 
 
+def _scratch_base() -> Path:
+    return Path(os.environ.get("TSCL_SCRATCH") or Path(tempfile.gettempdir()) / "tscl-scratch")
+
+
 def scratch_root(bucket: Bucket) -> Path:
     """This process's working copy of the bucket's jobs, under `TSCL_SCRATCH`, else the
     temporary folder (node-local disk on a cluster). One per process, so that no two workers
     share a folder even on one machine: a job's copy is pulled whole from the bucket when it
     starts and removed when it ends (the bucket is the only store)."""
-    base = Path(os.environ.get("TSCL_SCRATCH") or Path(tempfile.gettempdir()) / "tscl-scratch")
+    base = _scratch_base()
     return base / f"{socket.gethostname()}-{os.getpid()}" / bucket.name / (bucket.prefix or "_")
 
 
@@ -133,7 +138,7 @@ def remove_dead_scratch() -> None:
     """Remove the scratch folders of this host's processes that are gone (a killed worker's
     copy of its job: the bucket holds everything it uploaded, and nothing else is worth
     keeping), so that a node's disk does not fill with them."""
-    base = Path(os.environ.get("TSCL_SCRATCH") or Path(tempfile.gettempdir()) / "tscl-scratch")
+    base = _scratch_base()
     host = socket.gethostname()
     for folder in base.glob(f"{host}-*"):
         pid = folder.name[len(host) + 1 :]
